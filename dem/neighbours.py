@@ -39,52 +39,94 @@ def bin_cells(pos, cell):
 def build_pairs(pos, radius, fixed, skin):
     """All pairs (i < j, not both fixed) closer than r_i + r_j + skin.
 
-    Returns (pair_i, pair_j, keys) with keys = i * N + j ascending.
+    Returns (pair_i, pair_j, keys) with keys = i * N + j ascending.  The
+    grains are visited in cell order with their data gathered into that
+    order; each is tested only against those after it in its own stencil
+    column (cells cy .. cy + 1 of column cx) and in the next column (cells
+    cy - 1 .. cy + 1 of cx + 1), which hold consecutive keys and so are
+    ranges of the sorted grains, found by pointers that only move forward.
+    The output arrays grow before a grain's candidates, never inside their
+    loop (a reallocation there keeps the loop from being optimised: 4x
+    slower).  The pairs are then ordered by i (counting sort) and by j
+    within each i (insertion, a few partners per grain).
     """
     n = radius.shape[0]
     cell_key, order, sorted_keys, ny = bin_cells(pos, 2.0 * radius.max() + skin)
+    xs = np.empty(n)
+    ys = np.empty(n)
+    rs = np.empty(n)
+    fs = np.empty(n, np.uint8)
+    for s in range(n):
+        xs[s] = pos[order[s], 0]
+        ys[s] = pos[order[s], 1]
+        rs[s] = radius[order[s]]
+        fs[s] = fixed[order[s]]
 
     cap = 8 * n + 16
-    pi = np.empty(cap, np.int64)
-    pj = np.empty(cap, np.int64)
+    pa = np.empty(cap, np.int64)
+    pb = np.empty(cap, np.int64)
     m = 0
+    own_end = 0         # end of the cells cy .. cy + 1 of column cx
+    next_lo = 0         # start of the cells cy - 1 .. cy + 1 of column cx + 1
+    next_end = 0        # and their end
+    for si in range(n):
+        k = sorted_keys[si]
+        while own_end < n and sorted_keys[own_end] <= k + 1:
+            own_end += 1
+        while next_lo < n and sorted_keys[next_lo] < k + ny - 1:
+            next_lo += 1
+        next_end = max(next_end, next_lo)
+        while next_end < n and sorted_keys[next_end] <= k + ny + 1:
+            next_end += 1
+        if m + (own_end - si - 1) + (next_end - next_lo) > cap:
+            cap = 2 * cap + (own_end - si - 1) + (next_end - next_lo)
+            pa2 = np.empty(cap, np.int64)
+            pb2 = np.empty(cap, np.int64)
+            pa2[:m] = pa[:m]
+            pb2[:m] = pb[:m]
+            pa, pb = pa2, pb2
+        for part in range(2):
+            lo, hi = (si + 1, own_end) if part == 0 else (next_lo, next_end)
+            for s in range(lo, hi):
+                dx = xs[si] - xs[s]
+                dy = ys[si] - ys[s]
+                cut = rs[si] + rs[s] + skin
+                if dx * dx + dy * dy < cut * cut and (fs[si] == 0 or fs[s] == 0):
+                    pa[m] = min(order[si], order[s])
+                    pb[m] = max(order[si], order[s])
+                    m += 1
+
+    start = np.zeros(n + 1, np.int64)
+    for k in range(m):
+        start[pa[k] + 1] += 1
     for i in range(n):
-        for dcx in range(-1, 2):
-            for dcy in range(-1, 2):
-                k = cell_key[i] + dcx * ny + dcy
-                lo = np.searchsorted(sorted_keys, k)
-                hi = np.searchsorted(sorted_keys, k, side="right")
-                for s in range(lo, hi):
-                    j = order[s]
-                    if j <= i or (fixed[i] != 0 and fixed[j] != 0):
-                        continue
-                    dx = pos[i, 0] - pos[j, 0]
-                    dy = pos[i, 1] - pos[j, 1]
-                    cut = radius[i] + radius[j] + skin
-                    if dx * dx + dy * dy < cut * cut:
-                        if m == cap:
-                            cap *= 2
-                            pi2 = np.empty(cap, np.int64)
-                            pj2 = np.empty(cap, np.int64)
-                            pi2[:m] = pi[:m]
-                            pj2[:m] = pj[:m]
-                            pi, pj = pi2, pj2
-                        pi[m] = i
-                        pj[m] = j
-                        m += 1
-    keys = pi[:m] * n + pj[:m]
-    srt = np.argsort(keys)
-    return pi[:m][srt].copy(), pj[:m][srt].copy(), keys[srt].copy()
+        start[i + 1] += start[i]
+    pair_i = np.empty(m, np.int64)
+    pair_j = np.empty(m, np.int64)
+    fill = start[:n].copy()
+    for k in range(m):
+        i = pa[k]
+        s = fill[i]
+        while s > start[i] and pair_j[s - 1] > pb[k]:
+            pair_j[s] = pair_j[s - 1]
+            s -= 1
+        pair_j[s] = pb[k]
+        pair_i[fill[i]] = i
+        fill[i] += 1
+    return pair_i, pair_j, pair_i * n + pair_j
 
 
 @njit(cache=True)
 def carry_history(old_keys, old_hist, new_keys):
-    """Tangential history of the new pair list: kept where the pair existed before, else 0."""
+    """Tangential history of the new pair list: kept where the pair existed before, else 0.
+
+    Both key lists are ascending, so one merge pass finds the common pairs.
+    """
     new_hist = np.zeros(new_keys.shape[0])
-    if old_keys.shape[0] == 0:
-        return new_hist
+    s = 0
     for k in range(new_keys.shape[0]):
-        s = np.searchsorted(old_keys, new_keys[k])
+        while s < old_keys.shape[0] and old_keys[s] < new_keys[k]:
+            s += 1
         if s < old_keys.shape[0] and old_keys[s] == new_keys[k]:
             new_hist[k] = old_hist[s]
     return new_hist

@@ -8,27 +8,66 @@ from __future__ import annotations
 
 import math
 
+import numpy as np
 from numba import njit
 
 
-@njit(cache=True, inline="always")
-def hertz_mindlin(delta, vn, vt, hist, r_eff, m_eff, dt, mat):
-    """Normal and tangential force of one contact and its new history.
+#: columns of the per-pair coefficient table of :func:`pair_coefficients`
+KN, KT, GN, GT = 0, 1, 2, 3
 
-    delta: overlap (m) > 0; vn, vt: normal and tangential relative velocity (m/s);
-    hist: tangential displacement xi (m); mat = [E_eff, G_eff, alpha, mu].
-    Returns (F_n, F_t, new_hist) in N, N, m.
+
+@njit(cache=True, inline="always")
+def contact_coefficients(r_eff, m_eff, mat):
+    """Stiffness and damping of a contact of effective radius r_eff (m) and mass m_eff (kg).
+
+    mat = [E_eff, G_eff, alpha, mu].  Returns (k_n, k_t, gamma_n, gamma_t) of
+    Table 1: k in N m^-3/2, gamma = alpha sqrt(m_eff k) in kg s^-1 m^-1/4.
     """
     sqrt_r = math.sqrt(r_eff)
     kn = 4.0 / 3.0 * sqrt_r * mat[0]                     # Table 1
     kt = 8.0 * sqrt_r * mat[1]                           # Table 1
+    return kn, kt, mat[2] * math.sqrt(m_eff * kn), mat[2] * math.sqrt(m_eff * kt)
+
+
+@njit(cache=True)
+def pair_coefficients(pair_i, pair_j, radius, mass, fixed, mat):
+    """(k_n, k_t, gamma_n, gamma_t) of every listed pair, (M, 4): they depend only on the pair.
+
+    Computed once per pair-list build instead of per contact and step (three
+    square roots and two divisions fewer per contact).  A fixed partner has
+    infinite mass, so m_eff is the mobile grain's mass.
+    """
+    coef = np.empty((pair_i.shape[0], 4))
+    for k in range(pair_i.shape[0]):
+        i = pair_i[k]
+        j = pair_j[k]
+        if fixed[j] != 0:
+            m_eff = mass[i]
+        elif fixed[i] != 0:
+            m_eff = mass[j]
+        else:
+            m_eff = mass[i] * mass[j] / (mass[i] + mass[j])
+        r_eff = radius[i] * radius[j] / (radius[i] + radius[j])
+        coef[k, KN], coef[k, KT], coef[k, GN], coef[k, GT] = contact_coefficients(r_eff, m_eff, mat)
+    return coef
+
+
+@njit(cache=True, inline="always")
+def hertz_mindlin(delta, vn, vt, hist, kn, kt, gn, gt, dt, mu):
+    """Normal and tangential force of one contact and its new history.
+
+    delta: overlap (m) > 0; vn, vt: normal and tangential relative velocity (m/s);
+    hist: tangential displacement xi (m); kn, kt, gn, gt: the contact's
+    :func:`contact_coefficients`; dt (s); mu: Coulomb friction (-).
+    Returns (F_n, F_t, new_hist) in N, N, m.
+    """
     sd = math.sqrt(delta)
     qd = math.sqrt(sd)
-    fn = kn * delta * sd - mat[2] * math.sqrt(m_eff * kn) * qd * vn     # eq. 1
+    fn = kn * delta * sd - gn * qd * vn                                 # eq. 1
     hist = hist + vt * dt
-    gt = mat[2] * math.sqrt(m_eff * kt) * qd
+    gt = gt * qd
     ft = -kt * sd * hist - gt * vt                                      # eq. 2
-    cap = mat[3] * abs(fn)
+    cap = mu * abs(fn)
     if abs(ft) > cap:
         ft = math.copysign(cap, ft)
         hist = -(ft + gt * vt) / (kt * sd)
@@ -37,11 +76,12 @@ def hertz_mindlin(delta, vn, vt, hist, r_eff, m_eff, dt, mat):
 
 @njit(cache=True)
 def compute_forces(pos, vel, omega, radius, mass, fixed, gravity, ext_force,
-                   pair_i, pair_j, hist, wall_point, wall_normal, wall_hist, dt, mat,
+                   pair_i, pair_j, pair_coef, hist, wall_point, wall_normal, wall_hist, dt, mat,
                    force, torque, n_contacts, n_fixed_contacts):
     """Gravity + external force + all contact forces into ``force`` (N) and ``torque`` (N m).
 
-    Also counts each grain's contacts (all, and those with fixed grains or walls).
+    ``pair_coef`` is :func:`pair_coefficients` of the pair list.  Also counts
+    each grain's contacts (all, and those with fixed grains or walls).
     """
     n = radius.shape[0]
     for i in range(n):
@@ -72,14 +112,9 @@ def compute_forces(pos, vel, omega, radius, mass, fixed, gravity, ext_force,
         rvy = vel[i, 1] - vel[j, 1]
         vn = rvx * nx + rvy * ny
         vt = -rvx * ny + rvy * nx - (radius[i] * omega[i] + radius[j] * omega[j])
-        if fixed[j] != 0:
-            m_eff = mass[i]
-        elif fixed[i] != 0:
-            m_eff = mass[j]
-        else:
-            m_eff = mass[i] * mass[j] / (mass[i] + mass[j])
-        r_eff = radius[i] * radius[j] / rs
-        fn, ft, hist[k] = hertz_mindlin(rs - r, vn, vt, hist[k], r_eff, m_eff, dt, mat)
+        fn, ft, hist[k] = hertz_mindlin(rs - r, vn, vt, hist[k], pair_coef[k, KN],
+                                        pair_coef[k, KT], pair_coef[k, GN], pair_coef[k, GT],
+                                        dt, mat[3])
         fx = fn * nx - ft * ny
         fy = fn * ny + ft * nx
         force[i, 0] += fx
@@ -108,8 +143,9 @@ def compute_forces(pos, vel, omega, radius, mass, fixed, gravity, ext_force,
                 continue
             vn = vel[i, 0] * nx + vel[i, 1] * ny
             vt = -vel[i, 0] * ny + vel[i, 1] * nx - radius[i] * omega[i]
-            fn, ft, wall_hist[i, w] = hertz_mindlin(delta, vn, vt, wall_hist[i, w], radius[i],
-                                                    mass[i], dt, mat)
+            kn, kt, gn, gt = contact_coefficients(radius[i], mass[i], mat)
+            fn, ft, wall_hist[i, w] = hertz_mindlin(delta, vn, vt, wall_hist[i, w], kn, kt, gn, gt,
+                                                    dt, mat[3])
             force[i, 0] += fn * nx - ft * ny
             force[i, 1] += fn * ny + ft * nx
             torque[i] -= radius[i] * ft

@@ -5,7 +5,7 @@ from typing import Callable
 
 import numpy as np
 
-from dem.contacts import compute_forces
+from dem.contacts import compute_forces, pair_coefficients
 from dem.coupling import Coupling, CouplingProvider
 from dem.grains import Grains
 from dem.integrate import advance
@@ -66,11 +66,16 @@ class Simulation:
 
     # -- state changes ---------------------------------------------------
     def rebuild(self) -> None:
-        """Rebuild the pair list, carrying tangential history over."""
+        """Rebuild the pair list, carrying tangential history over.
+
+        Also tabulates each pair's contact coefficients (from radius, mass and
+        fixed): change those only followed by a rebuild.
+        """
         g = self.grains
         pi, pj, keys = build_pairs(g.pos, g.radius, g.fixed, self.skin)
         self.hist = carry_history(self._keys, self.hist, keys)
         self.pair_i, self.pair_j, self._keys = pi, pj, keys
+        self._pair_coef = pair_coefficients(pi, pj, g.radius, g.mass, g.fixed, self._mat)
         self._pos_at_build = g.pos.copy()
         self.rebuilds += 1
 
@@ -83,7 +88,7 @@ class Simulation:
         """Evaluate F^n for the current state (after any change made from outside)."""
         g = self.grains
         compute_forces(g.pos, g.vel, g.omega, g.radius, g.mass, g.fixed, self.gravity,
-                       self.coupling.force, self.pair_i, self.pair_j, self.hist,
+                       self.coupling.force, self.pair_i, self.pair_j, self._pair_coef, self.hist,
                        self.walls.point, self.walls.normal, self.wall_hist, self.dt, self._mat,
                        self.force, self.torque, self.n_contacts, self.n_fixed_contacts)
 
@@ -110,10 +115,10 @@ class Simulation:
         while done < n_steps:
             k = advance(n_steps - done, self.dt, g.pos, g.vel, g.omega, g.radius, g.mass,
                         g.inertia, g.fixed, self.gravity, c.force, c.resistance,
-                        c.ref_velocity, c.added_mass, self.pair_i, self.pair_j, self.hist,
-                        self._pos_at_build, self.skin, w.point, w.normal, self.wall_hist,
-                        self._mat, self.force, self.torque, self.n_contacts,
-                        self.n_fixed_contacts, self.resistance_impulse)
+                        c.ref_velocity, c.added_mass, self.pair_i, self.pair_j,
+                        self._pair_coef, self.hist, self._pos_at_build, self.skin, w.point,
+                        w.normal, self.wall_hist, self._mat, self.force, self.torque,
+                        self.n_contacts, self.n_fixed_contacts, self.resistance_impulse)
             done += k
             if done < n_steps:
                 self.rebuild()

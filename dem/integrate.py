@@ -24,7 +24,7 @@ from dem.contacts import compute_forces
 @njit(cache=True)
 def advance(n_steps, dt, pos, vel, omega, radius, mass, inertia, fixed, gravity,
             ext_force, resistance, ref_velocity, added_mass,
-            pair_i, pair_j, hist, pos_at_build, skin,
+            pair_i, pair_j, pair_coef, hist, pos_at_build, skin,
             wall_point, wall_normal, wall_hist, mat,
             force, torque, n_contacts, n_fixed_contacts, resistance_impulse):
     """Advance up to ``n_steps`` steps of ``dt`` (s); returns the number of steps taken.
@@ -64,7 +64,7 @@ def advance(n_steps, dt, pos, vel, omega, radius, mass, inertia, fixed, gravity,
             omega[i] += h * torque[i] / inertia[i]
 
         compute_forces(pos, vel, omega, radius, mass, fixed, gravity, ext_force,
-                       pair_i, pair_j, hist, wall_point, wall_normal, wall_hist, dt, mat,
+                       pair_i, pair_j, pair_coef, hist, wall_point, wall_normal, wall_hist, dt, mat,
                        force, torque, n_contacts, n_fixed_contacts)
 
         for i in range(n):

@@ -74,27 +74,27 @@ def hertz_mindlin(delta, vn, vt, hist, kn, kt, gn, gt, dt, mu):
     return fn, ft, hist
 
 
+@njit(cache=True, inline="always")
+def reset_grain(i, mass, fixed, gravity, ext_force, force, torque, n_contacts, n_fixed_contacts):
+    """Start grain i's force (N) from gravity + external force (none on a fixed grain), zero
+    its torque and contact counts."""
+    n_contacts[i] = 0
+    n_fixed_contacts[i] = 0
+    torque[i] = 0.0
+    if fixed[i] != 0:
+        force[i, 0] = 0.0
+        force[i, 1] = 0.0
+    else:
+        force[i, 0] = mass[i] * gravity[0] + ext_force[i, 0]
+        force[i, 1] = mass[i] * gravity[1] + ext_force[i, 1]
+
+
 @njit(cache=True)
-def compute_forces(pos, vel, omega, radius, mass, fixed, gravity, ext_force,
-                   pair_i, pair_j, pair_coef, hist, wall_point, wall_normal, wall_hist, dt, mat,
-                   force, torque, n_contacts, n_fixed_contacts):
-    """Gravity + external force + all contact forces into ``force`` (N) and ``torque`` (N m).
-
-    ``pair_coef`` is :func:`pair_coefficients` of the pair list.  Also counts
-    each grain's contacts (all, and those with fixed grains or walls).
-    """
+def add_contact_forces(pos, vel, omega, radius, mass, fixed, pair_i, pair_j, pair_coef, hist,
+                       wall_point, wall_normal, wall_hist, dt, mat, force, torque, n_contacts,
+                       n_fixed_contacts):
+    """Add every contact's force (N) and torque (N m) and count it (see compute_forces)."""
     n = radius.shape[0]
-    for i in range(n):
-        n_contacts[i] = 0
-        n_fixed_contacts[i] = 0
-        torque[i] = 0.0
-        if fixed[i] != 0:
-            force[i, 0] = 0.0
-            force[i, 1] = 0.0
-        else:
-            force[i, 0] = mass[i] * gravity[0] + ext_force[i, 0]
-            force[i, 1] = mass[i] * gravity[1] + ext_force[i, 1]
-
     for k in range(pair_i.shape[0]):
         i = pair_i[k]
         j = pair_j[k]
@@ -151,3 +151,20 @@ def compute_forces(pos, vel, omega, radius, mass, fixed, gravity, ext_force,
             torque[i] -= radius[i] * ft
             n_contacts[i] += 1
             n_fixed_contacts[i] += 1
+
+
+@njit(cache=True)
+def compute_forces(pos, vel, omega, radius, mass, fixed, gravity, ext_force,
+                   pair_i, pair_j, pair_coef, hist, wall_point, wall_normal, wall_hist, dt, mat,
+                   force, torque, n_contacts, n_fixed_contacts):
+    """Gravity + external force + all contact forces into ``force`` (N) and ``torque`` (N m).
+
+    ``pair_coef`` is :func:`pair_coefficients` of the pair list.  Also counts
+    each grain's contacts (all, and those with fixed grains or walls).
+    """
+    for i in range(radius.shape[0]):
+        reset_grain(i, mass, fixed, gravity, ext_force, force, torque, n_contacts,
+                    n_fixed_contacts)
+    add_contact_forces(pos, vel, omega, radius, mass, fixed, pair_i, pair_j, pair_coef, hist,
+                       wall_point, wall_normal, wall_hist, dt, mat, force, torque, n_contacts,
+                       n_fixed_contacts)

@@ -5,12 +5,11 @@ from typing import Callable
 
 import numpy as np
 
-from dem.contacts import compute_forces, pair_coefficients
+from dem.contacts import compute_forces
 from dem.coupling import Coupling, CouplingProvider
 from dem.grains import Grains
-from dem.integrate import advance
+from dem.integrate import advance, refresh_pairs
 from dem.material import Material
-from dem.neighbours import build_pairs, carry_history
 from dem.timestep import check_time_step
 from dem.walls import Walls
 
@@ -72,10 +71,8 @@ class Simulation:
         fixed): change those only followed by a rebuild.
         """
         g = self.grains
-        pi, pj, keys = build_pairs(g.pos, g.radius, g.fixed, self.skin)
-        self.hist = carry_history(self._keys, self.hist, keys)
-        self.pair_i, self.pair_j, self._keys = pi, pj, keys
-        self._pair_coef = pair_coefficients(pi, pj, g.radius, g.mass, g.fixed, self._mat)
+        self.pair_i, self.pair_j, self._keys, self._pair_coef, self.hist = refresh_pairs(
+            g.pos, g.radius, g.mass, g.fixed, self.skin, self._mat, self._keys, self.hist)
         self._pos_at_build = g.pos.copy()
         self.rebuilds += 1
 
@@ -111,17 +108,13 @@ class Simulation:
     # -- stepping ----------------------------------------------------------
     def _advance(self, n_steps: int) -> None:
         g, c, w = self.grains, self.coupling, self.walls
-        done = 0
-        while done < n_steps:
-            k = advance(n_steps - done, self.dt, g.pos, g.vel, g.omega, g.radius, g.mass,
-                        g.inertia, g.fixed, self.gravity, c.force, c.resistance,
-                        c.ref_velocity, c.added_mass, self.pair_i, self.pair_j,
-                        self._pair_coef, self.hist, self._pos_at_build, self.skin, w.point,
-                        w.normal, self.wall_hist, self._mat, self.force, self.torque,
-                        self.n_contacts, self.n_fixed_contacts, self.resistance_impulse)
-            done += k
-            if done < n_steps:
-                self.rebuild()
+        k, self.pair_i, self.pair_j, self._keys, self._pair_coef, self.hist = advance(
+            n_steps, self.dt, g.pos, g.vel, g.omega, g.radius, g.mass, g.inertia, g.fixed,
+            self.gravity, c.force, c.resistance, c.ref_velocity, c.added_mass, self.pair_i,
+            self.pair_j, self._keys, self._pair_coef, self.hist, self._pos_at_build, self.skin,
+            w.point, w.normal, self.wall_hist, self._mat, self.force, self.torque,
+            self.n_contacts, self.n_fixed_contacts, self.resistance_impulse)
+        self.rebuilds += k
         self.step += n_steps
         self.time = self.step * self.dt
 

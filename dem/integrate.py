@@ -11,61 +11,82 @@ u = ref_velocity from :class:`dem.coupling.Coupling`:
 The two half-kicks of the resistance together are the trapezoidal rule:
 second order and stable for any c dt / m*.  Rotation is plain velocity
 Verlet with the sphere's moment of inertia (no fluid torque).
+
+Each step makes two passes over the grains and one over the pair list: the
+first half-kick, the drift, the largest displacement since the pair list was
+built and the reset of F to the body forces in one pass; the contact forces;
+the second half-kick.  When, after the drift, a grain has moved more than
+skin/2 since the list was built, the list is rebuilt there and then, at the
+positions the forces are about to be evaluated at, so no contact is ever
+missed, however fast the grains.
 """
 from __future__ import annotations
 
-import math
-
 from numba import njit
 
-from dem.contacts import compute_forces
+from dem.contacts import add_contact_forces, pair_coefficients, reset_grain
+from dem.neighbours import build_pairs, carry_history
+
+
+@njit(cache=True)
+def refresh_pairs(pos, radius, mass, fixed, skin, mat, old_keys, old_hist):
+    """New pair list at ``pos`` with the tangential history carried over.
+
+    Returns (pair_i, pair_j, keys, pair_coef, hist): see
+    :func:`dem.neighbours.build_pairs` and :func:`dem.contacts.pair_coefficients`.
+    """
+    pair_i, pair_j, keys = build_pairs(pos, radius, fixed, skin)
+    hist = carry_history(old_keys, old_hist, keys)
+    return pair_i, pair_j, keys, pair_coefficients(pair_i, pair_j, radius, mass, fixed, mat), hist
 
 
 @njit(cache=True)
 def advance(n_steps, dt, pos, vel, omega, radius, mass, inertia, fixed, gravity,
             ext_force, resistance, ref_velocity, added_mass,
-            pair_i, pair_j, pair_coef, hist, pos_at_build, skin,
+            pair_i, pair_j, keys, pair_coef, hist, pos_at_build, skin,
             wall_point, wall_normal, wall_hist, mat,
             force, torque, n_contacts, n_fixed_contacts, resistance_impulse):
-    """Advance up to ``n_steps`` steps of ``dt`` (s); returns the number of steps taken.
+    """Advance ``n_steps`` steps of ``dt`` (s), rebuilding the pair list when needed.
 
-    Stops early (before a step) when a grain could move more than skin/2 from
-    where the pair list was built, so that the caller rebuilds the list.
     ``force``/``torque`` must hold F^n, T^n on entry and hold them on exit.
     ``resistance_impulse`` (N s) accumulates what the resistance term gave
     each grain, so that a coupled fluid can take exactly the opposite.
+    ``pos_at_build`` (m) is updated in place at a rebuild.  Returns
+    (rebuilds, pair_i, pair_j, keys, pair_coef, hist): the number of
+    rebuilds and the pair list in use at the end (the arrays passed in when
+    there was no rebuild).
     """
     n = radius.shape[0]
     h = 0.5 * dt
+    limit = (0.5 * skin) ** 2
+    rebuilds = 0
     for step in range(n_steps):
         d2max = 0.0
-        v2max = 0.0
         for i in range(n):
+            if fixed[i] == 0:
+                m = mass[i] + added_mass[i]
+                c = resistance[i]
+                for k in range(2):
+                    f_res = -c * (vel[i, k] - ref_velocity[i, k])
+                    resistance_impulse[i, k] += h * f_res
+                    vel[i, k] += h * (force[i, k] + f_res) / m
+                omega[i] += h * torque[i] / inertia[i]
+            pos[i, 0] += dt * vel[i, 0]
+            pos[i, 1] += dt * vel[i, 1]
             dx = pos[i, 0] - pos_at_build[i, 0]
             dy = pos[i, 1] - pos_at_build[i, 1]
             d2max = max(d2max, dx * dx + dy * dy)
-            v2max = max(v2max, vel[i, 0] ** 2 + vel[i, 1] ** 2)
-        # (a list just built is always used for one step, however fast the grains)
-        if d2max > 0.0 and math.sqrt(d2max) + 2.0 * dt * math.sqrt(v2max) > 0.5 * skin:
-            return step
+            reset_grain(i, mass, fixed, gravity, ext_force, force, torque, n_contacts,
+                        n_fixed_contacts)
+        if d2max > limit:
+            pair_i, pair_j, keys, pair_coef, hist = refresh_pairs(pos, radius, mass, fixed, skin,
+                                                                  mat, keys, hist)
+            pos_at_build[:] = pos
+            rebuilds += 1
 
-        for i in range(n):
-            if fixed[i] != 0:
-                pos[i, 0] += dt * vel[i, 0]
-                pos[i, 1] += dt * vel[i, 1]
-                continue
-            m = mass[i] + added_mass[i]
-            c = resistance[i]
-            for k in range(2):
-                f_res = -c * (vel[i, k] - ref_velocity[i, k])
-                resistance_impulse[i, k] += h * f_res
-                vel[i, k] += h * (force[i, k] + f_res) / m
-                pos[i, k] += dt * vel[i, k]
-            omega[i] += h * torque[i] / inertia[i]
-
-        compute_forces(pos, vel, omega, radius, mass, fixed, gravity, ext_force,
-                       pair_i, pair_j, pair_coef, hist, wall_point, wall_normal, wall_hist, dt, mat,
-                       force, torque, n_contacts, n_fixed_contacts)
+        add_contact_forces(pos, vel, omega, radius, mass, fixed, pair_i, pair_j, pair_coef,
+                           hist, wall_point, wall_normal, wall_hist, dt, mat, force, torque,
+                           n_contacts, n_fixed_contacts)
 
         for i in range(n):
             if fixed[i] != 0:
@@ -77,4 +98,4 @@ def advance(n_steps, dt, pos, vel, omega, radius, mass, inertia, fixed, gravity,
                     / (1.0 + h * c / m)
                 resistance_impulse[i, k] -= h * c * (vel[i, k] - ref_velocity[i, k])
             omega[i] += h * torque[i] / inertia[i]
-    return n_steps
+    return rebuilds, pair_i, pair_j, keys, pair_coef, hist

@@ -13,13 +13,19 @@ from dem.material import Material
 from dem.timestep import check_time_step
 from dem.walls import Walls
 
+#: Default pair-list skin in units of the smallest mobile radius.  Measured on the
+#: paper scene (kernel time per step, five phases of a run): 0.2 and 0.4 rebuild
+#: too often while grains bounce (up to 35 % slower at 0.2), 0.8 and 1.2 list more
+#: non-touching pairs once the pile rests; 0.6 is the best or within 1 % of it.
+SKIN_RADII = 0.6
+
 
 class Simulation:
     """A DEM scene advanced in time.
 
     grains: the state (modified in place); material: contact law; dt (s);
     gravity (m/s^2, 2-vector); walls: flat walls; skin (m): pair-list skin,
-    default 0.2 x the smallest diameter; provider: sets the coupling arrays
+    default SKIN_RADII x the smallest mobile radius; provider: sets the coupling arrays
     every ``coupling_steps`` steps (None: no coupling).
     """
 
@@ -38,7 +44,7 @@ class Simulation:
         check_time_step(self.dt, material, r_min, density)
         self.gravity = np.asarray(gravity, dtype=np.float64)
         self.walls = walls if walls is not None else Walls()
-        self.skin = 0.4 * r_min if skin is None else float(skin)
+        self.skin = SKIN_RADII * r_min if skin is None else float(skin)
         self.provider = provider
         self.coupling_steps = int(coupling_steps)
         self.coupling = Coupling.zeros(grains.count)

@@ -22,6 +22,7 @@ missed, however fast the grains.
 """
 from __future__ import annotations
 
+import numpy as np
 from numba import njit
 
 from dem.contacts import add_contact_forces, pair_coefficients, reset_grain
@@ -60,6 +61,10 @@ def advance(n_steps, dt, pos, vel, omega, radius, mass, inertia, fixed, gravity,
     h = 0.5 * dt
     limit = (0.5 * skin) ** 2
     rebuilds = 0
+    # the coupling is held during the call: 1 + c dt / (2 m*) once per call, not per step
+    den = np.empty(n)
+    for i in range(n):
+        den[i] = 1.0 + h * resistance[i] / (mass[i] + added_mass[i])
     for step in range(n_steps):
         d2max = 0.0
         for i in range(n):
@@ -94,8 +99,7 @@ def advance(n_steps, dt, pos, vel, omega, radius, mass, inertia, fixed, gravity,
             m = mass[i] + added_mass[i]
             c = resistance[i]
             for k in range(2):
-                vel[i, k] = (vel[i, k] + h * (force[i, k] + c * ref_velocity[i, k]) / m) \
-                    / (1.0 + h * c / m)
+                vel[i, k] = (vel[i, k] + h * (force[i, k] + c * ref_velocity[i, k]) / m) / den[i]
                 resistance_impulse[i, k] -= h * c * (vel[i, k] - ref_velocity[i, k])
             omega[i] += h * torque[i] / inertia[i]
     return rebuilds, pair_i, pair_j, keys, pair_coef, hist

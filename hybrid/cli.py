@@ -1,4 +1,4 @@
-"""Command line: ``hybrid run``, ``compare``, ``study``, ``export``, ``render``, ``prepare``, ``models``."""
+"""Command line: ``hybrid run``, ``compare``, ``study``, ``stability``, ``export``, ``render``, ``prepare``, ``models``."""
 from __future__ import annotations
 
 import argparse
@@ -29,7 +29,7 @@ def _load(args) -> dict:
 
 def cmd_run(args) -> int:
     from hybrid.report import summary_table
-    from hybrid.runner import SceneRun, continue_run, run_scene
+    from hybrid.runner import SceneRun, continue_run
     from hybrid.scene import load_or_prepare_bed
     if args.resume:
         try:
@@ -48,10 +48,25 @@ def cmd_run(args) -> int:
     model = case["run"]["model"]
     tag = "-reference" if args.fluid == "reference" else ""
     out = Path(args.out) if args.out else Path("results") / f"{case_path.stem}-model{model}{tag}"
+    run = SceneRun(case, bed, case_name=case_path.stem, fluid=args.fluid)
+    _preflight(run.preflight)
     print(f"running {case_path} with model {model}; results in {out}/", file=sys.stderr)
-    result = run_scene(case, bed, out_dir=out, show_progress=not args.quiet,
-                       case_name=case_path.stem, fluid=args.fluid)
+    result = continue_run(run, out, show_progress=not args.quiet)
     return _finish_run(result, out, summary_table, args.vtk)
+
+
+def _preflight(report: dict | None) -> None:
+    """Print the pre-run stability check's warnings; refuse (exit 2) on its refusals."""
+    from hybrid.stability import StabilityRefused
+    if report is None:
+        return
+    for f in report["findings"]:
+        if f["severity"] == "warn":
+            print(f"warning: {f['message']}", file=sys.stderr)
+    refused = [f["message"] for f in report["findings"] if f["severity"] == "refuse"]
+    if refused:
+        raise StabilityRefused(" ".join(refused) + " The pre-run stability check refuses this "
+                               "case (docs/stability.md; hybrid stability CASE maps it).")
 
 
 def _finish_run(result, out: Path, summary_table, vtk: bool = False) -> int:
@@ -123,6 +138,23 @@ def cmd_compare(args) -> int:
     print((out / "report.md").read_text())
     print(f"report: {out}/report.md, report.json, accuracy_vs_cost.png")
     return 0 if report["outcomes"]["reference"]["status"] in ("settled", "t_end") else 3
+
+
+def cmd_stability(args) -> int:
+    from hybrid.scene import load_or_prepare_bed
+    from hybrid.stability_map import measure_map, write_map
+    case = _load(args)
+    case_path = Path(args.case)
+    bed = load_or_prepare_bed(case, case_path.parent, progress=_progress)
+    out = Path(args.out) if args.out else Path("results") / f"{case_path.stem}-stability"
+    print(f"stability map of {case_path}{' (quick)' if args.quick else ''}; results in {out}/",
+          file=sys.stderr)
+    result = measure_map(case, bed, quick=args.quick, progress=lambda msg: print(
+        f"[stability] {msg}", file=sys.stderr, flush=True))
+    paths = write_map(result, out, case_path.stem)
+    print((out / "report.md").read_text().split("## The lattice map")[0].rstrip())
+    print(f"\nmap: {', '.join(str(p) for p in paths)} ({result['seconds']:.0f} s)")
+    return 0
 
 
 def cmd_export(args) -> int:
@@ -200,6 +232,12 @@ def build_parser() -> argparse.ArgumentParser:
     st.add_argument("--seed", type=int, help="seed of the bed preparation")
     st.add_argument("--quiet", action="store_true", help="no progress lines")
     st.set_defaults(func=cmd_study)
+    sb = sub.add_parser("stability", help="stability map: where each method fails, measured, "
+                                          "beside the predicted boundary (docs/stability.md)")
+    sb.add_argument("case", help="case file (TOML), e.g. cases/paper.toml")
+    sb.add_argument("--out", help="map folder (default results/<case>-stability)")
+    sb.add_argument("--quick", action="store_true", help="a few cells (< 1 min)")
+    sb.set_defaults(func=cmd_stability)
     q = sub.add_parser("prepare", help="(re)generate and cache the prepared bed of a case")
     q.add_argument("case")
     q.add_argument("--seed", type=int)

@@ -19,7 +19,7 @@ from pathlib import Path
 import numpy as np
 
 from dem import Simulation
-from hybrid import paper
+from hybrid import paper, stability
 from hybrid.forces import DisturbanceDiverged
 from hybrid.metrics import SERIES_COLUMNS, Recorder
 from hybrid.reference import FluidDomainError
@@ -116,13 +116,15 @@ class SceneRun:
 
     The whole state (grains, pair list and contact history, fluid model and its
     clocks, metrics so far) is pickled, so a resumed run continues bit for bit
-    as an uninterrupted one.
+    as an uninterrupted one.  With check_stability, the pre-run stability check
+    (hybrid.stability, < 1 s for 450 grains) logs its findings and its numbers go
+    to the summary ("preflight"); it never stops the run (``hybrid run`` refuses).
     """
 
     def __init__(self, case: dict, bed_pos: np.ndarray, model: int | None = None,
                  t_end: float | None = None, fluid: str = "model",
                  cell_size: float | None = None, case_name: str = "case",
-                 stop_when_settled: bool = True):
+                 stop_when_settled: bool = True, check_stability: bool = True):
         self.case = case
         self.model = case["run"]["model"] if model is None else model
         self.t_end = case["run"]["t_end"] if t_end is None else t_end
@@ -133,6 +135,8 @@ class SceneRun:
         if len(bed_pos) != n:
             raise ValueError(f"the bed holds {len(bed_pos)} grains but [grains] count = {n}")
         t_setup = time.perf_counter()
+        self.preflight = (stability.check(case, bed_pos, self.model)
+                          if check_stability and fluid == "model" else None)
         self.forces = fluid_forces(case, self.model, fluid, cell_size)
         self.sim = Simulation(release(case, bed_pos), material(case), r["dt"],
                               gravity=(0.0, -case["scene"]["gravity"]), provider=self.forces,
@@ -260,7 +264,7 @@ class SceneRun:
         series = self.recorder.series()
         summary = _summary(self.case, self.case_name, self.model, self.forces, self.recorder,
                            self.last_good, series, self.status, self.message, self.wall,
-                           self.setup_seconds, self.sim)
+                           self.setup_seconds, self.sim, getattr(self, "preflight", None))
         if out_dir is not None:
             write_outputs(Path(out_dir), self.case, summary, series, self.last_good, self.status)
             if getattr(self, "traceback", None):
@@ -300,7 +304,7 @@ def continue_run(run: SceneRun, out_dir: Path | None = None, show_progress: bool
 
 
 def _summary(case, case_name, model, forces, rec, final, series, status, message, wall,
-             setup_seconds, sim) -> dict:
+             setup_seconds, sim, preflight=None) -> dict:
     n = case["grains"]["count"]
     d = case["grains"]["diameter"]
     rho_f, mu = case["fluid"]["density"], case["fluid"]["viscosity"]
@@ -328,6 +332,8 @@ def _summary(case, case_name, model, forces, rec, final, series, status, message
             "cloud_reynolds": rho_f * abs(series[i, 3]) * max(series[i, 1], d) / mu,
             "note": "Stokes-flow assumptions (Stokeslets, Stokes drag) need Re << 1",
         }
+    if preflight is not None:
+        out["preflight"] = preflight
     dist = fm.disturbance
     if hasattr(dist, "fluid_impulse"):
         out["momentum_exchange"] = {"grains": dist.grain_impulse, "fluid": dist.fluid_impulse,

@@ -9,6 +9,7 @@ simulated second, and the projected time of the paper run (1.5 s simulated,
     python benchmarks/bench_paper.py                 # models 1 4 5, 20 000 steps, 3 repeats
     python benchmarks/bench_paper.py --full          # the whole 1.5 s paper run, once per model
     python benchmarks/bench_paper.py --models 4 --steps 40000 --repeats 5
+    python benchmarks/bench_paper.py --models 1,5 --profile    # where the time goes
 
 Medians of the repeats are printed; the machine is shared, so quote medians.
 """
@@ -21,6 +22,7 @@ import subprocess
 import sys
 import tempfile
 import time
+from collections import defaultdict
 from pathlib import Path
 
 import numpy as np
@@ -44,6 +46,43 @@ def cold_compile_seconds() -> float:
     return float(out.stdout.strip().splitlines()[-1])
 
 
+class Profile:
+    """Wall time and calls of the parts of a run, by wrapping them (this process only)."""
+
+    def __init__(self):
+        import dem.engine
+        from hybrid.forces.model import FluidForces
+        from hybrid.metrics import Recorder
+        self.seconds = defaultdict(float)
+        self.calls = defaultdict(int)
+        self._wrap(dem.engine, "advance", "DEM kernel (steps, pair-list rebuilds)")
+        self._wrap(FluidForces, "update", "coupling provider (fluid force model)")
+        self._wrap(Recorder, "observe", "observer (events, every coupling interval)")
+        self._wrap(Recorder, "sample", "series rows")
+
+    def _wrap(self, owner, name, label):
+        inner = getattr(owner, name)
+
+        def timed(*args, **kwargs):
+            t = time.perf_counter()
+            try:
+                return inner(*args, **kwargs)
+            finally:
+                self.seconds[label] += time.perf_counter() - t
+                self.calls[label] += 1
+        setattr(owner, name, timed)
+
+    def report(self, model: int, wall: float, repeats: int) -> None:
+        print(f"  model {model}, per run ({repeats} run(s) summed and divided):")
+        rest = wall - sum(self.seconds.values())
+        for label, sec in [*self.seconds.items(), ("Python loop, health checks, rest", rest)]:
+            calls = self.calls.get(label)
+            per = f"{sec / calls * 1e6:9.1f} us/call" if calls else " " * 17
+            print(f"    {label:44s} {sec / repeats:7.2f} s {sec / wall:5.0%} {per}")
+        self.seconds.clear()
+        self.calls.clear()
+
+
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     ap.add_argument("--models", default="1,4,5")
@@ -51,6 +90,8 @@ def main() -> None:
     ap.add_argument("--repeats", type=int, default=3)
     ap.add_argument("--full", action="store_true", help="run the paper's 1.5 s once per model")
     ap.add_argument("--no-compile", action="store_true", help="skip the cold-compile measurement")
+    ap.add_argument("--profile", action="store_true",
+                    help="also print where the wall time of each model goes")
     args = ap.parse_args()
 
     from hybrid import case as casefile
@@ -65,19 +106,24 @@ def main() -> None:
     if not args.no_compile:
         print(f"cold numba compile + 10 steps: {cold_compile_seconds():.1f} s")
     run_scene(case, bed, model=1, t_end=10 * dt, show_progress=False)       # warm the cache
+    profile = Profile() if args.profile else None
     print(f"{'model':>5} {'steps':>7} {'particle-steps/s':>17} {'s per sim. s':>13} "
           f"{'paper run (1.5 s)':>18} {'disturbance share':>18}")
     for model in (int(m) for m in args.models.split(",")):
-        rates, spss, share = [], [], []
+        rates, spss, share, walls = [], [], [], []
         for _ in range(repeats):
+            t = time.perf_counter()
             s = run_scene(case, bed, model=model, t_end=steps * dt, show_progress=False,
                           stop_when_settled=False).summary
+            walls.append(time.perf_counter() - t)
             rates.append(s["particle_steps_per_second"])
             spss.append(s["seconds_per_simulated_second"])
             d = s.get("disturbance")
             share.append(d["seconds"] / s["wall_seconds"] if d else 0.0)
         print(f"{model:>5} {s['steps']:>7} {np.median(rates):>17.3g} {np.median(spss):>13.1f} "
               f"{1.5 * np.median(spss):>16.1f} s {np.median(share):>17.0%}")
+        if profile is not None:
+            profile.report(model, sum(walls), repeats)
     rss = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024
     print(f"peak memory: {rss:.0f} MiB (medians of {repeats} run(s); {time.strftime('%Y-%m-%d %H:%M')})")
 

@@ -111,6 +111,31 @@ class Simulation:
         self.refresh_coupling()
         self.recompute_forces()
 
+    # -- state marks -------------------------------------------------------
+    def snapshot(self) -> dict:
+        """Copies of everything that evolves (grain state, pair list and contact history,
+        coupling arrays, clocks): ``restore`` of it continues bit for bit from here."""
+        snap = {"time": self.time, "step": self.step, "rebuilds": self.rebuilds}
+        for owner, obj in (("", self), ("grains.", self.grains), ("coupling.", self.coupling)):
+            for name, value in vars(obj).items():
+                if isinstance(value, np.ndarray):
+                    snap[owner + name] = value.copy()
+        return snap
+
+    def restore(self, snap: dict) -> None:
+        """Return to the state of ``snapshot()`` (arrays are copied back in place or rebound)."""
+        self.time, self.step, self.rebuilds = snap["time"], snap["step"], snap["rebuilds"]
+        for key, value in snap.items():
+            owner, _, name = key.rpartition(".")
+            obj = {"": self, "grains": self.grains, "coupling": self.coupling}.get(owner)
+            if obj is None or not isinstance(value, np.ndarray):
+                continue
+            current = getattr(obj, name)
+            if isinstance(current, np.ndarray) and current.shape == value.shape:
+                np.copyto(current, value)
+            else:
+                setattr(obj, name, value.copy())
+
     # -- stepping ----------------------------------------------------------
     def _advance(self, n_steps: int) -> None:
         g, c, w = self.grains, self.coupling, self.walls

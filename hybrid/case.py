@@ -16,6 +16,7 @@ from typing import Any, Callable
 from hybrid.forces.added_mass import ADDED_MASS_LAWS
 from hybrid.forces.disturbance import KERNELS, SOLVES, ZONE_SETTINGS
 from hybrid.forces.drag import BETA_LOGS, CD_FORMS, REYNOLDS_VELOCITIES
+from hybrid.forces.update_clock import CLOCKS
 
 
 class CaseError(ValueError):
@@ -120,9 +121,17 @@ SCHEMA: dict[str, dict[str, Field]] = {
         "solve": _c("self-consistent", SOLVES, "'lagged' (the paper's literal update) or "
                     "'self-consistent' ((I + W) u = W v)"),
         "zones": _c("i", tuple(ZONE_SETTINGS), "mirror/real zones, Table 6"),
-        "interval": _f(2.5e-4, help="simulated time between disturbance updates (s)"),
-        "tolerance": _f(1e-5, lambda v: 0 < v < 1, "in (0, 1)",
-                        "relative residual of the self-consistent solve"),
+        "clock": _c("adaptive", CLOCKS, "'adaptive': the update interval follows hold_tolerance; "
+                    "'fixed': an update every interval"),
+        "interval": _f(2.5e-4, help="simulated time between disturbance updates with the fixed "
+                                    "clock; the first interval of the adaptive clock (s)"),
+        "hold_tolerance": _f(0.03, lambda v: 0 < v < 1, "in (0, 1)",
+                             "relative error of holding u between updates that the adaptive "
+                             "clock aims at"),
+        "tolerance": _f(0.0, lambda v: 0 <= v < 1, "in [0, 1)",
+                        "relative residual of the self-consistent solve; 0: follow the error "
+                        "budget (hold_tolerance / 10 with the adaptive clock, 1e-5 with the "
+                        "fixed one)"),
     },
 }
 
@@ -187,6 +196,11 @@ def _check_consistency(case: dict[str, dict[str, Any]]) -> None:
     if p["method"] == "pour" and p["container_width"] < 2 * g["diameter"]:
         raise CaseError(f"[preparation] container_width = {p['container_width']} m is narrower "
                         f"than two grains (d = {g['diameter']} m); widen it.")
+    ds = case["disturbance"]
+    if ds["clock"] == "fixed" and ds["hold_tolerance"] != SCHEMA["disturbance"]["hold_tolerance"].default:
+        raise CaseError(f"[disturbance] hold_tolerance = {ds['hold_tolerance']} is set, but clock = "
+                        f"\"fixed\" updates every interval = {ds['interval']} s whatever the error; "
+                        f"remove hold_tolerance or set clock = \"adaptive\".")
     if r["output_interval"] < r["dt"]:
         raise CaseError(f"[run] output_interval = {r['output_interval']} s is shorter than the time "
                         f"step dt = {r['dt']} s; make it at least dt.")

@@ -122,8 +122,9 @@ class SnapshotComparer:
         self.mobility = mobility
         self.wall_y = wall_y
         ds = case_disturbance or {}
+        # one solve per snapshot, nothing held: the fixed clock's solve tolerance
         self._stokeslet = dict(kernel=ds.get("kernel", "rpy"), zones=ds.get("zones", "i"),
-                               tolerance=ds.get("tolerance", 1e-5))
+                               tolerance=ds.get("tolerance", 0.0), clock="fixed")
         self.snapshots = []
 
     def __call__(self, time, pos, vel, u_grid, drag, phi):

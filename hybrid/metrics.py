@@ -94,6 +94,17 @@ class Recorder:
             self._settled_since = None
         return False
 
+    def mark(self) -> dict:
+        """The event state that ``observe`` changes (not the series: see SceneRun._run_steps)."""
+        return {"t1": self.t1, "t2": self.t2, "settled_since": self._settled_since,
+                "touched": self._touched.copy(), "y_low": self._y_low.copy(),
+                "max_rebound": self.max_rebound}
+
+    def restore(self, mark: dict) -> None:
+        self.t1, self.t2, self._settled_since = mark["t1"], mark["t2"], mark["settled_since"]
+        self._touched, self._y_low = mark["touched"].copy(), mark["y_low"].copy()
+        self.max_rebound = mark["max_rebound"]
+
     def sample(self, sim, phi: np.ndarray | None) -> None:
         """One row of the time series; phi (n,) feeds the concentration criterion."""
         g = sim.grains

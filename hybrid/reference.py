@@ -26,6 +26,8 @@ import time
 
 import numpy as np
 
+from hybrid.forces.update_clock import UpdateClock
+
 
 class FluidDomainError(RuntimeError):
     """A grain left the reference fluid's domain."""
@@ -40,11 +42,9 @@ class ReferenceFluid:
     def __init__(self, solver, depth: float):
         self.solver = solver
         self.depth = float(depth)
-        self.interval = float(solver.dt)
+        self.schedule = UpdateClock("fixed", float(solver.dt))     # one update per fluid step
         self.updates = 0
         self.seconds = 0.0
-        self.matvecs = 0                        # (no superposition products: for reports)
-        self.staleness: list = []
         self.fluid_impulse = np.zeros(2)        # N s per unit depth x depth = N s
         self.grain_impulse = np.zeros(2)        # N s, what the grains received
         self._pending = np.zeros(2)             # momentum the fluid still owes (N s)
@@ -61,7 +61,12 @@ class ReferenceFluid:
 
     def describe(self) -> str:
         g = self.solver.grid
-        return f"reference({g.nx}x{g.ny} cells, dt {self.interval:g} s, depth {self.depth:g} m)"
+        return f"reference({g.nx}x{g.ny} cells, dt {self.solver.dt:g} s, depth {self.depth:g} m)"
+
+    def report(self) -> dict:
+        """Cost and hold error of this source for summary.json."""
+        return {"source": self.describe(), "updates": self.updates, "seconds": self.seconds,
+                **self.schedule.report()}
 
     def fluid_velocity(self, pos, vel, diameter, u_prev, resistance, impulse):
         t0 = time.perf_counter()
@@ -96,9 +101,6 @@ class ReferenceFluid:
         self._given = given * self.depth * dt
         self.fluid_impulse += self._given + self._pending
         u = s.interpolate(pos)
-        norm = float(np.linalg.norm(u))
-        if norm > 0.0 and np.any(u_prev):
-            self.staleness.append(float(np.linalg.norm(u - u_prev)) / norm)
         self.updates += 1
         self.seconds += time.perf_counter() - t0
         return u

@@ -42,14 +42,24 @@ def summary_table(s: dict) -> str:
                f"({s['steps']} steps, {s['particle_steps_per_second'] or 0:.3g} particle-steps/s)")
     d = s.get("disturbance")
     if d and d.get("hold_error_median") is not None:
-        products = (f"{d['matvecs'] / max(d['updates'], 1):.1f} products each, "
-                    if d["matvecs"] else "")
-        out.append(f"{d['source']}: {d['updates']} updates every {d['interval'] * 1e3:g} ms, "
-                   f"{products}{d['seconds']:.1f} s; "
-                   f"holding u between updates errs by {100 * d['hold_error_median']:.2g} % "
-                   f"(median; 95th percentile {100 * d['hold_error_p95']:.2g} %)")
+        out.append(disturbance_line(d))
     v = s.get("validity")
     if v:
         out.append(f"validity: grain Re up to {v['grain_reynolds_max']:.3g}, cloud Re "
                    f"{v['cloud_reynolds']:.3g} - Stokes-flow models assume Re << 1")
     return "\n".join(out)
+
+
+def disturbance_line(d: dict) -> str:
+    """The fluid-velocity source's cost and the error budget it kept, in one sentence."""
+    products = f"{d['matvecs'] / max(d['updates'], 1):.1f} products each, " if d.get("matvecs") else ""
+    clock = (f"adaptive clock (hold tolerance {100 * d['hold_tolerance']:g} %): intervals "
+             f"{d['interval_min'] * 1e3:.2g}-{d['interval_max'] * 1e3:.2g} ms (median "
+             f"{d['interval_median'] * 1e3:.2g}), {d['rejected']} redone"
+             if d["clock"] == "adaptive" else f"every {d['interval_median'] * 1e3:.3g} ms")
+    solve = (f"; solve residual up to {d['solve_residual_max']:.1g} (tolerance {d['solve_tolerance']:.1g})"
+             if d.get("solve_residual_max") is not None else "")
+    return (f"{d['source']}: {d['updates']} updates, {clock}, {products}{d['seconds']:.1f} s; "
+            f"holding u between updates errs by {100 * d['hold_error_median']:.2g} % (median; "
+            f"95th percentile {100 * d['hold_error_p95']:.2g} %, max {100 * d['hold_error_max']:.2g} %)"
+            f"{solve}")

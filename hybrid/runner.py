@@ -20,7 +20,7 @@ import numpy as np
 
 from dem import Simulation
 from hybrid import paper, stability
-from hybrid.forces import DisturbanceDiverged
+from hybrid.forces import DisturbanceDiverged, HoldRejected
 from hybrid.metrics import SERIES_COLUMNS, Recorder
 from hybrid.reference import FluidDomainError
 from hybrid.scene import fluid_forces, material, release
@@ -152,6 +152,7 @@ class SceneRun:
         self.last_good = _snapshot(self.sim, self.forces, n, phi)
         self.samples = 0
         self.frames = 0
+        self._mark = None
         self.status = "t_end"
         self.message = f"reached t_end = {self.t_end:g} s before the pile settled"
         self.wall = 0.0
@@ -174,14 +175,12 @@ class SceneRun:
         out_dir/frames and a checkpoint every ``checkpoint_every`` seconds of wall time."""
         sim, rec = self.sim, self.recorder
         stop = self.n_end if until_step is None else min(until_step, self.n_end)
-        stop_settled = self.stop_when_settled
         t0 = last_ck = time.perf_counter()
         if out_dir is not None and self.frames == 0:
             self._write_frame(out_dir)
         try:
             while sim.step < stop and not self.done:
-                sim.run(min(self.per_output, stop - sim.step),
-                        observer=lambda s: rec.observe(s) and stop_settled)
+                self._run_steps(min(self.per_output, stop - sim.step))
                 self.health.check(sim)
                 phi = self._phi()
                 rec.sample(sim, phi)
@@ -215,6 +214,31 @@ class SceneRun:
                             f"hybrid run --resume {out_dir}" if out_dir else
                             f"interrupted by the user at t = {sim.time:.4f} s")
         self.wall += time.perf_counter() - t0
+
+    def _run_steps(self, steps: int) -> None:
+        """Advance ``steps`` steps (fewer if the pile settles); an interval the disturbance's
+        adaptive clock rejects is redone, shorter, from the state marked after the last
+        accepted update (never before the last output sample: see FluidForces)."""
+        sim = self.sim
+        target = sim.step + steps
+        while True:
+            try:
+                sim.run(target - sim.step, observer=self._observe)
+                return
+            except HoldRejected:
+                snap, forces_mark, recorder_mark = self._mark
+                sim.restore(snap)
+                self.forces.restore(forces_mark, sim.dt)
+                self.recorder.restore(recorder_mark)
+                sim.refresh_coupling()            # as the interrupted run did at this point
+
+    def _observe(self, sim) -> bool:
+        """After every coupling interval: events; the redo mark after an accepted update."""
+        settled = self.recorder.observe(sim)
+        if self.forces.mark_due:
+            self._mark = (sim.snapshot(), self.forces.mark(), self.recorder.mark())
+            self.forces.mark_due = False
+        return settled and self.stop_when_settled
 
     def _write_frame(self, out_dir: Path) -> None:
         frames = Path(out_dir) / "frames"
@@ -339,11 +363,7 @@ def _summary(case, case_name, model, forces, rec, final, series, status, message
         out["momentum_exchange"] = {"grains": dist.grain_impulse, "fluid": dist.fluid_impulse,
                                     "owed": dist.owed()}
     if dist is not None:
-        out["disturbance"] = {"source": dist.describe(), "updates": dist.updates,
-                              "matvecs": dist.matvecs,
-                              "seconds": dist.seconds, "interval": dist.interval,
-                              "hold_error_median": float(np.median(dist.staleness)) if dist.staleness else None,
-                              "hold_error_p95": float(np.percentile(dist.staleness, 95)) if dist.staleness else None}
+        out["disturbance"] = dist.report()
     return out
 
 

@@ -42,7 +42,10 @@ def force_model(case, model: int | None = None) -> ForceModel:
                              dr["min_voidage"]) if drag_law == "hydrodynamic" else StokesDrag())
     ds = case["disturbance"]
     disturbance = (StokesletDisturbance(kernel=ds["kernel"], solve=ds["solve"], zones=ds["zones"],
-                                        interval=ds["interval"], tolerance=ds["tolerance"])
+                                        clock=ds["clock"], interval=ds["interval"],
+                                        hold_tolerance=ds["hold_tolerance"],
+                                        tolerance=ds["tolerance"],
+                                        speed_floor=case["run"]["settle_speed"])
                    if disturbed else None)
     return ForceModel(drag, AddedMass(am_law, fm["added_mass_coefficient"]), disturbance,
                       fm["drag_weight"])
@@ -69,7 +72,8 @@ def fluid_forces(case, model: int | None = None, fluid: str = "model",
         from hybrid.reference import ReferenceFluid
         fm.disturbance = ReferenceFluid(reference_solver(case, cell_size),
                                         case["reference"]["grain_depth"])
-    return FluidForces(fm, case["fluid"]["density"], case["fluid"]["viscosity"])
+    return FluidForces(fm, case["fluid"]["density"], case["fluid"]["viscosity"],
+                       sample_interval=case["run"]["output_interval"])
 
 
 # -- the prepared bed --------------------------------------------------------

@@ -46,6 +46,8 @@ from threadpoolctl import ThreadpoolController
 
 from hybrid import case as casefile
 from hybrid.forces.disturbance import SourceSet
+from hybrid.forces.drag import terminal_resistance as drag_terminal_resistance
+from hybrid.forces.update_clock import hold_stability_limit
 from hybrid.forces.solid_fraction import local_solid_fraction
 from hybrid.scene import force_model, material, release
 
@@ -58,14 +60,8 @@ _BLAS = ThreadpoolController()
 LAGGED_RHO_LIMIT = 1.0
 #: I + W is positive definite iff its smallest eigenvalue is above this.
 POSITIVE_DEFINITE_LIMIT = 0.0
-#: The hold has a bound only for modes of I + W with lambda below 1/2 (there g < -1).
-HOLD_LAMBDA_LIMIT = 0.5
 #: The trapezoidal drag factor (1 - h)/(1 + h) changes sign at h = c dt / (2 m*) = 1.
 DRAG_OSCILLATION_LIMIT = 1.0
-#: Bracket of the terminal relative velocity search (m/s) and its bisection steps
-#: (geometric: 2^-60 of 11 decades, far below any tolerance that matters here).
-TERMINAL_BRACKET = (1e-9, 1e2)
-TERMINAL_BISECTIONS = 60
 
 SEVERITIES = ("warn", "refuse")
 
@@ -134,17 +130,6 @@ def spectrum(pos, diameter, wall_y: float, zones: str, kernel: str) -> Spectrum:
         return Spectrum(np.linalg.eigvalsh(0.5 * (w + w.T)))
 
 
-def hold_limit(lambda_min: float, tau: float) -> float:
-    """Longest stable hold D_max (s) of the self-consistent u: -tau ln(1 - 2 lambda_min) for
-    0 < lambda_min(I + W) < 1/2 and the shortest drag relaxation time tau (s); 0 if
-    lambda_min <= 0 (no hold is stable); inf if lambda_min >= 1/2 (every hold is)."""
-    if lambda_min <= POSITIVE_DEFINITE_LIMIT:
-        return 0.0
-    if lambda_min >= HOLD_LAMBDA_LIMIT:
-        return math.inf
-    return -tau * math.log1p(-2.0 * lambda_min)
-
-
 def hold_amplification(lam: float, interval: float, tau: float) -> float:
     """A = g + (1 - g) exp(-D/tau), g = 1 - 1/lambda: what one held interval D (s) does to a
     mode of I + W with eigenvalue lambda and relaxation time tau (s) (-)."""
@@ -163,22 +148,10 @@ def terminal_resistance(case, model: int | None, phi: np.ndarray) -> np.ndarray:
     (drag = net weight at its solid fraction phi (-)), drag weight included."""
     fm = force_model(case, model)
     g, f = case["grains"], case["fluid"]
-    n = len(phi)
-    d = np.full(n, g["diameter"])
-    rho_f, mu = f["density"], f["viscosity"]
-    weight = (g["density"] - rho_f) * math.pi / 6.0 * d ** 3 * case["scene"]["gravity"]
-    c = np.empty(n)
-    rest = np.zeros((n, 2))
-    lo, hi = np.full(n, TERMINAL_BRACKET[0]), np.full(n, TERMINAL_BRACKET[1])
-    for _ in range(TERMINAL_BISECTIONS if fm.drag.name == "hydrodynamic" else 0):
-        w = np.sqrt(lo * hi)
-        vel = np.column_stack([np.zeros(n), -w])
-        fm.drag.resistance(vel, rest, phi, d, rho_f, mu, c)
-        heavy = fm.drag_weight * c * w < weight
-        lo, hi = np.where(heavy, w, lo), np.where(heavy, hi, w)
-    vel = np.column_stack([np.zeros(n), -np.sqrt(lo * hi)])
-    fm.drag.resistance(vel, rest, phi, d, rho_f, mu, c)
-    return fm.drag_weight * c
+    d = np.full(len(phi), g["diameter"])
+    weight = (g["density"] - f["density"]) * math.pi / 6.0 * d ** 3 * case["scene"]["gravity"]
+    return drag_terminal_resistance(fm.drag, phi, d, weight, f["density"], f["viscosity"],
+                                    fm.drag_weight)
 
 
 def effective_mass(case, model: int | None, phi: np.ndarray) -> np.ndarray:
@@ -275,7 +248,7 @@ def predict(case, bed_pos: np.ndarray, model: int | None = None,
     if disturbed:
         spec = spectrum(pos, d, 0.0, ds["zones"], ds["kernel"])
         rho, lam = spec.spectral_radius, spec.lambda_min
-        hold = hold_limit(lam, float(tau_i.min()))
+        hold = hold_stability_limit(float(tau_i.min()), lam)
         if other_kernel:
             other = "oseen" if ds["kernel"] == "rpy" else "rpy"
             lam_other = spectrum(pos, d, 0.0, ds["zones"], other).lambda_min

@@ -34,8 +34,9 @@ from dem import Grains, Simulation
 from hybrid import case as casefile
 from hybrid.scene import lattice_bed, material
 from dem.timestep import RAYLEIGH_FRACTION
+from hybrid.forces.update_clock import hold_stability_limit
 from hybrid.stability import (DRAG_OSCILLATION_LIMIT, LAGGED_RHO_LIMIT, POSITIVE_DEFINITE_LIMIT, effective_mass,
-                              hertz_verlet_limit, hold_limit, rayleigh_time, spectrum,
+                              hertz_verlet_limit, rayleigh_time, spectrum,
                               terminal_resistance, trapezoid_factor)
 from hybrid.forces.solid_fraction import local_solid_fraction
 
@@ -242,7 +243,7 @@ def _predictors(case, model, pos) -> dict:
            "phi_median": float(np.median(phi))}
     for kernel in KERNELS:
         spec = spectrum(pos, d, 0.0, case["disturbance"]["zones"], kernel)
-        hold = hold_limit(spec.lambda_min, float(tau.min()))
+        hold = hold_stability_limit(float(tau.min()), spec.lambda_min)
         out[kernel] = {"spectral_radius": spec.spectral_radius, "lambda_min": spec.lambda_min,
                        "hold_max": None if math.isinf(hold) else hold}
     return out

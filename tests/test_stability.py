@@ -13,7 +13,8 @@ import pytest
 from hybrid import case as casefile
 from hybrid.cli import main
 from hybrid.scene import lattice_bed
-from hybrid.stability import (hold_amplification, hold_limit, predict, preflight, spectrum,
+from hybrid.forces.update_clock import hold_stability_limit
+from hybrid.stability import (hold_amplification, predict, preflight, spectrum,
                               trapezoid_factor)
 from hybrid.stability_map import FLUNG_FACTOR, contact_map, drag_map, map_case, measure_cell
 
@@ -53,14 +54,14 @@ def test_hold_limit_is_the_root_of_the_hold_amplification():
     (lambda 0.148: D_max = 0.351 tau, the docs' number); no bound at lambda >= 1/2, none stable
     at lambda <= 0."""
     tau = 1e-3
-    d_max = hold_limit(0.148, tau)
+    d_max = hold_stability_limit(tau, 0.148)
     g = 1 - 1 / 0.148                                   # -5.76
     assert d_max == pytest.approx(tau * math.log((abs(g) + 1) / (abs(g) - 1)), rel=1e-12)
     assert d_max == pytest.approx(0.351 * tau, abs=1e-3 * tau)
     assert hold_amplification(0.148, d_max, tau) == pytest.approx(-1.0, abs=1e-12)
     assert abs(hold_amplification(0.148, 0.9 * d_max, tau)) < 1
     assert abs(hold_amplification(0.148, 1.1 * d_max, tau)) > 1
-    assert math.isinf(hold_limit(0.5, tau)) and hold_limit(-0.1, tau) == 0.0
+    assert math.isinf(hold_stability_limit(tau, 0.5)) and hold_stability_limit(tau, -0.1) == 0.0
 
 
 def lattice_case(spacing, solve, kernel, interval, t_end, model=6, drag_weight=1.0):

@@ -220,7 +220,7 @@ def settle_pair(offsets, kind):
     no added mass, self-consistent Stokeslets, through a real dem.Simulation."""
     pos = np.array([0.0, 7.5 * D]) + np.asarray(offsets) * D
     g = Grains.create(pos, 0.5 * D, RHO)
-    dist = StokesletDisturbance(kernel=kind, solve="self-consistent", zones="i", interval=0.0,
+    dist = StokesletDisturbance(kernel=kind, solve="self-consistent", zones="i", clock="fixed", interval=0.0,
                                 wall_y=0.0, tolerance=1e-12)
     ff = FluidForces(ForceModel(StokesDrag(), AddedMass("none"), dist), RHO_F, MU_PAIR)
     # no contacts here: a soft material allows dt = tau/5 (the resistance is implicit)

@@ -36,10 +36,35 @@ from dataclasses import dataclass, field
 
 import numpy as np
 from numba import njit, prange
+from scipy.linalg import lu_factor, lu_solve
 from scipy.sparse.linalg import LinearOperator, gmres
+from threadpoolctl import ThreadpoolController
+
+from hybrid.forces.update_clock import UpdateClock
 
 KERNELS = ("oseen", "rpy")
 SOLVES = ("lagged", "self-consistent")
+OPERATORS = ("auto", "dense", "matrix-free")
+#: "auto" assembles W densely up to this many grains: (2N)^2 doubles = 130 MB at 2000
+DENSE_MAX_GRAINS = 2000
+#: the self-consistent solve's share of the hold budget: residual = SOLVE_SHARE x hold tolerance
+SOLVE_SHARE = 3e-4
+#: relative residual of the solve with the fixed clock (no budget to follow)
+FIXED_CLOCK_TOLERANCE = 1e-5
+#: GMRES restart length (Krylov vectors kept)
+GMRES_RESTART = 60
+#: the dense solve is preconditioned by the LU factors of an earlier I + W; they are
+#: renewed when a solve needed more products than this (the grains have moved on)
+REFACTOR_PRODUCTS = 6
+#: smallest eigenvalue of I + W (RPY) on the paper's packed, released bed (docs/stokeslet.md):
+#: the assumption of the matrix-free operator, which has no factors to estimate it from
+PACKED_BED_MIN_EIGENVALUE = 0.148
+#: inverse-iteration steps for the smallest eigenvalue of I + W
+INVERSE_ITERATIONS = 30
+#: BLAS runs single-threaded inside an update: its own spinning threads would fight
+#: numba's for the same cores (a 900 x 900 product: 0.3 ms on one thread, 15 ms on two
+#: under load on the 2-core machine)
+_BLAS = ThreadpoolController()
 #: Table 6, as (mirror_above, real_above) heights above the wall in grain diameters.
 #: Table 6's y is h - 10 d: e.g. setting i has Zone I y > 0 (h > 10d, real + mirror),
 #: Zone II 0 >= y > -5 (5d < h <= 10d, real only), Zone III (h <= 5d, none).
@@ -56,12 +81,36 @@ class DisturbanceDiverged(RuntimeError):
     """The Stokeslet disturbance grew without bound or its solve failed."""
 
 
+@njit(cache=True, fastmath=True, inline="always")
+def _pair_coefficients(dx, dy, d, use_rpy):
+    """K = a I + b r r^T (r = (dx, dy), m) of a source of diameter d (m), as (a, b) with b in 1/m^2.
+
+    Branch-free (selects only), so that the loops calling it vectorise; a source at
+    the receiver itself (r = 0) gives (0, 0).
+    """
+    r2 = dx * dx + dy * dy
+    live = r2 > 0.0
+    r2 = r2 if live else 1.0
+    inv_r = 1.0 / math.sqrt(r2)
+    f = 0.375 * d * inv_r                       # Oseen, eq. 14: a = b r^2 = 3d/(8r)
+    r = r2 * inv_r
+    dd = d * d * inv_r * inv_r
+    near = r < d
+    a_rpy = (1.0 - 0.5625 * r / d) if near else f * (1.0 + dd / 6.0)
+    b_rpy = (0.1875 * r / d) if near else f * (1.0 - 0.5 * dd)
+    a = f + use_rpy * (a_rpy - f)
+    b = f + use_rpy * (b_rpy - f)
+    a = a if live else 0.0
+    b = b * inv_r * inv_r if live else 0.0
+    return a, b
+
+
 @njit(parallel=True, fastmath=True, cache=True)
 def stokeslet_sum(recv_pos, src_pos, src_strength, src_d, rpy, out):
     """out_i = sum_s K(x_i - x_s) q_s (m/s); a source at the receiver's own position is skipped (j != i).
 
-    Branch-free inner loop over contiguous coordinate arrays (selects, no
-    ifs), so that it vectorises: ~0.7e9 pair terms per second on 2 cores.
+    Branch-free inner loop over contiguous coordinate arrays, so that it
+    vectorises: ~0.7e9 pair terms per second on 2 cores.
     """
     use_rpy = 1.0 if rpy else 0.0
     sx = src_pos[:, 0].copy()
@@ -76,37 +125,64 @@ def stokeslet_sum(recv_pos, src_pos, src_strength, src_d, rpy, out):
         for s in range(sx.shape[0]):
             dx = xi - sx[s]
             dy = yi - sy[s]
-            r2 = dx * dx + dy * dy
-            live = r2 > 0.0
-            r2 = r2 if live else 1.0
-            inv_r = 1.0 / math.sqrt(r2)
-            d = src_d[s]
-            f = 0.375 * d * inv_r                       # Oseen: a = b = 3d/(8r)
-            r = r2 * inv_r
-            dd = d * d * inv_r * inv_r
-            near = r < d
-            a_rpy = (1.0 - 0.5625 * r / d) if near else f * (1.0 + dd / 6.0)
-            b_rpy = (0.1875 * r / d) if near else f * (1.0 - 0.5 * dd)
-            a = f + use_rpy * (a_rpy - f)
-            b = f + use_rpy * (b_rpy - f)
-            a = a if live else 0.0
-            b = b if live else 0.0
+            a, b = _pair_coefficients(dx, dy, src_d[s], use_rpy)
             qx = qxs[s]
             qy = qys[s]
-            proj = b * (dx * qx + dy * qy) * inv_r * inv_r
+            proj = b * (dx * qx + dy * qy)
             ux += a * qx + proj * dx
             uy += a * qy + proj * dy
         out[i, 0] = ux
         out[i, 1] = uy
 
 
+@njit(parallel=True, fastmath=True, cache=True)
+def stokeslet_matrix(recv_pos, src_pos, src_d, src_grain, src_sign, rpy, out):
+    """The dense W (2N x 2N): out[2i+k, 2j+l] = sum over the sources s of grain j of
+    src_sign[s] K_kl(x_i - x_s), so that u = W q for grain strengths q (N,2) flattened."""
+    use_rpy = 1.0 if rpy else 0.0
+    for i in prange(recv_pos.shape[0]):
+        row_x = out[2 * i]
+        row_y = out[2 * i + 1]
+        row_x[:] = 0.0
+        row_y[:] = 0.0
+        xi = recv_pos[i, 0]
+        yi = recv_pos[i, 1]
+        for s in range(src_pos.shape[0]):
+            dx = xi - src_pos[s, 0]
+            dy = yi - src_pos[s, 1]
+            a, b = _pair_coefficients(dx, dy, src_d[s], use_rpy)
+            a *= src_sign[s]
+            b *= src_sign[s]
+            j = 2 * src_grain[s]
+            row_x[j] += a + b * dx * dx
+            row_x[j + 1] += b * dx * dy
+            row_y[j] += b * dx * dy
+            row_y[j + 1] += a + b * dy * dy
+
+
+def smallest_eigenvalue(factors, seed: int = 0) -> float:
+    """Smallest-magnitude eigenvalue of A (-) from its LU factors, by inverse iteration
+    (A is I + W: its spectrum lies in the right half-plane for the RPY kernel)."""
+    x = np.random.default_rng(seed).standard_normal(factors[0].shape[0])
+    x /= np.linalg.norm(x)
+    lam = 1.0
+    for _ in range(INVERSE_ITERATIONS):
+        y = lu_solve(factors, x, check_finite=False)
+        lam = float(x @ x / (x @ y)) if x @ y != 0 else 0.0
+        x = y / np.linalg.norm(y)
+    return lam
+
+
 class SourceSet:
     """The real and mirror sources of one configuration; applies W to strengths.
 
-    pos (N,2) m, diameter (N,) m of the receiving (= mobile) grains.
+    pos (N,2) m, diameter (N,) m of the receiving (= mobile) grains.  With
+    ``dense`` W is assembled once as a 2N x 2N matrix and every product is a
+    BLAS matrix-vector product; otherwise each product re-evaluates the kernel
+    over all pairs (no O(N^2) memory).
     """
 
-    def __init__(self, pos, diameter, wall_y, zones, rpy):
+    def __init__(self, pos, diameter, wall_y, zones, rpy, dense: bool = False):
         mirror_above, real_above = ZONE_SETTINGS[zones]
         h = (pos[:, 1] - wall_y) / diameter
         self.real = np.flatnonzero(h > real_above)
@@ -119,12 +195,20 @@ class SourceSet:
         self.rpy = rpy
         self.matvecs = 0
         self._out = np.empty_like(pos)
+        self.matrix = None
+        if dense:
+            grain = np.concatenate([self.real, self.mirror]).astype(np.int64)
+            sign = np.concatenate([np.ones(len(self.real)), -np.ones(len(self.mirror))])
+            self.matrix = np.empty((pos.size, pos.size))
+            stokeslet_matrix(pos, self.src_pos, self.src_d, grain, sign, rpy, self.matrix)
 
     def apply(self, strength: np.ndarray) -> np.ndarray:
         """W q: disturbance (N,2) m/s at every grain for strengths q = v - u (N,2) m/s."""
         self.matvecs += 1
         if len(self.src_d) == 0:
             return np.zeros_like(self.pos)
+        if self.matrix is not None:
+            return (self.matrix @ strength.ravel()).reshape(self.pos.shape)
         q = np.concatenate([strength[self.real], -strength[self.mirror]])
         stokeslet_sum(self.pos, self.src_pos, q, self.src_d, self.rpy, self._out)
         return self._out.copy()
@@ -145,75 +229,134 @@ class SourceSet:
 
 @dataclass
 class StokesletDisturbance:
-    """Stokeslet superposition with mirror particles and zones.
+    """Stokeslet superposition with mirror particles and zones: a fluid-velocity source.
 
     kernel: "oseen" (eq. 14) or "rpy"; solve: "lagged" (paper) or
-    "self-consistent"; zones: Table 6 setting "i".."v"; interval: seconds of
-    simulated time between updates (u is held in between); wall_y: height of
-    the mirror plane (m); tolerance: relative residual of the self-consistent
-    solve; divergence_factor: the lagged update is declared diverged when
-    max |u| > divergence_factor * max |v| + 1 mm/s, or when its change
-    between updates has more than doubled two updates running (and
-    exceeds 1 mm/s): grains pinned to a runaway u would hide the first test.
+    "self-consistent"; zones: Table 6 setting "i".."v"; wall_y: height of the
+    mirror plane (m).  clock: when u is updated (it is held in between), an
+    :class:`UpdateClock` ("fixed": every ``interval`` s; "adaptive": from the
+    hold error, aiming at ``hold_tolerance``).  tolerance: relative residual of
+    the self-consistent solve, 0 to follow the error budget (SOLVE_SHARE x the
+    hold tolerance, or FIXED_CLOCK_TOLERANCE with the fixed clock).
+    speed_floor (m/s): see :class:`UpdateClock`.  operator:
+    "dense" (W assembled once per update, BLAS products: fast for N up to a few
+    thousand), "matrix-free" (the kernel re-evaluated in every product), or
+    "auto" (dense up to DENSE_MAX_GRAINS grains).  divergence_factor: the
+    lagged update is declared diverged when max |u| > divergence_factor *
+    max |v| + 1 mm/s, or when its change between updates has more than doubled
+    two updates running (and exceeds 1 mm/s): grains pinned to a runaway u
+    would hide the first test.
     """
     kernel: str = "rpy"
     solve: str = "self-consistent"
     zones: str = "i"
-    interval: float = 2.5e-4
     wall_y: float = 0.0
-    tolerance: float = 1e-5
+    clock: str = "adaptive"
+    interval: float = 2.5e-4
+    hold_tolerance: float = 0.03
+    tolerance: float = 0.0
+    operator: str = "auto"
+    speed_floor: float = 5e-3
     max_iterations: int = 300
     divergence_factor: float = 10.0
+    schedule: UpdateClock = field(init=False, repr=False)
     _older: np.ndarray | None = field(default=None, init=False, repr=False)
+    _factors: tuple | None = field(default=None, init=False, repr=False)
+    _refactor: bool = field(default=True, init=False, repr=False)
     _last_change: float = field(default=0.0, init=False, repr=False)
     _growths: int = field(default=0, init=False, repr=False)
     updates: int = field(default=0, init=False)
-    #: per update, |u_new - u_held| / |u_new|: the error of holding u for one interval
-    staleness: list = field(default_factory=list, init=False)
     matvecs: int = field(default=0, init=False)
     seconds: float = field(default=0.0, init=False)
+    #: relative residual of every self-consistent solve
+    residuals: list = field(default_factory=list, init=False, repr=False)
+    factorisations: int = field(default=0, init=False)
+    #: smallest eigenvalue of I + W at the last factorisation (or, matrix-free, that of the
+    #: packed paper bed): sets the stability limit of holding u (hold_stability_limit)
+    min_eigenvalue: float = field(default=PACKED_BED_MIN_EIGENVALUE, init=False)
+
+    def __post_init__(self):
+        for name, value, options in (("kernel", self.kernel, KERNELS), ("solve", self.solve, SOLVES),
+                                     ("zones", self.zones, tuple(ZONE_SETTINGS)),
+                                     ("operator", self.operator, OPERATORS)):
+            if value not in options:
+                raise ValueError(f"Stokeslet disturbance: {name} = {value!r} is not one of "
+                                 f"{', '.join(map(repr, options))}")
+        if not 0 <= self.tolerance < 1:
+            raise ValueError(f"Stokeslet disturbance: tolerance = {self.tolerance} must be in [0, 1)")
+        self.schedule = UpdateClock(self.clock, self.interval, self.hold_tolerance, self.speed_floor)
+
+    @property
+    def solve_tolerance(self) -> float:
+        """Relative residual the self-consistent solve is converged to (-)."""
+        if self.tolerance > 0:
+            return self.tolerance
+        return SOLVE_SHARE * self.hold_tolerance if self.schedule.adaptive else FIXED_CLOCK_TOLERANCE
 
     def fluid_velocity(self, pos, vel, diameter, u_prev, resistance=None, impulse=None):
-        """New disturbance u (N,2) m/s at the grains from their state and the previous u.
+        """New disturbance u (N,2) m/s at the grains from their state and the held u_prev.
 
-        (``resistance`` and ``impulse``, the grains' drag coefficients and the
-        drag impulse since the last call, are part of the fluid-velocity-source
+        (``resistance`` and ``impulse``, the grains' drag coefficients and the drag
+        impulse since the last call, are part of the fluid-velocity-source
         interface; the superposition does not need them.)
         """
         t0 = time.perf_counter()
-        sources = SourceSet(pos, diameter, self.wall_y, self.zones, self.kernel == "rpy")
-        if self.solve == "lagged":
-            u = sources.apply(vel - u_prev)                           # eq. 13, literally
-            limit = self.divergence_factor * float(np.abs(vel).max(initial=0.0)) + 1e-3
-            change = float(np.abs(u - u_prev).max(initial=0.0))
-            self._growths = self._growths + 1 if change > 2.0 * self._last_change > 0.0 else 0
-            self._last_change = change
-            if (not np.all(np.isfinite(u)) or np.abs(u).max(initial=0.0) > limit
-                    or (self._growths >= 2 and change > 1e-3)):
-                rho = sources.spectral_radius()
-                raise DisturbanceDiverged(
-                    f"the paper's lagged Stokeslet update u <- W (v - u) diverged at update "
-                    f"{self.updates}: max |u| = "
-                    f"{np.abs(u).max():.3g} m/s against max |v| = {np.abs(vel).max():.3g} m/s. "
-                    f"Its error is multiplied by -W every update and the spectral radius of W "
-                    f"here is about {rho:.1f} (> 1). Use [disturbance] solve = "
-                    f"\"self-consistent\" with kernel = \"rpy\" instead.")
-        else:
-            # warm start: linear extrapolation of the last two solutions
-            fresh = self._older is None or self._older.shape != u_prev.shape
-            guess = u_prev if fresh else 2.0 * u_prev - self._older
-            u = self._solve(sources, pos, vel, guess)
-            self._older = u_prev
-            norm = float(np.linalg.norm(u))
-            if norm > 0.0 and np.any(u_prev):
-                self.staleness.append(float(np.linalg.norm(u - u_prev)) / norm)
-        self.updates += 1
+        fresh = self._older is None or self._older.shape != u_prev.shape
+        dense = self.operator == "dense" or (self.operator == "auto" and len(pos) <= DENSE_MAX_GRAINS)
+        with _BLAS.limit(limits=1, user_api="blas"):
+            sources = SourceSet(pos, diameter, self.wall_y, self.zones, self.kernel == "rpy", dense)
+            if self.solve == "lagged":
+                u = sources.apply(vel - u_prev)                           # eq. 13, literally
+                self._check_lagged(sources, u, u_prev, vel)
+            else:
+                # warm start: linear extrapolation of the last two solutions
+                guess = u_prev if fresh else 2.0 * u_prev - self._older
+                u = self._solve(sources, pos, vel, guess)
+        self._older = u_prev
         self.matvecs += sources.matvecs
         self.seconds += time.perf_counter() - t0
+        self.updates += 1
         return u
 
+    def mark(self) -> dict:
+        """The solver state that a redo of the next interval must start from."""
+        return {"older": None if self._older is None else self._older.copy(),
+                "last_change": self._last_change, "growths": self._growths}
+
+    def restore(self, mark: dict) -> None:
+        self._older, self._last_change, self._growths = mark["older"], mark["last_change"], mark["growths"]
+
+    def report(self) -> dict:
+        """Cost and error budget of this source for summary.json."""
+        res = np.asarray(self.residuals)
+        out = {"source": self.describe(), "updates": self.updates, "matvecs": self.matvecs,
+               "factorisations": self.factorisations,
+               "seconds": self.seconds, "solve_tolerance": self.solve_tolerance if self.solve != "lagged" else None,
+               "solve_residual_max": float(res.max()) if len(res) else None,
+               "solve_residual_median": float(np.median(res)) if len(res) else None}
+        out.update(self.schedule.report())
+        return out
+
     def describe(self) -> str:
-        return f"stokeslet({self.solve}, {self.kernel}, zones {self.zones})"
+        clock = (f"adaptive clock, hold tolerance {self.hold_tolerance:g}" if self.schedule.adaptive
+                 else f"fixed clock {self.interval:g} s")
+        return f"stokeslet({self.solve}, {self.kernel}, zones {self.zones}, {clock})"
+
+    def _check_lagged(self, sources, u, u_prev, vel) -> None:
+        limit = self.divergence_factor * float(np.abs(vel).max(initial=0.0)) + 1e-3
+        change = float(np.abs(u - u_prev).max(initial=0.0))
+        self._growths = self._growths + 1 if change > 2.0 * self._last_change > 0.0 else 0
+        self._last_change = change
+        if (not np.all(np.isfinite(u)) or np.abs(u).max(initial=0.0) > limit
+                or (self._growths >= 2 and change > 1e-3)):
+            rho = sources.spectral_radius()
+            raise DisturbanceDiverged(
+                f"the paper's lagged Stokeslet update u <- W (v - u) diverged at update "
+                f"{self.updates}: max |u| = "
+                f"{np.abs(u).max():.3g} m/s against max |v| = {np.abs(vel).max():.3g} m/s. "
+                f"Its error is multiplied by -W every update and the spectral radius of W "
+                f"here is about {rho:.1f} (> 1). Use [disturbance] solve = "
+                f"\"self-consistent\" with kernel = \"rpy\" instead.")
 
     def _solve(self, sources, pos, vel, guess):
         n2 = pos.size
@@ -227,13 +370,32 @@ class StokesletDisturbance:
             return (x + sources.apply(x)).ravel()
 
         op = LinearOperator((n2, n2), matvec=matvec, dtype=np.float64)
-        u, info = gmres(op, rhs, x0=guess.ravel(), rtol=self.tolerance, atol=0.0,
-                        restart=60, maxiter=max(1, self.max_iterations // 60))
+        before = sources.matvecs
+        u, info = gmres(op, rhs, x0=guess.ravel(), rtol=self.solve_tolerance, atol=0.0,
+                        restart=GMRES_RESTART, maxiter=max(1, self.max_iterations // GMRES_RESTART),
+                        M=self._preconditioner(sources))
+        self._refactor = sources.matvecs - before > REFACTOR_PRODUCTS
+        res = float(np.linalg.norm(matvec(u) - rhs) / np.linalg.norm(rhs))
         if info != 0 or not np.all(np.isfinite(u)):
-            res = np.linalg.norm(matvec(u) - rhs) / np.linalg.norm(rhs)
             raise DisturbanceDiverged(
                 f"the self-consistent Stokeslet solve (I + W) u = W v did not converge "
                 f"(relative residual {res:.2g} after {sources.matvecs} products, kernel "
                 f"{self.kernel!r}); with kernel \"oseen\" I + W can be indefinite at contact: "
                 f"use kernel = \"rpy\"")
+        self.residuals.append(res)
         return u.reshape(shape)
+
+    def _preconditioner(self, sources):
+        """(I + W_earlier)^-1 from LU factors renewed when they stopped paying; None matrix-free."""
+        w = sources.matrix
+        if w is None:
+            return None
+        if self._refactor or self._factors is None or self._factors[0].shape != w.shape:
+            a = w.copy()
+            a[np.diag_indices_from(a)] += 1.0
+            self._factors = lu_factor(a, overwrite_a=True, check_finite=False)
+            self.factorisations += 1
+            self.min_eigenvalue = smallest_eigenvalue(self._factors)
+        factors = self._factors
+        return LinearOperator(w.shape, matvec=lambda x: lu_solve(factors, x, check_finite=False),
+                              dtype=np.float64)

@@ -95,3 +95,27 @@ class StokesDrag:
 
     def force(self, vel, fluid_vel, phi, diameter, rho_f, mu):
         return -(3.0 * math.pi * mu * diameter)[:, None] * (vel - fluid_vel)
+
+
+#: Bracket of the terminal relative velocity search (m/s) and its bisection steps
+#: (geometric: 2^-60 of 11 decades, far below any tolerance that matters here).
+TERMINAL_BRACKET = (1e-9, 1e2)
+TERMINAL_BISECTIONS = 60
+
+
+def terminal_resistance(drag, phi, diameter, weight, rho_f, mu, drag_weight=1.0) -> np.ndarray:
+    """Resistance c (kg/s) of each grain at its hindered terminal relative velocity w, where
+    drag_weight c w = weight (N, the buoyant weight), for a drag law ``drag`` at solid
+    fraction phi (-); diameter (m), rho_f (kg/m^3), mu (Pa s).  Bisection in log w."""
+    n = len(phi)
+    c = np.empty(n)
+    rest = np.zeros((n, 2))
+    lo, hi = np.full(n, TERMINAL_BRACKET[0]), np.full(n, TERMINAL_BRACKET[1])
+    for _ in range(TERMINAL_BISECTIONS if drag.name == "hydrodynamic" else 0):
+        w = np.sqrt(lo * hi)
+        drag.resistance(np.column_stack([np.zeros(n), -w]), rest, phi, diameter, rho_f, mu, c)
+        heavy = drag_weight * c * w < weight
+        lo, hi = np.where(heavy, w, lo), np.where(heavy, hi, w)
+    drag.resistance(np.column_stack([np.zeros(n), -np.sqrt(lo * hi)]), rest, phi, diameter,
+                    rho_f, mu, c)
+    return drag_weight * c

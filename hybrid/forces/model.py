@@ -9,6 +9,7 @@ buoyancy -m_f g (eqs. 5, 12, 15, 17 with g the gravity vector).
 """
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -16,8 +17,13 @@ import numpy as np
 from dem.coupling import Coupling
 from hybrid.forces.added_mass import AddedMass
 from hybrid.forces.disturbance import StokesletDisturbance
-from hybrid.forces.drag import HydrodynamicDrag, StokesDrag
+from hybrid.forces.drag import HydrodynamicDrag, StokesDrag, terminal_resistance
 from hybrid.forces.solid_fraction import local_solid_fraction
+from hybrid.forces.update_clock import HoldRejected, hold_stability_limit
+
+#: the shortest disturbance interval, in coupling intervals: a redo must start after the
+#: state it returns to, which is marked one coupling interval after an accepted update
+MIN_INTERVAL_CHUNKS = 2
 
 #: Paper Table 2: (drag law, added-mass law, Stokeslet disturbance).
 PRESETS = {
@@ -65,15 +71,22 @@ class FluidForces:
     """
 
     def __init__(self, model: ForceModel, fluid_density: float, viscosity: float,
-                 solid_fraction_interval: float = 2e-4):
+                 solid_fraction_interval: float = 2e-4, sample_interval: float = math.inf):
         self.model = model
         self.rho_f = float(fluid_density)
         self.mu = float(viscosity)
         self.solid_fraction_interval = float(solid_fraction_interval)
+        #: disturbance updates fall on every multiple of this (s): the driver's output
+        #: times, so that a rejected interval is redone without undoing an output
+        self.sample_interval = float(sample_interval)
         self._next_disturbance = 0.0
+        self._last_disturbance = 0.0
         self._next_phi = 0.0
         self._sel = None
         self.state: FluidState | None = None
+        #: True after an accepted disturbance update: the driver should mark the state
+        self.mark_due = False
+        self._hold_limit, self._hold_limit_key = math.inf, None
 
     def _selection(self, grains):
         """The mobile rows: a slice when they lead the arrays (the usual layout), else indices."""
@@ -104,9 +117,7 @@ class FluidForces:
             self._next_phi = sim.time + self.solid_fraction_interval
         dist = model.disturbance
         if dist is not None and sim.time >= self._next_disturbance - half:
-            st.fluid_velocity = dist.fluid_velocity(pos, vel, d, st.fluid_velocity,
-                                                    self._c, sim.resistance_impulse[m])
-            self._next_disturbance = sim.time + dist.interval
+            self._update_disturbance(sim, dist, pos, vel, d, m)
         c = self._c
         model.drag.resistance(vel, st.fluid_velocity, st.solid_fraction, d, self.rho_f, self.mu, c)
         c *= model.drag_weight
@@ -115,6 +126,75 @@ class FluidForces:
         if model.added_mass.law != "none":
             coupling.added_mass[m] = model.added_mass.coefficient_of(st.solid_fraction) * self._fluid_mass
         coupling.force[m] = -self._fluid_mass[:, None] * sim.gravity[None, :]     # buoyancy
+
+    def _update_disturbance(self, sim, dist, pos, vel, d, m) -> None:
+        """A new u from the fluid-velocity source; raises HoldRejected when the clock
+        rejects the interval the old u was held for."""
+        st = self.state
+        clock = dist.schedule
+        clock.bound(sim.coupling_steps * sim.dt, MIN_INTERVAL_CHUNKS, self.sample_interval,
+                    self._hold_stability_limit(dist, sim, m))
+        first = dist.updates == 0
+        u = dist.fluid_velocity(pos, vel, d, st.fluid_velocity, self._c, sim.resistance_impulse[m])
+        if not first and not clock.judge(clock.hold_error(u, st.fluid_velocity),
+                                         sim.time - self._last_disturbance):
+            raise HoldRejected(f"hold error over {clock.hold_tolerance:g} at t = {sim.time:.5f} s")
+        st.fluid_velocity = u
+        self._last_disturbance = sim.time
+        self._plan_next(sim.dt)
+        self.mark_due = clock.adaptive
+
+    def _hold_stability_limit(self, dist, sim, m) -> float:
+        """The hold's stability limit (s), hold_stability_limit for the source's smallest
+        eigenvalue of I + W and the shortest drag relaxation time m*/c of a grain, c at its
+        hindered terminal velocity (the stiffest the drag gets once a mode grows; the
+        current c can be far smaller while grains and fluid move together).  Renewed when
+        the source renews its eigenvalue estimate."""
+        lam = getattr(dist, "min_eigenvalue", None)
+        if lam is None:
+            return math.inf
+        key = getattr(dist, "factorisations", 0)
+        if self._hold_limit_key != key:
+            phi = self.state.solid_fraction
+            model = self.model
+            weight = (sim.grains.mass[m] - self._fluid_mass) * float(np.linalg.norm(sim.gravity))
+            c = terminal_resistance(model.drag, phi, self._d, weight, self.rho_f, self.mu,
+                                    model.drag_weight)
+            mass = sim.grains.mass[m] + (model.added_mass.coefficient_of(phi) * self._fluid_mass
+                                         if model.added_mass.law != "none" else 0.0)
+            self._hold_limit = hold_stability_limit(float(np.min(mass / c)), lam)
+            self._hold_limit_key = key
+        return self._hold_limit
+
+    def _plan_next(self, dt: float) -> None:
+        """The next update: one clock interval on; an adaptive one not past the next sample time."""
+        clock = self.model.disturbance.schedule
+        nxt = self._last_disturbance + clock.current
+        if clock.adaptive and math.isfinite(self.sample_interval):
+            boundary = (math.floor(self._last_disturbance / self.sample_interval + 0.5 * dt / self.sample_interval)
+                        + 1) * self.sample_interval
+            nxt = min(nxt, boundary)
+        self._next_disturbance = nxt
+
+    def mark(self) -> dict:
+        """The state to redo a rejected interval from (see :class:`HoldRejected`)."""
+        st = self.state
+        return {"solid_fraction": st.solid_fraction.copy(), "fluid_velocity": st.fluid_velocity.copy(),
+                "c": self._c.copy(), "next_phi": self._next_phi,
+                "last_disturbance": self._last_disturbance,
+                "source": self.model.disturbance.mark()}
+
+    def restore(self, mark: dict, dt: float) -> None:
+        """Back to ``mark``, with the next update planned from the clock's shorter interval."""
+        st = self.state
+        st.solid_fraction = mark["solid_fraction"].copy()
+        st.fluid_velocity = mark["fluid_velocity"].copy()
+        np.copyto(self._c, mark["c"])
+        self._next_phi = mark["next_phi"]
+        self._last_disturbance = mark["last_disturbance"]
+        self.model.disturbance.restore(mark["source"])
+        self._plan_next(dt)
+        self.mark_due = False
 
     def drag_force(self, sim) -> np.ndarray:
         """Drag force (n,2) in N on the mobile grains at the last refresh."""

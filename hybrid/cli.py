@@ -1,4 +1,4 @@
-"""Command line: ``hybrid run``, ``compare``, ``study``, ``stability``, ``export``, ``render``, ``prepare``, ``models``."""
+"""Command line: ``hybrid run``, ``compare``, ``study``, ``pareto``, ``stability``, ``export``, ``render``, ``prepare``, ``models``."""
 from __future__ import annotations
 
 import argparse
@@ -140,6 +140,31 @@ def cmd_compare(args) -> int:
     return 0 if report["outcomes"]["reference"]["status"] in ("settled", "t_end") else 3
 
 
+def cmd_pareto(args) -> int:
+    from hybrid.pareto import GRID, QUICK_GRID, run_pareto
+    case = _load(args)
+    case_path = Path(args.case)
+    tag = "-pareto-quick" if args.quick else "-pareto"
+    out = Path(args.out) if args.out else Path("results") / f"{case_path.stem}{tag}"
+    print(f"speed-accuracy chart of {case_path}, seeds 1-{args.seeds}; results in {out}/",
+          file=sys.stderr)
+    say = (lambda msg: None) if args.quiet else (
+        lambda msg: print(f"[pareto] {msg}", file=sys.stderr, flush=True))
+    try:
+        report = run_pareto(case, case_path.parent, out, seeds=args.seeds,
+                            grid=QUICK_GRID if args.quick else GRID, case_name=case_path.stem,
+                            workers=args.workers, progress=say)
+    except KeyboardInterrupt:
+        print(f"\ninterrupted; the finished runs are kept in {out}/runs/: the same command "
+              f"continues from them", file=sys.stderr)
+        return 130
+    text = (out / "report.md").read_text()
+    print(text.split("## Configurations")[0].rstrip())
+    print(f"\nchart: {out}/pareto.png, pareto_quantities.png, pareto.csv, pareto.json, report.md "
+          f"({report['wall_seconds']:.0f} s)")
+    return 0
+
+
 def cmd_stability(args) -> int:
     from hybrid.scene import load_or_prepare_bed
     from hybrid.stability_map import measure_map, write_map
@@ -232,6 +257,15 @@ def build_parser() -> argparse.ArgumentParser:
     st.add_argument("--seed", type=int, help="seed of the bed preparation")
     st.add_argument("--quiet", action="store_true", help="no progress lines")
     st.set_defaults(func=cmd_study)
+    pa = sub.add_parser("pareto", help="speed-accuracy chart over configurations (cost against "
+                                       "error, Pareto front; docs/pareto.md)")
+    pa.add_argument("case", help="case file (TOML), e.g. cases/paper.toml")
+    pa.add_argument("--seeds", type=int, default=5, help="prepared beds, seeds 1..K (default 5)")
+    pa.add_argument("--out", help="chart folder (default results/<case>-pareto)")
+    pa.add_argument("--quick", action="store_true", help="a tiny grid, for trying the command")
+    pa.add_argument("--workers", type=int, help="worker processes (default: the machine's cores)")
+    pa.add_argument("--quiet", action="store_true", help="no progress lines")
+    pa.set_defaults(func=cmd_pareto)
     sb = sub.add_parser("stability", help="stability map: where each method fails, measured, "
                                           "beside the predicted boundary (docs/stability.md)")
     sb.add_argument("case", help="case file (TOML), e.g. cases/paper.toml")

@@ -1,0 +1,254 @@
+"""Figures and report.md of ``hybrid pareto``, drawn from the pareto.json dict alone.
+
+The dict describes itself (hybrid.pareto._assemble): "panels" {letter: reference},
+"quantities" (the last is the outcome error), "fluid" (the fluid-velocity key),
+"good_enough" (the "within" threshold), "points", "fronts", "cheapest_within".
+"""
+from __future__ import annotations
+
+from pathlib import Path
+
+#: Errors of exactly 0 are drawn at this value on the logarithmic error axes.
+ERROR_FLOOR = 1e-4
+#: Failed configurations are drawn at this error, above every real point.
+FAILED_Y = 3.0
+#: Keys of the outcome error (largest over T1, T2 and the radii) and of the fluid velocity.
+OUTCOME = "outcome"
+FLUID = "fluid_velocity"
+LABELS = {"T1": "T1", "T2": "T2", "radius_all": "radius, all grains",
+          "radius_90": "radius, 90 % of the grains", FLUID: "fluid velocity at the grains",
+          OUTCOME: "outcome (largest of T1, T2, both radii)"}
+#: Matplotlib colours: one per force model, grey for the resolved reference.
+COLOURS = {1: "tab:blue", 2: "tab:orange", 3: "tab:green", 4: "tab:red", 5: "tab:purple",
+           6: "tab:brown", None: "0.35"}
+
+
+def _quantities(report) -> list[str]:
+    """The single quantities (T1, T2, radii, fluid velocity), without the outcome error."""
+    return [q for q in report["quantities"] if q != OUTCOME]
+
+
+def _marker(pt) -> str:
+    return "s" if pt["tight"] else "^" if pt["fluid"] == "reference" else "o"
+
+
+def _panel(ax, report, panel, q, labels: str) -> None:
+    """One subplot: every configuration at (mean cost, mean error) with seed min-max bars;
+    the Pareto front; failed configurations at FAILED_Y. labels: "all" or "front"."""
+    pts = report["points"]
+    front = report["fronts"][panel][q]
+    for name, pt in pts.items():
+        c = pt["cost"]
+        if c["mean"] is None:
+            continue
+        xerr = [[c["mean"] - c["min"]], [c["max"] - c["mean"]]]
+        if pt["status"] == "failed":
+            ax.scatter([c["mean"]], [FAILED_Y], marker="x", s=60, color="crimson", zorder=4)
+            ax.annotate(f"{name} (failed)", (c["mean"], FAILED_Y), fontsize=6, color="crimson",
+                        textcoords="offset points", xytext=(4, -9), rotation=-20)
+            continue
+        e = pt["errors"].get(panel, {}).get(q)
+        if e is None or e["mean"] is None:
+            continue
+        y = max(e["mean"], ERROR_FLOOR)
+        yerr = [[y - max(e["min"], ERROR_FLOOR)], [max(e["max"], ERROR_FLOOR) - y]]
+        ax.errorbar([c["mean"]], [y], xerr=xerr, yerr=yerr, fmt=_marker(pt), ms=6,
+                    color=COLOURS.get(pt["model"] if pt["fluid"] != "reference" else None),
+                    mfc="white" if name not in front else None, capsize=2, lw=0.8, zorder=3)
+        if labels == "all" or name in front:
+            ax.annotate(name, (c["mean"], y), fontsize=6, textcoords="offset points",
+                        xytext=(4, 3))
+    xy = [(pts[n]["cost"]["mean"], max(pts[n]["errors"][panel][q]["mean"], ERROR_FLOOR))
+          for n in front]
+    if xy:
+        xs, ys = zip(*xy)
+        ax.step(xs, ys, where="post", color="k", lw=1.2, alpha=0.6, zorder=2,
+                label="Pareto front")
+    good = report["good_enough"]
+    ax.axhline(good, color="0.5", ls="--", lw=0.8, label=f"{good:.0%}")
+    ax.axhline(FAILED_Y / 1.6, color="crimson", lw=0.5, alpha=0.4)
+    ax.set_xscale("log")
+    ax.set_yscale("log")
+    ax.grid(True, which="both", alpha=0.25)
+
+
+def chart(report: dict, path: Path) -> Path:
+    """pareto.png: outcome error against cost, one panel per reference (a)-(c)."""
+    import matplotlib
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+    fig, axes = plt.subplots(1, 3, figsize=(19, 6.5))
+    for ax, (panel, what) in zip(axes, report["panels"].items()):
+        _panel(ax, report, panel, OUTCOME, "all")
+        ax.set_title(f"({panel}) against the {what}", fontsize=10)
+        ax.set_xlabel("cost: wall seconds per simulated second (one core)")
+    axes[0].set_ylabel(f"error: {LABELS[OUTCOME]}, relative\n(mean of seeds, bars min-max; "
+                       f"0 drawn at {ERROR_FLOOR:g}; failed on top)")
+    axes[0].legend(loc="lower left", fontsize=8)
+    fig.suptitle(f"Speed against accuracy: {report['case']}, {report['grains']} grains, "
+                 f"seeds {report['seeds'][0]}-{report['seeds'][-1]} (filled: on the front; "
+                 f"squares: tight runs, triangles: resolved reference)", fontsize=11)
+    fig.tight_layout()
+    fig.savefig(path, dpi=120)
+    plt.close(fig)
+    return path
+
+
+def quantities_chart(report: dict, path: Path) -> Path:
+    """pareto_quantities.png: rows (a)-(c), a column per quantity; front points labelled."""
+    import matplotlib
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+    quantities = _quantities(report)
+    fig, axes = plt.subplots(len(report["panels"]), len(quantities), figsize=(24, 13),
+                             squeeze=False)
+    for row, (panel, what) in zip(axes, report["panels"].items()):
+        for ax, q in zip(row, quantities):
+            if panel == "c" and q == FLUID:
+                ax.text(0.5, 0.5, "the experiment did not\nmeasure the fluid velocity",
+                        ha="center", va="center", transform=ax.transAxes)
+                ax.set_axis_off()
+                continue
+            _panel(ax, report, panel, q, "front")
+            ax.set_title(f"({panel}) {LABELS[q]}", fontsize=9)
+        row[0].set_ylabel(f"relative error against the\n{what}", fontsize=8)
+    for ax in axes[-1]:
+        ax.set_xlabel("wall s per simulated s")
+    fig.tight_layout()
+    fig.savefig(path, dpi=100)
+    plt.close(fig)
+    return path
+
+
+# -- report.md ----------------------------------------------------------------------------
+def _pc(v) -> str:
+    return "-" if v is None else f"{100 * v:.3g} %"
+
+
+def _g(v, digits=3) -> str:
+    return "-" if v is None else f"{v:.{digits}g}"
+
+
+def _err(pt, panel, q) -> str:
+    e = pt["errors"].get(panel, {}).get(q)
+    if e is None or e["mean"] is None:
+        return "-"
+    return f"{_pc(e['mean'])} ({_pc(e['min'])}-{_pc(e['max'])})"
+
+
+def _front_sentence(report, panel) -> str:
+    pts = report["points"]
+    good = report["good_enough"]
+    front = report["fronts"][panel][OUTCOME]
+    if not front:
+        return "No configuration has an outcome error here."
+    items = [f"{n} ({_g(pts[n]['cost']['mean'])} s/s, {_pc(pts[n]['errors'][panel][OUTCOME]['mean'])})"
+             for n in front]
+    s = "The Pareto front, cheapest first: " + "; ".join(items) + "."
+    best = report["cheapest_within"][panel][OUTCOME]
+    if best is None:
+        closest = min(front, key=lambda n: pts[n]["errors"][panel][OUTCOME]["mean"])
+        s += (f" No configuration is within {good:.0%} (mean outcome error); the closest "
+              f"is {closest}.")
+    else:
+        s += (f" The cheapest configuration within {good:.0%} is {best} "
+              f"({_g(pts[best]['cost']['mean'])} s per simulated s, outcome error "
+              f"{_pc(pts[best]['errors'][panel][OUTCOME]['mean'])}).")
+    return s
+
+
+def markdown(r: dict) -> str:
+    """report.md: what the chart shows, in words, then the numbers."""
+    pts = r["points"]
+    quantities = _quantities(r)
+    failed = [p for p in pts.values() if p["status"] == "failed"]
+    seeds = f"{r['seeds'][0]}-{r['seeds'][-1]}" if len(r["seeds"]) > 1 else str(r["seeds"][0])
+    L = [f"# Speed against accuracy: {r['case']}", "",
+         f"{len(pts)} configurations on {len(r['seeds'])} prepared beds (seeds {seeds}), "
+         f"{r['grains']} grains; {len(r['runs'])} runs. This invocation took "
+         f"{r['wall_seconds']:.0f} s of wall time ({r['run_wall_seconds']:.0f} s of runs done "
+         f"this time, the others reused); all runs together took {r['all_runs_wall_seconds']:.0f} "
+         f"s in the workers. Cost: wall seconds per simulated second of a run on one core (workers run "
+         f"side by side). Error: relative, mean over the seeds (bars: smallest and largest "
+         f"seed); the outcome error is the largest of the errors in T1, T2 and both radii.", "",
+         "![chart](pareto.png)", "",
+         "Every quantity on its own: [pareto_quantities.png](pareto_quantities.png).", ""]
+    if r["preparation_method"] != "pour":
+        L += [f"The case prepares its bed by '{r['preparation_method']}', which ignores the seed: "
+              f"all seeds give the same bed, so the bars show no seed spread.", ""]
+    L += ["## What the chart shows", ""]
+    for panel, what in r["panels"].items():
+        L += [f"**({panel}) Against the {what}.** " + _front_sentence(r, panel), ""]
+    fl = {n: p["errors"]["b"][FLUID]["mean"] for n, p in pts.items()
+          if p["errors"].get("b", {}).get(FLUID, {}).get("mean") is not None and p["model"] in (4, 6)}
+    if fl:
+        best = min(fl, key=fl.get)
+        L += [f"Fluid velocity at the grains during the fall, against the resolved fluid: the "
+              f"models without a disturbance say u = 0, 100 % off by definition; the Stokeslet "
+              f"configurations are {_pc(min(fl.values()))} to {_pc(max(fl.values()))} off "
+              f"(pooled relative L2; closest: {best}), so they are "
+              + ("closer than u = 0." if max(fl.values()) < 1 else
+                 "closer than u = 0 only where that number is below 100 %.") , ""]
+    if failed:
+        L += ["Failed configurations (drawn at the top of each panel, crosses):", ""]
+        L += [f"- {p['configuration']}: {p['failed_status']} on {p['failed_seeds']} of "
+              f"{p['seeds']} seeds: {p['reason']}" for p in failed]
+        L.append("")
+    flagged = [p for p in pts.values() if p["preflight"]]
+    if flagged:
+        L += ["The pre-run stability check (hybrid.stability; `hybrid run` refuses what it marks "
+              "'refuse') said, and what the runs did:", ""]
+        L += [f"- {p['configuration']}: {', '.join(p['preflight'])}; the runs: "
+              + (f"failed on {p['failed_seeds']} of {p['seeds']} seeds" if p["failed_seeds"]
+                 else f"all {p['seeds']} finished") for p in flagged]
+        L.append("")
+    L += ["## Configurations", "",
+          "| configuration | settings | cost (s/s) | (a) outcome | (b) outcome | (c) outcome | "
+          "(b) fluid velocity |", "|---|---|---|---|---|---|---|"]
+    for n, p in pts.items():
+        cost = "-" if p["cost"]["mean"] is None else (f"{_g(p['cost']['mean'])} "
+                                                      f"({_g(p['cost']['min'])}-{_g(p['cost']['max'])})")
+        tag = f" (failed: {p['failed_seeds']}/{p['seeds']})" if p["status"] == "failed" else ""
+        L.append(f"| {n}{tag} | {p['overrides']} | {cost} | {_err(p, 'a', OUTCOME)} | "
+                 f"{_err(p, 'b', OUTCOME)} | {_err(p, 'c', OUTCOME)} | {_err(p, 'b', FLUID)} |")
+    L += ["", "## Every quantity", "",
+          "Mean relative error over the seeds (smallest-largest). '-': not defined (a tight "
+          "run or the reference against itself; no fluid velocity in a model without a "
+          "disturbance or in the experiment) or the run failed.", ""]
+    for panel in r["panels"]:
+        L += [f"### ({panel})", "", "| configuration | " + " | ".join(quantities) + " |",
+              "|---" * (len(quantities) + 1) + "|"]
+        for n, p in pts.items():
+            L.append(f"| {n} | " + " | ".join(_err(p, panel, q) for q in quantities) + " |")
+        L.append("")
+    L += ["## Per quantity: the front and the cheapest within 5 %", "",
+          "| reference | quantity | Pareto front (cheapest first) | cheapest within 5 % |",
+          "|---|---|---|---|"]
+    for panel in r["panels"]:
+        for q in r["quantities"]:
+            if panel == "c" and q == FLUID:
+                continue
+            L.append(f"| ({panel}) | {q} | {', '.join(r['fronts'][panel][q]) or '-'} | "
+                     f"{r['cheapest_within'][panel][q] or 'none'} |")
+    beds = ", ".join(f"seed {k}: {v:.1f} s" for k, v in r["bed_seconds"].items())
+    L += ["", "## How it was measured", "",
+          f"Tight runs (reference (a)): {r['tight_settings']}. Reference (b): the two-way "
+          f"coupled resolved fluid with model {r['reference_model']}'s drag and added mass on the "
+          f"default grid, same bed. Reference (c): the experiment, T1 "
+          f"{r['experiment']['T1']} s, T2 {r['experiment']['T2']} s, radii "
+          f"{r['experiment']['radius_all'][0] * 1e3:g}-{r['experiment']['radius_all'][1] * 1e3:g} "
+          f"and {r['experiment']['radius_90'][0] * 1e3:g}-{r['experiment']['radius_90'][1] * 1e3:g} "
+          f"mm (relative distance outside the range, 0 inside). The fluid velocity error pairs "
+          f"each grain with itself at the same time, every 10 ms of the fall (before the first "
+          f"of the two runs touches the base). Bed preparation (or cache look-up): {beds}. "
+          f"Method and decisions: docs/pareto.md.", ""]
+    return "\n".join(L)
+
+
+def write_report(report: dict, out_dir: Path) -> list[Path]:
+    """pareto.png, pareto_quantities.png and report.md in out_dir."""
+    out_dir = Path(out_dir)
+    written = [chart(report, out_dir / "pareto.png"),
+               quantities_chart(report, out_dir / "pareto_quantities.png")]
+    (out_dir / "report.md").write_text(markdown(report))
+    return written + [out_dir / "report.md"]

@@ -53,14 +53,15 @@ SOLVE_SHARE = 3e-4
 FIXED_CLOCK_TOLERANCE = 1e-5
 #: GMRES restart length (Krylov vectors kept)
 GMRES_RESTART = 60
-#: the dense solve is preconditioned by the LU factors of an earlier I + W; they are
-#: renewed when a solve needed more products than this (the grains have moved on)
-REFACTOR_PRODUCTS = 6
+#: the dense solve is preconditioned by the LU factors of an earlier I + W.  Renewing them
+#: is a rent-or-buy choice: they are renewed once the products spent beyond what fresh
+#: factors need (FRESH_PRODUCTS a solve) have cost as much time as the last factorisation
+FRESH_PRODUCTS = 3
 #: smallest eigenvalue of I + W (RPY) on the paper's packed, released bed (docs/stokeslet.md):
 #: the assumption of the matrix-free operator, which has no factors to estimate it from
 PACKED_BED_MIN_EIGENVALUE = 0.148
 #: inverse-iteration steps for the smallest eigenvalue of I + W
-INVERSE_ITERATIONS = 30
+INVERSE_ITERATIONS = 10
 #: BLAS runs single-threaded inside an update: its own spinning threads would fight
 #: numba's for the same cores (a 900 x 900 product: 0.3 ms on one thread, 15 ms on two
 #: under load on the 2-core machine)
@@ -262,7 +263,8 @@ class StokesletDisturbance:
     schedule: UpdateClock = field(init=False, repr=False)
     _older: np.ndarray | None = field(default=None, init=False, repr=False)
     _factors: tuple | None = field(default=None, init=False, repr=False)
-    _refactor: bool = field(default=True, init=False, repr=False)
+    _excess_seconds: float = field(default=0.0, init=False, repr=False)
+    _factor_seconds: float = field(default=0.0, init=False, repr=False)
     _last_change: float = field(default=0.0, init=False, repr=False)
     _growths: int = field(default=0, init=False, repr=False)
     updates: int = field(default=0, init=False)
@@ -371,10 +373,14 @@ class StokesletDisturbance:
 
         op = LinearOperator((n2, n2), matvec=matvec, dtype=np.float64)
         before = sources.matvecs
+        preconditioner = self._preconditioner(sources)
+        t0 = time.perf_counter()
         u, info = gmres(op, rhs, x0=guess.ravel(), rtol=self.solve_tolerance, atol=0.0,
                         restart=GMRES_RESTART, maxiter=max(1, self.max_iterations // GMRES_RESTART),
-                        M=self._preconditioner(sources))
-        self._refactor = sources.matvecs - before > REFACTOR_PRODUCTS
+                        M=preconditioner)
+        products = sources.matvecs - before
+        if products > FRESH_PRODUCTS:
+            self._excess_seconds += (time.perf_counter() - t0) * (1.0 - FRESH_PRODUCTS / products)
         res = float(np.linalg.norm(matvec(u) - rhs) / np.linalg.norm(rhs))
         if info != 0 or not np.all(np.isfinite(u)):
             raise DisturbanceDiverged(
@@ -390,11 +396,15 @@ class StokesletDisturbance:
         w = sources.matrix
         if w is None:
             return None
-        if self._refactor or self._factors is None or self._factors[0].shape != w.shape:
+        if (self._factors is None or self._factors[0].shape != w.shape
+                or self._excess_seconds > self._factor_seconds):
+            t0 = time.perf_counter()
             a = w.copy()
             a[np.diag_indices_from(a)] += 1.0
             self._factors = lu_factor(a, overwrite_a=True, check_finite=False)
             self.factorisations += 1
+            self._factor_seconds = time.perf_counter() - t0
+            self._excess_seconds = 0.0
             self.min_eigenvalue = smallest_eigenvalue(self._factors)
         factors = self._factors
         return LinearOperator(w.shape, matvec=lambda x: lu_solve(factors, x, check_finite=False),

@@ -136,7 +136,7 @@ class FluidForces:
                     self._hold_stability_limit(dist, sim, m))
         first = dist.updates == 0
         u = dist.fluid_velocity(pos, vel, d, st.fluid_velocity, self._c, sim.resistance_impulse[m])
-        if not first and not clock.judge(clock.hold_error(u, st.fluid_velocity),
+        if not first and not clock.judge(clock.hold_error(u, st.fluid_velocity, vel),
                                          sim.time - self._last_disturbance):
             raise HoldRejected(f"hold error over {clock.hold_tolerance:g} at t = {sim.time:.5f} s")
         st.fluid_velocity = u

@@ -3,7 +3,7 @@
 Between two updates the disturbed fluid velocity u is held.  The error of
 holding it for one interval is measured for free at the next update,
 
-    e = |u_new - u_held| / max(|u_new|, speed_floor sqrt(N))      (2-norms over the grains),
+    e = |u_new - u_held| / max(|u_new|, |v|, speed_floor sqrt(N))   (2-norms over the grains),
 
 the local error of a first-order method (e grows like the interval).  The
 adaptive clock chooses the next interval the way an adaptive ODE integrator
@@ -118,9 +118,12 @@ class UpdateClock:
         interval = min(max(interval, self.min_interval), self.max_interval)
         return max(self.min_interval, math.floor(interval / self.quantum + 1e-9) * self.quantum)
 
-    def hold_error(self, u_new: np.ndarray, u_held: np.ndarray) -> float:
-        """Relative error (-) of having held u_held where u_new is now the answer."""
-        scale = max(float(np.linalg.norm(u_new)), self.speed_floor * math.sqrt(len(u_new)))
+    def hold_error(self, u_new: np.ndarray, u_held: np.ndarray, vel: np.ndarray) -> float:
+        """Relative error (-) of having held u_held where u_new is now the answer: relative
+        to the larger of |u| and the grains' speeds |v| (2-norms), since the drag acts on
+        v - u; near the base u -> 0 while the grains still move (the mirror cancels it)."""
+        scale = max(float(np.linalg.norm(u_new)), float(np.linalg.norm(vel)),
+                    self.speed_floor * math.sqrt(len(u_new)))
         return float(np.linalg.norm(u_new - u_held)) / scale
 
     def judge(self, hold_error: float, held_for: float) -> bool:

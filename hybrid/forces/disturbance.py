@@ -55,8 +55,11 @@ FIXED_CLOCK_TOLERANCE = 1e-5
 GMRES_RESTART = 60
 #: the dense solve is preconditioned by the LU factors of an earlier I + W.  Renewing them
 #: is a rent-or-buy choice: they are renewed once the products spent beyond what fresh
-#: factors need (FRESH_PRODUCTS a solve) have cost as much time as the last factorisation
+#: factors need (FRESH_PRODUCTS a solve) add up to the cost of a factorisation, counted in
+#: products (not seconds, so that a run is reproducible): FACTOR_COST_PER_UNKNOWN x 2N
+#: (measured: LU of 900 unknowns 31 ms, a product plus a preconditioner solve 0.9 ms)
 FRESH_PRODUCTS = 3
+FACTOR_COST_PER_UNKNOWN = 0.04
 #: smallest eigenvalue of I + W (RPY) on the paper's packed, released bed (docs/stokeslet.md):
 #: the assumption of the matrix-free operator, which has no factors to estimate it from
 PACKED_BED_MIN_EIGENVALUE = 0.148
@@ -263,8 +266,7 @@ class StokesletDisturbance:
     schedule: UpdateClock = field(init=False, repr=False)
     _older: np.ndarray | None = field(default=None, init=False, repr=False)
     _factors: tuple | None = field(default=None, init=False, repr=False)
-    _excess_seconds: float = field(default=0.0, init=False, repr=False)
-    _factor_seconds: float = field(default=0.0, init=False, repr=False)
+    _excess_products: int = field(default=0, init=False, repr=False)
     _last_change: float = field(default=0.0, init=False, repr=False)
     _growths: int = field(default=0, init=False, repr=False)
     updates: int = field(default=0, init=False)
@@ -373,14 +375,10 @@ class StokesletDisturbance:
 
         op = LinearOperator((n2, n2), matvec=matvec, dtype=np.float64)
         before = sources.matvecs
-        preconditioner = self._preconditioner(sources)
-        t0 = time.perf_counter()
         u, info = gmres(op, rhs, x0=guess.ravel(), rtol=self.solve_tolerance, atol=0.0,
                         restart=GMRES_RESTART, maxiter=max(1, self.max_iterations // GMRES_RESTART),
-                        M=preconditioner)
-        products = sources.matvecs - before
-        if products > FRESH_PRODUCTS:
-            self._excess_seconds += (time.perf_counter() - t0) * (1.0 - FRESH_PRODUCTS / products)
+                        M=self._preconditioner(sources))
+        self._excess_products += max(0, sources.matvecs - before - FRESH_PRODUCTS)
         res = float(np.linalg.norm(matvec(u) - rhs) / np.linalg.norm(rhs))
         if info != 0 or not np.all(np.isfinite(u)):
             raise DisturbanceDiverged(
@@ -397,14 +395,12 @@ class StokesletDisturbance:
         if w is None:
             return None
         if (self._factors is None or self._factors[0].shape != w.shape
-                or self._excess_seconds > self._factor_seconds):
-            t0 = time.perf_counter()
+                or self._excess_products > FACTOR_COST_PER_UNKNOWN * w.shape[0]):
             a = w.copy()
             a[np.diag_indices_from(a)] += 1.0
             self._factors = lu_factor(a, overwrite_a=True, check_finite=False)
             self.factorisations += 1
-            self._factor_seconds = time.perf_counter() - t0
-            self._excess_seconds = 0.0
+            self._excess_products = 0
             self.min_eigenvalue = smallest_eigenvalue(self._factors)
         factors = self._factors
         return LinearOperator(w.shape, matvec=lambda x: lu_solve(factors, x, check_finite=False),

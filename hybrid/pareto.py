@@ -150,8 +150,10 @@ def tight_configuration(model: int) -> Configuration:
 
 
 def with_tight_runs(grid) -> tuple[Configuration, ...]:
-    """The grid plus the tight run of every model it holds (the reference runs have none)."""
-    models = sorted({c.model for c in grid if c.fluid != REFERENCE_FLUID and not c.tight})
+    """The grid plus the tight run of every model whose numerics it varies (a configuration
+    with overrides); a model met only at its defaults gets none (the reference neither)."""
+    models = sorted({c.model for c in grid
+                     if c.fluid != REFERENCE_FLUID and not c.tight and c.overrides})
     names = {c.name for c in grid}
     return tuple(grid) + tuple(t for t in map(tight_configuration, models) if t.name not in names)
 

@@ -116,7 +116,7 @@ def test_time_step_at_the_stability_limit_and_bad_overrides():
 def test_every_model_of_the_grid_gets_its_tight_run():
     grid = P.with_tight_runs(P.GRID)
     tight = {c.model: c for c in grid if c.tight}
-    assert sorted(tight) == [1, 2, 3, 4, 5, 6]
+    assert sorted(tight) == [1, 4, 5, 6]                    # models 2, 3: defaults only
     assert tight[4].overrides["disturbance"] == P.TIGHT_DISTURBANCE
     assert "disturbance" not in tight[1].overrides and tight[1].overrides["run"] == P.TIGHT_RUN
     assert len({c.slug for c in grid}) == len(grid)
@@ -213,7 +213,7 @@ def test_fronts_are_the_non_dominated_configurations(chart):
 
 def test_rerun_redoes_no_finished_run(chart):
     out, _, code_again, mtimes = chart
-    assert code_again == 0 and len(mtimes) == 16
+    assert code_again == 0 and len(mtimes) == 2 * len(P.with_tight_runs(P.QUICK_GRID))
     assert {p: p.stat().st_mtime_ns for p in mtimes} == mtimes
     rep = json.loads((out / "pareto.json").read_text())
     assert rep["run_wall_seconds"] == 0.0

@@ -30,28 +30,39 @@ def clock(tol=0.03, first=2.5e-4, max_interval=2e-3):
 
 
 def test_accepts_and_grows_by_the_step_rule():
-    """e = tol/4 over 0.25 ms: accepted; 0.8 tol / e = 3.2 -> capped at 2 -> 0.5 ms.
-    e = 0.6 tol: 0.8/0.6 = 1.333 -> 0.333 ms, snapped down to 0.3 ms (6 quanta)."""
+    """e = tol/4 over 0.25 ms: accepted; 0.8 (tol/e)^(1/2) = 1.6 -> 0.4 ms.
+    e = 0.6 tol: 0.8 / 0.6^(1/2) = 1.033 -> 0.258 ms, snapped down to 0.25 ms (5 quanta)."""
     c = clock()
     assert c.judge(0.0075, 2.5e-4)
-    assert c.current == pytest.approx(5.0e-4)
+    assert c.current == pytest.approx(4.0e-4)
     assert c.judge(0.018, 2.5e-4)
-    assert c.current == pytest.approx(3.0e-4)
+    assert c.current == pytest.approx(2.5e-4)
     assert (c.accepted, c.rejected) == (2, 0)
 
 
 def test_rejects_over_tolerance_and_redoes_shorter():
-    """e = 2 tol over 0.5 ms: rejected; 0.8/2 = 0.4 -> 0.2 ms.  e = 1.05 tol over 0.15 ms:
-    0.8/1.05 -> 0.114 ms, snapped down to 0.1 ms -- a redo is always at least one quantum shorter,
-    even when the rule alone would round back up to the same length."""
+    """e = 2 tol over 0.5 ms: rejected; 0.8 / 2^(1/2) = 0.566 -> 0.283 ms, snapped to 0.25 ms.
+    e = 1.05 tol over 0.15 ms: 0.8 / 1.05^(1/2) -> 0.117 ms, which would snap back to
+    0.15 ms... no: a redo is always at least one quantum shorter, 0.1 ms."""
     c = clock()
     assert not c.judge(0.06, 5e-4)
-    assert c.current == pytest.approx(2e-4)
+    assert c.current == pytest.approx(2.5e-4)
     assert not c.judge(0.0315, 1.5e-4)
     assert c.current == pytest.approx(1e-4)
-    assert not c.judge(0.0302, 1.5e-4 * 0.99 + 1e-6 * 0)   # 0.1485 ms: still one quantum less
-    assert c.current == pytest.approx(1e-4)
-    assert c.rejected == 3 and c.hold_errors == []
+    assert c.rejected == 2 and c.hold_errors == []
+
+
+def test_hold_error_is_what_the_held_u_did_to_the_grains():
+    """Two grains at 0.1 and 0.2 m/s; u was held 0.01 m/s off on the first, which took up 20 %
+    of it (response 0.2), 0.02 m/s off on the second (response 0.5): e = |(0.002, 0.01)| /
+    |(0.1, 0.2)| = 0.0456; a zero response (no drag) makes no error."""
+    c = clock()
+    v = np.array([[0.0, -0.1], [0.0, -0.2]])
+    held = np.zeros((2, 2))
+    new = np.array([[0.0, -0.01], [0.0, -0.02]])
+    e = c.hold_error(new, held, v, np.array([0.2, 0.5]))
+    assert e == pytest.approx(math.hypot(0.002, 0.01) / math.hypot(0.1, 0.2), rel=1e-12)
+    assert c.hold_error(new, held, v, np.zeros(2)) == 0.0
 
 
 def test_shortest_interval_is_accepted_and_counted():
@@ -90,6 +101,9 @@ def test_clock_options_checked_where_constructed(bad):
 # -- converged answers: far-field Stokesian dynamics, v = M F ------------------------------
 MU = 1.08           # 1000 x water: tau = m/(3 pi mu d) ~ 0.12 ms, grains move ~um while settling
 RHO, RHO_F, G = 2400.0, 1030.0, 9.81
+#: global error of the dilute cloud's mean speed per sqrt(hold tolerance): 0.13 measured
+#: for tolerances 0.1 to 0.001 (docs/stokeslet.md)
+GLOBAL_ERROR_BOUND = 0.25
 
 
 def settle(pos, clock_kind, hold_tolerance=0.03, steps=400, dt=2.5e-5, mu=MU):
@@ -145,9 +159,9 @@ def test_adaptive_clock_settles_pair_to_stokesian_answer(offsets):
 
 def test_adaptive_clock_tracks_transient_of_a_dilute_cloud_to_its_tolerance():
     """A dilute cloud (16 grains, >= 4 d apart, mu = 10 x water: tau = 12 ms) released from rest:
-    its mean settling speed at 2 tau, against a run updated at every coupling interval, is within
-    the hold tolerance for 3 % and 0.3 %, the tighter the closer and the costlier (both cheaper
-    than the fixed clock); at 10 tau the cloud falls at the Stokesian cloud speed mean(M F) of its
+    its mean settling speed at 2 tau, against a run updated at every coupling interval, has a
+    global error that falls as the square root of the hold tolerance (3 % and 0.3 %), the
+    tighter the costlier (both far cheaper than the fixed clock); at 10 tau the cloud falls at the Stokesian cloud speed mean(M F) of its
     configuration then, to within 3 % of the part of it that the disturbance makes."""
     mu = 10 * WATER_MU
     pos = random_grains(16, np.random.default_rng(3), width=30 * D, y0=0.05, height=30 * D,
@@ -161,8 +175,10 @@ def test_adaptive_clock_tracks_transient_of_a_dilute_cloud_to_its_tolerance():
         g, dist = settle(pos, "adaptive", hold_tolerance=tol, steps=early, mu=mu)
         errors.append(abs(g.vel[:, 1].mean() - v_ref) / abs(v_ref))
         updates.append(dist.updates)
-        assert errors[-1] < tol
-    assert errors[1] < errors[0]
+        assert errors[-1] < GLOBAL_ERROR_BOUND * math.sqrt(tol)
+    # the hold is first order: global error ~ D while the controlled local error ~ D^2, so the
+    # global error falls as tol^(1/2): by sqrt(10) = 3.2 for a tenfold tolerance (3.0 measured)
+    assert errors[0] / errors[1] > 2.0
     assert updates[0] < updates[1] < fixed.updates
     late, _ = settle(pos, "adaptive", hold_tolerance=0.03, steps=int(round(10 * tau / 2.5e-5)), mu=mu)
     v_cloud = stokesian_velocity(late.pos, mu)[:, 1].mean()

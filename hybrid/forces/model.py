@@ -136,13 +136,25 @@ class FluidForces:
                     self._hold_stability_limit(dist, sim, m))
         first = dist.updates == 0
         u = dist.fluid_velocity(pos, vel, d, st.fluid_velocity, self._c, sim.resistance_impulse[m])
-        if not first and not clock.judge(clock.hold_error(u, st.fluid_velocity, vel),
-                                         sim.time - self._last_disturbance):
-            raise HoldRejected(f"hold error over {clock.hold_tolerance:g} at t = {sim.time:.5f} s")
+        held_for = sim.time - self._last_disturbance
+        if not first:
+            # what the held u did to the grains: each took up 1 - exp(-D/tau_i) of its error
+            tau = self._effective_mass(sim, m) / np.maximum(self._c, np.finfo(float).tiny)
+            error = clock.hold_error(u, st.fluid_velocity, vel, -np.expm1(-held_for / tau))
+            change = float(np.linalg.norm(u - st.fluid_velocity)) / max(
+                float(np.linalg.norm(u)), np.finfo(float).tiny)
+            if not clock.judge(error, held_for, change):
+                raise HoldRejected(f"hold error over {clock.hold_tolerance:g} at t = {sim.time:.5f} s")
         st.fluid_velocity = u
         self._last_disturbance = sim.time
         self._plan_next(sim.dt)
         self.mark_due = clock.adaptive
+
+    def _effective_mass(self, sim, m) -> np.ndarray:
+        """m* = m + C_m(phi) m_f of the mobile grains (kg)."""
+        added = self.model.added_mass
+        mass = sim.grains.mass[m]
+        return mass if added.law == "none" else mass + added.coefficient_of(self.state.solid_fraction) * self._fluid_mass
 
     def _hold_stability_limit(self, dist, sim, m) -> float:
         """The hold's stability limit (s), hold_stability_limit for the source's smallest
@@ -155,14 +167,11 @@ class FluidForces:
             return math.inf
         key = getattr(dist, "factorisations", 0)
         if self._hold_limit_key != key:
-            phi = self.state.solid_fraction
             model = self.model
             weight = (sim.grains.mass[m] - self._fluid_mass) * float(np.linalg.norm(sim.gravity))
-            c = terminal_resistance(model.drag, phi, self._d, weight, self.rho_f, self.mu,
-                                    model.drag_weight)
-            mass = sim.grains.mass[m] + (model.added_mass.coefficient_of(phi) * self._fluid_mass
-                                         if model.added_mass.law != "none" else 0.0)
-            self._hold_limit = hold_stability_limit(float(np.min(mass / c)), lam)
+            c = terminal_resistance(model.drag, self.state.solid_fraction, self._d, weight,
+                                    self.rho_f, self.mu, model.drag_weight)
+            self._hold_limit = hold_stability_limit(float(np.min(self._effective_mass(sim, m) / c)), lam)
             self._hold_limit_key = key
         return self._hold_limit
 

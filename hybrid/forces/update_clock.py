@@ -1,15 +1,23 @@
 """When a fluid-velocity source is updated: a fixed interval, or one chosen from the hold error.
 
-Between two updates the disturbed fluid velocity u is held.  The error of
-holding it for one interval is measured for free at the next update,
+Between two updates the disturbed fluid velocity u is held.  What holding it
+wrongly does is to the grains: the drag pulls grain i towards u with the
+relaxation time tau_i = m*_i / c_i, so a u that was off by du_i for an
+interval D has put du_i (1 - exp(-D/tau_i)) into the grain's velocity.  The
+hold error of an interval is that, measured for free at the next update
+(when the new u is known), relative to the grains' speeds:
 
-    e = |u_new - u_held| / max(|u_new|, |v|, speed_floor sqrt(N))   (2-norms over the grains),
+    e = |(u_new - u_held) r| / max(|v|, |u_new|, speed_floor sqrt(N)),   r_i = 1 - exp(-D/tau_i)
 
-the local error of a first-order method (e grows like the interval).  The
-adaptive clock chooses the next interval the way an adaptive ODE integrator
-chooses its step (Hairer, Norsett & Wanner, Solving ODEs I, sect. II.4):
+(2-norms over the grains).  Where u changes smoothly, du ~ D and r ~ D/tau, so
+e ~ D^2; where it jumps (a grain crossing a zone boundary of Table 6, an
+impact), e ~ D: shortening the interval then shortens the time the wrong u
+acts, which is all it can do.  The raw change |u_new - u_held| / |u_new| is
+recorded beside it.  The adaptive clock chooses the next interval the way an
+adaptive ODE integrator chooses its step (Hairer, Norsett & Wanner, Solving
+ODEs I, sect. II.4), with the exponent of the smooth case:
 
-    D_next = D * clamp(SAFETY * tolerance / e, SHRINK_LIMIT, GROWTH_LIMIT),
+    D_next = D * clamp(SAFETY * (tolerance / e)^(1/2), SHRINK_LIMIT, GROWTH_LIMIT),
 
 and an interval whose error exceeds the tolerance is *rejected*: the driver
 returns to the state just after the last accepted update and redoes the
@@ -29,6 +37,8 @@ import numpy as np
 CLOCKS = ("adaptive", "fixed")
 #: aim below the tolerance, so that the next interval is not rejected at once
 SAFETY = 0.8
+#: e ~ D^2 where u changes smoothly (see above)
+CONTROL_EXPONENT = 0.5
 #: the interval at most doubles, or quarters, from one update to the next
 GROWTH_LIMIT = 2.0
 SHRINK_LIMIT = 0.25
@@ -83,6 +93,8 @@ class UpdateClock:
     #: hold errors of the accepted intervals, and their lengths (s)
     hold_errors: list = field(default_factory=list, init=False, repr=False)
     intervals: list = field(default_factory=list, init=False, repr=False)
+    #: |u_new - u_held| / |u_new| of the accepted intervals (the raw change, uncontrolled)
+    u_changes: list = field(default_factory=list, init=False, repr=False)
     #: accepted intervals that were already the shortest and still over the tolerance
     floored: int = field(default=0, init=False)
 
@@ -118,24 +130,27 @@ class UpdateClock:
         interval = min(max(interval, self.min_interval), self.max_interval)
         return max(self.min_interval, math.floor(interval / self.quantum + 1e-9) * self.quantum)
 
-    def hold_error(self, u_new: np.ndarray, u_held: np.ndarray, vel: np.ndarray) -> float:
-        """Relative error (-) of having held u_held where u_new is now the answer: relative
-        to the larger of |u| and the grains' speeds |v| (2-norms), since the drag acts on
-        v - u; near the base u -> 0 while the grains still move (the mirror cancels it)."""
-        scale = max(float(np.linalg.norm(u_new)), float(np.linalg.norm(vel)),
+    def hold_error(self, u_new: np.ndarray, u_held: np.ndarray, vel: np.ndarray,
+                   response: np.ndarray) -> float:
+        """Error (-) that holding u_held instead of u_new (N,2) m/s put into the grains'
+        velocities vel (N,2) m/s, relative to their speeds; response (N,): the fraction
+        1 - exp(-D/tau_i) of a fluid-velocity error that grain i took up over the interval."""
+        scale = max(float(np.linalg.norm(vel)), float(np.linalg.norm(u_new)),
                     self.speed_floor * math.sqrt(len(u_new)))
-        return float(np.linalg.norm(u_new - u_held)) / scale
+        return float(np.linalg.norm((u_new - u_held) * response[:, None])) / scale
 
-    def judge(self, hold_error: float, held_for: float) -> bool:
-        """Record the hold error (-) of an interval of ``held_for`` s; True to accept it.
+    def judge(self, hold_error: float, held_for: float, u_change: float = math.nan) -> bool:
+        """Record the hold error (-) of an interval of ``held_for`` s (and the raw relative
+        change of u, -); True to accept it.
 
         On rejection ``current`` is already the shorter interval (by one quantum at
         least) to redo it with.
         """
         if not self.adaptive:
-            self._accept(hold_error, held_for)
+            self._accept(hold_error, held_for, u_change)
             return True
-        factor = SAFETY * self.hold_tolerance / hold_error if hold_error > 0 else GROWTH_LIMIT
+        factor = (SAFETY * (self.hold_tolerance / hold_error) ** CONTROL_EXPONENT
+                  if hold_error > 0 else GROWTH_LIMIT)
         proposed = held_for * min(max(factor, SHRINK_LIMIT), GROWTH_LIMIT)
         shortest = held_for <= self.min_interval * (1.0 + 1e-9)
         if hold_error > self.hold_tolerance and not shortest:
@@ -144,19 +159,22 @@ class UpdateClock:
             return False
         if hold_error > self.hold_tolerance:
             self.floored += 1
-        self._accept(hold_error, held_for)
+        self._accept(hold_error, held_for, u_change)
         self.current = self._snap(proposed)
         return True
 
-    def _accept(self, hold_error: float, held_for: float) -> None:
+    def _accept(self, hold_error: float, held_for: float, u_change: float) -> None:
         self.accepted += 1
         self.hold_errors.append(float(hold_error))
         self.intervals.append(float(held_for))
+        self.u_changes.append(float(u_change))
 
     def report(self) -> dict:
         """The error budget the clock kept, for summary.json."""
         e = np.asarray(self.hold_errors)
         d = np.asarray(self.intervals)
+        du = np.asarray(self.u_changes)
+        du = du[np.isfinite(du)]
         return {
             "clock": self.kind,
             "hold_tolerance": self.hold_tolerance if self.adaptive else None,
@@ -164,6 +182,8 @@ class UpdateClock:
             "hold_error_median": float(np.median(e)) if len(e) else None,
             "hold_error_p95": float(np.percentile(e, 95)) if len(e) else None,
             "hold_error_max": float(e.max()) if len(e) else None,
+            "u_change_median": float(np.median(du)) if len(du) else None,
+            "u_change_p95": float(np.percentile(du, 95)) if len(du) else None,
             "interval_median": float(np.median(d)) if len(d) else self.interval,
             "interval_min": float(d.min()) if len(d) else self.interval,
             "interval_max": float(d.max()) if len(d) else self.interval,

@@ -98,12 +98,12 @@ def _c(name, model, fluid="model", **sections) -> Configuration:
     return Configuration(name, model, sections, fluid)
 
 
-#: The tight settings (reference (a)) of every model: half the paper's dt, the drag refreshed
-#: every 5 steps (12.5 us, against 10 steps of 5 us), and for the disturbance models an
-#: update every 0.05 ms on the fixed clock, solved to a relative residual of 1e-5
-#: (docs/pareto.md: 1e-6 moves T1 by 0.01 % and costs 1.5x, 1e-8 costs 2.5x).
-TIGHT_RUN = {"dt": 2.5e-6, "coupling_steps": 5}
-TIGHT_DISTURBANCE = {"clock": "fixed", "interval": 5e-5, "tolerance": 1e-5}
+#: The tight settings (reference (a)) of every model: half the paper's dt (the drag refreshed
+#: every 10 steps, 25 us, twice as often as the default), and for the disturbance models an
+#: update every 0.1 ms on the fixed clock, solved to a relative residual of 1e-5
+#: (docs/pareto.md: why not 0.05 ms and 1e-8, the chart's budget).
+TIGHT_RUN = {"dt": 2.5e-6, "coupling_steps": 10}
+TIGHT_DISTURBANCE = {"clock": "fixed", "interval": 1e-4, "tolerance": 1e-5}
 #: The models with a Stokeslet disturbance (paper Table 2).
 DISTURBED = (4, 6)
 
@@ -121,7 +121,6 @@ GRID: tuple[Configuration, ...] = (
     _c("model 4, lagged", 4, disturbance={"solve": "lagged"}),
     _c("model 4, dt 0.3 T_R", 4, run={"dt": RayleighFraction(0.3)}),
     _c("model 6, hold 10 %", 6, disturbance={"hold_tolerance": 0.1}),
-    _c("model 1, dt 0.25 T_R", 1, run={"dt": RayleighFraction(0.25)}),
     _c("model 1, dt 0.3 T_R", 1, run={"dt": RayleighFraction(0.3)}),
     _c("model 1, coupling 50", 1, run={"coupling_steps": 50}),
     _c("model 5, dt 0.3 T_R", 5, run={"dt": RayleighFraction(0.3)}),

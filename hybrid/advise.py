@@ -1,0 +1,585 @@
+"""``hybrid advise``: the cheapest force-model configuration within a tolerance (docs/advise.md).
+
+The *reference physics* of a scene is the fullest composition: hydrodynamic drag (eqs. 6-9),
+added mass C_m = 0.5 and the Stokeslet disturbance (self-consistent RPY solve, the adaptive
+clock: the case's [disturbance] settings), i.e. paper model 4.  A *configuration* drops or
+swaps parts of it: no disturbance, no added mass, Stokes drag (eq. 16) instead of the
+hydrodynamic law; the eight combinations hold presets 1, 2, 4, 5, 6 and three free
+compositions.  A configuration is *within the tolerance* when the outcomes that matter differ
+from the reference's by less than the tolerance (relative): T1, T2, radius_all, radius_90 of a
+cloud; the terminal speed of a single grain.
+
+The advice is found in three steps:
+
+1. **Diagnostics** (no runs, < 1 s): terminal speeds and grain Reynolds numbers of both drag
+   laws, the cloud's speed and Reynolds number, the impact Stokes number, the bed's solid
+   fraction, rho(W) and lambda_min(I + W) (hybrid.stability.predict), the release height.
+2. **Screens**: one number per part estimating how much dropping it changes the outcome.
+   Exact screens (a single grain's terminal speed) decide against the tolerance itself; the
+   approximate ones decide only when the number is :data:`SCREEN_MARGIN` away from it, else
+   the part is left to the pilot.
+3. **Pilot runs** of the reference and of the configurations the screens leave open, from the
+   same bed: a cloud to the reference's T1 (at most :data:`PILOT_FALL_CAP` times the
+   estimated fall), comparing the fall of the mean height, xrange and T1; a single grain for
+   :data:`SINGLE_PILOT_TIME`, for its cost only.  Their wall time per simulated second is the
+   cost.  The advice is the cheapest configuration within the tolerance (pilot errors against
+   tolerance / :data:`PILOT_MARGIN`); costs within :data:`COST_TIE` of each other are a tie,
+   broken by fewer parts.
+
+Library code: it logs, never prints (hybrid.cli prints :func:`report_text`).
+"""
+from __future__ import annotations
+
+import copy
+import hashlib
+import json
+import logging
+import math
+import time
+from dataclasses import asdict, dataclass
+from pathlib import Path
+from typing import Callable
+
+import numpy as np
+
+from hybrid import case as casefile
+from hybrid.forces import PRESETS, HydrodynamicDrag, StokesDrag
+from hybrid.forces.drag import terminal_resistance
+from hybrid.forces.solid_fraction import WINDOW_DIAMETERS, local_solid_fraction
+from hybrid.stability import disturbance_matrix, impact_speed_bound, predict
+
+log = logging.getLogger(__name__)
+
+#: Default tolerance of `hybrid advise` (relative difference of the outcomes).
+DEFAULT_TOLERANCE = 0.05
+#: An approximate screen decides a part only when its estimate is below tolerance / margin
+#: (drop) or above tolerance * margin (keep): the estimates are order-of-magnitude physics
+#: (a collective-mode speed-up, an acceleration delay), so within a factor 3 a pilot decides.
+SCREEN_MARGIN = 3.0
+#: A pilot sees only the fall, and errors grow over a run (the viscous scene: a 1 % change of
+#: T1 became 5 % of T2, docs/advise.md), so a pilot error must be below tolerance / 2.
+PILOT_MARGIN = 2.0
+#: Measured costs within this fraction of each other are a tie (a shared 2-core machine
+#: varies by ~10-20 % from run to run); the tie goes to the configuration with fewer parts.
+COST_TIE = 0.2
+#: A cloud's pilot stops at the reference's T1, at the latest at this multiple of the
+#: estimated fall time (release height / cloud speed + acceleration time): the estimate is
+#: rough (the collective speed-up), the bound only stops a cloud that does not land.  An end
+#: before T1 would weigh the acceleration, where added mass acts, far above its share of a run.
+PILOT_FALL_CAP = 2.0
+#: Simulated time of a single grain's pilot (s): enough steps for a cost (~10^4), the error
+#: is analytic.
+SINGLE_PILOT_TIME = 0.05
+#: A single grain's pilot takes ~0.1 s of wall time, where a shared machine's noise is tens of
+#: per cent: it is run this many times and the least disturbed (fastest) cost is kept.
+SINGLE_PILOT_REPEATS = 3
+#: Stokes drag errs by Oseen's correction 3/16 Re: 19 % at Re = 1, the limit quoted here.
+STOKES_RE_LIMIT = 1.0
+#: Below this Re the printed eq. 6 (0.63 + 4.8/sqrt(Re)) is far from the 24/Re Stokes limit
+#: (a factor 5 at Re = 1): only Dallavalle's squared form has the right limit.
+PAPER_CD_RE_LIMIT = 1.0
+#: Di Felice's (1994) voidage exponent (eq. 9) was fitted for 1e-2 < Re < 1e4.
+DI_FELICE_RE_RANGE = (1e-2, 1e4)
+#: Wet restitution: below St ~ 10 a grain does not rebound (Gondret et al. 2002, Joseph et
+#: al. 2001); above ~ 1000 it nears the dry value ~0.9.  The case's restitution holds between.
+WET_STOKES_RANGE = (10.0, 1000.0)
+#: A potential-flow added mass C_m = 0.5 is for a lone sphere; above this local solid fraction
+#: the neighbours raise it several-fold (Zuber 1964).
+ADDED_MASS_PHI_LIMIT = 0.2
+
+
+# -- configurations ----------------------------------------------------------------------------
+@dataclass(frozen=True)
+class Configuration:
+    """One composition: drag law ("hydrodynamic" | "stokes"), added-mass law ("none" |
+    "constant" | "paper") and whether the Stokeslet disturbance is on."""
+    drag: str
+    added_mass: str
+    disturbance: bool
+
+    @property
+    def preset(self) -> int | None:
+        """The paper's model number (Table 2) of this composition, None for a free one."""
+        for number, parts in PRESETS.items():
+            if parts == (self.drag, self.added_mass, self.disturbance):
+                return number
+        return None
+
+    @property
+    def parts(self) -> int:
+        """How many of the three parts of the reference it keeps (hydrodynamic drag, added
+        mass, disturbance)."""
+        return (self.drag == "hydrodynamic") + (self.added_mass != "none") + self.disturbance
+
+    @property
+    def label(self) -> str:
+        body = (f"{self.drag} drag, "
+                + ("no added mass" if self.added_mass == "none" else f"added mass {self.added_mass}")
+                + (", Stokeslet disturbance" if self.disturbance else ", no disturbance"))
+        return f"model {self.preset} ({body})" if self.preset else body
+
+    def case_keys(self) -> dict:
+        """The case keys that select it (the [force_model] section)."""
+        return {"force_model": {"drag": self.drag, "added_mass": self.added_mass,
+                                "disturbance": "stokeslet" if self.disturbance else "none"}}
+
+    def apply(self, case: dict) -> dict:
+        """A copy of ``case`` with this composition ([run] model: the preset, else 4)."""
+        out = copy.deepcopy(case)
+        for key, value in self.case_keys()["force_model"].items():
+            casefile.set_value(out, "force_model", key, value)
+        casefile.set_value(out, "run", "model", self.preset or REFERENCE.preset)
+        return out
+
+    def as_dict(self) -> dict:
+        return asdict(self) | {"preset": self.preset, "label": self.label,
+                               "case_keys": self.case_keys()}
+
+
+REFERENCE = Configuration("hydrodynamic", "constant", True)
+#: Every composition of the reference's parts, dropped or swapped (2 x 2 x 2).
+CANDIDATES = tuple(Configuration(dr, am, di) for dr in ("hydrodynamic", "stokes")
+                   for am in ("constant", "none") for di in (True, False))
+#: Model 3 has model 2's parts with C_m from phi: never cheaper than 2 and not closer to the
+#: reference's C_m = 0.5; it is listed, and run by benchmarks/advise_check.py, not piloted.
+MODEL_3 = Configuration("hydrodynamic", "paper", False)
+PARTS = ("disturbance", "added_mass", "drag")
+
+
+def _has(config: Configuration, part: str) -> bool:
+    return {"disturbance": config.disturbance, "added_mass": config.added_mass != "none",
+            "drag": config.drag == "hydrodynamic"}[part]
+
+
+# -- diagnostics ---------------------------------------------------------------------------------
+def _terminal_speed(drag, phi: float, case) -> float:
+    """Terminal relative speed (m/s) of a grain at solid fraction phi (-) under ``drag``."""
+    g, f = case["grains"], case["fluid"]
+    d = g["diameter"]
+    weight = (g["density"] - f["density"]) * math.pi / 6.0 * d ** 3 * case["scene"]["gravity"]
+    c = terminal_resistance(drag, np.array([phi]), np.array([d]), np.array([weight]),
+                            f["density"], f["viscosity"], case["force_model"]["drag_weight"])
+    return float(weight / c[0])
+
+
+def diagnostics(case, bed: np.ndarray) -> dict:
+    """The cheap numbers of a scene (no runs; units in the keys' names or docs/advise.md)."""
+    g, f, s = case["grains"], case["fluid"], case["scene"]
+    n, d, rho, rho_f, mu = g["count"], g["diameter"], g["density"], f["density"], f["viscosity"]
+    dr = case["drag"]
+    hydro = HydrodynamicDrag(dr["cd_form"], dr["beta_log"], dr["reynolds_velocity"], dr["re_min"],
+                             dr["min_voidage"])
+    phi = local_solid_fraction(np.ascontiguousarray(bed, dtype=np.float64), np.full(n, d),
+                               np.ones(n, np.uint8))
+    phi_lone = math.pi / 4.0 / WINDOW_DIAMETERS ** 2
+    phi_median = float(np.median(phi))
+    v_h = _terminal_speed(hydro, phi_median, case)
+    v_h_lone = _terminal_speed(hydro, phi_lone, case)
+    v_s = _terminal_speed(StokesDrag(), phi_median, case)
+    pred = predict(REFERENCE.apply(case), bed)
+    rho_w = pred.spectral_radius
+    # the released grains' own W: for a lone grain its mirror image (yy entry: vertical fall)
+    # a lone grain's W is its mirror image's yy entry (vertical fall), taken at mid-fall
+    mid_fall = np.array([[0.0, 0.5 * s["release_height"] + 0.5 * d]])
+    self_image = (float(disturbance_matrix(mid_fall, np.array([d]), 0.0,
+                                           case["disturbance"]["zones"],
+                                           case["disturbance"]["kernel"])[1, 1])
+                  if n == 1 else None)
+    v_cloud = v_h * (1.0 + rho_w)                 # the collective mode's speed-up (screens)
+    v_bound = impact_speed_bound(case, bed)
+    v_impact = min(v_cloud, v_bound)
+    width = float(np.ptp(bed[:, 0])) + d
+    c_m = case["force_model"]["added_mass_coefficient"]
+    accel = s["gravity"] * (rho - rho_f) / (rho + c_m * rho_f)     # initial, m/s^2
+    fall = s["release_height"] / v_impact + v_impact / accel
+    spacing = (float(np.median(_nearest_distance(bed))) / d) if n > 1 else None
+    return {
+        "grains": n, "diameter": d, "release_height_diameters": s["release_height"] / d,
+        "solid_fraction_median": phi_median, "solid_fraction_max": float(phi.max()),
+        "solid_fraction_lone": phi_lone, "nearest_spacing_diameters": spacing,
+        "terminal_speed_hydrodynamic": v_h, "terminal_speed_hydrodynamic_lone": v_h_lone,
+        "terminal_speed_stokes": v_s,
+        "reynolds_hydrodynamic": rho_f * d * v_h / mu, "reynolds_stokes": rho_f * d * v_s / mu,
+        "spectral_radius": rho_w, "lambda_min": pred.lambda_min, "self_image": self_image,
+        "cloud_speed": v_cloud, "cloud_width": width,
+        "cloud_reynolds": rho_f * v_cloud * width / mu,
+        "impact_speed": v_impact, "impact_speed_bound": v_bound,
+        "impact_stokes": rho * v_impact * d / (9.0 * mu),
+        "acceleration": accel, "fall_time_estimate": fall,
+        "drag_relaxation_min": pred.tau_min,
+    }
+
+
+def _nearest_distance(pos: np.ndarray) -> np.ndarray:
+    """Each grain's distance to its nearest neighbour (m)."""
+    diff = pos[:, None, :] - pos[None, :, :]
+    r = np.sqrt(np.sum(diff ** 2, axis=2))
+    np.fill_diagonal(r, np.inf)
+    return r.min(axis=1)
+
+
+# -- screens -------------------------------------------------------------------------------------
+@dataclass(frozen=True)
+class Screen:
+    """What dropping one part (``part``: one of PARTS) does, estimated without running.
+
+    estimate: relative change of the outcome (-); exact: the estimate is the outcome's change
+    itself (a single grain's terminal speed), else an order-of-magnitude one; decision: "drop",
+    "keep" or "pilot"; why: the reasoning with its numbers.
+    """
+    part: str
+    estimate: float
+    exact: bool
+    decision: str
+    why: str
+
+
+def _decide(estimate: float, exact: bool, tol: float) -> str:
+    if exact:
+        return "drop" if estimate < tol else "keep"
+    if estimate < tol / SCREEN_MARGIN:
+        return "drop"
+    return "keep" if estimate > tol * SCREEN_MARGIN else "pilot"
+
+
+def screens(diag: dict, case, tol: float) -> list[Screen]:
+    """One screen per part (disturbance, added mass, drag), from the diagnostics."""
+    single = diag["grains"] == 1
+    out = []
+    if single:
+        est = abs(diag["self_image"])
+        why = (f"a single grain has no neighbour; its mirror image (zones "
+               f"{case['disturbance']['zones']!r}) changes its terminal speed by the factor "
+               f"1 + W_yy = {1 + diag['self_image']:.4f} at mid-fall "
+               f"({0.5 * diag['release_height_diameters']:.0f} d above the base)")
+    else:
+        est = diag["spectral_radius"]
+        why = (f"the collective mode of u = W (v - u) speeds the cloud up by ~rho(W) = "
+               f"{est:.3g} (nearest spacing {diag['nearest_spacing_diameters']:.3g} d, median "
+               f"solid fraction {diag['solid_fraction_median']:.3g}; the 1/r Stokeslet sum grows "
+               f"as sqrt(N) / spacing)")
+    out.append(Screen("disturbance", est, single, _decide(est, single, tol), why))
+    g, f = case["grains"], case["fluid"]
+    c_m = case["force_model"]["added_mass_coefficient"]
+    if single:
+        out.append(Screen("added_mass", 0.0, True, "drop",
+                          "added mass changes only the acceleration, not the terminal speed"))
+    else:
+        v = diag["impact_speed"]
+        delay = v * c_m * f["density"] / (case["scene"]["gravity"] * (g["density"] - f["density"]))
+        est = delay / diag["fall_time_estimate"]
+        out.append(Screen("added_mass", est, False, _decide(est, False, tol),
+                          f"inertia (m + C_m m_f)/m = {1 + c_m * f['density'] / g['density']:.3f} "
+                          f"delays reaching the cloud speed {v:.3g} m/s by {delay * 1e3:.3g} ms, "
+                          f"of an estimated fall of {diag['fall_time_estimate']:.3g} s"))
+    ratio = diag["terminal_speed_stokes"] / diag["terminal_speed_hydrodynamic"]
+    est = abs(ratio - 1.0)
+    out.append(Screen("drag", est, single, _decide(est, single, tol),
+                      f"Stokes drag's terminal speed is {ratio:.4g} x the hydrodynamic law's "
+                      f"({diag['terminal_speed_stokes']:.3g} against "
+                      f"{diag['terminal_speed_hydrodynamic']:.3g} m/s at grain Re "
+                      f"{diag['reynolds_hydrodynamic']:.3g}, solid fraction "
+                      f"{diag['solid_fraction_median']:.3g})"))
+    return out
+
+
+def single_terminal_speed(config: Configuration, diag: dict) -> float:
+    """A single grain's terminal speed (m/s) at mid-fall under ``config``: the drag law's root,
+    times 1 + W_yy of its mirror image there with the disturbance."""
+    v = diag["terminal_speed_hydrodynamic" if config.drag == "hydrodynamic"
+              else "terminal_speed_stokes"]
+    return v * (1.0 + diag["self_image"]) if config.disturbance else v
+
+
+# -- validity --------------------------------------------------------------------------------------
+def validity(diag: dict, case) -> list[dict]:
+    """Where each part (and so each model) is outside its validity, in numbers."""
+    notes = []
+    re_h, re_s = diag["reynolds_hydrodynamic"], diag["reynolds_stokes"]
+
+    def note(part, value, limit, outside, text):
+        notes.append({"part": part, "value": value, "limit": limit, "outside": bool(outside),
+                      "note": text})
+
+    note("stokes drag (models 5, 6)", re_s, STOKES_RE_LIMIT, re_s > STOKES_RE_LIMIT,
+         f"Stokes drag needs Re << 1: grain Re {re_s:.3g} at its own terminal speed, "
+         f"{re_h:.3g} at the hydrodynamic one (Oseen's correction 3/16 Re = "
+         f"{3 / 16 * re_h:.2g})")
+    note("stokeslet disturbance (models 4, 6)", diag["cloud_reynolds"], STOKES_RE_LIMIT,
+         max(re_h, diag["cloud_reynolds"]) > STOKES_RE_LIMIT,
+         f"Stokeslets are a Stokes-flow construction: grain Re {re_h:.3g}, cloud Re "
+         f"{diag['cloud_reynolds']:.3g} (speed {diag['cloud_speed']:.3g} m/s over "
+         f"{diag['cloud_width'] * 1e3:.3g} mm); the Oseen length mu/(rho_f v) = "
+         f"{case['fluid']['viscosity'] / (case['fluid']['density'] * diag['terminal_speed_hydrodynamic']) / case['grains']['diameter']:.3g} d "
+         f"bounds where the 1/r decay holds")
+    note("lagged disturbance update (the paper's eq. 13)", diag["spectral_radius"], 1.0,
+         diag["spectral_radius"] >= 1.0,
+         f"rho(W) = {diag['spectral_radius']:.3g}: the literal lagged update "
+         + ("diverges; the preset self-consistent solve is needed" if diag["spectral_radius"] >= 1
+            else "converges"))
+    note("self-consistent disturbance solve", diag["lambda_min"], 0.0, diag["lambda_min"] <= 0,
+         f"lambda_min(I + W) = {diag['lambda_min']:.3g} with kernel "
+         f"{case['disturbance']['kernel']!r} (must be > 0)")
+    dr = case["drag"]
+    if dr["cd_form"] == "paper":
+        cd_paper = 0.63 + 4.8 / math.sqrt(re_h)
+        note("hydrodynamic drag, cd_form 'paper' (models 1-4)", re_h, PAPER_CD_RE_LIMIT,
+             re_h < PAPER_CD_RE_LIMIT,
+             f"eq. 6 as printed gives C_d = {cd_paper:.3g} at Re {re_h:.3g}, against "
+             f"{24 / re_h:.3g} of Stokes' law; below Re ~ 1 use cd_form = \"dallavalle\"")
+    lo, hi = DI_FELICE_RE_RANGE
+    note("hydrodynamic drag, voidage exponent (eq. 9)", re_h, lo, not lo <= re_h <= hi,
+         f"Di Felice fitted beta for {lo:g} < Re < {hi:g}; here Re = {re_h:.3g}")
+    if dr["reynolds_velocity"] == "particle":
+        note("hydrodynamic drag with the disturbance (model 4)", re_h, PAPER_CD_RE_LIMIT,
+             re_h < PAPER_CD_RE_LIMIT,
+             "eq. 7's Re from |v_i|: at Re << 1 the drag becomes proportional to |v - u|/|v|, so "
+             "the disturbance is counted twice; reynolds_velocity = \"relative\" avoids it")
+    st = diag["impact_stokes"]
+    lo, hi = WET_STOKES_RANGE
+    note("contacts: restitution", st, lo, not lo <= st <= hi,
+         f"impact Stokes number St = rho v d / (9 mu) = {st:.3g} at {diag['impact_speed']:.3g} "
+         f"m/s: [grains] restitution = {case['grains']['restitution']} is a wet-collision value "
+         f"for {lo:g} < St < {hi:g}"
+         + ("; below it real grains do not rebound" if st < lo else
+            "; above it collisions are nearly dry (e ~ 0.9)" if st > hi else ""))
+    phi = diag["solid_fraction_max"]
+    note("added mass C_m = 0.5 (models 2, 4, 6)", phi, ADDED_MASS_PHI_LIMIT,
+         phi > ADDED_MASS_PHI_LIMIT,
+         f"a lone sphere's potential-flow value; the bed's solid fraction reaches {phi:.3g} "
+         f"(model 3's (1 + 2 phi)/(1 - phi) = {(1 + 2 * phi) / (1 - phi):.3g} there)")
+    return notes
+
+
+# -- pilots ------------------------------------------------------------------------------------------
+@dataclass
+class Pilot:
+    """A short run of one configuration: status, simulated and wall time (s), cost (wall s per
+    simulated s), T1 if reached (s), mean-height fall and xrange at its end (m)."""
+    status: str
+    message: str
+    simulated: float
+    wall: float
+    cost: float
+    t1: float | None
+    fall: float
+    xrange: float
+
+
+def pilot(case, bed, config: Configuration, t_end: float, stop_at_t1: bool) -> Pilot:
+    """Run ``config`` from ``bed`` to t_end (or to its T1 with stop_at_t1)."""
+    from hybrid.runner import SceneRun
+    run = SceneRun(config.apply(case), bed, t_end=t_end, check_stability=False)
+    while not run.done and not (stop_at_t1 and run.recorder.t1 is not None):
+        run.advance(until_step=run.sim.step + run.per_output)
+    series = run.recorder.series()
+    sim = run.sim
+    return Pilot(run.status, run.message, sim.time, run.wall,
+                 run.wall / sim.time if sim.time > 0 else math.inf, run.recorder.t1,
+                 float(series[0, 2] - series[-1, 2]), float(series[-1, 1]))
+
+
+def pilot_error(p: Pilot, ref: Pilot) -> float:
+    """Largest relative difference of fall, xrange and T1 (when both reached it) (-)."""
+    if p.status not in ("settled", "t_end"):
+        return math.inf
+    errs = [abs(p.fall / ref.fall - 1.0), abs(p.xrange / ref.xrange - 1.0)]
+    if ref.t1 is not None:
+        errs.append(abs(p.t1 / ref.t1 - 1.0) if p.t1 is not None else
+                    abs(p.simulated / ref.t1 - 1.0))
+    return max(errs)
+
+
+# -- the advice ----------------------------------------------------------------------------------------
+def advise(case, bed: np.ndarray, tolerance: float = DEFAULT_TOLERANCE,
+           progress: Callable[[str], None] = lambda msg: None) -> dict:
+    """The advice for ``case`` (validated dict) released from ``bed`` (N,2) m: diagnostics,
+    screens, pilots, candidates and the chosen configuration, as a JSON-able dict."""
+    if not 0.0 < tolerance < 1.0:
+        raise casefile.CaseError(f"--tolerance {tolerance:g} must be a fraction in (0, 1), "
+                                 f"e.g. --tolerance 5% or --tolerance 0.05")
+    t0 = time.perf_counter()
+    diag = diagnostics(case, bed)
+    scr = {s.part: s for s in screens(diag, case, tolerance)}
+    progress("screens: " + ", ".join(f"{s.part} {s.decision} ({s.estimate:.3g})"
+                                     for s in scr.values()))
+    single = diag["grains"] == 1
+    rows = {}
+    for config in CANDIDATES:
+        lacking = [p for p in PARTS if scr[p].decision == "keep" and not _has(config, p)]
+        extra = [p for p in PARTS if scr[p].decision == "drop" and _has(config, p)]
+        if config != REFERENCE and lacking:
+            rows[config] = {"verdict": "screened out", "why": f"needs {', '.join(lacking)}: "
+                            + "; ".join(scr[p].why for p in lacking)}
+        elif config != REFERENCE and extra:
+            rows[config] = {"verdict": "not needed", "why": f"keeps {', '.join(extra)}, which "
+                            f"the screens drop: a configuration without it is cheaper and within"}
+        else:
+            rows[config] = {"verdict": "piloted"}
+    rows[MODEL_3] = {"verdict": "not piloted", "why": "model 2's parts with C_m from phi: never "
+                     "cheaper than model 2 and departs from the reference's C_m = 0.5"}
+    if single:
+        t_pilot = min(SINGLE_PILOT_TIME, case["run"]["t_end"])
+    else:
+        t_pilot = min(case["run"]["t_end"], PILOT_FALL_CAP * diag["fall_time_estimate"])
+    progress(f"pilot of the reference ({REFERENCE.label}) to {t_pilot:.3g} s"
+             + ("" if single else " or its T1"))
+    ref = pilot(case, bed, REFERENCE, t_pilot, stop_at_t1=not single)
+    if ref.status not in ("settled", "t_end"):
+        raise casefile.CaseError(f"the reference configuration ({REFERENCE.label}) failed in its "
+                                 f"pilot run: {ref.message}. Fix the case (hybrid stability CASE "
+                                 f"maps where each method fails) before asking for advice.")
+    v_ref = single_terminal_speed(REFERENCE, diag) if single else None
+    for config, row in rows.items():
+        if row["verdict"] != "piloted":
+            continue
+        if config == REFERENCE:
+            p = ref
+        else:
+            progress(f"pilot of {config.label} to {ref.simulated:.3g} s")
+            p = pilot(case, bed, config, ref.simulated, stop_at_t1=False)
+        if single:
+            p = min([p] + [pilot(case, bed, config, ref.simulated, stop_at_t1=False)
+                           for _ in range(SINGLE_PILOT_REPEATS - 1)], key=lambda q: q.cost)
+        row["pilot"] = asdict(p)
+        row["cost"] = p.cost
+        if single:
+            row["terminal_speed"] = single_terminal_speed(config, diag)
+            row["error"] = abs(row["terminal_speed"] / v_ref - 1.0)
+            row["within"] = row["error"] < tolerance
+        else:
+            row["error"] = 0.0 if config == REFERENCE else pilot_error(p, ref)
+            row["within"] = row["error"] < tolerance / PILOT_MARGIN
+    chosen = _choose(rows)
+    wall = time.perf_counter() - t0
+    log.info("advice: %s (%.1f s)", chosen.label, wall)
+    return _assemble(case, tolerance, diag, scr, rows, chosen, ref, v_ref, wall)
+
+
+def _choose(rows: dict) -> Configuration:
+    """The cheapest configuration within the tolerance; a cost tie (COST_TIE) goes to fewer
+    parts, then to the lower cost."""
+    within = [c for c, r in rows.items() if r.get("within")]
+    cheapest = min(rows[c]["cost"] for c in within)
+    tied = [c for c in within if rows[c]["cost"] <= cheapest * (1.0 + COST_TIE)]
+    return min(tied, key=lambda c: (c.parts, rows[c]["cost"]))
+
+
+def _assemble(case, tol, diag, scr, rows, chosen, ref, v_ref, wall) -> dict:
+    not_needed = [{"part": s.part, "estimate": s.estimate, "why": s.why,
+                   "decided_by": "screen" if s.decision == "drop" else "pilot"}
+                  for s in scr.values() if not _has(chosen, s.part)]
+    row = rows[chosen]
+    return {
+        "tolerance": tol,
+        "reference": REFERENCE.as_dict(),
+        "chosen": chosen.as_dict() | {"cost": row["cost"], "error": row["error"],
+                                      "reference_cost": ref.cost,
+                                      "speedup": ref.cost / row["cost"]},
+        "outcome": ("terminal speed (analytic), the pilots measure the cost" if v_ref is not None
+                    else "pilot: fall of the mean height, xrange and T1 at the reference's T1 "
+                         f"(or {ref.simulated:.3g} s); within when below tolerance / {PILOT_MARGIN:g}"),
+        "reference_terminal_speed": v_ref,
+        "not_needed": not_needed,
+        "diagnostics": diag,
+        "screens": [asdict(s) for s in scr.values()],
+        "candidates": [c.as_dict() | r for c, r in rows.items()],
+        "validity": validity(diag, case),
+        "wall_seconds": wall,
+    }
+
+
+# -- cache, outputs --------------------------------------------------------------------------------------
+def advice_key(case, tolerance: float) -> str:
+    """Hash of the resolved case (without [run] model, which the advice ignores) and the
+    tolerance: a cached advice.json is reused only for the same key."""
+    resolved = copy.deepcopy(case)
+    del resolved["run"]["model"]
+    text = json.dumps({"case": resolved, "tolerance": tolerance}, sort_keys=True)
+    return hashlib.sha256(text.encode()).hexdigest()[:16]
+
+
+def cached(out_dir: Path, case, tolerance: float) -> dict | None:
+    """The advice in out_dir/advice.json if it was made for this case and tolerance."""
+    path = Path(out_dir) / "advice.json"
+    if not path.is_file():
+        return None
+    try:
+        advice = json.loads(path.read_text())
+    except (OSError, json.JSONDecodeError):
+        return None
+    return advice if advice.get("key") == advice_key(case, tolerance) else None
+
+
+def chosen_configuration(advice: dict) -> Configuration:
+    c = advice["chosen"]
+    return Configuration(c["drag"], c["added_mass"], c["disturbance"])
+
+
+def write(advice: dict, out_dir: Path, case, case_name: str) -> list[Path]:
+    """advice.json (with its cache key) and advice.md in out_dir."""
+    from hybrid.advise_report import markdown
+    out_dir = Path(out_dir)
+    out_dir.mkdir(parents=True, exist_ok=True)
+    advice = advice | {"case": case_name, "key": advice_key(case, advice["tolerance"])}
+    paths = [out_dir / "advice.json", out_dir / "advice.md"]
+    paths[0].write_text(json.dumps(_jsonable(advice), indent=2))
+    paths[1].write_text(markdown(advice))
+    return paths
+
+
+def _jsonable(x):
+    if isinstance(x, dict):
+        return {k: _jsonable(v) for k, v in x.items()}
+    if isinstance(x, (list, tuple)):
+        return [_jsonable(v) for v in x]
+    if isinstance(x, (np.floating, np.integer, np.bool_)):
+        return x.item()
+    if isinstance(x, float) and not math.isfinite(x):
+        return None
+    return x
+
+
+def parse_tolerance(text: str) -> float:
+    """'5%' or '0.05' -> 0.05; anything else, or outside (0, 1), is a CaseError."""
+    raw = text.strip()
+    try:
+        value = float(raw[:-1]) / 100.0 if raw.endswith("%") else float(raw)
+    except ValueError:
+        value = math.nan
+    if not (math.isfinite(value) and 0.0 < value < 1.0):
+        raise casefile.CaseError(f"--tolerance {text!r} must be a relative tolerance between 0 "
+                                 f"and 1, as a fraction or a percentage: e.g. --tolerance 5% or "
+                                 f"--tolerance 0.05")
+    return value
+
+
+def default_dir(case_path: Path) -> Path:
+    """Where `hybrid advise` writes, and `hybrid run --model auto` looks for, the advice."""
+    return Path("results") / f"{Path(case_path).stem}-advice"
+
+
+def advised_case(case, bed: np.ndarray, case_path: Path, tolerance: float,
+                 progress: Callable[[str], None] = lambda msg: None) -> tuple[dict, dict, bool]:
+    """For ``hybrid run --model auto``: the case with the advised configuration applied, the
+    advice, and whether it came from the cache (default_dir's advice.json for the same
+    resolved case and tolerance); a fresh advice is written there."""
+    out = default_dir(case_path)
+    advice = cached(out, case, tolerance)
+    reused = advice is not None
+    if not reused:
+        advice = advise(case, bed, tolerance, progress)
+        write(advice, out, case, Path(case_path).stem)
+    return chosen_configuration(advice).apply(case), advice, reused
+
+
+def record_choice(out_dir: Path, advice: dict, reused: bool) -> None:
+    """Add the advised configuration to the run's summary.json under "advice"."""
+    path = Path(out_dir) / "summary.json"
+    summary = json.loads(path.read_text())
+    ch = advice["chosen"]
+    summary["advice"] = {"chosen": ch["label"], "preset": ch["preset"],
+                         "case_keys": ch["case_keys"], "tolerance": advice["tolerance"],
+                         "error": ch["error"], "pilot_cost": ch["cost"],
+                         "source": "cached advice.json" if reused else "computed for this run"}
+    path.write_text(json.dumps(_jsonable(summary), indent=2))

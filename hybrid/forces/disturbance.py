@@ -45,8 +45,11 @@ from hybrid.forces.update_clock import UpdateClock
 KERNELS = ("oseen", "rpy")
 SOLVES = ("lagged", "self-consistent")
 OPERATORS = ("auto", "dense", "matrix-free")
-#: "auto" assembles W densely up to this many grains: (2N)^2 doubles = 130 MB at 2000
-DENSE_MAX_GRAINS = 2000
+#: "auto" assembles W densely (with the LU preconditioner) up to this many grains.  Measured
+#: per update of model 4 on the loaded 2-core machine: 450 grains, dense 7 ms against
+#: matrix-free 18 ms; 1800 grains (lattice bed), dense 0.35 s (its LU: (2N)^3) against
+#: matrix-free 0.26 s
+DENSE_MAX_GRAINS = 1000
 #: the self-consistent solve's share of the hold budget: residual = SOLVE_SHARE x hold tolerance
 SOLVE_SHARE = 3e-4
 #: relative residual of the solve with the fixed clock (no budget to follow)

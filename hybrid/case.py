@@ -71,6 +71,9 @@ SCHEMA: dict[str, dict[str, Field]] = {
         "method": _c("pour", ("pour", "lattice"),
                      "'pour': the protocol of Fig. 4; 'lattice': a hex-packed column, no settling"),
         "seed": Field(1, int, _non_negative, "a whole number >= 0", "random seed of the pour"),
+        "lattice_spacing": _f(1.0, lambda v: v >= 1.0, "at least 1 (touching grains)",
+                              "centre distance of the 'lattice' bed in grain diameters; above 1 "
+                              "a dilute cloud"),
         "container_width": _f(0.01, help="width of the preparation container (m)"),
         "container_height": _f(0.1, help="height of the container the grains are poured into (m)"),
         "wall_grain_count": Field(5, int, _positive, "a positive whole number",

@@ -1,4 +1,4 @@
-"""Command line: ``hybrid run``, ``compare``, ``study``, ``pareto``, ``stability``, ``export``, ``render``, ``prepare``, ``models``."""
+"""Command line: ``hybrid run``, ``advise``, ``compare``, ``study``, ``pareto``, ``stability``, ``export``, ``render``, ``prepare``, ``models``."""
 from __future__ import annotations
 
 import argparse
@@ -8,6 +8,9 @@ from pathlib import Path
 from dem.timestep import TimeStepError
 from hybrid import case as casefile
 from hybrid.forces import PRESETS
+
+#: --model auto: run the configuration hybrid advise picks.
+AUTO = "auto"
 
 
 def _progress(msg: str) -> None:
@@ -19,7 +22,7 @@ def _load(args) -> dict:
     case = casefile.load(args.case)
     if getattr(args, "seed", None) is not None:
         casefile.set_value(case, "preparation", "seed", args.seed)
-    if getattr(args, "model", None) is not None:
+    if getattr(args, "model", None) not in (None, AUTO):
         casefile.set_value(case, "run", "model", args.model)
     if getattr(args, "t_end", None) is not None:
         casefile.set_value(case, "run", "t_end", args.t_end)
@@ -45,14 +48,76 @@ def cmd_run(args) -> int:
     case = _load(args)
     case_path = Path(args.case)
     bed = load_or_prepare_bed(case, case_path.parent, progress=_progress)
+    advice = None
+    if args.tolerance is not None and args.model != AUTO:
+        raise casefile.CaseError("--tolerance applies only with --model auto (the tolerance of "
+                                 "the advised configuration); add --model auto or drop it")
+    if args.model == AUTO:
+        case, advice, reused = _advised(case, bed, case_path, args)
     model = case["run"]["model"]
     tag = "-reference" if args.fluid == "reference" else ""
-    out = Path(args.out) if args.out else Path("results") / f"{case_path.stem}-model{model}{tag}"
+    name = "auto" if advice else f"model{model}"
+    out = Path(args.out) if args.out else Path("results") / f"{case_path.stem}-{name}{tag}"
     run = SceneRun(case, bed, case_name=case_path.stem, fluid=args.fluid)
     _preflight(run.preflight)
     print(f"running {case_path} with model {model}; results in {out}/", file=sys.stderr)
     result = continue_run(run, out, show_progress=not args.quiet)
+    if advice:
+        from hybrid.advise import record_choice
+        record_choice(out, advice, reused)
     return _finish_run(result, out, summary_table, args.vtk)
+
+
+def _advised(case, bed, case_path: Path, args):
+    """--model auto: the advised configuration (hybrid advise, cached), said on stderr."""
+    from hybrid.advise import DEFAULT_TOLERANCE, advised_case, default_dir
+    say = (lambda msg: None) if args.quiet else (
+        lambda msg: print(f"[advise] {msg}", file=sys.stderr, flush=True))
+    tol = DEFAULT_TOLERANCE if args.tolerance is None else args.tolerance
+    case, advice, reused = advised_case(case, bed, case_path, tol, say)
+    ch = advice["chosen"]
+    print(f"--model auto chose {ch['label']} (tolerance {100 * advice['tolerance']:g} %, error "
+          f"{100 * ch['error']:.2g} % against the reference, "
+          f"{'cached in' if reused else 'advice written to'} {default_dir(case_path)}/)",
+          file=sys.stderr)
+    return case, advice, reused
+
+
+def _model_option(text: str):
+    """--model: 1-6 or "auto" (argparse reports anything else, exit code 2)."""
+    if text == AUTO:
+        return AUTO
+    try:
+        return int(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"{text!r} is neither a model number 1-6 (paper Table "
+                                         f"2) nor 'auto' (the configuration hybrid advise picks)")
+
+
+def _tolerance_option(text: str) -> float:
+    from hybrid.advise import parse_tolerance
+    try:
+        return parse_tolerance(text)
+    except casefile.CaseError as exc:
+        raise argparse.ArgumentTypeError(str(exc))
+
+
+def cmd_advise(args) -> int:
+    from hybrid.advise import DEFAULT_TOLERANCE, advise, default_dir, write
+    from hybrid.advise_report import text
+    from hybrid.scene import load_or_prepare_bed
+    case = _load(args)
+    case_path = Path(args.case)
+    bed = load_or_prepare_bed(case, case_path.parent, progress=_progress)
+    out = Path(args.out) if args.out else default_dir(case_path)
+    say = (lambda msg: None) if args.quiet else (
+        lambda msg: print(f"[advise] {msg}", file=sys.stderr, flush=True))
+    tol = DEFAULT_TOLERANCE if args.tolerance is None else args.tolerance
+    advice = advise(case, bed, tol, say)
+    paths = write(advice, out, case, case_path.stem)
+    print(text(advice | {"case": case_path.stem}))
+    print(f"\nadvice: {', '.join(str(p) for p in paths)}")
+    return 0
 
 
 def _preflight(report: dict | None) -> None:
@@ -227,7 +292,11 @@ def build_parser() -> argparse.ArgumentParser:
     r.add_argument("case", nargs="?", help="case file (TOML), e.g. cases/paper.toml")
     r.add_argument("--resume", metavar="RESULTS_DIR",
                    help="continue the checkpointed run in this results folder")
-    r.add_argument("--model", type=int, help="force model 1-6 (paper Table 2)")
+    r.add_argument("--model", type=_model_option,
+                   help="force model 1-6 (paper Table 2), or 'auto': the configuration hybrid "
+                        "advise picks (docs/advise.md)")
+    r.add_argument("--tolerance", type=_tolerance_option,
+                   help="with --model auto: the advice's tolerance, e.g. 5%% (the default)")
     r.add_argument("--out", help="results folder (default results/<case>-model<N>)")
     r.add_argument("--t-end", type=float, dest="t_end", help="stop at this simulated time (s)")
     r.add_argument("--seed", type=int, help="seed of the bed preparation")
@@ -286,6 +355,15 @@ def build_parser() -> argparse.ArgumentParser:
                    choices=("speed", "vel_y", "solid_fraction", "contacts", "fluid_speed"))
     v.add_argument("--out", help="PNG path (default RESULTS/render_<field>.png)")
     v.set_defaults(func=cmd_render)
+    ad = sub.add_parser("advise", help="the cheapest force-model configuration within a "
+                                       "tolerance of the fullest one (docs/advise.md)")
+    ad.add_argument("case", help="case file (TOML), e.g. cases/paper.toml")
+    ad.add_argument("--tolerance", type=_tolerance_option,
+                    help="relative tolerance on the outcomes, e.g. 5%% (the default) or 0.1")
+    ad.add_argument("--out", help="advice folder (default results/<case>-advice)")
+    ad.add_argument("--seed", type=int, help="seed of the bed preparation")
+    ad.add_argument("--quiet", action="store_true", help="no progress lines")
+    ad.set_defaults(func=cmd_advise)
     m = sub.add_parser("models", help="list the six preset force models")
     m.set_defaults(func=cmd_models)
     return p

@@ -78,7 +78,10 @@ def fluid_forces(case, model: int | None = None, fluid: str = "model",
 
 # -- the prepared bed --------------------------------------------------------
 def _bed_recipe(case) -> dict:
-    return {"format": BED_FORMAT, "grains": case["grains"], "preparation": case["preparation"],
+    prep = dict(case["preparation"])
+    if prep["lattice_spacing"] == 1.0:       # beds cached before the key existed keep their hash
+        del prep["lattice_spacing"]
+    return {"format": BED_FORMAT, "grains": case["grains"], "preparation": prep,
             "gravity": case["scene"]["gravity"], "dt": case["run"]["dt"]}
 
 
@@ -88,12 +91,14 @@ def bed_path(case, case_dir: Path) -> Path:
     return Path(case_dir) / "beds" / f"bed-{key}.npz"
 
 
-def lattice_bed(n: int, diameter: float, columns: int) -> np.ndarray:
-    """Hex-packed column of n grains, ``columns`` wide, centred on x = 0, bottom at y = d/2."""
+def lattice_bed(n: int, diameter: float, columns: int, spacing: float = 1.0) -> np.ndarray:
+    """Hex column of n grains, ``columns`` wide, centres ``spacing`` diameters apart (1:
+    touching), centred on x = 0, bottom at y = d/2."""
     rows = np.arange(n) // columns
     cols = np.arange(n) % columns
-    x = (cols + 0.5 * (rows % 2) - 0.5 * (columns - 1)) * diameter
-    y = 0.5 * diameter + rows * diameter * np.sqrt(3.0) / 2.0
+    pitch = spacing * diameter
+    x = (cols + 0.5 * (rows % 2) - 0.5 * (columns - 1)) * pitch
+    y = 0.5 * diameter + rows * pitch * np.sqrt(3.0) / 2.0
     return np.column_stack([x, y])
 
 
@@ -101,8 +106,9 @@ def make_bed(case, progress: Callable[[str], None] = lambda s: None) -> np.ndarr
     """Grain centres (n, 2) of a freshly prepared bed (container frame, floor at y = 0)."""
     g, p = case["grains"], case["preparation"]
     if p["method"] == "lattice":
-        columns = max(1, int(p["container_width"] / g["diameter"]))
-        return lattice_bed(g["count"], g["diameter"], min(columns, g["count"]))
+        spacing = p["lattice_spacing"]
+        columns = max(1, int(p["container_width"] / (spacing * g["diameter"])))
+        return lattice_bed(g["count"], g["diameter"], min(columns, g["count"]), spacing)
     protocol = PourProtocol(p["container_width"], p["container_height"], p["wall_grain_count"],
                             p["wall_grain_diameter"], p["compression_force"], p["wall_speed"],
                             p["settle_speed"], p["max_settle_time"])

@@ -87,3 +87,39 @@ def test_fluid_forces_ignore_fixed_base_grains():
     sim = Simulation(g, Material(3e7, 0.3, 0.5, 0.5), 1e-6, provider=ff)
     assert ff.solid_fraction(sim)[0] == pytest.approx(ONE, rel=1e-12)
     assert ff.state.solid_fraction[0] == pytest.approx(ONE, rel=1e-12)
+
+
+def plain_python_phi(pos, diameter, counted):
+    """Eq. 3 by brute force over all pairs, in index order."""
+    phi = []
+    for xi, yi, di in zip(pos[:, 0], pos[:, 1], diameter):
+        h = 5.0 * di
+        area = 0.0
+        for xj, yj, dj, cj in zip(pos[:, 0], pos[:, 1], diameter, counted):
+            if cj and abs(xj - xi) < h and abs(yj - yi) < h:
+                area += 0.25 * np.pi * dj ** 2
+        phi.append(area / (10.0 * di) ** 2)
+    return np.array(phi)
+
+
+def test_equals_plain_python_count_on_a_random_cloud():
+    """300 grains of one diameter, 20 % uncounted, in a 30 d square: the sums add equal terms,
+    so the cell search must give the brute-force result to the last bit, lattice edges included."""
+    rng = np.random.default_rng(3)
+    pos = np.vstack([rng.uniform(0.0, 30 * D, (280, 2)), lattice(4, 5 * D)])
+    d = np.full(len(pos), D)
+    counted = (rng.random(len(pos)) < 0.8).astype(np.uint8)
+    expected = plain_python_phi(pos, d, counted)
+    assert np.array_equal(local_solid_fraction(pos, d, counted), expected)
+    assert expected.min() >= 0.0 and expected.max() > 40 * ONE
+
+
+def test_mixed_diameters_and_far_apart_grains():
+    """Diameters d .. 3 d (windows up to 30 d) and two grains 1 km away, each alone: phi = pi/400."""
+    rng = np.random.default_rng(4)
+    pos = np.vstack([rng.uniform(0.0, 40 * D, (200, 2)), [[1e3, 0.0], [0.0, -1e3]]])
+    d = np.concatenate([rng.uniform(D, 3 * D, 200), [D, 2 * D]])
+    counted = np.ones(len(pos), np.uint8)
+    phi = local_solid_fraction(pos, d, counted)
+    assert phi == pytest.approx(plain_python_phi(pos, d, counted), rel=1e-13)
+    assert phi[-2:] == pytest.approx([ONE, ONE], rel=1e-14)

@@ -63,8 +63,9 @@ def random_grains(n, rng, width=8 * D, y0=0.0, height=30 * D, min_sep=0.0):
 
 
 # -- (a) the sum itself ------------------------------------------------------------------
+@pytest.mark.parametrize("dense", [False, True], ids=["matrix-free", "dense"])
 @pytest.mark.parametrize("kind", ["oseen", "rpy"])
-def test_source_set_matches_direct_sum_with_mirrors(kind):
+def test_source_set_matches_direct_sum_with_mirrors(kind, dense):
     """20 random grains 0.5d-30d above the wall, zones 'v' (all real, all mirrored): SourceSet.apply
     equals the direct double loop, including pairs closer than d (RPY's inner branch).  rtol 1e-10:
     the kernel is compiled with fastmath, the loop here is plain float64."""
@@ -73,9 +74,23 @@ def test_source_set_matches_direct_sum_with_mirrors(kind):
     d = np.full(20, D)
     q = rng.normal(0, 0.05, (20, 2))
     assert np.min([np.linalg.norm(pos[i] - pos[j]) for i in range(20) for j in range(i)]) < D
-    got = SourceSet(pos, d, 0.0, "v", kind == "rpy").apply(q)
+    got = SourceSet(pos, d, 0.0, "v", kind == "rpy", dense).apply(q)
     ref = direct_sum(pos, d, q, kind, wall_y=0.0, mirror=range(20))
     np.testing.assert_allclose(got, ref, rtol=1e-10, atol=1e-12 * np.abs(ref).max())
+
+
+@pytest.mark.parametrize("zones", ["i", "iii", "iv"])
+def test_dense_matrix_equals_matrix_free_sum_with_zones(zones):
+    """Grains 0.5 d - 30 d above the wall, so that Table 6's zones leave some grains without
+    their real source, their mirror, or both: the assembled W applies as the kernel sum does."""
+    rng = np.random.default_rng(11)
+    pos = random_grains(40, rng, y0=0.5 * D, min_sep=0.3 * D)
+    d = np.full(40, D)
+    q = rng.normal(0, 0.05, (40, 2))
+    free = SourceSet(pos, d, 0.0, zones, True)
+    assert 0 < len(free.mirror) <= len(free.real) < 40
+    np.testing.assert_allclose(SourceSet(pos, d, 0.0, zones, True, dense=True).apply(q),
+                               free.apply(q), rtol=1e-12, atol=1e-15)
 
 
 def test_stokeslet_sum_kernel_skips_coincident_source():

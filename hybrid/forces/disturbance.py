@@ -145,26 +145,39 @@ def stokeslet_sum(recv_pos, src_pos, src_strength, src_d, rpy, out):
 @njit(parallel=True, fastmath=True, cache=True)
 def stokeslet_matrix(recv_pos, src_pos, src_d, src_grain, src_sign, rpy, out):
     """The dense W (2N x 2N): out[2i+k, 2j+l] = sum over the sources s of grain j of
-    src_sign[s] K_kl(x_i - x_s), so that u = W q for grain strengths q (N,2) flattened."""
+    src_sign[s] K_kl(x_i - x_s), so that u = W q for grain strengths q (N,2) flattened.
+
+    Per row, the kernel is first evaluated into contiguous buffers (a loop that
+    vectorises like stokeslet_sum's), then scattered to the grains' columns.
+    """
     use_rpy = 1.0 if rpy else 0.0
+    n_src = src_pos.shape[0]
+    sx = src_pos[:, 0].copy()
+    sy = src_pos[:, 1].copy()
     for i in prange(recv_pos.shape[0]):
+        kxx = np.empty(n_src)
+        kxy = np.empty(n_src)
+        kyy = np.empty(n_src)
+        xi = recv_pos[i, 0]
+        yi = recv_pos[i, 1]
+        for s in range(n_src):
+            dx = xi - sx[s]
+            dy = yi - sy[s]
+            a, b = _pair_coefficients(dx, dy, src_d[s], use_rpy)
+            sign = src_sign[s]
+            kxx[s] = sign * (a + b * dx * dx)
+            kxy[s] = sign * b * dx * dy
+            kyy[s] = sign * (a + b * dy * dy)
         row_x = out[2 * i]
         row_y = out[2 * i + 1]
         row_x[:] = 0.0
         row_y[:] = 0.0
-        xi = recv_pos[i, 0]
-        yi = recv_pos[i, 1]
-        for s in range(src_pos.shape[0]):
-            dx = xi - src_pos[s, 0]
-            dy = yi - src_pos[s, 1]
-            a, b = _pair_coefficients(dx, dy, src_d[s], use_rpy)
-            a *= src_sign[s]
-            b *= src_sign[s]
+        for s in range(n_src):
             j = 2 * src_grain[s]
-            row_x[j] += a + b * dx * dx
-            row_x[j + 1] += b * dx * dy
-            row_y[j] += b * dx * dy
-            row_y[j + 1] += a + b * dy * dy
+            row_x[j] += kxx[s]
+            row_x[j + 1] += kxy[s]
+            row_y[j] += kxy[s]
+            row_y[j + 1] += kyy[s]
 
 
 def smallest_eigenvalue(factors, seed: int = 0) -> float:

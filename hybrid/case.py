@@ -15,6 +15,7 @@ from typing import Any, Callable
 
 from hybrid.forces.added_mass import ADDED_MASS_LAWS
 from hybrid.forces.disturbance import KERNELS, SOLVES, ZONE_SETTINGS
+from hybrid.forces.disturbance import StokesletDisturbance as _STOKESLET
 from hybrid.forces.drag import BETA_LOGS, CD_FORMS, REYNOLDS_VELOCITIES
 from hybrid.forces.update_clock import CLOCKS
 
@@ -119,21 +120,23 @@ SCHEMA: dict[str, dict[str, Field]] = {
         "grain_depth": _f(1.0e-3, help="out-of-plane depth over which a grain's force spreads "
                                        "in the 2D fluid (m); one grain diameter"),
     },
+    # defaults: those of StokesletDisturbance (one home)
     "disturbance": {
-        "kernel": _c("rpy", KERNELS, "'oseen' (eq. 14) or Rotne-Prager-Yamakawa"),
-        "solve": _c("self-consistent", SOLVES, "'lagged' (the paper's literal update) or "
+        "kernel": _c(_STOKESLET.kernel, KERNELS, "'oseen' (eq. 14) or Rotne-Prager-Yamakawa"),
+        "solve": _c(_STOKESLET.solve, SOLVES, "'lagged' (the paper's literal update) or "
                     "'self-consistent' ((I + W) u = W v)"),
-        "zones": _c("i", tuple(ZONE_SETTINGS), "mirror/real zones, Table 6"),
-        "clock": _c("adaptive", CLOCKS, "'adaptive': the update interval follows hold_tolerance; "
-                    "'fixed': an update every interval"),
-        "interval": _f(2.5e-4, help="simulated time between disturbance updates with the fixed "
-                                    "clock; the first interval of the adaptive clock (s)"),
-        "hold_tolerance": _f(0.03, lambda v: 0 < v < 1, "in (0, 1)",
-                             "relative error of holding u between updates that the adaptive "
-                             "clock aims at"),
-        "tolerance": _f(0.0, lambda v: 0 <= v < 1, "in [0, 1)",
+        "zones": _c(_STOKESLET.zones, tuple(ZONE_SETTINGS), "mirror/real zones, Table 6"),
+        "clock": _c(_STOKESLET.clock, CLOCKS, "'adaptive': the update interval follows "
+                    "hold_tolerance; 'fixed': an update every interval"),
+        "interval": _f(_STOKESLET.interval, help="simulated time between disturbance updates with "
+                       "the fixed clock; the first interval of the adaptive clock (s)"),
+        "hold_tolerance": _f(_STOKESLET.hold_tolerance, lambda v: 0 < v < 1, "in (0, 1)",
+                             "error that holding u between updates may put into the grains' "
+                             "velocities, relative to their speeds, per interval (adaptive clock; "
+                             "docs/stokeslet.md)"),
+        "tolerance": _f(_STOKESLET.tolerance, lambda v: 0 <= v < 1, "in [0, 1)",
                         "relative residual of the self-consistent solve; 0: follow the error "
-                        "budget (hold_tolerance / 10 with the adaptive clock, 1e-5 with the "
+                        "budget (3e-4 x hold_tolerance with the adaptive clock, 1e-5 with the "
                         "fixed one)"),
     },
 }

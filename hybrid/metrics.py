@@ -83,8 +83,9 @@ class Recorder:
                 self.max_rebound = max(self.max_rebound, float(np.max(y[flying] - low[flying])))
         if self.t1 is None or self.t2 is not None:
             return self.t2 is not None
-        speed = np.sqrt(np.max(np.sum(g.vel[:n] ** 2, axis=1)))
-        if speed < self.settle_speed and np.all(sim.n_contacts[:n] > 0):
+        # contacts first: while any grain flies the speed is not needed (most of the fall)
+        vel = g.vel[:n]
+        if np.all(sim.n_contacts[:n] > 0) and np.sqrt(np.max(vel[:, 0] ** 2 + vel[:, 1] ** 2)) < self.settle_speed:
             if self._settled_since is None:
                 self._settled_since = sim.time
             if sim.time - self._settled_since >= self.settle_hold - 1e-12:

@@ -273,7 +273,7 @@ class StokesletDisturbance:
     wall_y: float = 0.0
     clock: str = "adaptive"
     interval: float = 2.5e-4
-    hold_tolerance: float = 0.03
+    hold_tolerance: float = 0.01
     tolerance: float = 0.0
     operator: str = "auto"
     speed_floor: float = 5e-3

@@ -72,17 +72,17 @@ class UpdateClock:
     """The update interval of a fluid-velocity source (s).
 
     kind: "fixed" (every ``interval``; 0: at every coupling refresh) or "adaptive"
-    (``interval`` is the first one, then chosen from ``hold_tolerance``, the
-    relative hold error aimed at).  speed_floor (m/s): the hold error is relative
-    to max(|u|, speed_floor) per grain, so that a pile at rest, where u -> 0, does
-    not chase relative noise (the run's settle speed is the natural choice).
+    (``interval`` is the first one, then chosen from ``hold_tolerance``, the hold
+    error aimed at; unused by the fixed clock).  speed_floor (m/s): the hold error
+    is relative to at least this speed per grain, so that a pile at rest does not
+    chase relative noise (the run's settle speed is the natural choice).
     min_interval / max_interval (s) bound the adaptive choice; the force model sets
     them from its coupling interval and the output interval.
     """
-    kind: str = "adaptive"
-    interval: float = 2.5e-4
-    hold_tolerance: float = 0.03
-    speed_floor: float = 5e-3
+    kind: str
+    interval: float
+    hold_tolerance: float | None = None
+    speed_floor: float = 0.0
     min_interval: float = 0.0
     max_interval: float = math.inf
     quantum: float = 0.0
@@ -104,7 +104,7 @@ class UpdateClock:
         if not (self.interval > 0 or (self.interval == 0 and self.kind == "fixed")):
             raise ValueError(f"update interval {self.interval} s must be positive "
                              f"(zero only with the fixed clock)")
-        if not 0 < self.hold_tolerance < 1:
+        if self.kind == "adaptive" and not (self.hold_tolerance is not None and 0 < self.hold_tolerance < 1):
             raise ValueError(f"hold tolerance {self.hold_tolerance} must be in (0, 1)")
         self.current = self.interval
 

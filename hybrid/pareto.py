@@ -413,8 +413,8 @@ def run_pareto(case: dict, case_dir: Path, out_dir: Path, seeds: int = 5,
     Returns the pareto.json dict.  A rerun reuses every finished run in out_dir/runs/.
     """
     if seeds < 1:
-        raise casefile.CaseError(f"--seeds {seeds}: the chart needs at least one seed (the issue "
-                                 f"asks for at least 5); e.g. --seeds 5")
+        raise casefile.CaseError(f"--seeds {seeds}: the chart needs at least one prepared bed, "
+                                 f"and its error bars several; e.g. --seeds 5 (the default)")
     if workers is not None and workers < 1:
         raise casefile.CaseError(f"--workers {workers}: at least one worker process is needed; "
                                  f"leave it out to use every core")

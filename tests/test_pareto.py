@@ -218,3 +218,12 @@ def test_rerun_redoes_no_finished_run(chart):
     rep = json.loads((out / "pareto.json").read_text())
     assert rep["run_wall_seconds"] == 0.0
     assert all(r["cached"] for r in rep["runs"] if r["status"] in P.FINISHED + ("failed",))
+
+
+def test_bad_arguments_get_a_message_naming_them(tmp_path, capsys):
+    (tmp_path / "tiny.toml").write_text(TINY)
+    assert cli.main(["pareto", str(tmp_path / "tiny.toml"), "--seeds", "0"]) == 2
+    assert "--seeds 0: the chart needs at least one prepared bed" in capsys.readouterr().err
+    assert cli.main(["pareto", str(tmp_path / "tiny.toml"), "--workers", "0"]) == 2
+    assert "--workers 0: at least one worker process" in capsys.readouterr().err
+    assert not (tmp_path / "beds").exists()                 # refused before any work

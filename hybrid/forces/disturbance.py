@@ -63,6 +63,11 @@ GMRES_RESTART = 60
 #: (measured: LU of 900 unknowns 31 ms, a product plus a preconditioner solve 0.9 ms)
 FRESH_PRODUCTS = 3
 FACTOR_COST_PER_UNKNOWN = 0.04
+#: the dense W is kept while no grain has moved more than this many diameters since it was
+#: assembled (and no zone of Table 6 has gained or lost a grain): W changes by ~this
+#: fraction (measured on the falling paper bed: 0.04 d of motion, 0.2 % change of u), and a
+#: pile at rest then costs one product and one preconditioner solve an update
+REUSE_DISPLACEMENT = 1e-3
 #: smallest eigenvalue of I + W (RPY) on the paper's packed, released bed (docs/stokeslet.md):
 #: the assumption of the matrix-free operator, which has no factors to estimate it from
 PACKED_BED_MIN_EIGENVALUE = 0.148
@@ -203,10 +208,8 @@ class SourceSet:
     """
 
     def __init__(self, pos, diameter, wall_y, zones, rpy, dense: bool = False):
-        mirror_above, real_above = ZONE_SETTINGS[zones]
-        h = (pos[:, 1] - wall_y) / diameter
-        self.real = np.flatnonzero(h > real_above)
-        self.mirror = np.flatnonzero(h > mirror_above)
+        self.zones, self.wall_y = zones, wall_y
+        self.real, self.mirror = self._zone_members(pos, diameter)
         img = pos[self.mirror].copy()
         img[:, 1] = 2.0 * wall_y - img[:, 1]
         self.src_pos = np.ascontiguousarray(np.concatenate([pos[self.real], img]))
@@ -216,11 +219,28 @@ class SourceSet:
         self.matvecs = 0
         self._out = np.empty_like(pos)
         self.matrix = None
+        self._assembled_at = np.array(pos, copy=True)
         if dense:
             grain = np.concatenate([self.real, self.mirror]).astype(np.int64)
             sign = np.concatenate([np.ones(len(self.real)), -np.ones(len(self.mirror))])
             self.matrix = np.empty((pos.size, pos.size))
             stokeslet_matrix(pos, self.src_pos, self.src_d, grain, sign, rpy, self.matrix)
+
+    def _zone_members(self, pos, diameter):
+        """Indices of the grains that are real sources and of those that are mirrored."""
+        mirror_above, real_above = ZONE_SETTINGS[self.zones]
+        h = (pos[:, 1] - self.wall_y) / diameter
+        return np.flatnonzero(h > real_above), np.flatnonzero(h > mirror_above)
+
+    def still_holds(self, pos, diameter, displacement: float) -> bool:
+        """True if this dense W still serves grains now at ``pos``: none has moved more than
+        ``displacement`` (m) since it was assembled, and every zone holds the same grains."""
+        if self.matrix is None or pos.shape != self._assembled_at.shape:
+            return False
+        if np.abs(pos - self._assembled_at).max(initial=0.0) > displacement:
+            return False
+        real, mirror = self._zone_members(pos, diameter)
+        return np.array_equal(real, self.real) and np.array_equal(mirror, self.mirror)
 
     def apply(self, strength: np.ndarray) -> np.ndarray:
         """W q: disturbance (N,2) m/s at every grain for strengths q = v - u (N,2) m/s."""
@@ -282,6 +302,7 @@ class StokesletDisturbance:
     schedule: UpdateClock = field(init=False, repr=False)
     _older: np.ndarray | None = field(default=None, init=False, repr=False)
     _factors: tuple | None = field(default=None, init=False, repr=False)
+    _sources: SourceSet | None = field(default=None, init=False, repr=False)
     _excess_products: int = field(default=0, init=False, repr=False)
     _last_change: float = field(default=0.0, init=False, repr=False)
     _growths: int = field(default=0, init=False, repr=False)
@@ -291,6 +312,8 @@ class StokesletDisturbance:
     #: relative residual of every self-consistent solve
     residuals: list = field(default_factory=list, init=False, repr=False)
     factorisations: int = field(default=0, init=False)
+    #: source sets built (dense: W assembled); fewer than updates where W was kept
+    assemblies: int = field(default=0, init=False)
     #: smallest eigenvalue of I + W at the last factorisation (or, matrix-free, that of the
     #: packed paper bed): sets the stability limit of holding u (hold_stability_limit)
     min_eigenvalue: float = field(default=PACKED_BED_MIN_EIGENVALUE, init=False)
@@ -324,7 +347,13 @@ class StokesletDisturbance:
         fresh = self._older is None or self._older.shape != u_prev.shape
         dense = self.operator == "dense" or (self.operator == "auto" and len(pos) <= DENSE_MAX_GRAINS)
         with _BLAS.limit(limits=1, user_api="blas"):
-            sources = SourceSet(pos, diameter, self.wall_y, self.zones, self.kernel == "rpy", dense)
+            sources = self._sources
+            if not (dense and sources is not None
+                    and sources.still_holds(pos, diameter, REUSE_DISPLACEMENT * float(diameter.min()))):
+                sources = self._sources = SourceSet(pos, diameter, self.wall_y, self.zones,
+                                                    self.kernel == "rpy", dense)
+                self.assemblies += 1
+            before = sources.matvecs
             if self.solve == "lagged":
                 u = sources.apply(vel - u_prev)                           # eq. 13, literally
                 self._check_lagged(sources, u, u_prev, vel)
@@ -333,7 +362,7 @@ class StokesletDisturbance:
                 guess = u_prev if fresh else 2.0 * u_prev - self._older
                 u = self._solve(sources, pos, vel, guess)
         self._older = u_prev
-        self.matvecs += sources.matvecs
+        self.matvecs += sources.matvecs - before
         self.seconds += time.perf_counter() - t0
         self.updates += 1
         return u
@@ -350,7 +379,7 @@ class StokesletDisturbance:
         """Cost and error budget of this source for summary.json."""
         res = np.asarray(self.residuals)
         out = {"source": self.describe(), "updates": self.updates, "matvecs": self.matvecs,
-               "factorisations": self.factorisations,
+               "factorisations": self.factorisations, "assemblies": self.assemblies,
                "seconds": self.seconds, "solve_tolerance": self.solve_tolerance if self.solve != "lagged" else None,
                "solve_residual_max": float(res.max()) if len(res) else None,
                "solve_residual_median": float(np.median(res)) if len(res) else None}

@@ -108,24 +108,27 @@ def main() -> None:
     run_scene(case, bed, model=1, t_end=10 * dt, show_progress=False)       # warm the cache
     profile = Profile() if args.profile else None
     print(f"{'model':>5} {'steps':>7} {'particle-steps/s':>17} {'s per sim. s':>13} "
-          f"{'paper run (1.5 s)':>18} {'disturbance share':>18}")
+          f"{'paper run (1.5 s)':>18} {'CPU s':>7} {'disturbance share':>18}")
     for model in (int(m) for m in args.models.split(",")):
-        rates, spss, share, walls = [], [], [], []
+        rates, spss, share, walls, cpus = [], [], [], [], []
         for _ in range(repeats):
-            t = time.perf_counter()
+            t, c = time.perf_counter(), time.process_time()
             s = run_scene(case, bed, model=model, t_end=steps * dt, show_progress=False,
                           stop_when_settled=False).summary
             walls.append(time.perf_counter() - t)
+            cpus.append(time.process_time() - c)
             rates.append(s["particle_steps_per_second"])
             spss.append(s["seconds_per_simulated_second"])
             d = s.get("disturbance")
             share.append(d["seconds"] / s["wall_seconds"] if d else 0.0)
         print(f"{model:>5} {s['steps']:>7} {np.median(rates):>17.3g} {np.median(spss):>13.1f} "
-              f"{1.5 * np.median(spss):>16.1f} s {np.median(share):>17.0%}")
+              f"{1.5 * np.median(spss):>16.1f} s {np.median(cpus):>7.1f} {np.median(share):>17.0%}")
         if profile is not None:
             profile.report(model, sum(walls), repeats)
     rss = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024
-    print(f"peak memory: {rss:.0f} MiB (medians of {repeats} run(s); {time.strftime('%Y-%m-%d %H:%M')})")
+    print(f"peak memory: {rss:.0f} MiB (medians of {repeats} run(s); {time.strftime('%Y-%m-%d %H:%M')}, "
+          f"load average {os.getloadavg()[0]:.1f}: on a busy machine quote CPU s, which counts "
+          f"every thread of the process)")
 
 
 if __name__ == "__main__":

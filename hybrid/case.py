@@ -136,7 +136,7 @@ SCHEMA: dict[str, dict[str, Field]] = {
                              "docs/stokeslet.md)"),
         "tolerance": _f(_STOKESLET.tolerance, lambda v: 0 <= v < 1, "in [0, 1)",
                         "relative residual of the self-consistent solve; 0: follow the error "
-                        "budget (3e-4 x hold_tolerance with the adaptive clock, 1e-5 with the "
+                        "budget (3e-3 x hold_tolerance with the adaptive clock, 1e-5 with the "
                         "fixed one)"),
     },
 }

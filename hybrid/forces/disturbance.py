@@ -50,8 +50,11 @@ OPERATORS = ("auto", "dense", "matrix-free")
 #: matrix-free 18 ms; 1800 grains (lattice bed), dense 0.35 s (its LU: (2N)^3) against
 #: matrix-free 0.26 s
 DENSE_MAX_GRAINS = 1000
-#: the self-consistent solve's share of the hold budget: residual = SOLVE_SHARE x hold tolerance
-SOLVE_SHARE = 3e-4
+#: the self-consistent solve's share of the hold budget: residual = SOLVE_SHARE x hold tolerance.
+#: The error of u is 20-70 x the relative residual here (kappa of I + W), the hold error
+#: compares two solves and weighs their difference by what the grains took up of it
+#: (1 - exp(-D/tau) ~ 0.05-0.2): 3e-3 keeps that solver noise below ~5 % of the tolerance
+SOLVE_SHARE = 3e-3
 #: relative residual of the solve with the fixed clock (no budget to follow)
 FIXED_CLOCK_TOLERANCE = 1e-5
 #: GMRES restart length (Krylov vectors kept)
@@ -253,6 +256,29 @@ class SourceSet:
         stokeslet_sum(self.pos, self.src_pos, q, self.src_d, self.rpy, self._out)
         return self._out.copy()
 
+    def to_state(self) -> dict:
+        """What a dense W kept across updates needs (the matrix, the positions it was
+        assembled at, the zones' members), for a checkpoint; rebuilding it from the grains'
+        later positions would not give the same bits."""
+        return {"matrix": self.matrix, "assembled_at": self._assembled_at, "real": self.real,
+                "mirror": self.mirror, "src_pos": self.src_pos, "src_d": self.src_d,
+                "wall_y": self.wall_y, "zones": self.zones, "rpy": self.rpy,
+                "matvecs": self.matvecs}
+
+    @classmethod
+    def from_state(cls, state: dict) -> "SourceSet":
+        """The source set of ``to_state()``, its receivers at the assembly positions."""
+        self = cls.__new__(cls)
+        self.zones, self.wall_y, self.rpy = state["zones"], state["wall_y"], state["rpy"]
+        self.real, self.mirror = state["real"], state["mirror"]
+        self.src_pos, self.src_d = state["src_pos"], state["src_d"]
+        self._assembled_at = state["assembled_at"]
+        self.pos = self._assembled_at.copy()
+        self.matrix = state["matrix"]
+        self.matvecs = state["matvecs"]
+        self._out = np.empty_like(self.pos)
+        return self
+
     def spectral_radius(self, iterations: int = 30, seed: int = 0) -> float:
         """Power-iteration estimate of the spectral radius of W (-)."""
         x = np.random.default_rng(seed).standard_normal(self.pos.shape)
@@ -374,6 +400,32 @@ class StokesletDisturbance:
 
     def restore(self, mark: dict) -> None:
         self._older, self._last_change, self._growths = mark["older"], mark["last_change"], mark["growths"]
+
+    #: counters and scalars that change as the source runs (to_state)
+    _STATE_SCALARS = ("_excess_products", "_last_change", "_growths", "updates", "matvecs",
+                      "seconds", "factorisations", "assemblies", "min_eigenvalue")
+
+    def to_state(self) -> dict:
+        """Everything that evolves (clock, warm start, LU factors, a kept dense W, counters,
+        residuals), for a checkpoint that resumes bit for bit."""
+        out = {name.lstrip("_"): getattr(self, name) for name in self._STATE_SCALARS}
+        sources = self._sources
+        out.update(schedule=self.schedule.to_state(), older=self._older,
+                   factors=None if self._factors is None else list(self._factors),
+                   sources=None if sources is None or sources.matrix is None else sources.to_state(),
+                   residuals=np.asarray(self.residuals, dtype=np.float64))
+        return out
+
+    def from_state(self, state: dict) -> None:
+        """Back to ``to_state()`` (this source built from the same case).  A matrix-free
+        source set is rebuilt at every update anyway, so it is not stored."""
+        for name in self._STATE_SCALARS:
+            setattr(self, name, state[name.lstrip("_")])
+        self.schedule.from_state(state["schedule"])
+        self._older = state["older"]
+        self._factors = None if state["factors"] is None else tuple(state["factors"])
+        self._sources = None if state["sources"] is None else SourceSet.from_state(state["sources"])
+        self.residuals = np.asarray(state["residuals"], dtype=np.float64).tolist()
 
     def report(self) -> dict:
         """Cost and error budget of this source for summary.json."""

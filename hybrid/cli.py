@@ -2,15 +2,61 @@
 from __future__ import annotations
 
 import argparse
+import os
+import signal
 import sys
 from pathlib import Path
 
 from dem.timestep import TimeStepError
 from hybrid import case as casefile
 from hybrid.forces import PRESETS
+from hybrid.runner import CHECKPOINT_INTERVAL, FIRST_CHECKPOINT
 
 #: --model auto: run the configuration hybrid advise picks.
 AUTO = "auto"
+
+#: exit codes (docs/formats.md): a run that settled or reached t_end; bad input or an
+#: unreadable file; a run that failed or crashed; results that could not be written (disk
+#: full, no permission); stopped by SIGINT or SIGTERM (resumable where a checkpoint was written)
+EXIT_OK, EXIT_USER_ERROR, EXIT_RUN_FAILED, EXIT_WRITE_FAILED, EXIT_INTERRUPTED = 0, 2, 3, 4, 130
+#: the signals that stop a run at its next output boundary
+STOP_SIGNALS = (signal.SIGINT, signal.SIGTERM)
+
+
+class StopSignals:
+    """While active, SIGINT and SIGTERM set ``requested`` (the signal's name) instead of
+    interrupting: the run stops at its next output boundary and checkpoints there
+    (hybrid.runner.SceneRun.advance).  A repeated signal only says that the run is stopping.
+    The handler writes to the stderr descriptor directly, never through sys.stderr's buffer,
+    which the interrupted code may be writing to."""
+
+    def __init__(self):
+        self.requested = None
+        self._previous = {}
+
+    def _handle(self, signum, _frame) -> None:
+        name = signal.Signals(signum).name
+        if self.requested is None:
+            self.requested = name
+            note = (f"\n{name}: stopping at the next output boundary and writing a checkpoint "
+                    f"(milliseconds of simulated work; the run can be resumed)\n")
+        else:
+            note = (f"\n{name} again: already stopping, the checkpoint is being written; "
+                    f"please wait (SIGKILL would lose the work since the last checkpoint)\n")
+        os.write(sys.stderr.fileno(), note.encode())
+
+    def __enter__(self) -> "StopSignals":
+        self._previous = {s: signal.signal(s, self._handle) for s in STOP_SIGNALS}
+        return self
+
+    def __exit__(self, *exc) -> None:
+        for s, handler in self._previous.items():
+            signal.signal(s, handler)
+
+
+def _terminate(signum, _frame):
+    """SIGTERM outside a run stops the command as Ctrl-C does."""
+    raise KeyboardInterrupt(signal.Signals(signum).name)
 
 
 def _progress(msg: str) -> None:
@@ -31,41 +77,61 @@ def _load(args) -> dict:
 
 
 def cmd_run(args) -> int:
+    from hybrid import results
     from hybrid.report import summary_table
     from hybrid.runner import SceneRun, continue_run
     from hybrid.scene import load_or_prepare_bed
     if args.resume:
-        try:
-            run = SceneRun.resume(Path(args.resume))
-        except FileNotFoundError as exc:
-            raise casefile.CaseError(str(exc))
-        print(f"resuming {args.resume} at t = {run.sim.time:.4f} s", file=sys.stderr)
-        result = continue_run(run, Path(args.resume), show_progress=not args.quiet)
-        return _finish_run(result, Path(args.resume), summary_table, args.vtk)
+        out = Path(args.resume)
+        run = SceneRun.resume(out)
+        print(f"resuming {out} at t = {run.sim.time:.4f} s", file=sys.stderr)
+        return _run_to_end(run, out, args, summary_table, continue_run)
     if args.case is None:
         raise casefile.CaseError("hybrid run needs a case file (e.g. cases/paper.toml) or "
                                  "--resume RESULTS_DIR")
     case = _load(args)
     case_path = Path(args.case)
-    bed = load_or_prepare_bed(case, case_path.parent, progress=_progress)
-    advice = None
     if args.tolerance is not None and args.model != AUTO:
         raise casefile.CaseError("--tolerance applies only with --model auto (the tolerance of "
                                  "the advised configuration); add --model auto or drop it")
+    tag = "-reference" if args.fluid == "reference" else ""
+    name = "auto" if args.model == AUTO else f"model{case['run']['model']}"
+    out = results.claim(Path(args.out) if args.out else
+                        Path("results") / f"{case_path.stem}-{name}{tag}", args.overwrite)
+    try:
+        bed = load_or_prepare_bed(case, case_path.parent, progress=_progress)
+    except KeyboardInterrupt:
+        print("\ninterrupted during the bed preparation; the bed was not cached and no run "
+              "started: run the same command again to prepare it anew", file=sys.stderr)
+        return EXIT_INTERRUPTED
+    advice = None
     if args.model == AUTO:
         case, advice, reused = _advised(case, bed, case_path, args)
-    model = case["run"]["model"]
-    tag = "-reference" if args.fluid == "reference" else ""
-    name = "auto" if advice else f"model{model}"
-    out = Path(args.out) if args.out else Path("results") / f"{case_path.stem}-{name}{tag}"
     run = SceneRun(case, bed, case_name=case_path.stem, fluid=args.fluid)
     _preflight(run.preflight)
-    print(f"running {case_path} with model {model}; results in {out}/", file=sys.stderr)
-    result = continue_run(run, out, show_progress=not args.quiet)
+    print(f"running {case_path} with model {case['run']['model']}; results in {out}/",
+          file=sys.stderr)
+    code = _run_to_end(run, out, args, summary_table, continue_run)
     if advice:
         from hybrid.advise import record_choice
         record_choice(out, advice, reused)
-    return _finish_run(result, out, summary_table, args.vtk)
+    return code
+
+
+def _run_to_end(run, out: Path, args, summary_table, continue_run) -> int:
+    """Continue ``run`` into ``out`` with SIGINT/SIGTERM stopping it at an output boundary."""
+    from hybrid.results import CHECKPOINT, ResultsWriteError
+    try:
+        with StopSignals() as stop:           # also while the outputs are written
+            result = continue_run(run, out, show_progress=not args.quiet,
+                                  checkpoint_every=args.checkpoint_interval, stop_request=stop)
+            return _finish_run(result, out, summary_table, args.vtk)
+    except ResultsWriteError as exc:
+        kept = (f"the last checkpoint, {out / CHECKPOINT}, is intact: free space and continue "
+                f"with hybrid run --resume {out}" if (out / CHECKPOINT).is_file() else
+                "no checkpoint was written yet: free space and run the case again")
+        print(f"error: {exc} (the file it replaces is intact); {kept}", file=sys.stderr)
+        return EXIT_WRITE_FAILED
 
 
 def _advised(case, bed, case_path: Path, args):
@@ -92,6 +158,18 @@ def _model_option(text: str):
     except ValueError:
         raise argparse.ArgumentTypeError(f"{text!r} is neither a model number 1-6 (paper Table "
                                          f"2) nor 'auto' (the configuration hybrid advise picks)")
+
+
+def _checkpoint_interval_option(text: str) -> float:
+    """--checkpoint-interval: a positive, finite number of seconds."""
+    try:
+        value = float(text)
+    except ValueError:
+        value = float("nan")
+    if not 0 < value < float("inf"):
+        raise argparse.ArgumentTypeError(f"{text!r} is not a positive number of seconds; e.g. "
+                                         f"--checkpoint-interval {CHECKPOINT_INTERVAL:g}")
+    return value
 
 
 def _tolerance_option(text: str) -> float:
@@ -137,22 +215,29 @@ def _preflight(report: dict | None) -> None:
 def _finish_run(result, out: Path, summary_table, vtk: bool = False) -> int:
     from hybrid.figures import run_figures
     print(summary_table(result.summary))
+    code = EXIT_OK
     try:
         written = run_figures(out)
         if written:
             print(f"figures: {', '.join(p.name for p in written)}")
+    except OSError as exc:            # a full disk: the results above are written, say so
+        print(f"error: figures not written ({exc}); free space and run hybrid run --resume "
+              f"{out} to write them", file=sys.stderr)
+        code = EXIT_WRITE_FAILED
     except Exception as exc:          # a plot must not turn a finished run into a crash
         print(f"warning: figures not written ({type(exc).__name__}: {exc})", file=sys.stderr)
     if vtk:
         from hybrid.vtk_export import export
         info = export(out)
         print(f"VTK: {info['grains_pvd']} (open in ParaView)")
-    ok = result.summary["status"] in ("settled", "t_end")
-    print(f"\nresults: {out}/ (series.csv, summary.json, frames/, checkpoint.pkl, "
+    status = result.summary["status"]
+    ok = status in ("settled", "t_end")
+    print(f"\nresults: {out}/ (series.csv, summary.json, frames/, checkpoint.npz, "
           f"{'final_state' if ok else 'last_good_state'}.npz)")
-    if result.summary["status"] == "interrupted":
+    if status == "interrupted":
         print(f"continue with: hybrid run --resume {out}")
-    return 0 if ok else 3
+        return EXIT_INTERRUPTED
+    return code if ok else EXIT_RUN_FAILED
 
 
 def _model_list(text: str) -> list[int]:
@@ -251,6 +336,8 @@ def cmd_export(args) -> int:
     from hybrid.vtk_export import export
     try:
         info = export(args.results)
+    except casefile.CaseError:
+        raise
     except ValueError as exc:
         raise casefile.CaseError(str(exc))
     print(f"wrote {info['grains_frames']} grain frames ({info['n_grains']} grains)"
@@ -263,6 +350,8 @@ def cmd_render(args) -> int:
     from hybrid.render import render
     try:
         out = render(args.results, args.frames, args.field, args.out)
+    except casefile.CaseError:
+        raise
     except ValueError as exc:
         raise casefile.CaseError(str(exc))
     print(f"wrote {out}")
@@ -297,7 +386,15 @@ def build_parser() -> argparse.ArgumentParser:
                         "advise picks (docs/advise.md)")
     r.add_argument("--tolerance", type=_tolerance_option,
                    help="with --model auto: the advice's tolerance, e.g. 5%% (the default)")
-    r.add_argument("--out", help="results folder (default results/<case>-model<N>)")
+    r.add_argument("--out", help="results folder (default results/<case>-model<N>); a new or "
+                                 "empty folder, or a results folder with --overwrite")
+    r.add_argument("--overwrite", action="store_true",
+                   help="replace the results of an earlier run in the results folder (only the "
+                        "files hybrid wrote are removed)")
+    r.add_argument("--checkpoint-interval", type=_checkpoint_interval_option,
+                   default=CHECKPOINT_INTERVAL, dest="checkpoint_interval", metavar="SECONDS",
+                   help=f"wall time between checkpoints (default {CHECKPOINT_INTERVAL:g} s; the "
+                        f"first after {FIRST_CHECKPOINT:g} s at most): what a kill can lose")
     r.add_argument("--t-end", type=float, dest="t_end", help="stop at this simulated time (s)")
     r.add_argument("--seed", type=int, help="seed of the bed preparation")
     r.add_argument("--quiet", action="store_true", help="no progress lines")
@@ -370,15 +467,25 @@ def build_parser() -> argparse.ArgumentParser:
 
 
 def main(argv=None) -> int:
+    from hybrid.results import DataFileError
     args = build_parser().parse_args(argv)
+    previous = signal.signal(signal.SIGTERM, _terminate)
     try:
         return args.func(args)
+    except DataFileError as exc:
+        print(f"error: {exc}", file=sys.stderr)
+        return EXIT_USER_ERROR
     except casefile.CaseError as exc:
-        print(f"error in {getattr(args, 'case', 'the arguments')}: {exc}", file=sys.stderr)
-        return 2
+        print(f"error in {getattr(args, 'case', None) or 'the arguments'}: {exc}", file=sys.stderr)
+        return EXIT_USER_ERROR
     except TimeStepError as exc:
         print(f"error in {args.case}: [run] dt: {exc}", file=sys.stderr)
-        return 2
+        return EXIT_USER_ERROR
+    except KeyboardInterrupt:
+        print(f"\ninterrupted: hybrid {args.command} stopped before it finished", file=sys.stderr)
+        return EXIT_INTERRUPTED
+    finally:
+        signal.signal(signal.SIGTERM, previous)
 
 
 if __name__ == "__main__":

@@ -106,6 +106,18 @@ class Recorder:
         self._touched, self._y_low = mark["touched"].copy(), mark["y_low"].copy()
         self.max_rebound = mark["max_rebound"]
 
+    def to_state(self) -> dict:
+        """The series (rows, correlations as arrays) and the events, for a checkpoint."""
+        return {"rows": self.series(), "correlations": np.array(self.correlations,
+                                                                dtype=np.float64).reshape(-1, 2),
+                **self.mark()}
+
+    def from_state(self, state: dict) -> None:
+        """Back to ``to_state()``."""
+        self.rows = [tuple(r) for r in np.asarray(state["rows"]).tolist()]
+        self.correlations = [tuple(r) for r in np.asarray(state["correlations"]).tolist()]
+        self.restore(state)
+
     def sample(self, sim, phi: np.ndarray | None) -> None:
         """One row of the time series; phi (n,) feeds the concentration criterion."""
         g = sim.grains

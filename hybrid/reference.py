@@ -68,6 +68,28 @@ class ReferenceFluid:
         return {"source": self.describe(), "updates": self.updates, "seconds": self.seconds,
                 **self.schedule.report()}
 
+    def to_state(self) -> dict:
+        """The fluid (u, v, p on the MAC grid, m/s and Pa; its time, s), the momentum
+        ledger (N s), counters and clock, for a checkpoint; the solver's factorisations
+        are rebuilt from the case."""
+        s = self.solver
+        return {"u": s.u, "v": s.v, "p": s.p, "time": s.time, "iterations": list(s.iterations),
+                "updates": self.updates, "seconds": self.seconds,
+                "fluid_impulse": self.fluid_impulse, "grain_impulse": self.grain_impulse,
+                "pending": self._pending, "given": self._given,
+                "schedule": self.schedule.to_state()}
+
+    def from_state(self, state: dict) -> None:
+        """Back to ``to_state()`` (this source built from the same case)."""
+        s = self.solver
+        s.u, s.v, s.p = state["u"].copy(), state["v"].copy(), state["p"].copy()
+        s.time, s.iterations = state["time"], tuple(state["iterations"])
+        self.updates, self.seconds = state["updates"], state["seconds"]
+        self.fluid_impulse = state["fluid_impulse"].copy()
+        self.grain_impulse = state["grain_impulse"].copy()
+        self._pending, self._given = state["pending"].copy(), state["given"].copy()
+        self.schedule.from_state(state["schedule"])
+
     def fluid_velocity(self, pos, vel, diameter, u_prev, resistance, impulse):
         t0 = time.perf_counter()
         s = self.solver

@@ -79,6 +79,9 @@ def render(results_dir, frames, field: str = "speed", out_png=None,
     base_pos = base_r = None
     if (frames_dir / "base.npz").exists():
         b = load_npz(frames_dir / "base.npz")
+        if "base_pos" not in b or "base_radius" not in b:
+            raise ValueError(f"{frames_dir / 'base.npz'} lacks base_pos or base_radius: it is "
+                             f"not a base frame of hybrid; run the case again to write it")
         base_pos, base_r = np.asarray(b["base_pos"], float) * 1e3, np.asarray(b["base_radius"], float) * 1e3
 
     # common extent (mm) of all panels: every moving grain of every chosen frame, down to

@@ -7,9 +7,9 @@ had: the series up to then, a summary saying why, and the last good state.
 """
 from __future__ import annotations
 
+import io
 import json
-import os
-import pickle
+import logging
 import sys
 import time
 import traceback
@@ -19,11 +19,25 @@ from pathlib import Path
 import numpy as np
 
 from dem import Simulation
-from hybrid import paper, stability
+from hybrid import paper, results, stability
 from hybrid.forces import DisturbanceDiverged, HoldRejected
 from hybrid.metrics import SERIES_COLUMNS, Recorder
 from hybrid.reference import FluidDomainError
 from hybrid.scene import fluid_forces, material, release
+
+log = logging.getLogger(__name__)
+
+#: wall time (s) between periodic checkpoints, by default: a SIGKILL loses at most this
+#: much work (plus one output interval)
+CHECKPOINT_INTERVAL = 10.0
+#: wall time (s) to the first checkpoint, so that a kill early in a run loses little
+FIRST_CHECKPOINT = 2.0
+#: statuses a checkpoint is written for (a failed or crashed run keeps its last good one)
+RESUMABLE = ("t_end", "settled", "interrupted")
+_FIX_CHECKPOINT = ("It may have been cut short by a kill or a full disk while it was written "
+                   "(hybrid writes it atomically, so that only happens to a file copied or "
+                   "edited by hand), or come from another program. Start the run again with "
+                   "hybrid run CASE --out NEW_FOLDER (or --overwrite).")
 
 
 class RunFailure(RuntimeError):
@@ -115,8 +129,9 @@ class SceneRun:
     """One scene with one force model, advanced in output intervals; can be checkpointed.
 
     The whole state (grains, pair list and contact history, fluid model and its
-    clocks, metrics so far) is pickled, so a resumed run continues bit for bit
-    as an uninterrupted one.  With check_stability, the pre-run stability check
+    clocks, metrics so far, the redo mark) goes to a data-only checkpoint
+    (``to_state``/``checkpoint``; docs/formats.md), so a resumed run continues bit
+    for bit as an uninterrupted one.  With check_stability, the pre-run stability check
     (hybrid.stability, < 1 s for 450 grains) logs its findings and its numbers go
     to the summary ("preflight"); it never stops the run (``hybrid run`` refuses).
     """
@@ -130,6 +145,9 @@ class SceneRun:
         self.t_end = case["run"]["t_end"] if t_end is None else t_end
         self.case_name = case_name
         self.stop_when_settled = stop_when_settled
+        self.fluid, self.cell_size = fluid, cell_size
+        self.bed_pos = np.array(bed_pos, dtype=np.float64)
+        self._torn = False          # True after a KeyboardInterrupt inside an interval
         r = case["run"]
         n = self.n = case["grains"]["count"]
         if len(bed_pos) != n:
@@ -170,12 +188,21 @@ class SceneRun:
             self.status == "settled" and self.stop_when_settled)
 
     def advance(self, until_step: int | None = None, out_dir: Path | None = None,
-                on_sample=None, progress=None, checkpoint_every: float | None = None) -> None:
+                on_sample=None, progress=None, checkpoint_every: float | None = None,
+                stop_request=None) -> None:
         """Run output intervals until done (or until ``until_step``), writing frames to
-        out_dir/frames and a checkpoint every ``checkpoint_every`` seconds of wall time."""
+        out_dir/frames and a checkpoint FIRST_CHECKPOINT s of wall time after the start and
+        then every ``checkpoint_every`` s.
+
+        stop_request: an object whose ``requested`` attribute becomes true (e.g. the name of
+        a signal, set by a signal handler) to stop at the next output boundary, a state a
+        checkpoint resumes bit for bit from; status "interrupted".  A KeyboardInterrupt
+        instead stops at once, inside an interval: that state is not checkpointed.
+        """
         sim, rec = self.sim, self.recorder
         stop = self.n_end if until_step is None else min(until_step, self.n_end)
-        t0 = last_ck = time.perf_counter()
+        t0 = time.perf_counter()
+        next_ck = None if checkpoint_every is None else t0 + min(FIRST_CHECKPOINT, checkpoint_every)
         if out_dir is not None and self.frames == 0:
             self._write_frame(out_dir)
         try:
@@ -195,25 +222,37 @@ class SceneRun:
                 if rec.t2 is not None:
                     self.status = "settled"
                     self.message = f"all grains settled (T2 = {rec.t2:.3f} s)"
+                if stop_request is not None and stop_request.requested and not self.done:
+                    self.status = "interrupted"
+                    self.message = (f"interrupted ({stop_request.requested}) at t = {sim.time:.4f} s, "
+                                    f"an output boundary" + self._resume_hint(out_dir))
+                    break
                 now = time.perf_counter()
-                if (out_dir is not None and checkpoint_every is not None
-                        and now - last_ck >= checkpoint_every):
+                if out_dir is not None and next_ck is not None and now >= next_ck:
                     self.wall += now - t0
-                    t0 = last_ck = now
+                    t0 = now
                     self.checkpoint(out_dir)
+                    next_ck = time.perf_counter() + checkpoint_every
         except (RunFailure, DisturbanceDiverged, FluidDomainError) as exc:
             self.status, self.message = "failed", str(exc)
+        except results.ResultsWriteError:
+            raise
         except Exception as exc:                      # a bug: keep what we have, say so
             self.status = "crashed"
             self.message = (f"crashed at t = {sim.time:.4f} s with {type(exc).__name__}: {exc}; "
                             f"the series and the last good state are kept")
             self.traceback = traceback.format_exc()
         except KeyboardInterrupt:
-            self.status = "interrupted"
-            self.message = (f"interrupted by the user at t = {sim.time:.4f} s; continue with "
-                            f"hybrid run --resume {out_dir}" if out_dir else
-                            f"interrupted by the user at t = {sim.time:.4f} s")
+            self.status, self._torn = "interrupted", True
+            self.message = (f"interrupted by the user at t = {sim.time:.4f} s, inside an output "
+                            f"interval (not checkpointed)" + self._resume_hint(out_dir))
         self.wall += time.perf_counter() - t0
+
+    @staticmethod
+    def _resume_hint(out_dir) -> str:
+        if out_dir is None:
+            return ""
+        return f"; continue from the last checkpoint with hybrid run --resume {out_dir}"
 
     def _run_steps(self, steps: int) -> None:
         """Advance ``steps`` steps (fewer if the pile settles); an interval the disturbance's
@@ -241,44 +280,98 @@ class SceneRun:
         return settled and self.stop_when_settled
 
     def _write_frame(self, out_dir: Path) -> None:
-        frames = Path(out_dir) / "frames"
-        frames.mkdir(parents=True, exist_ok=True)
+        """frames/grains_XXXXXX.npz (and fluid_XXXXXX.npz with the reference fluid; base.npz
+        with the first); absent arrays are left out, so no file needs pickle to read."""
+        frames = results.open_folder(out_dir) / "frames"
+        frames.mkdir(exist_ok=True)
         st = self.last_good
         if self.frames == 0:
-            np.savez(frames / "base.npz", base_pos=st["base_pos"], base_radius=st["base_radius"])
+            results.save_npz(frames / "base.npz", results.FRAME_FORMAT,
+                             {"base_pos": st["base_pos"], "base_radius": st["base_radius"]})
         keys = ("time", "pos", "vel", "radius", "solid_fraction", "fluid_velocity", "drag", "contacts")
-        np.savez_compressed(frames / f"grains_{self.frames:06d}.npz",
-                            **{k: st[k] for k in keys if st[k] is not None})
+        results.save_npz(frames / f"grains_{self.frames:06d}.npz", results.FRAME_FORMAT,
+                         {k: st[k] for k in keys}, compressed=True)
         solver = getattr(self.forces.model.disturbance, "solver", None)
         if solver is not None:
             g = solver.grid
-            np.savez_compressed(frames / f"fluid_{self.frames:06d}.npz", time=self.sim.time,
-                                x_range=np.array(g.x_range), y_range=np.array(g.y_range),
-                                shape=np.array([g.nx, g.ny]), u=solver.u, v=solver.v, p=solver.p)
+            results.save_npz(frames / f"fluid_{self.frames:06d}.npz", results.FRAME_FORMAT,
+                             {"time": self.sim.time, "x_range": np.array(g.x_range),
+                              "y_range": np.array(g.y_range), "shape": np.array([g.nx, g.ny]),
+                              "u": solver.u, "v": solver.v, "p": solver.p}, compressed=True)
         self.frames += 1
 
     # -- checkpoints --------------------------------------------------------
+    def to_state(self) -> dict:
+        """The data of this run: what rebuilds it (case, bed, model, options) and everything
+        that evolves (the simulation's snapshot, the force model's and the recorder's state,
+        counters, the last good state, the adaptive clock's redo mark)."""
+        mark = None if self._mark is None else dict(zip(("sim", "forces", "recorder"), self._mark))
+        return {"case": self.case, "bed": self.bed_pos, "model": self.model, "t_end": self.t_end,
+                "fluid": self.fluid, "cell_size": self.cell_size, "case_name": self.case_name,
+                "stop_when_settled": self.stop_when_settled,
+                "samples": self.samples, "frames": self.frames, "status": self.status,
+                "message": self.message, "wall": self.wall, "setup_seconds": self.setup_seconds,
+                "preflight": _jsonable(self.preflight),
+                "traceback": getattr(self, "traceback", None),
+                "sim": self.sim.snapshot(), "forces": self.forces.to_state(),
+                "recorder": self.recorder.to_state(), "last_good": self.last_good, "mark": mark}
+
+    @classmethod
+    def from_state(cls, state: dict) -> "SceneRun":
+        """The run of ``to_state()``: rebuilt from its case and bed, then its state loaded."""
+        run = cls(state["case"], state["bed"], state["model"], state["t_end"], state["fluid"],
+                  state["cell_size"], state["case_name"], state["stop_when_settled"],
+                  check_stability=False)
+        run.preflight = state["preflight"]
+        run.sim.restore(state["sim"])
+        run.forces.from_state(state["forces"])
+        run.recorder.from_state(state["recorder"])
+        run.last_good = state["last_good"]
+        mark = state["mark"]
+        run._mark = None if mark is None else (mark["sim"], mark["forces"], mark["recorder"])
+        for name in ("samples", "frames", "status", "message", "wall", "setup_seconds"):
+            setattr(run, name, state[name])
+        if state["traceback"] is not None:
+            run.traceback = state["traceback"]
+        return run
+
     def checkpoint(self, out_dir: Path) -> Path:
-        """Pickle the whole run to out_dir/checkpoint.pkl (written atomically)."""
-        out_dir = Path(out_dir)
-        out_dir.mkdir(parents=True, exist_ok=True)
-        path = out_dir / "checkpoint.pkl"
-        tmp = path.with_suffix(".tmp")
-        with open(tmp, "wb") as fh:
-            pickle.dump(self, fh, protocol=pickle.HIGHEST_PROTOCOL)
-        os.replace(tmp, path)
+        """Write the run's data to out_dir/checkpoint.npz, atomically (docs/formats.md)."""
+        t0 = time.perf_counter()
+        arrays = {}
+        tree = results.flatten(self.to_state(), arrays)
+        path = results.save_npz(results.open_folder(out_dir) / results.CHECKPOINT,
+                                results.CHECKPOINT_FORMAT, arrays, {"state": tree})
+        log.debug("checkpoint %s at t = %.4f s in %.3f s", path, self.sim.time,
+                  time.perf_counter() - t0)
         return path
 
-    @staticmethod
-    def resume(out_dir: Path) -> "SceneRun":
-        """The run checkpointed in out_dir, ready to continue; a failed or interrupted run
-        continues from its last checkpoint."""
-        path = Path(out_dir) / "checkpoint.pkl"
+    @classmethod
+    def resume(cls, out_dir: Path) -> "SceneRun":
+        """The run checkpointed in out_dir, ready to continue; an interrupted run continues
+        from where it stopped, a failed or crashed one from its last checkpoint.  Refuses
+        (results.DataFileError) a missing, damaged or foreign checkpoint; never unpickles."""
+        folder = Path(out_dir)
+        path = folder / results.CHECKPOINT
         if not path.is_file():
-            raise FileNotFoundError(f"no checkpoint in {out_dir}: 'hybrid run --resume' needs the "
-                                    f"results folder of a run (it holds checkpoint.pkl)")
-        with open(path, "rb") as fh:
-            run = pickle.load(fh)
+            legacy = folder / results.LEGACY_CHECKPOINT
+            if legacy.is_file():
+                raise results.DataFileError(
+                    f"{legacy} is a checkpoint in the pickle format of earlier versions of "
+                    f"hybrid, which is never loaded (a pickle can run any code); start the run "
+                    f"again with hybrid run CASE --out NEW_FOLDER (or --overwrite)")
+            raise results.DataFileError(
+                f"no checkpoint in {folder}: 'hybrid run --resume' needs the results folder of a "
+                f"run (it holds {results.CHECKPOINT}); give that folder, or start a run with "
+                f"hybrid run CASE")
+        arrays, meta = results.load_npz(path, results.CHECKPOINT_FORMAT, "hybrid checkpoint",
+                                        _FIX_CHECKPOINT)
+        try:
+            run = cls.from_state(results.unflatten(meta["state"], arrays))
+        except (KeyError, TypeError, ValueError, IndexError, AttributeError) as exc:
+            raise results.DataFileError(f"{path} is not a readable hybrid checkpoint: its data "
+                                        f"do not fit this scene ({type(exc).__name__}: {exc}). "
+                                        f"{_FIX_CHECKPOINT}") from None
         if run.status == "interrupted":
             run.status = "t_end"
             run.message = f"reached t_end = {run.t_end:g} s before the pile settled"
@@ -292,7 +385,7 @@ class SceneRun:
         if out_dir is not None:
             write_outputs(Path(out_dir), self.case, summary, series, self.last_good, self.status)
             if getattr(self, "traceback", None):
-                (Path(out_dir) / "crash.txt").write_text(self.traceback)
+                results.write_text(Path(out_dir) / "crash.txt", self.traceback)
         return RunResult(summary, series, self.last_good, None if out_dir is None else Path(out_dir))
 
 
@@ -301,7 +394,7 @@ def run_scene(case: dict, bed_pos: np.ndarray, model: int | None = None,
               show_progress: bool = True, case_name: str = "case",
               stop_when_settled: bool = True, fluid: str = "model",
               on_sample=None, cell_size: float | None = None,
-              checkpoint_every: float | None = 60.0) -> RunResult:
+              checkpoint_every: float | None = CHECKPOINT_INTERVAL) -> RunResult:
     """Release the bed and run it with force model ``model`` (default [run] model).
 
     fluid="reference": two-way coupled with the resolved fluid (fluid_ref), which
@@ -315,14 +408,20 @@ def run_scene(case: dict, bed_pos: np.ndarray, model: int | None = None,
 
 
 def continue_run(run: SceneRun, out_dir: Path | None = None, show_progress: bool = True,
-                 on_sample=None, checkpoint_every: float | None = 60.0) -> RunResult:
-    """Advance ``run`` to its end (with progress), checkpoint it, and write its outputs."""
+                 on_sample=None, checkpoint_every: float | None = CHECKPOINT_INTERVAL,
+                 stop_request=None) -> RunResult:
+    """Advance ``run`` to its end (with progress), checkpoint it, and write its outputs.
+
+    A run that failed, crashed or was interrupted inside an interval keeps its last
+    periodic checkpoint.  stop_request: see SceneRun.advance.  Raises
+    results.ResultsWriteError when a file cannot be written (the previous one intact).
+    """
     progress = Progress(show_progress, run.t_end)
     run.advance(out_dir=out_dir, on_sample=on_sample, progress=progress,
-                checkpoint_every=checkpoint_every)
+                checkpoint_every=checkpoint_every, stop_request=stop_request)
     progress(run.sim, run.recorder, force=True)
     progress.done()
-    if out_dir is not None:
+    if out_dir is not None and run.status in RESUMABLE and not run._torn:
         run.checkpoint(out_dir)
     return run.result(out_dir)
 
@@ -382,11 +481,14 @@ def _jsonable(x):
 
 
 def write_outputs(out_dir: Path, case, summary, series, state, status) -> None:
-    """series.csv, summary.json, case.json and the final (or last good) state as npz."""
-    out_dir.mkdir(parents=True, exist_ok=True)
-    np.savetxt(out_dir / "series.csv", series, delimiter=",", header=",".join(SERIES_COLUMNS),
-               comments="", fmt="%.9g")
-    (out_dir / "summary.json").write_text(json.dumps(_jsonable(summary), indent=2))
-    (out_dir / "case.json").write_text(json.dumps(case, indent=2))
+    """series.csv, summary.json, case.json and the final (or last good) state as npz, each
+    written atomically (results.ResultsWriteError if one cannot be)."""
+    results.open_folder(out_dir)
+    text = io.StringIO()
+    np.savetxt(text, series, delimiter=",", header=",".join(SERIES_COLUMNS), comments="",
+               fmt="%.9g")
+    results.write_text(out_dir / "series.csv", text.getvalue())
+    results.write_text(out_dir / "summary.json", json.dumps(_jsonable(summary), indent=2))
+    results.write_text(out_dir / "case.json", json.dumps(case, indent=2))
     name = "final_state.npz" if status in ("settled", "t_end") else "last_good_state.npz"
-    np.savez(out_dir / name, **{k: v for k, v in state.items() if v is not None})
+    results.save_npz(out_dir / name, results.STATE_FORMAT, state)

@@ -12,6 +12,7 @@ from dem.bed import PourProtocol, prepare_bed
 from dem.grains import Grains
 from dem.material import Material
 from dem.timestep import check_time_step
+from hybrid import results
 from hybrid.forces import (PRESETS, AddedMass, FluidForces, ForceModel, HydrodynamicDrag,
                            StokesDrag, StokesletDisturbance)
 
@@ -119,18 +120,37 @@ def make_bed(case, progress: Callable[[str], None] = lambda s: None) -> np.ndarr
 
 def load_or_prepare_bed(case, case_dir: Path, regenerate: bool = False,
                         progress: Callable[[str], None] = lambda s: None) -> np.ndarray:
-    """The cached bed of this case, prepared (and cached) if missing or if ``regenerate``."""
+    """The cached bed of this case, prepared (and cached, atomically) if missing, damaged
+    (said through ``progress``) or if ``regenerate``."""
     path = bed_path(case, case_dir)
     if path.exists() and not regenerate:
-        return np.load(path)["pos"]
+        try:
+            return _cached_bed(path, case["grains"]["count"])
+        except results.DataFileError as exc:
+            progress(f"{exc} Preparing the bed anew.")
     pos = make_bed(case, progress)
     try:
         path.parent.mkdir(parents=True, exist_ok=True)
-        np.savez(path, pos=pos, recipe=json.dumps(_bed_recipe(case), sort_keys=True))
+        results.save_npz(path, results.BED_FORMAT, {"pos": pos},
+                         {"recipe": json.dumps(_bed_recipe(case), sort_keys=True)})
         progress(f"bed cached in {path}")
     except OSError as exc:
         progress(f"could not cache the bed in {path} ({exc}); continuing")
     return pos
+
+
+def _cached_bed(path: Path, count: int) -> np.ndarray:
+    """Grain centres (count, 2) m of a cached bed; DataFileError if it is unreadable or does
+    not hold ``count`` finite positions (beds cached before format 1, with no metadata, pass)."""
+    fix = "It is only a cache of the prepared bed (hybrid prepare CASE writes it anew)."
+    arrays, _meta = results.load_npz(path, results.BED_FORMAT, "cached bed", fix,
+                                     require_meta=False)
+    pos = arrays.get("pos")
+    if pos is None or pos.shape != (count, 2) or not np.all(np.isfinite(pos)):
+        shape = None if pos is None else pos.shape
+        raise results.DataFileError(f"{path} is not a readable cached bed: it should hold "
+                                    f"'pos' of shape ({count}, 2), finite, and holds {shape}. {fix}")
+    return np.asarray(pos, dtype=np.float64)
 
 
 # -- the release scene -------------------------------------------------------

@@ -46,6 +46,9 @@ from xml.sax.saxutils import quoteattr
 
 import numpy as np
 
+from hybrid.results import FRAME_FORMAT
+from hybrid.results import load_npz as load_data_file
+
 FRAME_RE = re.compile(r"^(grains|fluid)_(\d{6})\.npz$")
 GRAIN_VECTORS = ("vel", "fluid_velocity", "drag")
 GRAIN_SCALARS = ("radius", "solid_fraction", "contacts")
@@ -72,13 +75,13 @@ def find_frames(results_dir) -> tuple[Path, dict[int, Path], dict[int, Path]]:
 
 
 def load_npz(path: Path) -> dict:
-    try:
-        with np.load(path, allow_pickle=False) as z:
-            return {k: z[k] for k in z.files}
-    except ValueError:
-        # arrays saved as object (e.g. None) cannot be read without pickle: keep the others
-        with np.load(path, allow_pickle=True) as z:
-            return {k: z[k] for k in z.files if z[k].dtype != object}
+    """The arrays of one frame file (never unpickled); a damaged, truncated or foreign file
+    raises hybrid.results.DataFileError naming it."""
+    arrays, _meta = load_data_file(
+        path, FRAME_FORMAT, "hybrid frame file",
+        f"Run the case again (hybrid run CASE --out {Path(path).parent.parent} --overwrite) to "
+        f"write its frames anew, or remove the file.", require_meta=False)
+    return arrays
 
 
 def load_grains(path: Path) -> dict:

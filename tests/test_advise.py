@@ -124,7 +124,8 @@ def test_model_auto_through_the_cli(tmp_path, monkeypatch, capsys):
     assert summary["advice"]["preset"] == 1
     assert summary["advice"]["case_keys"]["force_model"]["disturbance"] == "none"
     assert summary["force_model"].startswith("drag=hydrodynamic, added_mass=none")
-    assert main(["run", str(path), "--model", "auto", "--quiet", "--t-end", "0.05"]) == 0
+    assert main(["run", str(path), "--model", "auto", "--quiet", "--t-end", "0.05",
+                 "--overwrite"]) == 0
     assert summary["advice"]["source"] == "computed for this run"
     again = json.loads((tmp_path / "results" / "single-auto" / "summary.json").read_text())
     assert again["advice"]["source"] == "cached advice.json"

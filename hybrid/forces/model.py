@@ -205,6 +205,36 @@ class FluidForces:
         self._plan_next(dt)
         self.mark_due = False
 
+    def to_state(self) -> dict:
+        """Everything that evolves here and in the fluid-velocity source (its ``to_state()``),
+        for a checkpoint: phi (-), u (m/s), drag coefficients c (kg/s), the clocks (s)."""
+        st = self.state
+        dist = self.model.disturbance
+        return {"solid_fraction": None if st is None else st.solid_fraction,
+                "fluid_velocity": None if st is None else st.fluid_velocity,
+                "c": getattr(self, "_c", None), "next_phi": self._next_phi,
+                "next_disturbance": self._next_disturbance,
+                "last_disturbance": self._last_disturbance, "mark_due": self.mark_due,
+                "hold_limit": self._hold_limit, "hold_limit_key": self._hold_limit_key,
+                "source": None if dist is None else dist.to_state()}
+
+    def from_state(self, state: dict) -> None:
+        """Back to ``to_state()``; this provider built from the same case and already
+        attached to its simulation (so its grain selection is set)."""
+        if state["fluid_velocity"] is None:
+            self.state = None
+        else:
+            self.state = FluidState(state["solid_fraction"].copy(), state["fluid_velocity"].copy())
+        if state["c"] is not None:
+            np.copyto(self._c, state["c"])
+        self._next_phi = state["next_phi"]
+        self._next_disturbance = state["next_disturbance"]
+        self._last_disturbance = state["last_disturbance"]
+        self.mark_due = state["mark_due"]
+        self._hold_limit, self._hold_limit_key = state["hold_limit"], state["hold_limit_key"]
+        if self.model.disturbance is not None:
+            self.model.disturbance.from_state(state["source"])
+
     def drag_force(self, sim) -> np.ndarray:
         """Drag force (n,2) in N on the mobile grains at the last refresh."""
         st = self.state

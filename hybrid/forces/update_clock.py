@@ -169,6 +169,25 @@ class UpdateClock:
         self.intervals.append(float(held_for))
         self.u_changes.append(float(u_change))
 
+    #: what changes as the clock runs (to_state); the lists are stored as arrays
+    _STATE_SCALARS = ("current", "accepted", "rejected", "floored", "quantum", "min_interval",
+                      "max_interval", "stability_limit")
+    _STATE_LISTS = ("hold_errors", "intervals", "u_changes")
+
+    def to_state(self) -> dict:
+        """The clock's evolving fields (s, counts; lists as float arrays) for a checkpoint."""
+        out = {name: getattr(self, name) for name in self._STATE_SCALARS}
+        out.update({name: np.asarray(getattr(self, name), dtype=np.float64)
+                    for name in self._STATE_LISTS})
+        return out
+
+    def from_state(self, state: dict) -> None:
+        """Back to the fields of ``to_state()`` (the clock built from the same case)."""
+        for name in self._STATE_SCALARS:
+            setattr(self, name, state[name])
+        for name in self._STATE_LISTS:
+            setattr(self, name, np.asarray(state[name], dtype=np.float64).tolist())
+
     def report(self) -> dict:
         """The error budget the clock kept, for summary.json."""
         e = np.asarray(self.hold_errors)

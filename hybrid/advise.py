@@ -46,6 +46,7 @@ from hybrid import case as casefile
 from hybrid.forces import PRESETS, HydrodynamicDrag, StokesDrag
 from hybrid.forces.drag import terminal_resistance
 from hybrid.forces.solid_fraction import WINDOW_DIAMETERS, local_solid_fraction
+from hybrid.runner import _jsonable
 from hybrid.stability import disturbance_matrix, impact_speed_bound, predict
 
 log = logging.getLogger(__name__)
@@ -526,18 +527,6 @@ def write(advice: dict, out_dir: Path, case, case_name: str) -> list[Path]:
     paths[0].write_text(json.dumps(_jsonable(advice), indent=2))
     paths[1].write_text(markdown(advice))
     return paths
-
-
-def _jsonable(x):
-    if isinstance(x, dict):
-        return {k: _jsonable(v) for k, v in x.items()}
-    if isinstance(x, (list, tuple)):
-        return [_jsonable(v) for v in x]
-    if isinstance(x, (np.floating, np.integer, np.bool_)):
-        return x.item()
-    if isinstance(x, float) and not math.isfinite(x):
-        return None
-    return x
 
 
 def parse_tolerance(text: str) -> float:

@@ -467,13 +467,14 @@ def _summary(case, case_name, model, forces, rec, final, series, status, message
 
 
 def _jsonable(x):
+    """``x`` with numpy values as Python ones and non-finite floats as None (for json)."""
     if isinstance(x, dict):
         return {k: _jsonable(v) for k, v in x.items()}
     if isinstance(x, (list, tuple)):
         return [_jsonable(v) for v in x]
     if isinstance(x, np.ndarray):
         return _jsonable(x.tolist())
-    if isinstance(x, (np.floating, np.integer)):
+    if isinstance(x, (np.floating, np.integer, np.bool_)):
         return x.item()
     if isinstance(x, float) and not np.isfinite(x):
         return None

@@ -186,9 +186,10 @@ def markdown(r: dict) -> str:
         L += [f"Fluid velocity at the grains during the fall, against the resolved fluid: the "
               f"models without a disturbance say u = 0, 100 % off by definition; the Stokeslet "
               f"configurations are {_pc(min(fl.values()))} to {_pc(max(fl.values()))} off "
-              f"(pooled relative L2; closest: {best}), so they are "
-              + ("closer than u = 0." if max(fl.values()) < 1 else
-                 "closer than u = 0 only where that number is below 100 %.") , ""]
+              f"(pooled relative L2; closest: {best}), so "
+              + ("every one is closer to it than u = 0." if max(fl.values()) < 1 else
+                 "every one is further from it than u = 0." if min(fl.values()) > 1 else
+                 "only those below 100 % are closer to it than u = 0."), ""]
     if failed:
         L += ["Failed configurations (drawn at the top of each panel, crosses):", ""]
         L += [f"- {p['configuration']}: {p['failed_status']} on {p['failed_seeds']} of "

@@ -20,6 +20,11 @@ SCRIPT = textwrap.dedent("""
 """)
 
 
+#: the subprocess imports numba and loads (or compiles) the engine's kernels first: 20 s was
+#: too short in a fresh clone on a loaded 2-core machine (timed out; 2 s when run alone)
+LIVELOCK_SECONDS = 120
+
+
 def test_fast_grain_does_not_hang_the_engine():
     """A lone grain at 1.2 m/s with dt = 1e-4 s (accepted by the time-step check) must either
     advance (ten steps of free flight: y = -1.2 m/s x 1 ms = -1.2e-3 m) or stop with an error,
@@ -27,9 +32,9 @@ def test_fast_grain_does_not_hang_the_engine():
     Simulation._advance: advance() returns 0 steps after every rebuild)."""
     try:
         proc = subprocess.run([sys.executable, "-c", SCRIPT], capture_output=True, text=True,
-                              timeout=20)
+                              timeout=LIVELOCK_SECONDS)
     except subprocess.TimeoutExpired:
-        raise AssertionError("Simulation.run(10) did not return within 20 s: the engine "
+        raise AssertionError(f"Simulation.run(10) did not return within {LIVELOCK_SECONDS} s: the engine "
                              "rebuilds the pair list for ever when 2 dt |v| > skin/2") from None
     if proc.returncode == 0:
         y, steps = proc.stdout.split()

@@ -2,6 +2,7 @@
 from __future__ import annotations
 
 import argparse
+import copy
 import os
 import signal
 import sys
@@ -76,15 +77,55 @@ def _load(args) -> dict:
     return case
 
 
+#: run options that would change what a resumed run is: the checkpoint fixes them
+_FIXED_BY_CHECKPOINT = (("case", "a case file"), ("model", "--model"), ("seed", "--seed"),
+                        ("tolerance", "--tolerance"), ("out", "--out"))
+
+
+def _refuse_with_resume(args) -> None:
+    """--resume continues the run its checkpoint holds: options that would make it another
+    run are refused, not ignored (--t-end extends it; --quiet, --vtk and
+    --checkpoint-interval apply)."""
+    given = [flag for name, flag in _FIXED_BY_CHECKPOINT if getattr(args, name, None) is not None]
+    if args.fluid != "model":
+        given.append("--fluid")
+    if args.overwrite:
+        given.append("--overwrite")
+    if given:
+        raise casefile.CaseError(
+            f"--resume continues the run saved in {args.resume} with the case, model, bed and "
+            f"fluid it was started with; {', '.join(given)} cannot change that. Drop "
+            f"{'it' if len(given) == 1 else 'them'}, or start a new run into a new folder "
+            f"(--t-end, --quiet, --vtk and --checkpoint-interval do apply to a resumed run).")
+
+
+def _extend(run, t_end: float) -> None:
+    """Move a resumed run's end to ``t_end`` (s), checked like the case file's [run] t_end."""
+    checked = copy.deepcopy(run.case)
+    casefile.set_value(checked, "run", "t_end", t_end)
+    if t_end < run.sim.time:
+        raise casefile.CaseError(f"--t-end {t_end:g} s is before the resumed run's time "
+                                 f"t = {run.sim.time:.4f} s; give a later end or drop --t-end")
+    run.case = checked
+    run.t_end = t_end
+    run.n_end = int(round(t_end / run.sim.dt))
+    if run.status == "t_end":
+        run.message = f"reached t_end = {t_end:g} s before the pile settled"
+
+
 def cmd_run(args) -> int:
     from hybrid import results
     from hybrid.report import summary_table
     from hybrid.runner import SceneRun, continue_run
     from hybrid.scene import load_or_prepare_bed
     if args.resume:
+        _refuse_with_resume(args)
         out = Path(args.resume)
         run = SceneRun.resume(out)
-        print(f"resuming {out} at t = {run.sim.time:.4f} s", file=sys.stderr)
+        if args.t_end is not None:
+            _extend(run, args.t_end)
+        print(f"resuming {out} at t = {run.sim.time:.4f} s (until t_end = {run.t_end:g} s)",
+              file=sys.stderr)
         return _run_to_end(run, out, args, summary_table, continue_run)
     if args.case is None:
         raise casefile.CaseError("hybrid run needs a case file (e.g. cases/paper.toml) or "

@@ -1,0 +1,76 @@
+"""`hybrid run --resume` with other options: they apply (--t-end extends the run) or are refused
+(exit 2, the option named), never silently ignored (issue 8, item 4).
+
+Independent numbers: the run's own clock.  A run stopped at t_end = 0.04 s and resumed with
+--t-end 0.08 s ends at 0.08 s, with the series of an uninterrupted 0.08 s run bit for bit.
+"""
+import json
+
+import numpy as np
+import pytest
+
+from hybrid.cli import EXIT_USER_ERROR, main
+
+CASE = """
+[grains]
+count = 12
+youngs_modulus = 3.0e5
+[scene]
+release_height = 0.01
+base_width = 0.04
+[preparation]
+method = "lattice"
+container_width = 0.004
+[run]
+model = 1
+dt = 5.0e-5
+t_end = {t_end}
+settle_hold = 5.0
+output_interval = 4.0e-3
+"""
+
+
+@pytest.fixture(scope="module")
+def runs(tmp_path_factory):
+    """A run to 0.04 s resumed to 0.08 s, and an uninterrupted run to 0.08 s."""
+    root = tmp_path_factory.mktemp("resume-options")
+    short, whole = root / "short.toml", root / "whole.toml"
+    short.write_text(CASE.format(t_end=0.04))
+    whole.write_text(CASE.format(t_end=0.08))
+    assert main(["run", str(short), "--out", str(root / "a"), "--quiet"]) == 0
+    assert main(["run", str(whole), "--out", str(root / "b"), "--quiet"]) == 0
+    return root, short
+
+
+def test_t_end_extends_a_resumed_run_bit_for_bit(runs):
+    root, _ = runs
+    assert main(["run", "--resume", str(root / "a"), "--t-end", "0.08", "--quiet"]) == 0
+    summary = json.loads((root / "a" / "summary.json").read_text())
+    assert summary["simulated_time"] == pytest.approx(0.08, abs=1e-12)
+    assert json.loads((root / "a" / "case.json").read_text())["run"]["t_end"] == 0.08
+    assert (root / "a" / "series.csv").read_bytes() == (root / "b" / "series.csv").read_bytes()
+    with np.load(root / "a" / "final_state.npz") as za, np.load(root / "b" / "final_state.npz") as zb:
+        assert all(np.array_equal(za[k], zb[k]) for k in zb.files)
+
+
+@pytest.mark.parametrize("extra, named", [
+    (["--model", "4"], "--model"), (["--seed", "3"], "--seed"), (["--fluid", "reference"], "--fluid"),
+    (["--out", "elsewhere"], "--out"), (["--overwrite"], "--overwrite"), ([], "a case file"),
+])
+def test_options_that_would_make_another_run_are_refused(runs, capsys, extra, named):
+    """Each is refused before anything is written: the folder's series is untouched."""
+    root, short = runs
+    before = (root / "a" / "series.csv").read_bytes()
+    args = ["run", "--resume", str(root / "a"), *extra]
+    if named == "a case file":
+        args.insert(1, str(short))
+    assert main(args) == EXIT_USER_ERROR
+    err = capsys.readouterr().err
+    assert named in err and "Traceback" not in err
+    assert (root / "a" / "series.csv").read_bytes() == before
+
+
+def test_t_end_before_the_resumed_time_is_refused(runs, capsys):
+    root, _ = runs
+    assert main(["run", "--resume", str(root / "a"), "--t-end", "0.01"]) == EXIT_USER_ERROR
+    assert "--t-end" in capsys.readouterr().err

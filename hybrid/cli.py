@@ -282,16 +282,19 @@ def _finish_run(result, out: Path, summary_table, vtk: bool = False) -> int:
 
 
 def _model_list(text: str) -> list[int]:
-    try:
-        models = [int(m) for m in text.split(",") if m.strip()]
-    except ValueError:
-        raise casefile.CaseError(f"--models {text!r} must be model numbers separated by commas, "
-                                 f"e.g. --models 1,4,6")
-    if not models:
+    items = [m.strip() for m in text.split(",")]
+    if not any(items):
         raise casefile.CaseError("--models names no model; e.g. --models 1,2,3,4,5,6")
+    try:
+        models = [int(m) for m in items]
+    except ValueError:
+        raise casefile.CaseError(f"--models {text!r} must be model numbers separated by single "
+                                 f"commas, e.g. --models 1,4,6")
     for m in models:
-        if not 1 <= m <= 6:
+        if m not in PRESETS:
             raise casefile.CaseError(f"--models: model {m} is not in 1-6 (paper Table 2)")
+    if len(set(models)) != len(models):
+        raise casefile.CaseError(f"--models {text!r} names a model twice; name each once")
     return models
 
 

@@ -1,4 +1,4 @@
-"""`hybrid run --resume` with other options: they apply (--t-end extends the run) or are refused
+"""`hybrid run --resume` with other options, and `--models` lists: they apply (--t-end extends the run) or are refused
 (exit 2, the option named), never silently ignored (issue 8, item 4).
 
 Independent numbers: the run's own clock.  A run stopped at t_end = 0.04 s and resumed with
@@ -74,3 +74,14 @@ def test_t_end_before_the_resumed_time_is_refused(runs, capsys):
     root, _ = runs
     assert main(["run", "--resume", str(root / "a"), "--t-end", "0.01"]) == EXIT_USER_ERROR
     assert "--t-end" in capsys.readouterr().err
+
+
+@pytest.mark.parametrize("models, named", [("1,,4", "--models"), ("1,4,", "--models"), ("", "no model"),
+                                           ("1,7", "model 7"), ("4,4", "twice"), ("one", "--models")])
+def test_model_lists_are_checked_like_the_case_file(runs, capsys, models, named):
+    """`hybrid study --models` is refused (exit 2, no traceback) unless it names each model of
+    1-6 once: an empty item is not read as nothing."""
+    _, short = runs
+    assert main(["study", str(short), "--models", models, "--quiet"]) == EXIT_USER_ERROR
+    err = capsys.readouterr().err
+    assert named in err and "Traceback" not in err

@@ -23,10 +23,14 @@ Two formulations of the coupling between the u_j:
   error by -W each update; on a packed column the spectral radius of W is
   ~36, so it diverges.  It is detected and stopped with DisturbanceDiverged.
 * "self-consistent": solve (I + W) u = W v by restarted GMRES, warm-started
-  from a linear extrapolation of the last two solutions (no dense
-  factorisation).  With Stokes drag this gives
-  the forces F = M^-1 v of far-field Stokesian dynamics; with the RPY kernel
-  M is positive definite, so the problem is well posed at contact.
+  from a linear extrapolation of the last two solutions and, with a dense W
+  (up to DENSE_MAX_GRAINS), preconditioned by the LU factors of an earlier
+  I + W.  With Stokes drag this gives the forces F = M^-1 v of far-field
+  Stokesian dynamics; with the RPY kernel M is positive definite, so the
+  problem is well posed at contact.
+
+When u is updated (it is held in between) is the update clock's business
+(update_clock.py); the design and its measurements: docs/stokeslet.md.
 """
 from __future__ import annotations
 

@@ -10,35 +10,18 @@ import numpy as np
 import pytest
 
 from hybrid.cli import EXIT_USER_ERROR, main
+from test_faults import CASE     # the fault corpus's 40-grain lattice scene
 
-CASE = """
-[grains]
-count = 12
-youngs_modulus = 3.0e5
-[scene]
-release_height = 0.01
-base_width = 0.04
-[preparation]
-method = "lattice"
-container_width = 0.004
-[run]
-model = 1
-dt = 5.0e-5
-t_end = {t_end}
-settle_hold = 5.0
-output_interval = 4.0e-3
-"""
 
 
 @pytest.fixture(scope="module")
 def runs(tmp_path_factory):
-    """A run to 0.04 s resumed to 0.08 s, and an uninterrupted run to 0.08 s."""
+    """A model-1 run to 0.04 s (to be resumed to 0.08 s), and an uninterrupted run to 0.08 s."""
     root = tmp_path_factory.mktemp("resume-options")
-    short, whole = root / "short.toml", root / "whole.toml"
-    short.write_text(CASE.format(t_end=0.04))
-    whole.write_text(CASE.format(t_end=0.08))
-    assert main(["run", str(short), "--out", str(root / "a"), "--quiet"]) == 0
-    assert main(["run", str(whole), "--out", str(root / "b"), "--quiet"]) == 0
+    short = root / "case.toml"
+    short.write_text(CASE.format(model=1))
+    assert main(["run", str(short), "--t-end", "0.04", "--out", str(root / "a"), "--quiet"]) == 0
+    assert main(["run", str(short), "--t-end", "0.08", "--out", str(root / "b"), "--quiet"]) == 0
     return root, short
 
 

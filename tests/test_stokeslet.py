@@ -204,19 +204,26 @@ def test_dense_mobility_matches_loop():
                                    rtol=1e-12, atol=1e-15)
 
 
+@pytest.mark.parametrize("path", ["refinement", "preconditioned-gmres", "matrix-free"])
 @pytest.mark.parametrize("kind,zones", [("rpy", "i"), ("oseen", "i"), ("rpy", "v"), ("oseen", "v")])
-def test_self_consistent_forces_are_inverse_mobility(kind, zones):
+def test_self_consistent_forces_are_inverse_mobility(kind, zones, path, monkeypatch):
     """15 random grains.  zones 'i' with all grains 5d-10d above the wall: real sources, no mirrors;
     zones 'v': every grain also mirrored.  The self-consistent u gives F = 3 pi mu d (v - u) = M^-1 v
-    (dense M built here).  Separations > 1.5 d keep I + W well conditioned for Oseen too."""
+    (dense M built here).  Separations > 1.5 d keep I + W well conditioned for Oseen too.  Each
+    solve path: mixed-precision refinement (dense), GMRES on the same factors (refinement
+    refused after its first step), unpreconditioned GMRES (matrix-free)."""
+    import hybrid.forces.disturbance as disturbance
+    if path == "preconditioned-gmres":
+        monkeypatch.setattr(disturbance, "REFINEMENT_CONTRACTION", 0.0)
     rng = np.random.default_rng(11)
     y0, height = (5.2 * D, 4.6 * D) if zones == "i" else (0.8 * D, 12 * D)
     pos = random_grains(15, rng, width=15 * D, y0=y0, height=height, min_sep=1.5 * D)
     d = np.full(15, D)
     v = rng.normal(0, 0.05, (15, 2))
     dist = StokesletDisturbance(kernel=kind, solve="self-consistent", zones=zones, wall_y=0.0,
-                                tolerance=1e-12)
+                                tolerance=1e-12, operator="matrix-free" if path == "matrix-free" else "dense")
     u = dist.fluid_velocity(pos, v, d, np.zeros_like(v))
+    assert dist.factorisations == (0 if path == "matrix-free" else 1)
     force = 3 * math.pi * MU * d[:, None] * (v - u)
     m = mobility_matrix(pos, d, kind, 0.0, mirrored=range(15) if zones == "v" else ())
     np.testing.assert_allclose(force.ravel(), np.linalg.solve(m, v.ravel()), rtol=1e-8,

@@ -22,10 +22,12 @@ Two formulations of the coupling between the u_j:
 * "lagged": the paper's literal update u <- W (v - u_old).  It multiplies its
   error by -W each update; on a packed column the spectral radius of W is
   ~36, so it diverges.  It is detected and stopped with DisturbanceDiverged.
-* "self-consistent": solve (I + W) u = W v by restarted GMRES, warm-started
-  from a linear extrapolation of the last two solutions and, with a dense W
-  (up to DENSE_MAX_GRAINS), preconditioned by the LU factors of an earlier
-  I + W.  With Stokes drag this gives the forces F = M^-1 v of far-field
+* "self-consistent": solve (I + W) u = W v, warm-started from a linear
+  extrapolation of the last two solutions.  With a dense W (up to
+  DENSE_MAX_GRAINS) by iterative refinement on single-precision LU factors of
+  an earlier I + W (each step: one product, one pair of triangular solves),
+  falling back to GMRES preconditioned by the same factors when refinement
+  contracts too slowly; matrix-free by restarted GMRES.  With Stokes drag this gives the forces F = M^-1 v of far-field
   Stokesian dynamics; with the RPY kernel M is positive definite, so the
   problem is well posed at contact.
 
@@ -40,7 +42,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 from numba import njit, prange
-from scipy.linalg import lu_factor, lu_solve
+from scipy.linalg.lapack import sgetrf, sgetrs
 from scipy.sparse.linalg import LinearOperator, gmres
 from threadpoolctl import ThreadpoolController
 
@@ -63,13 +65,19 @@ SOLVE_SHARE = 3e-3
 FIXED_CLOCK_TOLERANCE = 1e-5
 #: GMRES restart length (Krylov vectors kept)
 GMRES_RESTART = 60
-#: the dense solve is preconditioned by the LU factors of an earlier I + W.  Renewing them
-#: is a rent-or-buy choice: they are renewed once the products spent beyond what fresh
-#: factors need (FRESH_PRODUCTS a solve) add up to the cost of a factorisation, counted in
-#: products (not seconds, so that a run is reproducible): FACTOR_COST_PER_UNKNOWN x 2N
-#: (measured: LU of 900 unknowns 31 ms, a product plus a preconditioner solve 0.9 ms)
+#: the dense solve refines on the LU factors of an earlier I + W.  Renewing them is a
+#: rent-or-buy choice: they are renewed once the products spent beyond what fresh factors
+#: need (FRESH_PRODUCTS a solve: W v, the first residual's and the one that confirms the step) add
+#: up to the cost of a factorisation, counted in products (not seconds, so that a run is
+#: reproducible): FACTOR_COST_PER_UNKNOWN x 2N (measured on the 2-core machine: LU of 900
+#: unknowns 13 ms, a refinement step -- product plus triangular solves -- 0.25 ms)
 FRESH_PRODUCTS = 3
-FACTOR_COST_PER_UNKNOWN = 0.04
+FACTOR_COST_PER_UNKNOWN = 0.06
+#: a refinement step must cut the residual at least this much, or the solve goes on by GMRES
+#: (factors of a W that has changed too much: refinement converges as (W - W_factored)^k)
+REFINEMENT_CONTRACTION = 0.5
+#: refinement steps before GMRES takes over
+REFINEMENT_STEPS = 12
 #: the dense W is kept while no grain has moved more than this many diameters since it was
 #: assembled (and no zone of Table 6 has gained or lost a grain): W changes by ~this
 #: fraction (measured on the falling paper bed: 0.04 d of motion, 0.2 % change of u), and a
@@ -192,14 +200,68 @@ def stokeslet_matrix(recv_pos, src_pos, src_d, src_grain, src_sign, rpy, out):
             row_y[j + 1] += kyy[s]
 
 
-def smallest_eigenvalue(factors, seed: int = 0) -> float:
+@njit(parallel=True, fastmath=True, cache=True)
+def dense_products(w, x, out):
+    """out[k] = w @ x[k] for each of the k vectors (rows of x): one pass over w (2N x 2N)
+    for all of them, rows split over numba's threads.  The products are memory-bound: on
+    the 2-core machine this is 0.10 ms for W of the paper bed (0.13 ms for two vectors)
+    against 0.22 ms for one single-threaded BLAS gemv."""
+    nk = x.shape[0]
+    for i in prange(w.shape[0]):
+        row = w[i]
+        for k in range(nk):
+            xk = x[k]
+            acc = 0.0
+            for j in range(row.shape[0]):
+                acc += row[j] * xk[j]
+            out[k, i] = acc
+
+
+class Factors:
+    """Single-precision LU factors of A = I + W (LAPACK sgetrf), applied as A^-1 x.
+
+    Single precision halves the triangular solves' memory traffic; the solve keeps its
+    double-precision accuracy because every residual is formed with the double W
+    (mixed-precision iterative refinement).
+    """
+
+    def __init__(self, lu: np.ndarray, pivots: np.ndarray):
+        self.lu, self.pivots = lu, pivots
+
+    @classmethod
+    def of(cls, w: np.ndarray) -> "Factors":
+        a = w.astype(np.float32)
+        a[np.diag_indices_from(a)] += 1.0
+        lu, pivots, info = sgetrf(a, overwrite_a=True)
+        if info < 0:
+            raise ValueError(f"sgetrf: argument {-info} is invalid")
+        return cls(lu, pivots)          # info > 0 (an exact zero pivot) gives inf, caught by the solve
+
+    @property
+    def shape(self) -> tuple:
+        return self.lu.shape
+
+    def solve(self, x: np.ndarray) -> np.ndarray:
+        """A^-1 x in double precision, from the single-precision factors."""
+        y, _ = sgetrs(self.lu, self.pivots, x.astype(np.float32))
+        return y.astype(np.float64)
+
+    def to_state(self) -> list:
+        return [self.lu, self.pivots]
+
+    @classmethod
+    def from_state(cls, state) -> "Factors":
+        return cls(*state)
+
+
+def smallest_eigenvalue(factors: Factors, seed: int = 0) -> float:
     """Smallest-magnitude eigenvalue of A (-) from its LU factors, by inverse iteration
     (A is I + W: its spectrum lies in the right half-plane for the RPY kernel)."""
-    x = np.random.default_rng(seed).standard_normal(factors[0].shape[0])
+    x = np.random.default_rng(seed).standard_normal(factors.shape[0])
     x /= np.linalg.norm(x)
     lam = 1.0
     for _ in range(INVERSE_ITERATIONS):
-        y = lu_solve(factors, x, check_finite=False)
+        y = factors.solve(x)
         lam = float(x @ x / (x @ y)) if x @ y != 0 else 0.0
         x = y / np.linalg.norm(y)
     return lam
@@ -210,7 +272,7 @@ class SourceSet:
 
     pos (N,2) m, diameter (N,) m of the receiving (= mobile) grains.  With
     ``dense`` W is assembled once as a 2N x 2N matrix and every product is a
-    BLAS matrix-vector product; otherwise each product re-evaluates the kernel
+    matrix-vector product (dense_products); otherwise each product re-evaluates the kernel
     over all pairs (no O(N^2) memory).
     """
 
@@ -224,7 +286,6 @@ class SourceSet:
         self.pos = pos
         self.rpy = rpy
         self.matvecs = 0
-        self._out = np.empty_like(pos)
         self.matrix = None
         self._assembled_at = np.array(pos, copy=True)
         if dense:
@@ -251,14 +312,23 @@ class SourceSet:
 
     def apply(self, strength: np.ndarray) -> np.ndarray:
         """W q: disturbance (N,2) m/s at every grain for strengths q = v - u (N,2) m/s."""
-        self.matvecs += 1
+        return self.apply_many(strength[None])[0]
+
+    def apply_many(self, strengths: np.ndarray) -> np.ndarray:
+        """W q for k strengths at once, (k,N,2) m/s -> (k,N,2) m/s (dense: one pass over W)."""
+        k = len(strengths)
+        self.matvecs += k
         if len(self.src_d) == 0:
-            return np.zeros_like(self.pos)
+            return np.zeros((k,) + self.pos.shape)
         if self.matrix is not None:
-            return (self.matrix @ strength.ravel()).reshape(self.pos.shape)
-        q = np.concatenate([strength[self.real], -strength[self.mirror]])
-        stokeslet_sum(self.pos, self.src_pos, q, self.src_d, self.rpy, self._out)
-        return self._out.copy()
+            out = np.empty((k, self.pos.size))
+            dense_products(self.matrix, np.ascontiguousarray(strengths.reshape(k, -1)), out)
+            return out.reshape((k,) + self.pos.shape)
+        out = np.empty((k,) + self.pos.shape)
+        for q, o in zip(strengths, out):
+            stokeslet_sum(self.pos, self.src_pos, np.concatenate([q[self.real], -q[self.mirror]]),
+                          self.src_d, self.rpy, o)
+        return out
 
     def to_state(self) -> dict:
         """What a dense W kept across updates needs (the matrix, the positions it was
@@ -280,7 +350,6 @@ class SourceSet:
         self.pos = self._assembled_at.copy()
         self.matrix = state["matrix"]
         self.matvecs = state["matvecs"]
-        self._out = np.empty_like(self.pos)
         return self
 
     def spectral_radius(self, iterations: int = 30, seed: int = 0) -> float:
@@ -331,7 +400,7 @@ class StokesletDisturbance:
     divergence_factor: float = 10.0
     schedule: UpdateClock = field(init=False, repr=False)
     _older: np.ndarray | None = field(default=None, init=False, repr=False)
-    _factors: tuple | None = field(default=None, init=False, repr=False)
+    _factors: Factors | None = field(default=None, init=False, repr=False)
     _sources: SourceSet | None = field(default=None, init=False, repr=False)
     _excess_products: int = field(default=0, init=False, repr=False)
     _last_change: float = field(default=0.0, init=False, repr=False)
@@ -415,7 +484,7 @@ class StokesletDisturbance:
         out = {name.lstrip("_"): getattr(self, name) for name in self._STATE_SCALARS}
         sources = self._sources
         out.update(schedule=self.schedule.to_state(), older=self._older,
-                   factors=None if self._factors is None else list(self._factors),
+                   factors=None if self._factors is None else self._factors.to_state(),
                    sources=None if sources is None or sources.matrix is None else sources.to_state(),
                    residuals=np.asarray(self.residuals, dtype=np.float64))
         return out
@@ -427,7 +496,7 @@ class StokesletDisturbance:
             setattr(self, name, state[name.lstrip("_")])
         self.schedule.from_state(state["schedule"])
         self._older = state["older"]
-        self._factors = None if state["factors"] is None else tuple(state["factors"])
+        self._factors = None if state["factors"] is None else Factors.from_state(state["factors"])
         self._sources = None if state["sources"] is None else SourceSet.from_state(state["sources"])
         self.residuals = np.asarray(state["residuals"], dtype=np.float64).tolist()
 
@@ -464,45 +533,73 @@ class StokesletDisturbance:
                 f"\"self-consistent\" with kernel = \"rpy\" instead.")
 
     def _solve(self, sources, pos, vel, guess):
-        n2 = pos.size
-        shape = pos.shape
-        rhs = sources.apply(vel).ravel()
-        if not np.any(rhs):
-            return np.zeros(shape)
-
-        def matvec(x):
-            x = x.reshape(shape)
-            return (x + sources.apply(x)).ravel()
-
-        op = LinearOperator((n2, n2), matvec=matvec, dtype=np.float64)
         before = sources.matvecs
-        u, info = gmres(op, rhs, x0=guess.ravel(), rtol=self.solve_tolerance, atol=0.0,
-                        restart=GMRES_RESTART, maxiter=max(1, self.max_iterations // GMRES_RESTART),
-                        M=self._preconditioner(sources))
+        dense = sources.matrix is not None
+        # dense: W v (the right-hand side) and W u0 (the first residual's) in one pass
+        products = sources.apply_many(np.stack([vel, guess]) if dense else vel[None])
+        rhs = products[0].ravel()
+        if not np.any(rhs):
+            return np.zeros(pos.shape)
+        u = guess.ravel().copy()
+        if dense:
+            u, res, converged = self._refine(sources, rhs, u, rhs - u - products[1].ravel(),
+                                             self._preconditioner(sources))
+        else:
+            u, res, converged = self._gmres(sources, rhs, u, None)
         self._excess_products += max(0, sources.matvecs - before - FRESH_PRODUCTS)
-        res = float(np.linalg.norm(matvec(u) - rhs) / np.linalg.norm(rhs))
-        if info != 0 or not np.all(np.isfinite(u)):
+        if not (converged and np.all(np.isfinite(u))):
             raise DisturbanceDiverged(
                 f"the self-consistent Stokeslet solve (I + W) u = W v did not converge "
                 f"(relative residual {res:.2g} after {sources.matvecs} products, kernel "
                 f"{self.kernel!r}); with kernel \"oseen\" I + W can be indefinite at contact: "
                 f"use kernel = \"rpy\"")
         self.residuals.append(res)
-        return u.reshape(shape)
+        return u.reshape(pos.shape)
 
-    def _preconditioner(self, sources):
-        """(I + W_earlier)^-1 from LU factors renewed when they stopped paying; None matrix-free."""
+    @staticmethod
+    def _system(sources, u):
+        """(I + W) u, flat, with the double-precision W."""
+        return u + sources.apply(u.reshape(sources.pos.shape)).ravel()
+
+    def _refine(self, sources, rhs, u, r, factors):
+        """Mixed-precision iterative refinement u <- u + A_f^-1 (rhs - A u) from u and its
+        residual r; GMRES (with the same factors as preconditioner) once a step cuts the
+        residual by less than REFINEMENT_CONTRACTION.  Returns u, its relative residual and
+        whether it converged."""
+        target = self.solve_tolerance * np.linalg.norm(rhs)
+        previous = math.inf
+        for step in range(REFINEMENT_STEPS):
+            if step:
+                r = rhs - self._system(sources, u)
+            norm = np.linalg.norm(r)
+            if norm <= target:
+                return u, float(norm / np.linalg.norm(rhs)), True
+            if norm > REFINEMENT_CONTRACTION * previous or not math.isfinite(norm):
+                break
+            previous = norm
+            u += factors.solve(r)
+        return self._gmres(sources, rhs, u, factors)
+
+    def _gmres(self, sources, rhs, guess, factors):
+        """Restarted GMRES on (I + W) u = rhs from ``guess``, preconditioned by ``factors``
+        (or not); u, its relative residual and whether GMRES converged."""
+        n2 = rhs.size
+        op = LinearOperator((n2, n2), matvec=lambda x: self._system(sources, x), dtype=np.float64)
+        precondition = None if factors is None else LinearOperator((n2, n2), matvec=factors.solve,
+                                                                   dtype=np.float64)
+        u, info = gmres(op, rhs, x0=guess, rtol=self.solve_tolerance, atol=0.0,
+                        restart=GMRES_RESTART, maxiter=max(1, self.max_iterations // GMRES_RESTART),
+                        M=precondition)
+        res = float(np.linalg.norm(rhs - self._system(sources, u)) / np.linalg.norm(rhs))
+        return u, res, info == 0
+
+    def _preconditioner(self, sources) -> Factors:
+        """LU factors of an earlier I + W, renewed when they stopped paying (rent or buy)."""
         w = sources.matrix
-        if w is None:
-            return None
-        if (self._factors is None or self._factors[0].shape != w.shape
+        if (self._factors is None or self._factors.shape != w.shape
                 or self._excess_products > FACTOR_COST_PER_UNKNOWN * w.shape[0]):
-            a = w.copy()
-            a[np.diag_indices_from(a)] += 1.0
-            self._factors = lu_factor(a, overwrite_a=True, check_finite=False)
+            self._factors = Factors.of(w)
             self.factorisations += 1
             self._excess_products = 0
             self.min_eigenvalue = smallest_eigenvalue(self._factors)
-        factors = self._factors
-        return LinearOperator(w.shape, matvec=lambda x: lu_solve(factors, x, check_finite=False),
-                              dtype=np.float64)
+        return self._factors

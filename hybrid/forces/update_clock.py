@@ -17,7 +17,10 @@ recorded beside it.  The adaptive clock chooses the next interval the way an
 adaptive ODE integrator chooses its step (Hairer, Norsett & Wanner, Solving
 ODEs I, sect. II.4), with the exponent of the smooth case:
 
-    D_next = D * clamp(SAFETY * (tolerance / e)^(1/2), SHRINK_LIMIT, GROWTH_LIMIT),
+    D_next = clamp(D * SAFETY * (tolerance / e)^(1/2), D * SHRINK_LIMIT, D_planned * GROWTH_LIMIT),
+
+where D_planned >= D is the interval the clock had planned (an interval cut short to
+end at an output time must not restart the growth from its short length),
 
 and an interval whose error exceeds the tolerance is *rejected*: the driver
 returns to the state just after the last accepted update and redoes the
@@ -150,17 +153,19 @@ class UpdateClock:
             self._accept(hold_error, held_for, u_change)
             return True
         factor = (SAFETY * (self.hold_tolerance / hold_error) ** CONTROL_EXPONENT
-                  if hold_error > 0 else GROWTH_LIMIT)
-        proposed = held_for * min(max(factor, SHRINK_LIMIT), GROWTH_LIMIT)
+                  if hold_error > 0 else math.inf)
         shortest = held_for <= self.min_interval * (1.0 + 1e-9)
         if hold_error > self.hold_tolerance and not shortest:
             self.rejected += 1
+            proposed = held_for * max(factor, SHRINK_LIMIT)
             self.current = self._snap(min(proposed, held_for - self.quantum))
             return False
         if hold_error > self.hold_tolerance:
             self.floored += 1
         self._accept(hold_error, held_for, u_change)
-        self.current = self._snap(proposed)
+        # growth counts from the interval planned, not from one cut short at an output time
+        planned = max(held_for, self.current)
+        self.current = self._snap(min(held_for * max(factor, SHRINK_LIMIT), planned * GROWTH_LIMIT))
         return True
 
     def _accept(self, hold_error: float, held_for: float, u_change: float) -> None:

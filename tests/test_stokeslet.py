@@ -364,3 +364,25 @@ def test_disturbance_object_reused_for_another_scene():
     fresh = StokesletDisturbance(zones="v", wall_y=0.0, tolerance=1e-12).fluid_velocity(
         pos[:2].copy(), v[:2].copy(), d[:2].copy(), np.zeros((2, 2)))
     np.testing.assert_allclose(u2, fresh, rtol=1e-9, atol=1e-15)
+
+
+def test_single_precision_w_moves_u_by_what_its_rounding_predicts():
+    """The packed column, RPY: u solved exactly (numpy, double) with W stored in single
+    precision differs from u with the double W by at most kappa(I + W) x 6e-8 (relative;
+    kappa ~260, measured 1.4e-8), below what the default solve tolerance 3e-5 allows.  And the solver at
+    the default budget keeps W single, at 1e-8 double."""
+    pos, d = column()
+    v = np.tile([0.0, -0.05], (450, 1))
+    exact = {}
+    for single in (False, True):
+        w = SourceSet(pos, d, 0.0, "i", True, dense=True, single=single).matrix.astype(np.float64)
+        a = np.eye(900) + w
+        exact[single] = np.linalg.solve(a, w @ v.ravel())
+    kappa = np.linalg.cond(a)
+    assert 10 < kappa < 1000
+    moved = np.linalg.norm(exact[True] - exact[False]) / np.linalg.norm(exact[False])
+    assert 0 < moved < kappa * 6e-8
+    for tolerance, dtype in ((0.0, np.float32), (1e-8, np.float64)):
+        dist = StokesletDisturbance(tolerance=tolerance)
+        dist.fluid_velocity(pos, v, d, np.zeros_like(v))
+        assert dist._sources.matrix.dtype == dtype

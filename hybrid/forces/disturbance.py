@@ -83,6 +83,12 @@ REFINEMENT_STEPS = 12
 #: fraction (measured on the falling paper bed: 0.04 d of motion, 0.2 % change of u), and a
 #: pile at rest then costs one product and one preconditioner solve an update
 REUSE_DISPLACEMENT = 1e-3
+#: a dense W is stored in single precision when the solve's relative residual is at least
+#: this: rounding W moves u by at most kappa(I + W) x 6e-8 (measured 1.4e-8 on a packed
+#: column of 450 grains, kappa 260), and the products and the assembly move half the bytes
+#: (0.05 ms against 0.10 ms a product on the paper bed).  Tighter solves (the fixed clock's 1e-5 is not, 1e-8 is)
+#: keep W in double precision.
+SINGLE_PRECISION_TOLERANCE = 1e-6
 #: smallest eigenvalue of I + W (RPY) on the paper's packed, released bed (docs/stokeslet.md):
 #: the assumption of the matrix-free operator, which has no factors to estimate it from
 PACKED_BED_MIN_EIGENVALUE = 0.148
@@ -271,12 +277,14 @@ class SourceSet:
     """The real and mirror sources of one configuration; applies W to strengths.
 
     pos (N,2) m, diameter (N,) m of the receiving (= mobile) grains.  With
-    ``dense`` W is assembled once as a 2N x 2N matrix and every product is a
+    ``dense`` W is assembled once as a 2N x 2N matrix (``single``: stored in single
+    precision, products still summed in double) and every product is a
     matrix-vector product (dense_products); otherwise each product re-evaluates the kernel
     over all pairs (no O(N^2) memory).
     """
 
-    def __init__(self, pos, diameter, wall_y, zones, rpy, dense: bool = False):
+    def __init__(self, pos, diameter, wall_y, zones, rpy, dense: bool = False,
+                 single: bool = False):
         self.zones, self.wall_y = zones, wall_y
         self.real, self.mirror = self._zone_members(pos, diameter)
         img = pos[self.mirror].copy()
@@ -291,7 +299,7 @@ class SourceSet:
         if dense:
             grain = np.concatenate([self.real, self.mirror]).astype(np.int64)
             sign = np.concatenate([np.ones(len(self.real)), -np.ones(len(self.mirror))])
-            self.matrix = np.empty((pos.size, pos.size))
+            self.matrix = np.empty((pos.size, pos.size), np.float32 if single else np.float64)
             stokeslet_matrix(pos, self.src_pos, self.src_d, grain, sign, rpy, self.matrix)
 
     def _zone_members(self, pos, diameter):
@@ -449,8 +457,9 @@ class StokesletDisturbance:
             sources = self._sources
             if not (dense and sources is not None
                     and sources.still_holds(pos, diameter, REUSE_DISPLACEMENT * float(diameter.min()))):
+                single = self.solve != "lagged" and self.solve_tolerance >= SINGLE_PRECISION_TOLERANCE
                 sources = self._sources = SourceSet(pos, diameter, self.wall_y, self.zones,
-                                                    self.kernel == "rpy", dense)
+                                                    self.kernel == "rpy", dense, single)
                 self.assemblies += 1
             before = sources.matvecs
             if self.solve == "lagged":

@@ -226,9 +226,9 @@ def dense_products(w, x, out):
 class Factors:
     """Single-precision LU factors of A = I + W (LAPACK sgetrf), applied as A^-1 x.
 
-    Single precision halves the triangular solves' memory traffic; the solve keeps its
-    double-precision accuracy because every residual is formed with the double W
-    (mixed-precision iterative refinement).
+    Single precision halves the triangular solves' memory traffic; the solve keeps the
+    accuracy of W because every residual is formed with W itself (mixed-precision
+    iterative refinement).
     """
 
     def __init__(self, lu: np.ndarray, pivots: np.ndarray):
@@ -567,7 +567,7 @@ class StokesletDisturbance:
 
     @staticmethod
     def _system(sources, u):
-        """(I + W) u, flat, with the double-precision W."""
+        """(I + W) u, flat (products summed in double precision, W as stored)."""
         return u + sources.apply(u.reshape(sources.pos.shape)).ravel()
 
     def _refine(self, sources, rhs, u, r, factors):

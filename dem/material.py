@@ -10,15 +10,28 @@ with k_n = 4/3 sqrt(R_eff) E_eff, k_t = 8 sqrt(R_eff) G_eff,
 gamma = alpha sqrt(m_eff k) (Table 1).  With this damping the coefficient of
 restitution depends on alpha only (not on impact speed), so the user gives the
 restitution and alpha is found by solving the contact ODE once.
+
+Contact laws are registered by the name a case file gives ([grains] contact_law)
+in :data:`CONTACT_LAWS`; a law is a class built from its coefficients by name
+(``from_coefficients``) that gives the compiled contact kernel its parameters
+(``kernel_params``).  Only "hertz" (this module's :class:`Material`) exists: the
+kernel of dem.contacts evaluates eqs. 1-2 inline, so a second law also needs its
+pair force there (docs/decisions.md, "Registries").
 """
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, fields
 from functools import lru_cache
+from typing import Mapping
 
 import numpy as np
 from scipy.integrate import solve_ivp
 from scipy.optimize import brentq
+
+from dem.registry import Registry
+
+#: contact laws by their case-file name ([grains] contact_law)
+CONTACT_LAWS: Registry = Registry("contact law")
 
 
 def restitution_of_damping(alpha: float) -> float:
@@ -53,17 +66,31 @@ def damping_for_restitution(restitution: float) -> float:
     return brentq(lambda a: restitution_of_damping(a) - restitution, 0.0, 5.0, xtol=1e-12)
 
 
+@CONTACT_LAWS.register("hertz")
 @dataclass(frozen=True)
 class Material:
-    """One material for every grain, fixed grain and wall.
+    """One material for every grain, fixed grain and wall: the Hertz-Mindlin contact law.
 
-    youngs_modulus (Pa), poisson_ratio (-), restitution (-, normal, 0 < e <= 1),
-    friction (-, Coulomb mu^c).
+    youngs_modulus (Pa, > 0), poisson_ratio (-, in [0, 0.5)), restitution (-, normal,
+    0 < e <= 1), friction (-, Coulomb mu^c, >= 0).
     """
     youngs_modulus: float
     poisson_ratio: float
     restitution: float
     friction: float
+
+    def __post_init__(self):
+        for name, ok, need in (("youngs_modulus", self.youngs_modulus > 0, "positive"),
+                               ("poisson_ratio", 0 <= self.poisson_ratio < 0.5, "in [0, 0.5)"),
+                               ("restitution", 0 < self.restitution <= 1, "in (0, 1]"),
+                               ("friction", self.friction >= 0, "zero or positive")):
+            if not ok:
+                raise ValueError(f"Hertz contact law: {name} = {getattr(self, name)!r} must be {need}")
+
+    @classmethod
+    def from_coefficients(cls, coefficients: Mapping) -> "Material":
+        """The law of the coefficients named as its fields in ``coefficients`` (other keys ignored)."""
+        return cls(**{f.name: coefficients[f.name] for f in fields(cls)})
 
     @property
     def alpha(self) -> float:

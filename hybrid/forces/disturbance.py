@@ -46,6 +46,8 @@ from scipy.linalg.lapack import sgetrf, sgetrs
 from scipy.sparse.linalg import LinearOperator, gmres
 from threadpoolctl import ThreadpoolController
 
+from dem.registry import check_choice
+from hybrid.forces.source import FLUID_VELOCITY_SOURCES
 from hybrid.forces.update_clock import UpdateClock
 
 KERNELS = ("oseen", "rpy")
@@ -366,6 +368,7 @@ class SourceSet:
         return float(rho)
 
 
+@FLUID_VELOCITY_SOURCES.register("stokeslet")
 @dataclass
 class StokesletDisturbance:
     """Stokeslet superposition with mirror particles and zones: a fluid-velocity source.
@@ -418,15 +421,18 @@ class StokesletDisturbance:
     min_eigenvalue: float = field(default=PACKED_BED_MIN_EIGENVALUE, init=False)
 
     def __post_init__(self):
-        for name, value, options in (("kernel", self.kernel, KERNELS), ("solve", self.solve, SOLVES),
-                                     ("zones", self.zones, tuple(ZONE_SETTINGS)),
-                                     ("operator", self.operator, OPERATORS)):
-            if value not in options:
-                raise ValueError(f"Stokeslet disturbance: {name} = {value!r} is not one of "
-                                 f"{', '.join(map(repr, options))}")
+        for name, options in (("kernel", KERNELS), ("solve", SOLVES), ("zones", ZONE_SETTINGS),
+                              ("operator", OPERATORS)):
+            check_choice(f"Stokeslet disturbance: {name}", getattr(self, name), options)
         if not 0 <= self.tolerance < 1:
             raise ValueError(f"Stokeslet disturbance: tolerance = {self.tolerance} must be in [0, 1)")
         self.schedule = UpdateClock(self.clock, self.interval, self.hold_tolerance, self.speed_floor)
+
+    @classmethod
+    def from_case(cls, case):
+        """The source of a case's [disturbance] section (its keys are fields here); the hold
+        error is relative to at least the run's settle speed."""
+        return cls(**case["disturbance"], speed_floor=case["run"]["settle_speed"])
 
     @property
     def solve_tolerance(self) -> float:

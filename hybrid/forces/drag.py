@@ -3,6 +3,18 @@
 Each law returns the *resistance* c_i (kg/s) such that F_drag = -c_i (v_i - u_i);
 the DEM integrates it implicitly.  For the hydrodynamic law c_i depends on
 |v_i - u_i| and is refreshed every coupling interval.
+
+The laws are registered by their case-file name ([force_model] drag) in
+:data:`DRAG_LAWS`.  A new drag law is one module and one registration, nothing
+else: a class decorated ``@DRAG_LAWS.register("name")`` with
+
+* ``name`` (its registered name) and ``uses_solid_fraction`` (whether it reads phi),
+* ``resistance(vel, fluid_vel, phi, diameter, rho_f, mu, out)``: c_i (kg/s) into ``out``,
+* ``force(vel, fluid_vel, phi, diameter, rho_f, mu)``: F_drag (N, 2) in N,
+* ``from_case(case)`` (classmethod): the law of a validated case,
+
+checking its own options where it is constructed; the case schema's choices,
+the ``hybrid models`` listing and the scene then know it (docs/decisions.md).
 """
 from __future__ import annotations
 
@@ -12,6 +24,10 @@ from dataclasses import dataclass
 import numpy as np
 from numba import njit
 
+from dem.registry import Registry, check_choice
+
+#: drag laws by their case-file name ([force_model] drag)
+DRAG_LAWS: Registry = Registry("drag law")
 #: Cd form: the paper's eq. 6 as printed, or Dallavalle's square as used by Di Felice (1994).
 CD_FORMS = ("paper", "dallavalle")
 #: Logarithm in the voidage exponent, eq. 9 ("log10" is Di Felice's, 1994).
@@ -54,6 +70,7 @@ def hydrodynamic_resistance(vel, fluid_vel, phi, diameter, rho_f, mu, squared, l
             * eps ** (-voidage_exponent(re, log10)) * w
 
 
+@DRAG_LAWS.register("hydrodynamic")
 @dataclass(frozen=True)
 class HydrodynamicDrag:
     """Concentration-dependent hydrodynamic drag of Di Felice (1994), paper eqs. 6-9.
@@ -61,7 +78,7 @@ class HydrodynamicDrag:
     cd_form: "paper" (eq. 6 as printed) or "dallavalle" (squared);
     beta_log: "log10" or "ln" in eq. 9; reynolds_velocity: "particle" (|v_i|,
     eq. 7) or "relative" (|v_i - u_i|); re_min: floor of Re (-);
-    min_voidage: floor of eps = 1 - phi (-).
+    min_voidage: floor of eps = 1 - phi (-), in (0, 1).
     """
     cd_form: str = "paper"
     beta_log: str = "log10"
@@ -70,6 +87,22 @@ class HydrodynamicDrag:
     min_voidage: float = 0.05
     name = "hydrodynamic"
     uses_solid_fraction = True
+
+    def __post_init__(self):
+        check_choice("hydrodynamic drag: cd_form", self.cd_form, CD_FORMS)
+        check_choice("hydrodynamic drag: beta_log", self.beta_log, BETA_LOGS)
+        check_choice("hydrodynamic drag: reynolds_velocity", self.reynolds_velocity,
+                     REYNOLDS_VELOCITIES)
+        if not self.re_min > 0:
+            raise ValueError(f"hydrodynamic drag: re_min = {self.re_min!r} must be positive")
+        if not 0 < self.min_voidage < 1:
+            raise ValueError(f"hydrodynamic drag: min_voidage = {self.min_voidage!r} must be "
+                             f"in (0, 1)")
+
+    @classmethod
+    def from_case(cls, case):
+        """The law of a case's [drag] section (its keys are this class's fields)."""
+        return cls(**case["drag"])
 
     def resistance(self, vel, fluid_vel, phi, diameter, rho_f, mu, out):
         hydrodynamic_resistance(vel, fluid_vel, phi, diameter, rho_f, mu,
@@ -84,11 +117,17 @@ class HydrodynamicDrag:
         return -c[:, None] * (vel - fluid_vel)
 
 
+@DRAG_LAWS.register("stokes")
 @dataclass(frozen=True)
 class StokesDrag:
     """Stokes drag F = -3 pi mu d (v - u), eq. 16 (independent of phi)."""
     name = "stokes"
     uses_solid_fraction = False
+
+    @classmethod
+    def from_case(cls, case):
+        """Stokes drag has no options."""
+        return cls()
 
     def resistance(self, vel, fluid_vel, phi, diameter, rho_f, mu, out):
         out[:] = 3.0 * math.pi * mu * diameter
@@ -106,12 +145,13 @@ TERMINAL_BISECTIONS = 60
 def terminal_resistance(drag, phi, diameter, weight, rho_f, mu, drag_weight=1.0) -> np.ndarray:
     """Resistance c (kg/s) of each grain at its hindered terminal relative velocity w, where
     drag_weight c w = weight (N, the buoyant weight), for a drag law ``drag`` at solid
-    fraction phi (-); diameter (m), rho_f (kg/m^3), mu (Pa s).  Bisection in log w."""
+    fraction phi (-); diameter (m), rho_f (kg/m^3), mu (Pa s).  Bisection in log w (for a
+    law whose c does not depend on w, as Stokes drag, every step finds the same c)."""
     n = len(phi)
     c = np.empty(n)
     rest = np.zeros((n, 2))
     lo, hi = np.full(n, TERMINAL_BRACKET[0]), np.full(n, TERMINAL_BRACKET[1])
-    for _ in range(TERMINAL_BISECTIONS if drag.name == "hydrodynamic" else 0):
+    for _ in range(TERMINAL_BISECTIONS):
         w = np.sqrt(lo * hi)
         drag.resistance(np.column_stack([np.zeros(n), -w]), rest, phi, diameter, rho_f, mu, c)
         heavy = drag_weight * c * w < weight

@@ -11,6 +11,7 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass, field
+from typing import NamedTuple
 
 import numpy as np
 
@@ -25,15 +26,47 @@ from hybrid.forces.update_clock import HoldRejected, hold_stability_limit
 #: state it returns to, which is marked one coupling interval after an accepted update
 MIN_INTERVAL_CHUNKS = 2
 
-#: Paper Table 2: (drag law, added-mass law, Stokeslet disturbance).
-PRESETS = {
-    1: ("hydrodynamic", "none", False),
-    2: ("hydrodynamic", "constant", False),
-    3: ("hydrodynamic", "paper", False),
-    4: ("hydrodynamic", "constant", True),
-    5: ("stokes", "none", False),
-    6: ("stokes", "constant", True),
+class Preset(NamedTuple):
+    """One force model of paper Table 2, as the registered names of its three parts."""
+    drag: str            # a name in DRAG_LAWS
+    added_mass: str      # a name in ADDED_MASS_LAWS
+    disturbance: str     # a name in FLUID_VELOCITY_SOURCES
+
+
+#: Paper Table 2, the one home of the preset force models: every module that lists, checks
+#: or describes the models reads it (their numbers, "1-6", come from here).
+PRESETS: dict[int, Preset] = {
+    1: Preset("hydrodynamic", "none", "none"),
+    2: Preset("hydrodynamic", "constant", "none"),
+    3: Preset("hydrodynamic", "paper", "none"),
+    4: Preset("hydrodynamic", "constant", "stokeslet"),
+    5: Preset("stokes", "none", "none"),
+    6: Preset("stokes", "constant", "stokeslet"),
 }
+
+
+def presets_with(drag: str | None = None, added_mass: str | None = None,
+                 disturbance: str | None = None, disturbed: bool | None = None) -> tuple[int, ...]:
+    """The preset numbers whose parts are those named (None: any); disturbed: with a
+    fluid-velocity source other than "none" (True) or without one (False)."""
+    return tuple(k for k, p in PRESETS.items()
+                 if drag in (None, p.drag) and added_mass in (None, p.added_mass)
+                 and disturbance in (None, p.disturbance)
+                 and disturbed in (None, p.disturbance != "none"))
+
+
+def numbers_text(numbers=None, through: str = "-", between: str = ", ") -> str:
+    """Model numbers as a reader writes them (default: all presets): a run of three or more
+    as "1-6" (``through`` between its ends), others as "5, 6" (``between`` them)."""
+    numbers = sorted(PRESETS if numbers is None else numbers)
+    if len(numbers) >= 3 and numbers == list(range(numbers[0], numbers[-1] + 1)):
+        return f"{numbers[0]}{through}{numbers[-1]}"
+    return between.join(map(str, numbers))
+
+
+def models_text(numbers, between: str = ", ") -> str:
+    """ "model 4", "models 5, 6", "models 1-4": the numbers with their noun."""
+    return ("model " if len(numbers) == 1 else "models ") + numbers_text(numbers, between=between)
 
 
 @dataclass

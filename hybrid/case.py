@@ -3,6 +3,12 @@
 Every value has a default; a case file overrides what it names.  An unknown
 key, a wrong type or a value out of range raises :class:`CaseError` whose
 message names the field and the fix.
+
+The choices of a law ([grains] contact_law, [force_model] drag, added_mass,
+disturbance) are the names registered in that law family's registry, read when
+a value is checked, and [run] model's are the presets of PRESETS: a law or a
+preset added there is a valid case-file value with no change here.  Names are
+exact and lower case ("rpy", not "RPY").
 """
 from __future__ import annotations
 
@@ -13,10 +19,13 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Any, Callable
 
+from dem.material import CONTACT_LAWS
 from hybrid.forces.added_mass import ADDED_MASS_LAWS
 from hybrid.forces.disturbance import KERNELS, SOLVES, ZONE_SETTINGS
 from hybrid.forces.disturbance import StokesletDisturbance as _STOKESLET
-from hybrid.forces.drag import BETA_LOGS, CD_FORMS, REYNOLDS_VELOCITIES
+from hybrid.forces.drag import BETA_LOGS, CD_FORMS, DRAG_LAWS, REYNOLDS_VELOCITIES
+from hybrid.forces.model import PRESETS, numbers_text
+from hybrid.forces.source import FLUID_VELOCITY_SOURCES
 from hybrid.forces.update_clock import CLOCKS
 
 
@@ -24,18 +33,28 @@ class CaseError(ValueError):
     """A user error in a case file or on the command line."""
 
 
+#: the case-file keys whose value names a registered law, and the registry of each
+LAW_KEYS = {("grains", "contact_law"): CONTACT_LAWS, ("force_model", "drag"): DRAG_LAWS,
+            ("force_model", "added_mass"): ADDED_MASS_LAWS,
+            ("force_model", "disturbance"): FLUID_VELOCITY_SOURCES}
+
+
+def law_choices() -> dict[tuple[str, str], tuple[str, ...]]:
+    """The registered names of every law key, now (section, key) -> names."""
+    return {key: registry.names() for key, registry in LAW_KEYS.items()}
+
+
 @dataclass(frozen=True)
 class Field:
     default: Any
     kind: type                     # float, int, str or bool
     check: Callable[[Any], bool] | None = None
-    need: str = ""                 # what check demands, for the message
+    need: str | Callable[[], str] = ""     # what check demands, for the message (or its maker)
     help: str = ""
 
 
 def _positive(v): return v > 0
 def _non_negative(v): return v >= 0
-def _choice(options): return lambda v: v in options
 
 
 def _f(default, check=_positive, need="a positive number", help=""):
@@ -43,7 +62,16 @@ def _f(default, check=_positive, need="a positive number", help=""):
 
 
 def _c(default, options, help=""):
-    return Field(default, str, _choice(options), "one of " + ", ".join(map(repr, options)), help)
+    """A string that is one of ``options``: a tuple, or a callable giving them when a value is
+    checked (a registry's names, which grow as laws register)."""
+    names = options if callable(options) else lambda: options
+    return Field(default, str, lambda v: v in names(),
+                 lambda: "one of " + ", ".join(map(repr, names())), help)
+
+
+def _preset_or(registry):
+    """"preset" (the part of the [run] model's preset) or a name registered in ``registry``."""
+    return lambda: ("preset", *registry)
 
 
 SCHEMA: dict[str, dict[str, Field]] = {
@@ -56,6 +84,8 @@ SCHEMA: dict[str, dict[str, Field]] = {
         "restitution": _f(0.5, lambda v: 0.05 < v <= 1, "in (0.05, 1]",
                           "normal coefficient of restitution (sets alpha of Table 1)"),
         "friction": _f(0.5, _non_negative, "zero or positive", "Coulomb friction mu^c"),
+        "contact_law": _c("hertz", CONTACT_LAWS.names, "contact law of eqs. 1-2; 'hertz': "
+                          "Hertz normal, Mindlin tangential, Tsuji damping"),
     },
     "fluid": {
         "density": _f(1030.0, help="fluid density rho_f (kg/m^3)"),
@@ -86,7 +116,8 @@ SCHEMA: dict[str, dict[str, Field]] = {
         "max_settle_time": _f(1.5, help="give up settling after this much simulated time (s)"),
     },
     "run": {
-        "model": Field(4, int, lambda v: 1 <= v <= 6, "1 to 6 (paper Table 2)", "force model"),
+        "model": Field(4, int, lambda v: v in PRESETS,
+                       lambda: numbers_text(through=" to ") + " (paper Table 2)", "force model"),
         "dt": _f(5.0e-6, help="time step (s)"),
         "t_end": _f(5.0, help="simulated time at which the run stops if not settled (s)"),
         "output_interval": _f(2.0e-3, help="time between rows of the time series (s)"),
@@ -97,11 +128,12 @@ SCHEMA: dict[str, dict[str, Field]] = {
         "settle_hold": _f(0.02, help="T2 criterion: for at least this long (s)"),
     },
     "force_model": {
-        "drag": _c("preset", ("preset", "hydrodynamic", "stokes"), "drag law (eqs. 8 or 16)"),
-        "added_mass": _c("preset", ("preset",) + ADDED_MASS_LAWS, "added-mass law"),
+        "drag": _c("preset", _preset_or(DRAG_LAWS), "drag law (eqs. 8 or 16)"),
+        "added_mass": _c("preset", _preset_or(ADDED_MASS_LAWS), "added-mass law"),
         "added_mass_coefficient": _f(0.5, _non_negative, "zero or positive",
                                      "C_m of the 'constant' law"),
-        "disturbance": _c("preset", ("preset", "none", "stokeslet"), "neighbour disturbance"),
+        "disturbance": _c("preset", _preset_or(FLUID_VELOCITY_SOURCES),
+                          "neighbour disturbance: the fluid-velocity source"),
         "drag_weight": _f(1.0, help="factor on the drag force (paper sect. 5.2)"),
     },
     "drag": {
@@ -160,7 +192,8 @@ def _coerce(section: str, key: str, value: Any, fld: Field) -> Any:
         if not math.isfinite(value):
             raise CaseError(f"{where} = {value} must be a finite number ({fld.help}).")
     if fld.check is not None and not fld.check(value):
-        raise CaseError(f"{where} = {value!r} is out of range: it must be {fld.need} "
+        need = fld.need() if callable(fld.need) else fld.need
+        raise CaseError(f"{where} = {value!r} is out of range: it must be {need} "
                         f"({fld.help}). The default is {fld.default!r}.")
     return value
 

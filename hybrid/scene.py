@@ -10,11 +10,11 @@ import numpy as np
 
 from dem.bed import PourProtocol, prepare_bed
 from dem.grains import Grains
-from dem.material import Material
+from dem.material import CONTACT_LAWS, Material
 from dem.timestep import check_time_step
 from hybrid import results
-from hybrid.forces import (PRESETS, AddedMass, FluidForces, ForceModel, HydrodynamicDrag,
-                           StokesDrag, StokesletDisturbance)
+from hybrid.forces import (DRAG_LAWS, FLUID_VELOCITY_SOURCES, PRESETS, AddedMass, FluidForces,
+                           ForceModel, numbers_text)
 
 BED_FORMAT = 1
 
@@ -26,29 +26,24 @@ def check_time_step_of(case) -> None:
 
 
 def material(case) -> Material:
+    """The [grains] contact_law, built from the [grains] coefficients it names."""
     g = case["grains"]
-    return Material(g["youngs_modulus"], g["poisson_ratio"], g["restitution"], g["friction"])
+    return CONTACT_LAWS[g["contact_law"]].from_coefficients(g)
 
 
 def force_model(case, model: int | None = None) -> ForceModel:
-    """The force model of preset ``model`` (default [run] model) with the case's overrides."""
+    """The force model of preset ``model`` (default [run] model) with the case's overrides:
+    each part is the law registered under its name (the preset's, or the [force_model] one)."""
     number = case["run"]["model"] if model is None else model
-    drag_law, am_law, disturbed = PRESETS[number]
+    if number not in PRESETS:
+        raise ValueError(f"model {number!r} is not one of the presets {numbers_text()} "
+                         f"(paper Table 2)")
     fm = case["force_model"]
-    drag_law = drag_law if fm["drag"] == "preset" else fm["drag"]
-    am_law = am_law if fm["added_mass"] == "preset" else fm["added_mass"]
-    disturbed = disturbed if fm["disturbance"] == "preset" else fm["disturbance"] == "stokeslet"
-    dr = case["drag"]
-    drag = (HydrodynamicDrag(dr["cd_form"], dr["beta_log"], dr["reynolds_velocity"], dr["re_min"],
-                             dr["min_voidage"]) if drag_law == "hydrodynamic" else StokesDrag())
-    ds = case["disturbance"]
-    disturbance = (StokesletDisturbance(kernel=ds["kernel"], solve=ds["solve"], zones=ds["zones"],
-                                        clock=ds["clock"], interval=ds["interval"],
-                                        hold_tolerance=ds["hold_tolerance"],
-                                        tolerance=ds["tolerance"],
-                                        speed_floor=case["run"]["settle_speed"])
-                   if disturbed else None)
-    return ForceModel(drag, AddedMass(am_law, fm["added_mass_coefficient"]), disturbance,
+    name = {part: preset if fm[part] == "preset" else fm[part]
+            for part, preset in PRESETS[number]._asdict().items()}
+    return ForceModel(DRAG_LAWS[name["drag"]].from_case(case),
+                      AddedMass(name["added_mass"], fm["added_mass_coefficient"]),
+                      FLUID_VELOCITY_SOURCES[name["disturbance"]].from_case(case),
                       fm["drag_weight"])
 
 
@@ -82,7 +77,10 @@ def _bed_recipe(case) -> dict:
     prep = dict(case["preparation"])
     if prep["lattice_spacing"] == 1.0:       # beds cached before the key existed keep their hash
         del prep["lattice_spacing"]
-    return {"format": BED_FORMAT, "grains": case["grains"], "preparation": prep,
+    grains = dict(case["grains"])
+    if grains["contact_law"] == "hertz":     # likewise
+        del grains["contact_law"]
+    return {"format": BED_FORMAT, "grains": grains, "preparation": prep,
             "gravity": case["scene"]["gravity"], "dt": case["run"]["dt"]}
 
 

@@ -43,7 +43,7 @@ from typing import Callable
 import numpy as np
 
 from hybrid import case as casefile
-from hybrid.forces import PRESETS, HydrodynamicDrag, StokesDrag
+from hybrid.forces import PRESETS, HydrodynamicDrag, StokesDrag, models_text, presets_with
 from hybrid.forces.drag import terminal_resistance
 from hybrid.forces.solid_fraction import WINDOW_DIAMETERS, local_solid_fraction
 from hybrid.runner import _jsonable
@@ -101,8 +101,9 @@ class Configuration:
     @property
     def preset(self) -> int | None:
         """The paper's model number (Table 2) of this composition, None for a free one."""
-        for number, parts in PRESETS.items():
-            if parts == (self.drag, self.added_mass, self.disturbance):
+        parts = self.case_keys()["force_model"]
+        for number, preset in PRESETS.items():
+            if preset._asdict() == parts:
                 return number
         return None
 
@@ -167,9 +168,7 @@ def diagnostics(case, bed: np.ndarray) -> dict:
     """The cheap numbers of a scene (no runs; units in the keys' names or docs/advise.md)."""
     g, f, s = case["grains"], case["fluid"], case["scene"]
     n, d, rho, rho_f, mu = g["count"], g["diameter"], g["density"], f["density"], f["viscosity"]
-    dr = case["drag"]
-    hydro = HydrodynamicDrag(dr["cd_form"], dr["beta_log"], dr["reynolds_velocity"], dr["re_min"],
-                             dr["min_voidage"])
+    hydro = HydrodynamicDrag.from_case(case)
     phi = local_solid_fraction(np.ascontiguousarray(bed, dtype=np.float64), np.full(n, d),
                                np.ones(n, np.uint8))
     phi_lone = math.pi / 4.0 / WINDOW_DIAMETERS ** 2
@@ -302,11 +301,12 @@ def validity(diag: dict, case) -> list[dict]:
         notes.append({"part": part, "value": value, "limit": limit, "outside": bool(outside),
                       "note": text})
 
-    note("stokes drag (models 5, 6)", re_s, STOKES_RE_LIMIT, re_s > STOKES_RE_LIMIT,
+    note(f"stokes drag ({models_text(presets_with(drag='stokes'))})", re_s, STOKES_RE_LIMIT, re_s > STOKES_RE_LIMIT,
          f"Stokes drag needs Re << 1: grain Re {re_s:.3g} at its own terminal speed, "
          f"{re_h:.3g} at the hydrodynamic one (Oseen's correction 3/16 Re = "
          f"{3 / 16 * re_h:.2g})")
-    note("stokeslet disturbance (models 4, 6)", diag["cloud_reynolds"], STOKES_RE_LIMIT,
+    note(f"stokeslet disturbance ({models_text(presets_with(disturbance='stokeslet'))})",
+         diag["cloud_reynolds"], STOKES_RE_LIMIT,
          max(re_h, diag["cloud_reynolds"]) > STOKES_RE_LIMIT,
          f"Stokeslets are a Stokes-flow construction: grain Re {re_h:.3g}, cloud Re "
          f"{diag['cloud_reynolds']:.3g} (speed {diag['cloud_speed']:.3g} m/s over "
@@ -324,7 +324,8 @@ def validity(diag: dict, case) -> list[dict]:
     dr = case["drag"]
     if dr["cd_form"] == "paper":
         cd_paper = 0.63 + 4.8 / math.sqrt(re_h)
-        note("hydrodynamic drag, cd_form 'paper' (models 1-4)", re_h, PAPER_CD_RE_LIMIT,
+        note(f"hydrodynamic drag, cd_form 'paper' "
+             f"({models_text(presets_with(drag='hydrodynamic'))})", re_h, PAPER_CD_RE_LIMIT,
              re_h < PAPER_CD_RE_LIMIT,
              f"eq. 6 as printed gives C_d = {cd_paper:.3g} at Re {re_h:.3g}, against "
              f"{24 / re_h:.3g} of Stokes' law; below Re ~ 1 use cd_form = \"dallavalle\"")
@@ -332,7 +333,8 @@ def validity(diag: dict, case) -> list[dict]:
     note("hydrodynamic drag, voidage exponent (eq. 9)", re_h, lo, not lo <= re_h <= hi,
          f"Di Felice fitted beta for {lo:g} < Re < {hi:g}; here Re = {re_h:.3g}")
     if dr["reynolds_velocity"] == "particle":
-        note("hydrodynamic drag with the disturbance (model 4)", re_h, PAPER_CD_RE_LIMIT,
+        note(f"hydrodynamic drag with the disturbance "
+             f"({models_text(presets_with(drag='hydrodynamic', disturbed=True))})", re_h, PAPER_CD_RE_LIMIT,
              re_h < PAPER_CD_RE_LIMIT,
              "eq. 7's Re from |v_i|: at Re << 1 the drag becomes proportional to |v - u|/|v|, so "
              "the disturbance is counted twice; reynolds_velocity = \"relative\" avoids it")

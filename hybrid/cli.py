@@ -10,11 +10,13 @@ from pathlib import Path
 
 from dem.timestep import TimeStepError
 from hybrid import case as casefile
-from hybrid.forces import PRESETS
+from hybrid.forces import PRESETS, numbers_text
 from hybrid.runner import CHECKPOINT_INTERVAL, FIRST_CHECKPOINT
 
 #: --model auto: run the configuration hybrid advise picks.
 AUTO = "auto"
+#: every preset (paper Table 2), as --models writes them
+ALL_MODELS = ",".join(map(str, PRESETS))
 
 #: exit codes (docs/formats.md): a run that settled or reached t_end; bad input or an
 #: unreadable file; a run that failed or crashed; results that could not be written (disk
@@ -191,13 +193,13 @@ def _advised(case, bed, case_path: Path, args):
 
 
 def _model_option(text: str):
-    """--model: 1-6 or "auto" (argparse reports anything else, exit code 2)."""
+    """--model: a preset number (PRESETS) or "auto" (argparse reports anything else, exit code 2)."""
     if text == AUTO:
         return AUTO
     try:
         return int(text)
     except ValueError:
-        raise argparse.ArgumentTypeError(f"{text!r} is neither a model number 1-6 (paper Table "
+        raise argparse.ArgumentTypeError(f"{text!r} is neither a model number {numbers_text()} (paper Table "
                                          f"2) nor 'auto' (the configuration hybrid advise picks)")
 
 
@@ -284,7 +286,7 @@ def _finish_run(result, out: Path, summary_table, vtk: bool = False) -> int:
 def _model_list(text: str) -> list[int]:
     items = [m.strip() for m in text.split(",")]
     if not any(items):
-        raise casefile.CaseError("--models names no model; e.g. --models 1,2,3,4,5,6")
+        raise casefile.CaseError(f"--models names no model; e.g. --models {ALL_MODELS}")
     try:
         models = [int(m) for m in items]
     except ValueError:
@@ -292,7 +294,7 @@ def _model_list(text: str) -> list[int]:
                                  f"commas, e.g. --models 1,4,6")
     for m in models:
         if m not in PRESETS:
-            raise casefile.CaseError(f"--models: model {m} is not in 1-6 (paper Table 2)")
+            raise casefile.CaseError(f"--models: model {m} is not in {numbers_text()} (paper Table 2)")
     if len(set(models)) != len(models):
         raise casefile.CaseError(f"--models {text!r} names a model twice; name each once")
     return models
@@ -415,6 +417,9 @@ def cmd_models(_args) -> int:
     case = casefile.defaults()
     for k in PRESETS:
         print(f"model {k}: {force_model(case, k).describe()}")
+    print("\nregistered laws (case-file names; docs/decisions.md, Registries):")
+    for (section, key), names in casefile.law_choices().items():
+        print(f"  [{section}] {key}: {', '.join(names)}")
     return 0
 
 
@@ -426,7 +431,7 @@ def build_parser() -> argparse.ArgumentParser:
     r.add_argument("--resume", metavar="RESULTS_DIR",
                    help="continue the checkpointed run in this results folder")
     r.add_argument("--model", type=_model_option,
-                   help="force model 1-6 (paper Table 2), or 'auto': the configuration hybrid "
+                   help=f"force model {numbers_text()} (paper Table 2), or 'auto': the configuration hybrid "
                         "advise picks (docs/advise.md)")
     r.add_argument("--tolerance", type=_tolerance_option,
                    help="with --model auto: the advice's tolerance, e.g. 5%% (the default)")
@@ -458,10 +463,10 @@ def build_parser() -> argparse.ArgumentParser:
                    help="time between comparison snapshots (s)")
     c.add_argument("--quiet", action="store_true")
     c.set_defaults(func=cmd_compare)
-    st = sub.add_parser("study", help="all six force models from one bed, beside the paper "
+    st = sub.add_parser("study", help="all preset force models from one bed, beside the paper "
                                       "(Tables 3-5, Figs. 5-6)")
     st.add_argument("case", help="case file (TOML), e.g. cases/paper.toml")
-    st.add_argument("--models", default="1,2,3,4,5,6", help="models to run (default 1,2,3,4,5,6)")
+    st.add_argument("--models", default=ALL_MODELS, help=f"models to run (default {ALL_MODELS})")
     st.add_argument("--out", help="report folder (default results/<case>-study)")
     st.add_argument("--t-end", type=float, dest="t_end", help="stop each run at this simulated time (s)")
     st.add_argument("--seed", type=int, help="seed of the bed preparation")
@@ -505,7 +510,8 @@ def build_parser() -> argparse.ArgumentParser:
     ad.add_argument("--seed", type=int, help="seed of the bed preparation")
     ad.add_argument("--quiet", action="store_true", help="no progress lines")
     ad.set_defaults(func=cmd_advise)
-    m = sub.add_parser("models", help="list the six preset force models")
+    m = sub.add_parser("models", help="list the preset force models (paper Table 2) and the "
+                                      "registered laws of each part")
     m.set_defaults(func=cmd_models)
     return p
 

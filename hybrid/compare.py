@@ -14,7 +14,8 @@ from pathlib import Path
 
 import numpy as np
 
-from hybrid.fluid_errors import GROUPS, SnapshotComparer, self_mobility
+from hybrid.fluid_errors import GROUPS, STILL_FLUID, STOKESLET, SnapshotComparer, self_mobility
+from hybrid.forces import PRESETS
 from hybrid.runner import _jsonable, run_scene
 from hybrid.scene import reference_solver
 
@@ -75,8 +76,8 @@ def run_compare(case, bed, models, out_dir: Path, snapshot_interval: float = 0.0
 
 
 def _model_prediction_key(model: int) -> str:
-    return ("Stokeslet, models 4 and 6 (self-consistent RPY, own forces)" if model in (4, 6)
-            else "none (models 1, 2, 3, 5)")
+    """The fluid-velocity prediction of preset ``model`` among the comparer's."""
+    return STILL_FLUID if PRESETS[model].disturbance == "none" else STOKESLET
 
 
 def _build_report(case_name, runs, series, comparer, mobility, models) -> dict:

@@ -4,8 +4,8 @@ At snapshots of the two-way coupled reference run, every cheap model is asked
 what the fluid velocity at each grain is, given the reference's grain
 positions, velocities and drag forces:
 
-* models 1, 2, 3, 5 ("no disturbance") say u = 0;
-* models 4, 6 say what their own Stokeslet formulation computes from the
+* the presets without a disturbance (models 1, 2, 3, 5) say u = 0;
+* those with the Stokeslet one (4, 6) say what their own formulation computes from the
   positions and velocities (self-consistent RPY superposition, eq. 13);
 * two diagnostic superpositions of the reference's *actual* drag forces F_j
   separate the dimension effect from the approximation: the paper's 3D
@@ -28,8 +28,13 @@ from __future__ import annotations
 import numpy as np
 
 from hybrid.forces.disturbance import StokesletDisturbance
+from hybrid.forces.model import models_text, presets_with
 
 GROUPS = ("core", "edge", "near_base")
+#: the predictions of the presets without a disturbance (u = 0) and with the Stokeslet one
+STILL_FLUID = f"none ({models_text(presets_with(disturbed=False))})"
+STOKESLET = (f"Stokeslet, {models_text(presets_with(disturbance='stokeslet'), between=' and ')} "
+             f"(self-consistent RPY, own forces)")
 NEAR_BASE = 10.0          # grain diameters
 
 
@@ -134,9 +139,8 @@ class SnapshotComparer:
         u_ref = u_grid - self.mobility * f_fluid / self.depth
         st = StokesletDisturbance(solve="self-consistent", **self._stokeslet)
         predictions = {
-            "none (models 1, 2, 3, 5)": np.zeros_like(u_ref),
-            "Stokeslet, models 4 and 6 (self-consistent RPY, own forces)":
-                st.fluid_velocity(pos, vel, d, np.zeros_like(pos)),
+            STILL_FLUID: np.zeros_like(u_ref),
+            STOKESLET: st.fluid_velocity(pos, vel, d, np.zeros_like(pos)),
             "3D Oseen of the reference forces (eq. 14, images)": oseen_forces(pos, f_fluid, self.mu, self.wall_y),
             "2D Stokeslet of the reference forces (images)": stokeslet_2d(pos, f_fluid / self.depth, self.mu, self.wall_y),
         }

@@ -45,6 +45,7 @@ import numpy as np
 from hybrid import case as casefile
 from hybrid import paper
 from hybrid.ensemble import Executor, Outcome, Task, run_tasks
+from hybrid.forces import presets_with
 from hybrid.pareto_report import FLUID, OUTCOME, write_report
 
 log = logging.getLogger(__name__)
@@ -104,8 +105,8 @@ def _c(name, model, fluid="model", **sections) -> Configuration:
 #: (docs/pareto.md: why not 0.05 ms and 1e-8, the chart's budget).
 TIGHT_RUN = {"dt": 2.5e-6, "coupling_steps": 10}
 TIGHT_DISTURBANCE = {"clock": "fixed", "interval": 1e-4, "tolerance": 1e-5}
-#: The models with a Stokeslet disturbance (paper Table 2).
-DISTURBED = (4, 6)
+#: The models with a disturbance (paper Table 2).
+DISTURBED = presets_with(disturbed=True)
 
 #: The chart's grid, one factor at a time around each model's defaults (docs/pareto.md):
 #: the disturbance clock and kernel where there is a disturbance (models 4, 6), dt up to the

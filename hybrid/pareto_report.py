@@ -8,6 +8,8 @@ from __future__ import annotations
 
 from pathlib import Path
 
+from hybrid.forces import presets_with
+
 #: Errors of exactly 0 are drawn at this value on the logarithmic error axes.
 ERROR_FLOOR = 1e-4
 #: Failed configurations are drawn at this error, above every real point.
@@ -180,7 +182,7 @@ def markdown(r: dict) -> str:
     for panel, what in r["panels"].items():
         L += [f"**({panel}) Against the {what}.** " + _front_sentence(r, panel), ""]
     fl = {n: p["errors"]["b"][FLUID]["mean"] for n, p in pts.items()
-          if p["errors"].get("b", {}).get(FLUID, {}).get("mean") is not None and p["model"] in (4, 6)}
+          if p["errors"].get("b", {}).get(FLUID, {}).get("mean") is not None and p["model"] in presets_with(disturbed=True)}
     if fl:
         best = min(fl, key=fl.get)
         L += [f"Fluid velocity at the grains during the fall, against the resolved fluid: the "

@@ -1,4 +1,5 @@
-"""``hybrid study``: the six force models from one prepared bed, set beside the paper.
+"""``hybrid study``: the preset force models (PRESETS, paper Table 2) from one prepared bed,
+set beside the paper.
 
 Runs each model with :func:`hybrid.runner.run_scene` into ``out_dir/model<N>/`` (each with
 its own figures, :func:`hybrid.figures.run_figures`), then writes into ``out_dir``:
@@ -25,6 +26,7 @@ from pathlib import Path
 import numpy as np
 
 from hybrid import paper
+from hybrid.forces import PRESETS, numbers_text
 from hybrid.figures import fig5, fig6, frame_files, run_figures
 
 TIMES = ("T1", "T2", "T2-T1")
@@ -113,7 +115,7 @@ def _tables(runs: list[dict]) -> dict:
     return {"table3": t3, "table4": t4, "table5": t5}
 
 
-def run_study(case: dict, bed: np.ndarray, out_dir, models=(1, 2, 3, 4, 5, 6),
+def run_study(case: dict, bed: np.ndarray, out_dir, models=tuple(PRESETS),
               t_end: float | None = None, show_progress: bool = True,
               case_name: str = "case") -> dict:
     """Run ``models`` from the same bed into out_dir/model<N>/ and write the study report
@@ -122,8 +124,8 @@ def run_study(case: dict, bed: np.ndarray, out_dir, models=(1, 2, 3, 4, 5, 6),
     out_dir.mkdir(parents=True, exist_ok=True)
     models = [int(m) for m in models]
     for m in models:
-        if m not in paper.TABLE3:
-            raise ValueError(f"model {m} is not one of the paper's models 1-6 (Table 2)")
+        if m not in PRESETS:
+            raise ValueError(f"model {m} is not one of the presets {numbers_text()} (paper Table 2)")
     runs = []
     interrupted = None
     for m in models:

@@ -72,7 +72,7 @@ def models_text(numbers, between: str = ", ") -> str:
 @dataclass
 class ForceModel:
     """The three composable parts and the drag weight (-) of paper sect. 5.2."""
-    drag: HydrodynamicDrag | StokesDrag
+    drag: HydrodynamicDrag | StokesDrag                 # or any law of DRAG_LAWS
     added_mass: AddedMass
     disturbance: StokesletDisturbance | None = None     # or any fluid-velocity source
     drag_weight: float = 1.0

@@ -4,8 +4,8 @@ At snapshots of the two-way coupled reference run, every cheap model is asked
 what the fluid velocity at each grain is, given the reference's grain
 positions, velocities and drag forces:
 
-* the presets without a disturbance (models 1, 2, 3, 5) say u = 0;
-* those with the Stokeslet one (4, 6) say what their own formulation computes from the
+* the presets without a disturbance (STILL_FLUID) say u = 0;
+* those with the Stokeslet one (STOKESLET) say what their own formulation computes from the
   positions and velocities (self-consistent RPY superposition, eq. 13);
 * two diagnostic superpositions of the reference's *actual* drag forces F_j
   separate the dimension effect from the approximation: the paper's 3D

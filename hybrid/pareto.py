@@ -1,6 +1,6 @@
 """``hybrid pareto``: the speed-accuracy chart over configurations (docs/pareto.md).
 
-A configuration is a force model (1-6, or the two-way coupled reference) plus
+A configuration is a force model (a preset of Table 2, or the two-way coupled reference) plus
 overrides of case keys; :data:`GRID` lists them, one factor at a time around
 each model's defaults.  Every configuration runs on an ensemble of prepared
 beds (``[preparation] seed`` = 1..K) in worker processes
@@ -81,8 +81,9 @@ class RayleighFraction:
 
 @dataclass(frozen=True)
 class Configuration:
-    """One point of the chart: model (1-6; None: the case's [run] model), case-key overrides
-    {section: {key: value}}, fluid ("model" or REFERENCE_FLUID), tight: a reference (a) run."""
+    """One point of the chart: model (a preset number; None: the case's [run] model),
+    case-key overrides {section: {key: value}}, fluid ("model" or REFERENCE_FLUID), tight:
+    a reference (a) run."""
     name: str
     model: int | None
     overrides: dict = field(default_factory=dict)

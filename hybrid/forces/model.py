@@ -10,7 +10,7 @@ buoyancy -m_f g (eqs. 5, 12, 15, 17 with g the gravity vector).
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 from typing import NamedTuple
 
 import numpy as np

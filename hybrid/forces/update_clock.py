@@ -103,7 +103,8 @@ class UpdateClock:
 
     def __post_init__(self):
         if self.kind not in CLOCKS:
-            raise ValueError(f"update clock {self.kind!r} is not one of {CLOCKS}")
+            raise ValueError(f"update clock: kind = {self.kind!r} is not one of "
+                             f"{', '.join(map(repr, CLOCKS))} ([disturbance] clock)")
         if not (self.interval > 0 or (self.interval == 0 and self.kind == "fixed")):
             raise ValueError(f"update interval {self.interval} s must be positive "
                              f"(zero only with the fixed clock)")

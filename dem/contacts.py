@@ -154,6 +154,35 @@ def add_contact_forces(pos, vel, omega, radius, mass, fixed, pair_i, pair_j, pai
 
 
 @njit(cache=True)
+def normal_forces(pos, vel, radius, pair_i, pair_j, pair_coef, dt, mat):
+    """Which listed pairs touch now, and the normal force F_n (N) of eq. 1 of each.
+
+    Returns (touching (M,) bool, F_n (M,), zero where apart).  F_n is the force along n
+    (from j to i) that add_contact_forces applies: positive pushes the grains apart; it is
+    negative only while the damping of a fast separation outweighs the elastic part.
+    Reads the state only (the tangential history does not enter F_n).
+    """
+    m = pair_i.shape[0]
+    touching = np.zeros(m, np.bool_)
+    fn = np.zeros(m)
+    for k in range(m):
+        i = pair_i[k]
+        j = pair_j[k]
+        dx = pos[i, 0] - pos[j, 0]
+        dy = pos[i, 1] - pos[j, 1]
+        rs = radius[i] + radius[j]
+        r2 = dx * dx + dy * dy
+        if r2 >= rs * rs:
+            continue
+        r = math.sqrt(r2)
+        vn = (vel[i, 0] - vel[j, 0]) * (dx / r) + (vel[i, 1] - vel[j, 1]) * (dy / r)
+        fn[k] = hertz_mindlin(rs - r, vn, 0.0, 0.0, pair_coef[k, KN], pair_coef[k, KT],
+                              pair_coef[k, GN], pair_coef[k, GT], dt, mat[3])[0]
+        touching[k] = True
+    return touching, fn
+
+
+@njit(cache=True)
 def compute_forces(pos, vel, omega, radius, mass, fixed, gravity, ext_force,
                    pair_i, pair_j, pair_coef, hist, wall_point, wall_normal, wall_hist, dt, mat,
                    force, torque, n_contacts, n_fixed_contacts):

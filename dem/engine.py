@@ -5,7 +5,7 @@ from typing import Callable
 
 import numpy as np
 
-from dem.contacts import compute_forces
+from dem.contacts import compute_forces, normal_forces
 from dem.coupling import Coupling, CouplingProvider
 from dem.grains import Grains
 from dem.integrate import advance, refresh_pairs
@@ -110,6 +110,16 @@ class Simulation:
         self.coupling = Coupling.zeros(self.grains.count)
         self.refresh_coupling()
         self.recompute_forces()
+
+    def contacts(self) -> tuple[np.ndarray, np.ndarray]:
+        """The grain contacts of the current state: pairs (k, 2) of grain indices (i < j;
+        fixed grains such as the base have indices too) and their normal force F_n (k,) in N
+        (eq. 1; positive pushes the two apart).  Wall contacts are not listed.  Reads the
+        state only: a run continues bit for bit whether or not this is called."""
+        touching, fn = normal_forces(self.grains.pos, self.grains.vel, self.grains.radius,
+                                     self.pair_i, self.pair_j, self._pair_coef, self.dt,
+                                     self._mat)
+        return np.column_stack([self.pair_i[touching], self.pair_j[touching]]), fn[touching]
 
     # -- state marks -------------------------------------------------------
     def snapshot(self) -> dict:

@@ -218,3 +218,34 @@ def test_oblique_frictional_collision_conserves_momenta():
     assert d_omega[0] == pytest.approx(d_omega[1], rel=1e-9)
     assert ang(g) == pytest.approx(l0, rel=0.02)
     assert g.kinetic_energy() < ke0
+
+
+def test_contact_network_normal_force_by_hand():
+    """Simulation.contacts (the force chains of the frames): grain 0 pressed into grain 1 by
+    delta = 2 um and approaching it at 0.05 m/s, grain 1 resting on a fixed grain 2 (the base:
+    m_eff = m_1) by 1 um; grain 3 apart.  F_n = k_n delta^{3/2} - gamma_n delta^{1/4} v_n with
+    k_n = 4/3 sqrt(R_eff) E_eff, gamma_n = alpha sqrt(m_eff k_n) (Table 1) computed here, and
+    it is the force the engine applies (no gravity, no tangential motion: F_0 = F_n n)."""
+    mat = Material(E, NU, 0.5, 0.3)
+    d01, d12, v = 2e-6, 1e-6, 0.05
+    y1 = 0.0
+    pos = [[0.0, y1 + 2 * R - d01], [0.0, y1], [0.0, y1 - 2 * R + d12], [0.01, 0.0]]
+    g = Grains.create(pos, R, RHO, fixed=[0, 0, 1, 0], vel=[[0.0, -v], [0.0, 0.0], [0.0, 0.0],
+                                                               [0.0, 0.0]])
+    sim = Simulation(g, mat, 1e-8, gravity=(0.0, 0.0))
+    pairs, fn = sim.contacts()
+    assert pairs.tolist() == [[0, 1], [1, 2]]
+
+    def hand(delta, m_eff, r_eff, v_n):
+        kn = 4.0 / 3.0 * math.sqrt(r_eff) * E_EFF
+        return kn * delta ** 1.5 - mat.alpha * math.sqrt(m_eff * kn) * delta ** 0.25 * v_n
+
+    # n points from j = 1 to i = 0 (+y); v_n = (v_0 - v_1) . n = -v (approaching)
+    want = [hand(d01, MASS / 2.0, R / 2.0, -v), hand(d12, MASS, R / 2.0, 0.0)]
+    np.testing.assert_allclose(fn, want, rtol=1e-10)   # delta from positions: ~1e-13
+    assert fn[0] > hand(d01, MASS / 2.0, R / 2.0, 0.0) > 0      # damping resists the approach
+    np.testing.assert_allclose(sim.force[0], [0.0, fn[0]], rtol=1e-12, atol=1e-18)
+    before = (sim.grains.pos.copy(), sim.hist.copy(), sim.force.copy())
+    sim.contacts()
+    for a, b in zip(before, (sim.grains.pos, sim.hist, sim.force)):
+        np.testing.assert_array_equal(a, b)                       # reads the state only

@@ -109,9 +109,9 @@ def load_grains(path: Path) -> dict:
         pairs = np.asarray(d["contact_pairs"]).reshape(-1, 2)
         force = np.asarray(d["contact_normal_force"], dtype=float)
         if pairs.dtype.kind not in "iu" or force.shape != (len(pairs),):
-            raise ValueError(f"grain frame {path}: 'contact_pairs' (shape {pairs.shape}, "
-                             f"{pairs.dtype}) must be integer (k, 2) and "
-                             f"'contact_normal_force' (shape {force.shape}) (k,)")
+            raise ValueError(f"grain frame {path}: 'contact_pairs' ({pairs.dtype}, shape "
+                             f"{pairs.shape}) must be integers of shape (k, 2) and "
+                             f"'contact_normal_force' (shape {force.shape}) of shape (k,)")
         out["contact_pairs"], out["contact_normal_force"] = pairs.astype(np.int64), force
     return out
 

@@ -11,7 +11,7 @@ from pathlib import Path
 
 import numpy as np
 
-from hybrid.vtk_export import find_frames, load_grains, load_npz
+from hybrid.frames import find_frames, load_base, load_grains
 
 FIELDS = {
     # name: (label of the colour bar, function of a grains frame, colour map)
@@ -76,13 +76,8 @@ def render(results_dir, frames, field: str = "speed", out_png=None,
     label, fn, cmap = FIELDS[field]
     values = [np.asarray(fn(d), dtype=float) for d in data]
 
-    base_pos = base_r = None
-    if (frames_dir / "base.npz").exists():
-        b = load_npz(frames_dir / "base.npz")
-        if "base_pos" not in b or "base_radius" not in b:
-            raise ValueError(f"{frames_dir / 'base.npz'} lacks base_pos or base_radius: it is "
-                             f"not a base frame of hybrid; run the case again to write it")
-        base_pos, base_r = np.asarray(b["base_pos"], float) * 1e3, np.asarray(b["base_radius"], float) * 1e3
+    base = load_base(frames_dir)
+    base_pos, base_r = (None, None) if base is None else (base[0] * 1e3, base[1] * 1e3)
 
     # common extent (mm) of all panels: every moving grain of every chosen frame, down to
     # the base under them (a wide base would otherwise shrink the grains to dots); the

@@ -41,16 +41,23 @@ META_KEY = "meta"
 #: the file that makes a folder a results folder
 MARKER = "hybrid-results.json"
 CHECKPOINT = "checkpoint.npz"
+#: the reference fluid's frames as py-pde fields in py-pde's HDF5 storage (docs/formats.md)
+FLUID_HISTORY = "fluid.h5"
 #: the checkpoint of hybrid before FORMAT_VERSION 1: a pickle, never read (it can run code)
 LEGACY_CHECKPOINT = "checkpoint.pkl"
 #: what hybrid writes into a results folder (globs relative to it): all ``--overwrite`` removes
 OUTPUTS = ("series.csv", "summary.json", "case.json", "final_state.npz", "last_good_state.npz",
            CHECKPOINT, LEGACY_CHECKPOINT, "crash.txt", "fig5.png", "fig6.png", "snapshots.png",
            "render_*.png", "frames/grains_*.npz", "frames/fluid_*.npz", "frames/base.npz",
-           "vtk/grains_*.vtp", "vtk/fluid_*.vtr", "vtk/base.vtp", "vtk/*.pvd", ".*.tmp",
-           "frames/.*.tmp")
+           FLUID_HISTORY, "vtk/grains_*.vtu", "vtk/fluid_*.vtr", "vtk/*.pvd", "vtk/grains_*.vtp",
+           "vtk/base.vtp", ".*.tmp", "frames/.*.tmp", "vtk/.*.tmp")
 #: sub-folders of OUTPUTS, removed once empty
 OUTPUT_FOLDERS = ("frames", "vtk")
+#: the per-grain arrays of a grains frame (docs/vtk.md); a frame also holds the contact
+#: network, ``contact_pairs`` and ``contact_normal_force`` (frames before it lack them, and
+#: ``omega``)
+FRAME_GRAIN_KEYS = ("time", "pos", "vel", "omega", "radius", "solid_fraction", "fluid_velocity",
+                    "drag", "contacts")
 #: the ``format`` of each kind of file (docs/formats.md)
 CHECKPOINT_FORMAT = "hybrid-checkpoint"
 STATE_FORMAT = "hybrid-state"
@@ -93,14 +100,32 @@ def write_atomic(path: Path, write: Callable[[io.BufferedWriter], None]) -> Path
 
     Raises ResultsWriteError (the target untouched, the temporary file removed) on an OSError.
     """
-    path = Path(path)
+    def fill(fd: int, _tmp: Path) -> None:
+        with os.fdopen(fd, "wb") as fh:
+            write(fh)
+            _sync(fh, path)
+    return _replace(Path(path), fill)
+
+
+def write_atomic_path(path: Path, write: Callable[[Path], None]) -> Path:
+    """As write_atomic, for writers that open a file by name (h5py, meshio): ``write(tmp)``
+    writes the temporary file ``tmp`` beside ``path``, which is then fsynced and renamed."""
+    def fill(fd: int, tmp: Path) -> None:
+        os.close(fd)
+        write(tmp)
+        with open(tmp, "rb+") as fh:
+            _sync(fh, path)
+    return _replace(Path(path), fill)
+
+
+def _replace(path: Path, fill: Callable[[int, Path], None]) -> Path:
+    """Make a temporary file beside ``path``, ``fill(fd, tmp)`` it (closing fd), rename it
+    over ``path``; on an OSError remove it and raise ResultsWriteError."""
     tmp = None
     try:
         fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}.", suffix=".tmp")
         os.chmod(tmp, _file_mode())
-        with os.fdopen(fd, "wb") as fh:
-            write(fh)
-            _sync(fh, path)
+        fill(fd, Path(tmp))
         os.replace(tmp, path)
     except OSError as exc:
         if tmp is not None and os.path.exists(tmp):

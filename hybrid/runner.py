@@ -10,7 +10,6 @@ from __future__ import annotations
 import io
 import json
 import logging
-import sys
 import time
 import traceback
 from dataclasses import dataclass
@@ -22,10 +21,15 @@ from dem import Simulation
 from hybrid import paper, results, stability
 from hybrid.forces import DisturbanceDiverged, HoldRejected
 from hybrid.metrics import SERIES_COLUMNS, Recorder
-from hybrid.reference import FluidDomainError
+from hybrid.reference import FluidDomainError, write_fluid_history
 from hybrid.scene import fluid_forces, material, release
 
 log = logging.getLogger(__name__)
+#: the progress of long commands: the run's status line, the model compare and study are at.
+#: The CLI shows it on stderr; a library user sees it by configuring logging.
+PROGRESS = logging.getLogger("hybrid.progress")
+#: the ``extra`` key marking a record of the rewritable status line ("update" or "final")
+STATUS_LINE = "status_line"
 
 #: wall time (s) between periodic checkpoints, by default: a SIGKILL loses at most this
 #: much work (plus one output interval)
@@ -53,7 +57,9 @@ class RunResult:
 
 
 class Progress:
-    """One status line about every ``every`` seconds of wall time (stderr)."""
+    """One status line about every ``every`` seconds of wall time, logged to PROGRESS with
+    ``extra={STATUS_LINE: "update"}`` (the last one, from ``done``, with "final"): the CLI
+    rewrites it in place on a terminal."""
 
     def __init__(self, enabled: bool, t_end: float, every: float = 1.0):
         self.enabled = enabled
@@ -61,9 +67,8 @@ class Progress:
         self.every = every
         self.start = time.perf_counter()
         self._last = -np.inf
-        self.tty = sys.stderr.isatty()
 
-    def __call__(self, sim, recorder, force: bool = False) -> None:
+    def __call__(self, sim, recorder, force: bool = False, final: bool = False) -> None:
         now = time.perf_counter()
         if not self.enabled or (now - self._last < self.every and not force):
             return
@@ -74,14 +79,13 @@ class Progress:
         row = recorder.rows[-1] if recorder.rows else None
         extra = "" if row is None else f" | xrange {row[1] * 1e3:6.1f} mm | min y {row[5] * 1e3:6.1f} mm"
         t1 = "" if recorder.t1 is None else f" | T1 {recorder.t1:.3f} s"
-        msg = (f"t = {sim.time:6.3f} / {self.t_end:g} s | {sim.step / wall:8.0f} steps/s | "
-               f"at most {eta:5.0f} s left{extra}{t1}")
-        print(("\r" + msg) if self.tty else msg, end="" if self.tty else "\n", file=sys.stderr,
-              flush=True)
+        PROGRESS.info("t = %6.3f / %g s | %8.0f steps/s | at most %5.0f s left%s%s", sim.time,
+                      self.t_end, sim.step / wall, eta, extra, t1,
+                      extra={STATUS_LINE: "final" if final else "update"})
 
-    def done(self) -> None:
-        if self.enabled and self.tty:
-            print(file=sys.stderr)
+    def done(self, sim, recorder) -> None:
+        """The last status line, whatever the time since the one before."""
+        self(sim, recorder, force=True, final=True)
 
 
 def _snapshot(sim, forces, n, phi) -> dict:
@@ -281,16 +285,20 @@ class SceneRun:
 
     def _write_frame(self, out_dir: Path) -> None:
         """frames/grains_XXXXXX.npz (and fluid_XXXXXX.npz with the reference fluid; base.npz
-        with the first); absent arrays are left out, so no file needs pickle to read."""
+        with the first); absent arrays are left out, so no file needs pickle to read.  The
+        grains frame also holds the contact network of that moment (``Simulation.contacts``:
+        pairs of grain indices, the base's after the n mobile grains, and F_n in N)."""
         frames = results.open_folder(out_dir) / "frames"
         frames.mkdir(exist_ok=True)
         st = self.last_good
         if self.frames == 0:
             results.save_npz(frames / "base.npz", results.FRAME_FORMAT,
                              {"base_pos": st["base_pos"], "base_radius": st["base_radius"]})
-        keys = ("time", "pos", "vel", "radius", "solid_fraction", "fluid_velocity", "drag", "contacts")
+        pairs, normal_force = self.sim.contacts()
         results.save_npz(frames / f"grains_{self.frames:06d}.npz", results.FRAME_FORMAT,
-                         {k: st[k] for k in keys}, compressed=True)
+                         {**{k: st[k] for k in results.FRAME_GRAIN_KEYS},
+                          "contact_pairs": pairs, "contact_normal_force": normal_force},
+                         compressed=True)
         solver = getattr(self.forces.model.disturbance, "solver", None)
         if solver is not None:
             g = solver.grid
@@ -384,6 +392,9 @@ class SceneRun:
                            self.setup_seconds, self.sim, getattr(self, "preflight", None))
         if out_dir is not None:
             write_outputs(Path(out_dir), self.case, summary, series, self.last_good, self.status)
+            solver = getattr(self.forces.model.disturbance, "solver", None)
+            if solver is not None:
+                write_fluid_history(Path(out_dir), solver)
             if getattr(self, "traceback", None):
                 results.write_text(Path(out_dir) / "crash.txt", self.traceback)
         return RunResult(summary, series, self.last_good, None if out_dir is None else Path(out_dir))
@@ -419,8 +430,7 @@ def continue_run(run: SceneRun, out_dir: Path | None = None, show_progress: bool
     progress = Progress(show_progress, run.t_end)
     run.advance(out_dir=out_dir, on_sample=on_sample, progress=progress,
                 checkpoint_every=checkpoint_every, stop_request=stop_request)
-    progress(run.sim, run.recorder, force=True)
-    progress.done()
+    progress.done(run.sim, run.recorder)
     if out_dir is not None and run.status in RESUMABLE and not run._torn:
         run.checkpoint(out_dir)
     return run.result(out_dir)

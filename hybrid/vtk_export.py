@@ -1,28 +1,32 @@
 """VTK export of a results folder for ParaView (``hybrid export RESULTS_DIR``).
 
-Reads RESULTS/frames/ (written by the run):
+Reads RESULTS/frames/ (hybrid.frames lists their arrays) and writes RESULTS/vtk/:
 
-* ``base.npz``: base_pos (m, 2) m, base_radius (m,) m, the fixed base grains;
-* ``grains_XXXXXX.npz``: time (s), pos (n, 2) m, vel (n, 2) m/s, radius (n,) m,
-  solid_fraction (n,), fluid_velocity (n, 2) m/s, drag (n, 2) N, contacts (n,);
-* ``fluid_XXXXXX.npz`` (only when the resolved reference fluid ran): time, x_range,
-  y_range, shape (nx, ny), u (nx+1, ny), v (nx, ny+1), p (nx, ny) on the MAC grid of
-  ``fluid_ref.grid``;
+* ``grains_XXXXXX.vtu``: the granular scene of one frame, an UnstructuredGrid written by
+  meshio (so ``meshio.read`` reads it back as well as ParaView and pyvista do):
 
-and writes RESULTS/vtk/:
+  - points (z = 0): the n mobile grains, then the m fixed base grains of base.npz;
+  - cells: one ``vertex`` per grain (n + m), then one ``line`` per contact, grain centre to
+    grain centre (a base grain's for a contact with the base): the contact network, whose
+    cell array normal_force (N) shows the force chains;
+  - point arrays: id (the grain's index, the same in every frame: ParaView's tracks),
+    base (1 for a base grain), radius, diameter (m), velocity (m/s, 3-vector, z = 0),
+    speed (m/s), omega (rad/s, about z), solid_fraction (-), fluid_velocity (m/s, the fluid
+    velocity the grain sees), fluid_speed (m/s), drag (N, 3-vector: the force ON the grain
+    BY the fluid, -c (v - u)), contacts (per grain; a base grain's from the network);
+    base grains are at rest and feel no fluid force (velocity, omega, drag 0), and have no
+    solid fraction or fluid velocity (NaN);
+  - cell array normal_force: F_n of eq. 1 on the lines (positive pushes the two grains
+    apart), NaN on the vertices;
+  - the active attributes ParaView colours by on open: point scalars ``speed``, point
+    vectors ``velocity``, cell scalars ``normal_force`` (ACTIVE).
 
-* ``grains_XXXXXX.vtp``: PolyData, one vertex per grain at (x, y, 0); point arrays
-  radius, diameter (m), velocity (m/s, 3-vector, z = 0), speed (m/s), solid_fraction (-),
-  fluid_velocity (m/s, 3-vector), fluid_speed (m/s), drag (N, 3-vector), contacts;
-* ``base.vtp``: the fixed base grains, point arrays radius, diameter (m);
-* ``fluid_XXXXXX.vtr``: RectilinearGrid of the nx x ny cells (z = 0); cell arrays
-  velocity (m/s, 3-vector, face values averaged to the centre), speed (m/s), pressure
-  (Pa, as stored), vorticity (1/s), solid_fraction (-);
+  A frame written before the contact network was stored exports without lines (logged).
+* ``fluid_XXXXXX.vtr``: RectilinearGrid of the nx x ny cells (z = 0), written by pyvista;
+  cell arrays velocity (m/s, 3-vector, face values averaged to the centre), speed (m/s),
+  pressure (Pa, as stored), vorticity (1/s), solid_fraction (-); field array TimeValue (s);
 * ``grains.pvd``, ``fluid.pvd``: the time series (each DataSet's timestep is the frame
   time), so ParaView opens each as one animation.
-
-Every data file also carries a field array ``TimeValue`` (s), which ParaView uses when
-the files are opened without the .pvd.
 
 Vorticity omega = dv/dx - du/dy at the cell centres: the face values are averaged to the
 centres and differentiated there with ``numpy.gradient`` (central differences inside,
@@ -40,92 +44,24 @@ Rendering is elsewhere (``hybrid.render``); export never depends on it.
 """
 from __future__ import annotations
 
-import re
+import logging
 from pathlib import Path
 from xml.sax.saxutils import quoteattr
 
 import numpy as np
 
-from hybrid.results import FRAME_FORMAT
-from hybrid.results import load_npz as load_data_file
+from hybrid import results
+from hybrid.frames import CONTACT_KEYS, GRAIN_SCALARS, GRAIN_VECTORS, find_frames, load_base
+from hybrid.frames import load_fluid, load_grains
 
-FRAME_RE = re.compile(r"^(grains|fluid)_(\d{6})\.npz$")
-GRAIN_VECTORS = ("vel", "fluid_velocity", "drag")
-GRAIN_SCALARS = ("radius", "solid_fraction", "contacts")
+log = logging.getLogger(__name__)
 
-
-def find_frames(results_dir) -> tuple[Path, dict[int, Path], dict[int, Path]]:
-    """(frames folder, {index: grains npz}, {index: fluid npz}); ValueError if there are none."""
-    results = Path(results_dir)
-    frames = results / "frames"
-    if not results.is_dir():
-        raise ValueError(f"results folder {results} does not exist")
-    if not frames.is_dir():
-        raise ValueError(f"results folder {results} has no frames/ folder (expected "
-                         f"{frames}/grains_000000.npz, ...): was the run written with frame "
-                         f"output?")
-    grains, fluid = {}, {}
-    for f in frames.iterdir():
-        m = FRAME_RE.match(f.name)
-        if m:
-            (grains if m.group(1) == "grains" else fluid)[int(m.group(2))] = f
-    if not grains:
-        raise ValueError(f"{frames} holds no grain frames (grains_000000.npz, ...)")
-    return frames, dict(sorted(grains.items())), dict(sorted(fluid.items()))
-
-
-def load_npz(path: Path) -> dict:
-    """The arrays of one frame file (never unpickled); a damaged, truncated or foreign file
-    raises hybrid.results.DataFileError naming it."""
-    arrays, _meta = load_data_file(
-        path, FRAME_FORMAT, "hybrid frame file",
-        f"Run the case again (hybrid run CASE --out {Path(path).parent.parent} --overwrite) to "
-        f"write its frames anew, or remove the file.", require_meta=False)
-    return arrays
-
-
-def load_grains(path: Path) -> dict:
-    """One grains frame as float/int arrays, shapes checked; missing optional arrays left out."""
-    d = load_npz(path)
-    for key in ("time", "pos", "radius"):
-        if key not in d:
-            raise ValueError(f"grain frame {path} lacks '{key}'")
-    pos = np.asarray(d["pos"], dtype=float).reshape(-1, 2)
-    n = len(pos)
-    out = {"time": float(d["time"]), "pos": pos}
-    for key in GRAIN_VECTORS:
-        if key in d:
-            a = np.asarray(d[key], dtype=float)
-            if a.shape != (n, 2):
-                raise ValueError(f"grain frame {path}: '{key}' has shape {a.shape}, "
-                                 f"expected ({n}, 2) like pos")
-            out[key] = a
-    for key in GRAIN_SCALARS:
-        if key in d:
-            a = np.asarray(d[key])
-            if a.shape != (n,):
-                raise ValueError(f"grain frame {path}: '{key}' has shape {a.shape}, "
-                                 f"expected ({n},) like pos")
-            out[key] = a.astype(np.int64 if key == "contacts" else float)
-    return out
-
-
-def load_fluid(path: Path) -> dict:
-    """One fluid frame, shapes checked against (nx, ny)."""
-    d = load_npz(path)
-    for key in ("time", "x_range", "y_range", "shape", "u", "v", "p"):
-        if key not in d:
-            raise ValueError(f"fluid frame {path} lacks '{key}'")
-    nx, ny = (int(s) for s in d["shape"])
-    want = {"u": (nx + 1, ny), "v": (nx, ny + 1), "p": (nx, ny)}
-    for key, shape in want.items():
-        if d[key].shape != shape:
-            raise ValueError(f"fluid frame {path}: '{key}' has shape {d[key].shape}, expected "
-                             f"{shape} for a grid of shape ({nx}, {ny})")
-    return {"time": float(d["time"]), "x_range": np.asarray(d["x_range"], dtype=float),
-            "y_range": np.asarray(d["y_range"], dtype=float), "nx": nx, "ny": ny,
-            "u": np.asarray(d["u"], dtype=float), "v": np.asarray(d["v"], dtype=float),
-            "p": np.asarray(d["p"], dtype=float)}
+#: the attributes ParaView shows on open, per section of a grains file: colour the grains by
+#: their speed, the contact lines by their normal force
+ACTIVE = {"PointData": {"Scalars": "speed", "Vectors": "velocity"},
+          "CellData": {"Scalars": "normal_force"}}
+#: files of an earlier export (or of hybrid before the .vtu grains files) replaced by export
+STALE = ("grains_*.vtu", "grains_*.vtp", "fluid_*.vtr", "base.vtp")
 
 
 def _xyz(a2: np.ndarray) -> np.ndarray:
@@ -137,31 +73,67 @@ def _time_field(mesh, time: float) -> None:
     mesh.field_data["TimeValue"] = np.array([time])
 
 
-def grains_polydata(fr: dict):
-    import pyvista as pv
-    if not len(fr["pos"]):              # no grains (pyvista refuses empty arrays)
-        mesh = pv.PolyData()
-        _time_field(mesh, fr["time"])
-        return mesh
-    mesh = pv.PolyData(_xyz(fr["pos"]))
-    pd = mesh.point_data
-    if "radius" in fr:
-        pd["radius"] = fr["radius"]
-        pd["diameter"] = 2.0 * fr["radius"]
+def scene_mesh(fr: dict, base: tuple[np.ndarray, np.ndarray] | None, source: Path):
+    """The meshio.Mesh of one grains frame ``fr`` (hybrid.frames.load_grains) with the base
+    grains ``base`` (load_base; None: none); see the module docstring.  ValueError naming
+    ``source`` when a contact names a grain the frame does not hold."""
+    import meshio
+    n = len(fr["pos"])
+    base_pos, base_r = base if base is not None else (np.zeros((0, 2)), np.zeros(0))
+    m = len(base_pos)
+    total = n + m
+    rest, undefined = np.zeros(m), np.full(m, np.nan)
+    pd = {"id": np.arange(total, dtype=np.int64),
+          "base": np.concatenate([np.zeros(n, np.uint8), np.ones(m, np.uint8)]),
+          "radius": np.concatenate([fr["radius"], base_r]),
+          "diameter": 2.0 * np.concatenate([fr["radius"], base_r])}
+    for key, name, absent in (("vel", "velocity", rest), ("fluid_velocity", "fluid_velocity",
+                                                          undefined), ("drag", "drag", rest)):
+        if key in fr:
+            pd[name] = _xyz(np.concatenate([fr[key], np.column_stack([absent, absent])]))
+            pd[name][n:, 2] = absent
     if "vel" in fr:
-        pd["velocity"] = _xyz(fr["vel"])
-        pd["speed"] = np.hypot(fr["vel"][:, 0], fr["vel"][:, 1])
+        pd["speed"] = np.linalg.norm(pd["velocity"], axis=1)
+    if "omega" in fr:
+        pd["omega"] = np.concatenate([fr["omega"], rest])
     if "solid_fraction" in fr:
-        pd["solid_fraction"] = fr["solid_fraction"]
+        pd["solid_fraction"] = np.concatenate([fr["solid_fraction"], undefined])
     if "fluid_velocity" in fr:
-        pd["fluid_velocity"] = _xyz(fr["fluid_velocity"])
-        pd["fluid_speed"] = np.hypot(fr["fluid_velocity"][:, 0], fr["fluid_velocity"][:, 1])
-    if "drag" in fr:
-        pd["drag"] = _xyz(fr["drag"])
+        pd["fluid_speed"] = np.linalg.norm(pd["fluid_velocity"], axis=1)
+    cells = [("vertex", np.arange(total, dtype=np.int64).reshape(-1, 1))]
+    normal_force = [np.full(total, np.nan)]
+    pairs = fr.get("contact_pairs", np.zeros((0, 2), np.int64))
+    if len(pairs) and (pairs.min() < 0 or pairs.max() >= total):
+        raise ValueError(f"grain frame {source}: contact_pairs name grain {int(pairs.max())}, "
+                         f"but the frame holds {n} grains and base.npz {m} base grains")
     if "contacts" in fr:
-        pd["contacts"] = fr["contacts"]
-    _time_field(mesh, fr["time"])
-    return mesh
+        per_base = np.bincount(pairs.ravel(), minlength=total)[n:]
+        pd["contacts"] = np.concatenate([fr["contacts"], per_base]).astype(np.int64)
+    if len(pairs):
+        cells.append(("line", pairs))
+        normal_force.append(fr["contact_normal_force"])
+    return meshio.Mesh(_xyz(np.concatenate([fr["pos"], base_pos])), cells, point_data=pd,
+                       cell_data={"normal_force": normal_force})
+
+
+def write_vtu(path: Path, mesh, active: dict[str, dict[str, str]] = ACTIVE) -> Path:
+    """``meshio.write`` the .vtu, then name its active attributes on its PointData /
+    CellData elements (meshio has no option for them): ParaView colours by these on open.
+    An attribute naming an array the mesh lacks is left out."""
+    import meshio
+    meshio.write(path, mesh, file_format="vtu")
+    names = {"PointData": set(mesh.point_data), "CellData": set(mesh.cell_data)}
+    text = Path(path).read_text()
+    for section, attrs in active.items():
+        marks = " ".join(f'{k}="{v}"' for k, v in attrs.items() if v in names[section])
+        if marks and names[section]:
+            tag = f"<{section}>"
+            if text.count(tag) != 1:
+                raise RuntimeError(f"{path}: meshio wrote {text.count(tag)} {tag} elements, "
+                                   f"expected 1; cannot name the active {section} arrays")
+            text = text.replace(tag, f"<{section} {marks}>")
+    Path(path).write_text(text)
+    return Path(path)
 
 
 def cell_fields(fl: dict, grain_pos=None, grain_radius=None) -> dict:
@@ -224,7 +196,7 @@ def write_pvd(path: Path, entries: list[tuple[float, str]]) -> None:
     for t, name in entries:
         lines.append(f'    <DataSet timestep="{t!r}" group="" part="0" file={quoteattr(name)}/>')
     lines += ["  </Collection>", "</VTKFile>", ""]
-    path.write_text("\n".join(lines))
+    results.write_text(path, "\n".join(lines))
 
 
 def export(results_dir) -> dict:
@@ -233,41 +205,34 @@ def export(results_dir) -> dict:
     Raises ValueError naming the folder when RESULTS/frames is missing or holds no grain
     frames, or when a frame lacks an array or has one of the wrong shape.
     """
-    results = Path(results_dir)
-    frames, grain_files, fluid_files = find_frames(results)
-    out = results / "vtk"
+    results_dir = Path(results_dir)
+    frames, grain_files, fluid_files = find_frames(results_dir)
+    out = results_dir / "vtk"
     out.mkdir(parents=True, exist_ok=True)
-    for old in list(out.glob("grains_*.vtp")) + list(out.glob("fluid_*.vtr")):
-        old.unlink()                      # frames of an earlier export that may be gone now
-
-    base_pos = base_radius = None
-    base_path = None
-    if (frames / "base.npz").exists():
-        b = load_npz(frames / "base.npz")
-        if "base_pos" not in b or "base_radius" not in b:
-            raise ValueError(f"{frames / 'base.npz'} lacks base_pos or base_radius")
-        base_pos = np.asarray(b["base_pos"], dtype=float).reshape(-1, 2)
-        base_radius = np.asarray(b["base_radius"], dtype=float).reshape(-1)
-        import pyvista as pv
-        base = pv.PolyData(_xyz(base_pos)) if len(base_pos) else pv.PolyData()
-        if len(base_pos):
-            base.point_data["radius"] = base_radius
-            base.point_data["diameter"] = 2.0 * base_radius
-        base_path = out / "base.vtp"
-        base.save(base_path)
+    for pattern in STALE:                   # frames of an earlier export that may be gone now
+        for old in out.glob(pattern):
+            old.unlink()
+    base = load_base(frames)
 
     grains_entries, fluid_entries, grain_frames = [], [], {}
-    missing = set()
-    n_grains = 0
+    missing, no_contacts = set(), []
+    n_grains = n_contacts = 0
     for k, f in grain_files.items():
         fr = load_grains(f)
         grain_frames[k] = fr
-        missing |= {key for key in GRAIN_VECTORS + GRAIN_SCALARS if key not in fr}
+        missing |= {key for key in GRAIN_VECTORS + GRAIN_SCALARS + CONTACT_KEYS if key not in fr}
+        if "contact_pairs" not in fr:
+            no_contacts.append(k)
         n_grains = max(n_grains, len(fr["pos"]))
-        name = f"grains_{k:06d}.vtp"
-        grains_polydata(fr).save(out / name)
+        n_contacts = max(n_contacts, len(fr.get("contact_pairs", ())))
+        name = f"grains_{k:06d}.vtu"
+        write_vtu(out / name, scene_mesh(fr, base, f))
         grains_entries.append((fr["time"], name))
     write_pvd(out / "grains.pvd", grains_entries)
+    if no_contacts:
+        log.warning("%d of %d grain frames in %s hold no contact network (written by an "
+                    "earlier hybrid): exported without contact lines", len(no_contacts),
+                    len(grain_files), frames)
 
     fluid_shape = None
     no_grains_for = []
@@ -277,9 +242,9 @@ def export(results_dir) -> dict:
         gpos = grad = None
         if k in grain_frames and "radius" in grain_frames[k]:
             gpos, grad = grain_frames[k]["pos"], grain_frames[k]["radius"]
-            if base_pos is not None:
-                gpos = np.concatenate([gpos, base_pos])
-                grad = np.concatenate([grad, base_radius])
+            if base is not None:
+                gpos = np.concatenate([gpos, base[0]])
+                grad = np.concatenate([grad, base[1]])
         else:
             no_grains_for.append(k)
         name = f"fluid_{k:06d}.vtr"
@@ -295,9 +260,10 @@ def export(results_dir) -> dict:
     return {"vtk_dir": out,
             "grains_frames": len(grains_entries), "grains_pvd": out / "grains.pvd",
             "grains_files": [out / n for _, n in grains_entries], "n_grains": n_grains,
-            "base": base_path, "n_base": 0 if base_pos is None else len(base_pos),
+            "n_base": 0 if base is None else len(base[0]), "max_contacts": n_contacts,
             "fluid_frames": len(fluid_entries), "fluid_pvd": fluid_pvd,
             "fluid_files": [out / n for _, n in fluid_entries], "fluid_shape": fluid_shape,
             "time_range": (grains_entries[0][0], grains_entries[-1][0]),
             "missing_grain_arrays": sorted(missing),
+            "frames_without_contacts": no_contacts,
             "fluid_frames_without_grains": no_grains_for}

@@ -1,22 +1,23 @@
 """VTK export (hybrid.vtk_export) and PNG rendering (hybrid.render).
 
-A synthetic results folder with known values is exported; the files are read back
-without VTK: the .pvd collections with xml.etree, and the .vtp / .vtr XML files with
-xml.etree plus meshio's decoder of VTK XML data arrays (base64, zlib blocks).  meshio 5
-has no reader for whole PolyData / RectilinearGrid files (meshio.read knows .vtu, not
-.vtp or .vtr), so the test walks the XML itself and lets meshio decode each DataArray.
+A synthetic results folder with known values is exported and read back through public
+readers only: ``meshio.read`` and ``pyvista.read`` for the .vtu grains files, pyvista for the
+.vtr fluid files and the .pvd series (pyvista's PVDReader).
 
-Independent numbers: the arrays written into the frames; for the fluid, solid-body
-rotation u = -w (y - yc), v = w (x - xc) sampled on the MAC faces, whose cell-centred
-velocity is the same formula at the centres and whose vorticity is exactly 2 w (the field
-is linear, so the differences are exact); pressure p = 3 x + 5 y + 7; solid fraction by
-hand: two grains of radii r1, r2 in one cell give pi (r1^2 + r2^2) / (dx dy).
+Independent numbers: the arrays written into the frames (positions, ids, velocities, the
+contact pairs and forces); for the fluid, solid-body rotation u = -w (y - yc), v = w (x - xc)
+sampled on the MAC faces, whose cell-centred velocity is the same formula at the centres
+and whose vorticity is exactly 2 w (the field is linear, so the differences are exact);
+pressure p = 3 x + 5 y + 7; solid fraction by hand: two grains of radii r1, r2 in one cell
+give pi (r1^2 + r2^2) / (dx dy).
 """
+import logging
 import math
-import xml.etree.ElementTree as ET
 
+import meshio
 import numpy as np
 import pytest
+import pyvista as pv
 
 from hybrid.render import render
 from hybrid.vtk_export import export
@@ -27,18 +28,25 @@ NX, NY = 8, 6                # dx = 5 mm, dy = 5 mm
 DX, DY = (X1 - X0) / NX, (Y1 - Y0) / NY
 XC, YC = 0.001, 0.012        # centre of rotation (off the grid centre on purpose)
 TIMES = [0.0, 0.05, 0.125]
+N = 4                        # mobile grains
+BASE_POS = np.array([[-0.01, -0.001], [0.0, -0.001], [0.01, -0.001]])
+BASE_R = np.full(3, 1e-3)
 
 
 def grains_frame(k):
-    n = 4
     pos = np.array([[-0.0125, 0.0125], [-0.0115, 0.0135], [0.0112, 0.0213], [0.0151, 0.0276]])
     pos = pos + [0.0, -0.001 * k]
     vel = np.array([[0.1, -0.2], [0.0, -0.3], [-0.05, 0.04], [0.3, 0.4]]) * (k + 1)
+    # frame 0: no contact (grains in flight); grains 0-1 touch from frame 1 on, and in
+    # frame 2 grain 2 rests on base grain 6 (id N + 2)
+    pairs = np.array([[0, 1], [2, N + 2]][:k], dtype=np.int64).reshape(-1, 2)
     return {"time": TIMES[k], "pos": pos, "vel": vel,
+            "omega": np.array([1.0, -2.0, 3.0, -4.0]) * (k + 1),
             "radius": np.array([0.5e-3, 0.75e-3, 1e-3, 0.6e-3]),
             "solid_fraction": np.array([0.1, 0.2, 0.3, 0.4]) + 0.01 * k,
-            "fluid_velocity": -0.5 * vel, "drag": np.arange(2 * n, dtype=float).reshape(n, 2) * 1e-6,
-            "contacts": np.array([0, 1, 2, 3]) + k}
+            "fluid_velocity": -0.5 * vel, "drag": np.arange(2 * N, dtype=float).reshape(N, 2) * 1e-6,
+            "contacts": np.array([k >= 1, k >= 1, k >= 2, 0], dtype=np.int64),
+            "contact_pairs": pairs, "contact_normal_force": 1e-4 * (np.arange(len(pairs)) + 1 + k)}
 
 
 def fluid_frame(k):
@@ -57,113 +65,99 @@ def fluid_frame(k):
 def results(tmp_path):
     frames = tmp_path / "run" / "frames"
     frames.mkdir(parents=True)
-    np.savez(frames / "base.npz", base_pos=np.array([[-0.01, -0.001], [0.0, -0.001], [0.01, -0.001]]),
-             base_radius=np.full(3, 1e-3))
+    np.savez(frames / "base.npz", base_pos=BASE_POS, base_radius=BASE_R)
     for k in range(len(TIMES)):
         np.savez(frames / f"grains_{k:06d}.npz", **grains_frame(k))
         np.savez(frames / f"fluid_{k:06d}.npz", **fluid_frame(k))
     return tmp_path / "run"
 
 
-# --- reading VTK XML without VTK -------------------------------------------------------
-
-def _decoder(root):
-    from meshio.vtu._vtu import VtuReader
-    r = object.__new__(VtuReader)           # only its DataArray decoder is used
-    r.compression = root.attrib.get("compressor")
-    r.header_type = root.attrib.get("header_type", "UInt32")
-    r.byte_order = root.attrib.get("byte_order")
-    r.appended_data = None
-    return r
-
-
-def read_vtk_xml(path):
-    """{'points'| 'coords': ..., 'point_data': {...}, 'cell_data': {...}, 'field_data': {...}}"""
-    root = ET.parse(path).getroot()
-    assert root.tag == "VTKFile"
-    dec = _decoder(root)
-    grid = root[0]
-    piece = grid.find("Piece")
-    out = {"type": root.attrib["type"], "piece": dict(piece.attrib),
-           "point_data": {}, "cell_data": {}, "field_data": {}}
-    for section, key in (("PointData", "point_data"), ("CellData", "cell_data")):
-        node = piece.find(section)
-        if node is not None:
-            for da in node.findall("DataArray"):
-                out[key][da.attrib["Name"]] = dec.read_data(da)
-    fd = grid.find("FieldData")
-    if fd is not None:
-        for da in fd.findall("DataArray"):
-            out["field_data"][da.attrib["Name"]] = dec.read_data(da)
-    pts = piece.find("Points")
-    if pts is not None:
-        out["points"] = dec.read_data(pts.find("DataArray")).reshape(-1, 3)
-    coords = piece.find("Coordinates")
-    if coords is not None:
-        out["coords"] = [dec.read_data(da) for da in coords.findall("DataArray")]
-    return out
-
-
-def read_pvd(path):
-    root = ET.parse(path).getroot()
-    assert root.attrib["type"] == "Collection"
-    return [(float(d.attrib["timestep"]), d.attrib["file"]) for d in root.iter("DataSet")]
+def series(pvd):
+    """[(time, file name)] of a .pvd, through pyvista's PVD reader."""
+    reader = pv.get_reader(pvd)
+    return list(zip(reader.time_values, [d.path for d in reader.datasets]))
 
 
 def z0(a2):
     return np.column_stack([a2, np.zeros(len(a2))])
 
 
+def cells_of(mesh, kind):
+    return [c.data for c in mesh.cells if c.type == kind]
+
+
 # --- tests --------------------------------------------------------------------------
 
 def test_export_grains_series(results):
+    """Each frame: mobile grains then base grains as vertices, the contacts as lines with
+    their normal force, every point array equal to the frame's (meshio.read), and the same
+    file through VTK (pyvista.read) with speed / velocity / normal_force active."""
     info = export(results)
     vtk = results / "vtk"
-    assert info["grains_frames"] == 3 and info["fluid_frames"] == 3 and info["n_grains"] == 4
+    assert info["grains_frames"] == 3 and info["fluid_frames"] == 3 and info["n_grains"] == N
     assert info["n_base"] == 3 and info["fluid_shape"] == (NX, NY)
-    series = read_pvd(vtk / "grains.pvd")
-    assert series == [(t, f"grains_{k:06d}.vtp") for k, t in enumerate(TIMES)]
-    for k, (t, name) in enumerate(series):
+    assert info["frames_without_contacts"] == [] and info["missing_grain_arrays"] == []
+    assert series(vtk / "grains.pvd") == [(t, f"grains_{k:06d}.vtu") for k, t in enumerate(TIMES)]
+    for k, t in enumerate(TIMES):
         ref = grains_frame(k)
-        d = read_vtk_xml(vtk / name)
-        assert d["type"] == "PolyData" and int(d["piece"]["NumberOfPoints"]) == 4
-        assert int(d["piece"]["NumberOfVerts"]) == 4           # visible as points in ParaView
-        pd = d["point_data"]
-        np.testing.assert_array_equal(d["points"], z0(ref["pos"]))
-        np.testing.assert_array_equal(pd["velocity"], z0(ref["vel"]))
-        np.testing.assert_array_equal(pd["fluid_velocity"], z0(ref["fluid_velocity"]))
-        np.testing.assert_array_equal(pd["drag"], z0(ref["drag"]))
-        np.testing.assert_array_equal(pd["radius"], ref["radius"])
-        np.testing.assert_array_equal(pd["diameter"], 2 * ref["radius"])
-        np.testing.assert_array_equal(pd["solid_fraction"], ref["solid_fraction"])
-        np.testing.assert_array_equal(pd["contacts"], ref["contacts"])
+        m = meshio.read(vtk / f"grains_{k:06d}.vtu")
+        total = N + len(BASE_POS)
+        np.testing.assert_array_equal(m.points, z0(np.concatenate([ref["pos"], BASE_POS])))
+        (vertices,) = cells_of(m, "vertex")
+        np.testing.assert_array_equal(vertices.ravel(), np.arange(total))
+        lines = cells_of(m, "line")                 # no line block without contacts
+        assert len(lines) == (k > 0)
+        force = dict(zip([c.type for c in m.cells], m.cell_data["normal_force"]))
+        if k:
+            np.testing.assert_array_equal(lines[0], ref["contact_pairs"])
+            np.testing.assert_array_equal(force["line"], ref["contact_normal_force"])
+        assert np.isnan(force["vertex"]).all()
+        pd = m.point_data
+        np.testing.assert_array_equal(pd["id"], np.arange(total))
+        np.testing.assert_array_equal(pd["base"], [0] * N + [1] * 3)
+        np.testing.assert_array_equal(pd["velocity"][:N], z0(ref["vel"]))
+        np.testing.assert_array_equal(pd["fluid_velocity"][:N], z0(ref["fluid_velocity"]))
+        np.testing.assert_array_equal(pd["drag"][:N], z0(ref["drag"]))
+        np.testing.assert_array_equal(pd["omega"][:N], ref["omega"])
+        np.testing.assert_array_equal(pd["radius"], np.concatenate([ref["radius"], BASE_R]))
+        np.testing.assert_array_equal(pd["diameter"], 2 * pd["radius"])
+        np.testing.assert_array_equal(pd["solid_fraction"][:N], ref["solid_fraction"])
+        np.testing.assert_allclose(pd["speed"][:N], np.hypot(*ref["vel"].T), rtol=1e-15)
+        np.testing.assert_allclose(pd["fluid_speed"][:N], np.hypot(*ref["fluid_velocity"].T),
+                                   rtol=1e-15)
+        # base grains: at rest, no fluid force; no solid fraction or fluid velocity
+        for name in ("velocity", "drag", "omega", "speed"):
+            assert not pd[name][N:].any(), name
+        for name in ("solid_fraction", "fluid_velocity", "fluid_speed"):
+            assert np.isnan(pd[name][N:]).all(), name
+        # contacts: the mobile grains' from the frame; base grain 6 touches grain 2 in frame 2
+        np.testing.assert_array_equal(pd["contacts"], list(ref["contacts"]) + [0, 0, k >= 2])
         assert pd["contacts"].dtype.kind == "i"
-        np.testing.assert_allclose(pd["speed"], np.hypot(*ref["vel"].T), rtol=1e-15)
-        np.testing.assert_allclose(d["field_data"]["TimeValue"], [t])
-    base = read_vtk_xml(vtk / "base.vtp")
-    np.testing.assert_array_equal(base["points"][:, 1], -0.001)
-    np.testing.assert_array_equal(base["point_data"]["radius"], 1e-3)
-    np.testing.assert_array_equal(base["point_data"]["diameter"], 2e-3)
+
+        g = pv.read(vtk / f"grains_{k:06d}.vtu")
+        assert (g.n_points, g.n_cells) == (total, total + len(ref["contact_pairs"]))
+        assert g.point_data.active_scalars_name == "speed"
+        assert g.point_data.active_vectors_name == "velocity"
+        assert g.cell_data.active_scalars_name == "normal_force"
+        np.testing.assert_array_equal(g.point_data["id"], np.arange(total))
 
 
 def test_export_fluid_fields(results):
     export(results)
     vtk = results / "vtk"
-    series = read_pvd(vtk / "fluid.pvd")
-    assert series == [(t, f"fluid_{k:06d}.vtr") for k, t in enumerate(TIMES)]
+    assert series(vtk / "fluid.pvd") == [(t, f"fluid_{k:06d}.vtr") for k, t in enumerate(TIMES)]
     xc, yc = X0 + (np.arange(NX) + 0.5) * DX, Y0 + (np.arange(NY) + 0.5) * DY
     Xc, Yc = np.meshgrid(xc, yc, indexing="ij")
-    for k, (t, name) in enumerate(series):
-        d = read_vtk_xml(vtk / name)
-        assert d["type"] == "RectilinearGrid"
-        x, y, z = d["coords"]
-        np.testing.assert_allclose(x, np.linspace(X0, X1, NX + 1), rtol=0, atol=1e-15)
-        np.testing.assert_allclose(y, np.linspace(Y0, Y1, NY + 1), rtol=0, atol=1e-15)
-        np.testing.assert_array_equal(z, [0.0])
-        cd = d["cell_data"]
+    for k, t in enumerate(TIMES):
+        d = pv.read(vtk / f"fluid_{k:06d}.vtr")
+        assert isinstance(d, pv.RectilinearGrid)
+        np.testing.assert_allclose(d.x, np.linspace(X0, X1, NX + 1), rtol=0, atol=1e-15)
+        np.testing.assert_allclose(d.y, np.linspace(Y0, Y1, NY + 1), rtol=0, atol=1e-15)
+        np.testing.assert_array_equal(d.z, [0.0])
         # VTK cell order: x fastest, so a (nx, ny) field is reshaped in Fortran order
         cell = {n: (a.reshape(NX, NY, order="F") if a.ndim == 1
-                    else a.reshape(NX, NY, a.shape[1], order="F")) for n, a in cd.items()}
+                    else a.reshape(NX, NY, a.shape[1], order="F"))
+                for n, a in ((n, np.asarray(d.cell_data[n])) for n in d.cell_data.keys())}
         s = 1.0 + k
         vel = cell["velocity"]
         np.testing.assert_allclose(vel[..., 0], -W * s * (Yc - YC), rtol=0, atol=1e-14)
@@ -173,7 +167,7 @@ def test_export_fluid_fields(results):
         np.testing.assert_allclose(cell["vorticity"], 2 * W * s, rtol=1e-11)
         np.testing.assert_allclose(cell["pressure"], 3.0 * Xc + 5.0 * Yc + 7.0 + k,
                                    rtol=0, atol=1e-13)
-        np.testing.assert_allclose(d["field_data"]["TimeValue"], [t])
+        np.testing.assert_allclose(d.field_data["TimeValue"], [t])
         # solid fraction, by hand: grains 0 and 1 share one cell; grains 2 and 3 one each
         g = grains_frame(k)
         want = np.zeros((NX, NY))
@@ -189,17 +183,45 @@ def test_export_fluid_fields(results):
             math.pi * np.sum(g["radius"] ** 2) / (DX * DY), rel=1e-12)
 
 
+def test_frames_without_contacts_or_omega_still_export(results, caplog):
+    """Frames of an earlier hybrid (no contact network, no omega): every grain a vertex, no
+    lines, no omega array, and a warning naming the frames folder."""
+    for k in range(len(TIMES)):
+        fr = grains_frame(k)
+        for key in ("contact_pairs", "contact_normal_force", "omega"):
+            del fr[key]
+        np.savez(results / "frames" / f"grains_{k:06d}.npz", **fr)
+    with caplog.at_level(logging.WARNING, logger="hybrid"):
+        info = export(results)
+    assert info["frames_without_contacts"] == [0, 1, 2]
+    assert "hold no contact network" in caplog.text and str(results / "frames") in caplog.text
+    m = meshio.read(results / "vtk" / "grains_000002.vtu")
+    assert [c.type for c in m.cells] == ["vertex"] and "omega" not in m.point_data
+    np.testing.assert_array_equal(m.points[:N], z0(grains_frame(2)["pos"]))
+
+
+def test_contact_naming_a_missing_grain_is_refused(results):
+    fr = grains_frame(2)
+    fr["contact_pairs"] = np.array([[0, 1], [2, N + 3]])    # base.npz has ids N..N+2 only
+    np.savez(results / "frames" / "grains_000001.npz", **fr)
+    with pytest.raises(ValueError, match=r"grains_000001\.npz: contact_pairs name grain 7"):
+        export(results)
+
+
 def test_export_without_fluid_and_reexport(results):
+    export(results)
     for f in (results / "frames").glob("fluid_*.npz"):
         f.unlink()
     (results / "frames" / "grains_000002.npz").unlink()
+    (results / "vtk" / "base.vtp").write_text("an export of an earlier hybrid")
     info = export(results)
     assert info["fluid_frames"] == 0 and info["fluid_pvd"] is None
     vtk = results / "vtk"
     assert not list(vtk.glob("fluid_*")) and not (vtk / "fluid.pvd").exists()
-    assert sorted(p.name for p in vtk.glob("grains_*.vtp")) == ["grains_000000.vtp",
-                                                                "grains_000001.vtp"]
-    assert len(read_pvd(vtk / "grains.pvd")) == 2
+    assert not (vtk / "base.vtp").exists()
+    assert sorted(p.name for p in vtk.glob("grains_*")) == ["grains_000000.vtu",
+                                                            "grains_000001.vtu"]
+    assert len(series(vtk / "grains.pvd")) == 2
 
 
 def test_missing_frames_error(tmp_path):

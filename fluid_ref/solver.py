@@ -47,7 +47,7 @@ import scipy.sparse.linalg as spla
 
 from .grid import StaggeredGrid
 from .operators import MACOperators
-from .output import output_fields
+from .output import divergence, output_fields
 from .transfer import FaceTransfer
 
 
@@ -205,8 +205,7 @@ class StokesBrinkman:
     # ---- diagnostics ----------------------------------------------------------------------
     def divergence(self) -> np.ndarray:
         """Discrete div u at the cell centres (nx, ny) (1/s)."""
-        g = self.grid
-        return np.diff(self.u, axis=0) / g.dx + np.diff(self.v, axis=1) / g.dy
+        return divergence(self.grid, self.u, self.v)
 
     def kinetic_energy(self) -> float:
         """0.5 rho sum(|u|^2 dA) over the face control volumes (J per m of depth)."""

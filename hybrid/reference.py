@@ -22,11 +22,16 @@ default d: the scene is read as a monolayer of grains one diameter thick.
 """
 from __future__ import annotations
 
+import logging
 import time
+from pathlib import Path
 
 import numpy as np
 
+from hybrid import results
 from hybrid.forces.update_clock import UpdateClock
+
+log = logging.getLogger(__name__)
 
 
 class FluidDomainError(RuntimeError):
@@ -126,3 +131,38 @@ class ReferenceFluid:
         self.updates += 1
         self.seconds += time.perf_counter() - t0
         return u
+
+
+def write_fluid_history(out_dir: Path, solver) -> Path | None:
+    """RESULTS/fluid.h5: the fluid frames (frames/fluid_*.npz, the data the run keeps) as
+    py-pde fields in py-pde's HDF5 storage (fluid_ref.output.write_history), for py-pde's
+    own tools; rebuilt whole, atomically, at the end of each run.  None without fluid frames.
+
+    Raises ValueError naming a frame of another grid than ``solver``'s."""
+    from fluid_ref.output import write_history
+    from hybrid.frames import find_frames, load_fluid
+    out_dir = Path(out_dir)
+    if not (out_dir / "frames").is_dir():
+        return None
+    _, _, fluid_files = find_frames(out_dir)
+    if not fluid_files:
+        return None
+    g = solver.grid
+
+    def states():
+        for f in fluid_files.values():
+            fr = load_fluid(f)
+            if (fr["nx"], fr["ny"]) != (g.nx, g.ny):
+                raise ValueError(f"fluid frame {f} has a grid of {fr['nx']} x {fr['ny']} "
+                                 f"cells, not the run's {g.nx} x {g.ny}")
+            yield fr["time"], fr["u"], fr["v"], fr["p"]
+
+    info = {"source": "hybrid reference fluid (fluid_ref.StokesBrinkman)",
+            "hybrid": results.code_version(), "top": solver.top,
+            "frames": "frames/fluid_XXXXXX.npz"}
+    t0 = time.perf_counter()
+    path = results.write_atomic_path(
+        out_dir / results.FLUID_HISTORY,
+        lambda tmp: write_history(tmp, g, states(), solver.top, solver.lid_velocity, info))
+    log.debug("%s: %d fluid frames in %.2f s", path, len(fluid_files), time.perf_counter() - t0)
+    return path

@@ -2,7 +2,9 @@
 from __future__ import annotations
 
 import argparse
+import contextlib
 import copy
+import logging
 import os
 import signal
 import sys
@@ -11,7 +13,7 @@ from pathlib import Path
 from dem.timestep import TimeStepError
 from hybrid import case as casefile
 from hybrid.forces import PRESETS, numbers_text
-from hybrid.runner import CHECKPOINT_INTERVAL, FIRST_CHECKPOINT
+from hybrid.runner import CHECKPOINT_INTERVAL, FIRST_CHECKPOINT, PROGRESS, STATUS_LINE
 
 #: --model auto: run the configuration hybrid advise picks.
 AUTO = "auto"
@@ -516,12 +518,59 @@ def build_parser() -> argparse.ArgumentParser:
     return p
 
 
+#: the packages whose log the CLI shows (warnings and up; and all of PROGRESS)
+LOGGED_PACKAGES = ("hybrid", "dem", "fluid_ref")
+
+
+class Console(logging.Handler):
+    """The library's log on stderr, as bare messages: warnings and errors of LOGGED_PACKAGES
+    and the progress lines of hybrid.runner.PROGRESS.  On a terminal the run's status line
+    (records with STATUS_LINE) is rewritten in place and ended by its "final" record."""
+
+    def __init__(self):
+        super().__init__()
+        self.line_open = False
+
+    def filter(self, record) -> bool:
+        return record.levelno >= logging.WARNING or record.name == PROGRESS.name
+
+    def emit(self, record) -> None:
+        stream = sys.stderr                    # looked up per record (tests capture it)
+        msg = self.format(record)
+        kind = getattr(record, STATUS_LINE, None)
+        if kind is not None and stream.isatty():
+            stream.write("\r" + msg + ("\n" if kind == "final" else ""))
+            self.line_open = kind != "final"
+        else:
+            stream.write(("\n" if self.line_open else "") + msg + "\n")
+            self.line_open = False
+        stream.flush()
+
+
+@contextlib.contextmanager
+def console():
+    """Show the library's log (Console) for the duration of one command."""
+    handler = Console()
+    loggers = [logging.getLogger(name) for name in LOGGED_PACKAGES]
+    level = PROGRESS.level
+    PROGRESS.setLevel(logging.INFO)
+    for lg in loggers:
+        lg.addHandler(handler)
+    try:
+        yield handler
+    finally:
+        for lg in loggers:
+            lg.removeHandler(handler)
+        PROGRESS.setLevel(level)
+
+
 def main(argv=None) -> int:
     from hybrid.results import DataFileError
     args = build_parser().parse_args(argv)
     previous = signal.signal(signal.SIGTERM, _terminate)
     try:
-        return args.func(args)
+        with console():
+            return args.func(args)
     except DataFileError as exc:
         print(f"error: {exc}", file=sys.stderr)
         return EXIT_USER_ERROR

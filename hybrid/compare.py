@@ -9,14 +9,13 @@ report.md, report.json and accuracy_vs_cost.png.
 from __future__ import annotations
 
 import json
-import sys
 from pathlib import Path
 
 import numpy as np
 
 from hybrid.fluid_errors import GROUPS, STILL_FLUID, STOKESLET, SnapshotComparer, self_mobility
 from hybrid.forces import PRESETS
-from hybrid.runner import _jsonable, run_scene
+from hybrid.runner import PROGRESS, _jsonable, run_scene
 from hybrid.scene import reference_solver
 
 OUTCOMES = ("T1", "T2", "radius_all", "radius_90")
@@ -49,15 +48,15 @@ def run_compare(case, bed, models, out_dir: Path, snapshot_interval: float = 0.0
                  st.fluid_velocity.copy(), forces.drag_force(sim), phi)
 
     if show_progress:
-        print(f"[compare] reference run (model {ref_model}'s drag and added mass, resolved fluid)",
-              file=sys.stderr)
+        PROGRESS.info("[compare] reference run (model %s's drag and added mass, resolved fluid)",
+                      ref_model)
     ref = run_scene(case, bed, model=ref_model, fluid="reference", on_sample=on_sample,
                     show_progress=show_progress, case_name=case_name, cell_size=cell_size)
     runs = {"reference": ref.summary}
     series = {"reference": ref.series}
     for m in models:
         if show_progress:
-            print(f"[compare] model {m}", file=sys.stderr)
+            PROGRESS.info("[compare] model %s", m)
         r = run_scene(case, bed, model=m, show_progress=show_progress, case_name=case_name)
         runs[f"model {m}"] = r.summary
         series[f"model {m}"] = r.series

@@ -19,7 +19,6 @@ from __future__ import annotations
 
 import json
 import math
-import sys
 import traceback
 from pathlib import Path
 
@@ -28,6 +27,7 @@ import numpy as np
 from hybrid import paper
 from hybrid.forces import PRESETS, numbers_text
 from hybrid.figures import fig5, fig6, frame_files, run_figures
+from hybrid.runner import PROGRESS
 
 TIMES = ("T1", "T2", "T2-T1")
 FEATURES = (("bouncing", "bouncing"),
@@ -135,12 +135,12 @@ def run_study(case: dict, bed: np.ndarray, out_dir, models=tuple(PRESETS),
                          "dir": str(out_dir / f"model{m}")})
             continue
         if show_progress:
-            print(f"[study] model {m}", file=sys.stderr, flush=True)
+            PROGRESS.info("[study] model %s", m)
         run = _run_one(case, bed, m, out_dir, t_end, show_progress, case_name)
         run["figures"], run["snapshots_note"] = (_figures_of(run) if run["status"] != "error"
                                                  else ([], "the run raised an error"))
         if show_progress and run["status"] not in GOOD:
-            print(f"[study] model {m}: {run['status']}: {run['message']}", file=sys.stderr)
+            PROGRESS.info("[study] model %s: %s: %s", m, run["status"], run["message"])
         if run["status"] == "interrupted":
             interrupted = m
         runs.append(run)

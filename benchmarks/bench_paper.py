@@ -8,6 +8,7 @@ simulated second, and the projected time of the paper run (1.5 s simulated,
 
     python benchmarks/bench_paper.py                 # models 1 4 5, 20 000 steps, 3 repeats
     python benchmarks/bench_paper.py --full          # the whole 1.5 s paper run, once per model
+    python benchmarks/bench_paper.py --models 4,6 --full --repeats 3 --no-compile   # issue 7's target
     python benchmarks/bench_paper.py --models 4 --steps 40000 --repeats 5
     python benchmarks/bench_paper.py --models 1,5 --profile    # where the time goes
 
@@ -87,7 +88,8 @@ def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     ap.add_argument("--models", default="1,4,5")
     ap.add_argument("--steps", type=int, default=20000)
-    ap.add_argument("--repeats", type=int, default=3)
+    ap.add_argument("--repeats", type=int, default=None,
+                    help="runs per model, median printed (default 3; with --full 1)")
     ap.add_argument("--full", action="store_true", help="run the paper's 1.5 s once per model")
     ap.add_argument("--no-compile", action="store_true", help="skip the cold-compile measurement")
     ap.add_argument("--profile", action="store_true",
@@ -102,7 +104,7 @@ def main() -> None:
     bed = load_or_prepare_bed(case, CASE.parent)
     dt = case["run"]["dt"]
     steps = int(round(1.5 / dt)) if args.full else args.steps
-    repeats = 1 if args.full else args.repeats
+    repeats = args.repeats or (1 if args.full else 3)
     if not args.no_compile:
         print(f"cold numba compile + 10 steps: {cold_compile_seconds():.1f} s")
     run_scene(case, bed, model=1, t_end=10 * dt, show_progress=False)       # warm the cache

@@ -105,8 +105,9 @@ def wait_for(stream, needle: str) -> str:
 def test_interrupted_run_resumes_bit_for_bit(cases, tmp_path, model, how, seed):
     """A real signal after the first progress line and a seeded random delay: SIGINT/SIGTERM
     stop at the next output boundary (exit 130, status interrupted, the series up to the
-    stop, a second SIGINT only says it is stopping); SIGKILL after the first checkpoint loses
-    what followed it.  hybrid run --resume then ends exactly as the uninterrupted run."""
+    stop, a second SIGINT only says it is stopping); SIGKILL after the first periodic
+    checkpoint (mid-run: before t_end) loses what followed it, and the resumed run starts
+    there.  hybrid run --resume then ends exactly as the uninterrupted run."""
     path, whole = cases[model]
     out = tmp_path / "run"
     delay = random.Random(seed).uniform(0.0, 0.2)
@@ -121,7 +122,9 @@ def test_interrupted_run_resumes_bit_for_bit(cases, tmp_path, model, how, seed):
         proc.kill()
         finished(proc)
         assert proc.returncode == -signal.SIGKILL
-        assert SceneRun.resume(out).sim.step > 0     # the periodic checkpoint is whole
+        kept = SceneRun.resume(out)                  # the periodic checkpoint is whole ...
+        assert 0 < kept.sim.step < kept.n_end        # ... and from inside the run, not its end
+        kept_at = f"at t = {kept.sim.time:.4f} s"
     else:
         time.sleep(delay)
         proc.send_signal(signal.SIGTERM if how == "SIGTERM" else signal.SIGINT)
@@ -143,6 +146,8 @@ def test_interrupted_run_resumes_bit_for_bit(cases, tmp_path, model, how, seed):
     resumed = hybrid("run", "--resume", out, "--quiet")
     err = finished(resumed)
     assert resumed.returncode == 0 and "Traceback" not in err, err
+    if how == "SIGKILL":
+        assert kept_at in err                        # it went on from there, not from t = 0
     same_results(whole, out)
 
 

@@ -1,4 +1,6 @@
 """A run stopped and resumed from its checkpoint gives the same result as an uninterrupted one."""
+import json
+
 import numpy as np
 import pytest
 
@@ -41,14 +43,27 @@ def test_resumed_run_is_bitwise_identical(tmp_path, model, fluid):
 
 
 def test_resume_through_the_cli(tmp_path, capsys):
-    """hybrid run --resume DIR continues a checkpointed run and writes its outputs; a folder
-    without a checkpoint is a user error (exit 2, one message, no traceback)."""
+    """hybrid run --resume DIR continues a checkpointed run to its t_end (0.06 s, from a stop
+    at 0.02 s) and ends with the final state and series of an uninterrupted run, bit for bit;
+    a folder without a checkpoint is a user error (exit 2, one message, no traceback)."""
     case = small_case()
-    run = SceneRun(case, make_bed(case), model=1)
-    run.advance(until_step=run.n_end // 3, out_dir=tmp_path)
-    run.checkpoint(tmp_path)
-    assert main(["run", "--resume", str(tmp_path), "--quiet"]) == 0
-    assert (tmp_path / "summary.json").is_file() and (tmp_path / "series.csv").is_file()
+    bed = make_bed(case)
+    whole = tmp_path / "whole"
+    run_scene(case, bed, model=1, out_dir=whole, show_progress=False)
+    out = tmp_path / "run"
+    run = SceneRun(case, bed, model=1)
+    run.advance(until_step=run.n_end // 3, out_dir=out)
+    run.checkpoint(out)
+    assert run.sim.time == pytest.approx(0.02)
+    assert main(["run", "--resume", str(out), "--quiet"]) == 0
+    summary = json.loads((out / "summary.json").read_text())
+    assert summary["simulated_time"] == pytest.approx(0.06, abs=1e-12)
+    assert summary["steps"] == round(0.06 / case["run"]["dt"])
+    assert (out / "series.csv").read_bytes() == (whole / "series.csv").read_bytes()
+    with np.load(out / "final_state.npz") as za, np.load(whole / "final_state.npz") as zb:
+        assert set(za.files) == set(zb.files)
+        for k in zb.files:
+            assert np.array_equal(za[k], zb[k]), k
     assert main(["run", "--resume", str(tmp_path / "nowhere"), "--quiet"]) == 2
     err = capsys.readouterr().err
     assert "no checkpoint" in err and "Traceback" not in err

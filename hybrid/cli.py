@@ -302,14 +302,22 @@ def _model_list(text: str) -> list[int]:
     return models
 
 
+def _claim_report_folder(args, case_path: Path, tag: str) -> Path:
+    """--out (default results/<case>-<tag>) for hybrid study or compare, claimed before any
+    work as hybrid run claims its folder: new, empty, or an earlier one with --overwrite."""
+    from hybrid import results
+    out = Path(args.out) if args.out else Path("results") / f"{case_path.stem}-{tag}"
+    return results.claim(out, args.overwrite, resumable=False)
+
+
 def cmd_study(args) -> int:
     from hybrid.scene import load_or_prepare_bed
     from hybrid.study import run_study
     case = _load(args)
     models = _model_list(args.models)
     case_path = Path(args.case)
+    out = _claim_report_folder(args, case_path, "study")
     bed = load_or_prepare_bed(case, case_path.parent, progress=_progress)
-    out = Path(args.out) if args.out else Path("results") / f"{case_path.stem}-study"
     print(f"study of {case_path}, models {','.join(map(str, models))}; results in {out}/",
           file=sys.stderr)
     report = run_study(case, bed, out, models=models, t_end=args.t_end,
@@ -329,8 +337,8 @@ def cmd_compare(args) -> int:
     case = _load(args)
     models = _model_list(args.models)
     case_path = Path(args.case)
+    out = _claim_report_folder(args, case_path, "compare")
     bed = load_or_prepare_bed(case, case_path.parent, progress=_progress)
-    out = Path(args.out) if args.out else Path("results") / f"{case_path.stem}-compare"
     report = run_compare(case, bed, models, out, args.snapshot_interval,
                          show_progress=not args.quiet, case_name=case_path.stem)
     print((out / "report.md").read_text())
@@ -458,7 +466,10 @@ def build_parser() -> argparse.ArgumentParser:
     c.add_argument("case")
     c.add_argument("--reference", action="store_true", help="compare against the resolved fluid")
     c.add_argument("--models", default="1,4,6", help="cheap models to compare (default 1,4,6)")
-    c.add_argument("--out", help="report folder (default results/<case>-compare)")
+    c.add_argument("--out", help="report folder (default results/<case>-compare); a new or "
+                                 "empty folder, or an earlier report folder with --overwrite")
+    c.add_argument("--overwrite", action="store_true",
+                   help="replace an earlier comparison in --out (only hybrid's files are removed)")
     c.add_argument("--t-end", type=float, dest="t_end")
     c.add_argument("--seed", type=int)
     c.add_argument("--snapshot-interval", type=float, default=0.02, dest="snapshot_interval",
@@ -469,7 +480,10 @@ def build_parser() -> argparse.ArgumentParser:
                                       "(Tables 3-5, Figs. 5-6)")
     st.add_argument("case", help="case file (TOML), e.g. cases/paper.toml")
     st.add_argument("--models", default=ALL_MODELS, help=f"models to run (default {ALL_MODELS})")
-    st.add_argument("--out", help="report folder (default results/<case>-study)")
+    st.add_argument("--out", help="report folder (default results/<case>-study); a new or "
+                                  "empty folder, or an earlier report folder with --overwrite")
+    st.add_argument("--overwrite", action="store_true",
+                    help="replace an earlier study in --out (only hybrid's files are removed)")
     st.add_argument("--t-end", type=float, dest="t_end", help="stop each run at this simulated time (s)")
     st.add_argument("--seed", type=int, help="seed of the bed preparation")
     st.add_argument("--quiet", action="store_true", help="no progress lines")

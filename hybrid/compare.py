@@ -13,6 +13,7 @@ from pathlib import Path
 
 import numpy as np
 
+from hybrid import results
 from hybrid.fluid_errors import GROUPS, STILL_FLUID, STOKESLET, SnapshotComparer, self_mobility
 from hybrid.forces import PRESETS
 from hybrid.runner import PROGRESS, _jsonable, run_scene
@@ -28,7 +29,10 @@ def _final_xrange(summary_series: np.ndarray) -> float | None:
 def run_compare(case, bed, models, out_dir: Path, snapshot_interval: float = 0.02,
                 cell_size: float | None = None, show_progress: bool = True,
                 case_name: str = "case") -> dict:
-    out_dir.mkdir(parents=True, exist_ok=True)
+    """Run the comparison and write report.md, report.json and accuracy_vs_cost.png into
+    out_dir, which becomes a results folder (hybrid.results.open_folder: a non-empty folder
+    that is not one is refused, DataFileError); ``hybrid compare`` claims it first."""
+    out_dir = results.open_folder(Path(out_dir))
     g = case["grains"]
     ref_model = case["run"]["model"]
     mobility = self_mobility(lambda: reference_solver(case, cell_size),
@@ -68,8 +72,8 @@ def run_compare(case, bed, models, out_dir: Path, snapshot_interval: float = 0.0
                                    "fall_time": t_fall, "grain_diameter": g["diameter"],
                                    "cloud_width": width,
                                    "cloud_diffusion_time": width ** 2 / nu}
-    (out_dir / "report.json").write_text(json.dumps(_jsonable(report), indent=2))
-    (out_dir / "report.md").write_text(_markdown(report))
+    results.write_text(out_dir / "report.json", json.dumps(_jsonable(report), indent=2))
+    results.write_text(out_dir / "report.md", _markdown(report))
     _chart(report, out_dir / "accuracy_vs_cost.png")
     return report
 
@@ -175,5 +179,5 @@ def _chart(r: dict, path: Path) -> None:
     ax.set_title(f"Accuracy against cost: {r['case']}")
     ax.grid(True, which="both", alpha=0.3)
     fig.tight_layout()
-    fig.savefig(path, dpi=120)
+    results.write_atomic(path, lambda fh: fig.savefig(fh, dpi=120, format="png"))
     plt.close(fig)

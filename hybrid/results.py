@@ -46,13 +46,18 @@ FLUID_HISTORY = "fluid.h5"
 #: the checkpoint of hybrid before FORMAT_VERSION 1: a pickle, never read (it can run code)
 LEGACY_CHECKPOINT = "checkpoint.pkl"
 #: what hybrid writes into a results folder (globs relative to it): all ``--overwrite`` removes
+#: (report.md, report.json: hybrid study and hybrid compare; accuracy_vs_cost.png: compare)
 OUTPUTS = ("series.csv", "summary.json", "case.json", "final_state.npz", "last_good_state.npz",
            CHECKPOINT, LEGACY_CHECKPOINT, "crash.txt", "fig5.png", "fig6.png", "snapshots.png",
            "render_*.png", "frames/grains_*.npz", "frames/fluid_*.npz", "frames/base.npz",
            FLUID_HISTORY, "vtk/grains_*.vtu", "vtk/fluid_*.vtr", "vtk/*.pvd", "vtk/grains_*.vtp",
-           "vtk/base.vtp", ".*.tmp", "frames/.*.tmp", "vtk/.*.tmp")
+           "vtk/base.vtp", ".*.tmp", "frames/.*.tmp", "vtk/.*.tmp", "report.md", "report.json",
+           "accuracy_vs_cost.png")
 #: sub-folders of OUTPUTS, removed once empty
 OUTPUT_FOLDERS = ("frames", "vtk")
+#: results folders of single runs inside a results folder (hybrid study's model<N>/):
+#: cleared with it, their marker too, and removed once empty
+RUN_FOLDERS = "model*"
 #: the per-grain arrays of a grains frame (docs/vtk.md); a frame also holds the contact
 #: network, ``contact_pairs`` and ``contact_normal_force`` (frames before it lack them, and
 #: ``omega``)
@@ -264,15 +269,16 @@ def open_folder(folder: Path) -> Path:
     return folder
 
 
-def claim(folder: Path, overwrite: bool) -> Path:
-    """The folder for a new run: new, empty, or (with ``overwrite``) a results folder whose
-    hybrid files are removed first; anything else is refused (DataFileError)."""
+def claim(folder: Path, overwrite: bool, resumable: bool = True) -> Path:
+    """The folder for a new run (or study, comparison): new, empty, or (with ``overwrite``) a
+    results folder whose hybrid files are removed first; anything else is refused
+    (DataFileError).  ``resumable``: the refusal names hybrid run --resume too."""
     folder = Path(folder)
     if is_results_folder(folder):
         if not overwrite:
+            resume = f", continue it with hybrid run --resume {folder}" if resumable else ""
             raise DataFileError(f"{folder} already holds the results of a run; add --overwrite "
-                                f"to replace them, continue it with hybrid run --resume "
-                                f"{folder}, or give --out a new folder")
+                                f"to replace them{resume}, or give --out a new folder")
         removed = clear(folder)
         log.info("removed %d files of the earlier run in %s", removed, folder)
     return open_folder(folder)
@@ -280,9 +286,17 @@ def claim(folder: Path, overwrite: bool) -> Path:
 
 def clear(folder: Path) -> int:
     """Remove the files hybrid writes (OUTPUTS) from ``folder``, and its OUTPUT_FOLDERS once
-    empty; the number of files removed.  Nothing else is touched (MARKER stays)."""
+    empty, and so from its RUN_FOLDERS that are results folders (with their MARKER, and the
+    folder once empty); the number of files removed.  Nothing else is touched (MARKER stays)."""
     folder = Path(folder)
     removed = 0
+    for run in folder.glob(RUN_FOLDERS):
+        if run.is_dir() and is_results_folder(run):
+            removed += clear(run)
+            (run / MARKER).unlink()
+            removed += 1
+            if not any(run.iterdir()):
+                run.rmdir()
     for pattern in OUTPUTS:
         for path in folder.glob(pattern):
             if path.is_file():

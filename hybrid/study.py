@@ -24,7 +24,7 @@ from pathlib import Path
 
 import numpy as np
 
-from hybrid import paper
+from hybrid import paper, results
 from hybrid.forces import PRESETS, numbers_text
 from hybrid.figures import fig5, fig6, frame_files, run_figures
 from hybrid.runner import PROGRESS
@@ -119,9 +119,11 @@ def run_study(case: dict, bed: np.ndarray, out_dir, models=tuple(PRESETS),
               t_end: float | None = None, show_progress: bool = True,
               case_name: str = "case") -> dict:
     """Run ``models`` from the same bed into out_dir/model<N>/ and write the study report
-    (report.md, report.json, fig5.png, fig6.png) into out_dir.  Returns the report dict."""
-    out_dir = Path(out_dir)
-    out_dir.mkdir(parents=True, exist_ok=True)
+    (report.md, report.json, fig5.png, fig6.png) into out_dir.  Returns the report dict.
+
+    out_dir becomes a results folder (hybrid.results.open_folder: a non-empty folder that is
+    not one is refused, DataFileError); ``hybrid study`` claims it first (--overwrite)."""
+    out_dir = results.open_folder(Path(out_dir))
     models = [int(m) for m in models]
     for m in models:
         if m not in PRESETS:
@@ -168,8 +170,8 @@ def run_study(case: dict, bed: np.ndarray, out_dir, models=tuple(PRESETS),
         } for r in runs},
     }
     report.update({k: {str(m): v for m, v in t.items()} for k, t in _tables(runs).items()})
-    (out_dir / "report.json").write_text(json.dumps(report, indent=2))
-    (out_dir / "report.md").write_text(markdown(report))
+    results.write_text(out_dir / "report.json", json.dumps(report, indent=2))
+    results.write_text(out_dir / "report.md", markdown(report))
     return report
 
 

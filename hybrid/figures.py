@@ -21,6 +21,7 @@ from matplotlib.collections import EllipseCollection
 from matplotlib.colors import Normalize
 from matplotlib.figure import Figure
 
+from hybrid import results
 from hybrid.metrics import SERIES_COLUMNS
 
 DPI = 110
@@ -64,8 +65,7 @@ def _new(kind: str, n: int = 1) -> Figure:
 def _save(fig: Figure, path) -> Path:
     path = Path(path)
     path.parent.mkdir(parents=True, exist_ok=True)
-    fig.savefig(path, dpi=DPI, format="png")
-    return path
+    return results.write_atomic(path, lambda fh: fig.savefig(fh, dpi=DPI, format="png"))
 
 
 # -- series figures -------------------------------------------------------------

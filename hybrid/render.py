@@ -12,6 +12,7 @@ from pathlib import Path
 import numpy as np
 
 from hybrid.frames import find_frames, load_base, load_grains
+from hybrid.results import write_atomic
 
 FIELDS = {
     # name: (label of the colour bar, function of a grains frame, colour map)
@@ -149,6 +150,6 @@ def render(results_dir, frames, field: str = "speed", out_png=None,
     fig.suptitle(f"{results.name}: grains coloured by {field}", fontsize=13)
     out_png = Path(out_png) if out_png else results / f"render_{field}.png"
     out_png.parent.mkdir(parents=True, exist_ok=True)
-    fig.savefig(out_png, dpi=dpi)
+    write_atomic(out_png, lambda fh: fig.savefig(fh, dpi=dpi, format="png"))
     plt.close(fig)
     return out_png

@@ -51,7 +51,7 @@ OUTPUTS = ("series.csv", "summary.json", "case.json", "final_state.npz", "last_g
            CHECKPOINT, LEGACY_CHECKPOINT, "crash.txt", "fig5.png", "fig6.png", "snapshots.png",
            "render_*.png", "frames/grains_*.npz", "frames/fluid_*.npz", "frames/base.npz",
            FLUID_HISTORY, "vtk/grains_*.vtu", "vtk/fluid_*.vtr", "vtk/*.pvd", "vtk/grains_*.vtp",
-           "vtk/base.vtp", ".*.tmp", "frames/.*.tmp", "vtk/.*.tmp", "report.md", "report.json",
+           "vtk/base.vtp", ".*.tmp", "frames/.*.tmp", "vtk/.*.tmp", "vtk/.*.tmp.vtr", "report.md", "report.json",
            "accuracy_vs_cost.png")
 #: sub-folders of OUTPUTS, removed once empty
 OUTPUT_FOLDERS = ("frames", "vtk")
@@ -112,23 +112,25 @@ def write_atomic(path: Path, write: Callable[[io.BufferedWriter], None]) -> Path
     return _replace(Path(path), fill)
 
 
-def write_atomic_path(path: Path, write: Callable[[Path], None]) -> Path:
-    """As write_atomic, for writers that open a file by name (h5py, meshio): ``write(tmp)``
-    writes the temporary file ``tmp`` beside ``path``, which is then fsynced and renamed."""
+def write_atomic_path(path: Path, write: Callable[[Path], None], keep_suffix: bool = False) -> Path:
+    """As write_atomic, for writers that open a file by name (h5py, meshio, pyvista):
+    ``write(tmp)`` writes the temporary file ``tmp`` beside ``path``, which is then fsynced
+    and renamed.  keep_suffix: ``tmp`` ends in ``.tmp`` plus path's suffix (for writers
+    that choose the format by it, as pyvista does)."""
     def fill(fd: int, tmp: Path) -> None:
         os.close(fd)
         write(tmp)
         with open(tmp, "rb+") as fh:
             _sync(fh, path)
-    return _replace(Path(path), fill)
+    return _replace(Path(path), fill, ".tmp" + (Path(path).suffix if keep_suffix else ""))
 
 
-def _replace(path: Path, fill: Callable[[int, Path], None]) -> Path:
+def _replace(path: Path, fill: Callable[[int, Path], None], suffix: str = ".tmp") -> Path:
     """Make a temporary file beside ``path``, ``fill(fd, tmp)`` it (closing fd), rename it
     over ``path``; on an OSError remove it and raise ResultsWriteError."""
     tmp = None
     try:
-        fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}.", suffix=".tmp")
+        fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}.", suffix=suffix)
         os.chmod(tmp, _file_mode())
         fill(fd, Path(tmp))
         os.replace(tmp, path)

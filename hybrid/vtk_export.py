@@ -120,6 +120,10 @@ def write_vtu(path: Path, mesh, active: dict[str, dict[str, str]] = ACTIVE) -> P
     """``meshio.write`` the .vtu, then name its active attributes on its PointData /
     CellData elements (meshio has no option for them): ParaView colours by these on open.
     An attribute naming an array the mesh lacks is left out."""
+    return results.write_atomic_path(path, lambda tmp: _write_vtu_file(tmp, mesh, active))
+
+
+def _write_vtu_file(path: Path, mesh, active: dict[str, dict[str, str]]) -> None:
     import meshio
     meshio.write(path, mesh, file_format="vtu")
     names = {"PointData": set(mesh.point_data), "CellData": set(mesh.cell_data)}
@@ -133,7 +137,6 @@ def write_vtu(path: Path, mesh, active: dict[str, dict[str, str]] = ACTIVE) -> P
                                    f"expected 1; cannot name the active {section} arrays")
             text = text.replace(tag, f"<{section} {marks}>")
     Path(path).write_text(text)
-    return Path(path)
 
 
 def cell_fields(fl: dict, grain_pos=None, grain_radius=None) -> dict:
@@ -248,7 +251,8 @@ def export(results_dir) -> dict:
         else:
             no_grains_for.append(k)
         name = f"fluid_{k:06d}.vtr"
-        fluid_grid(fl, cell_fields(fl, gpos, grad)).save(out / name)
+        grid = fluid_grid(fl, cell_fields(fl, gpos, grad))
+        results.write_atomic_path(out / name, grid.save, keep_suffix=True)
         fluid_entries.append((fl["time"], name))
     fluid_pvd = None
     if fluid_entries:

@@ -260,3 +260,31 @@ def test_render_errors(results):
         render(results, "0", "temperature", results / "x.png")
     with pytest.raises(ValueError, match="frame 7 does not exist"):
         render(results, "0,7", "speed", results / "x.png")
+
+
+def test_a_failed_write_leaves_no_partial_file(results, monkeypatch):
+    """The disk fills while the second fluid file is written: export stops with
+    ResultsWriteError naming that file, and what is in vtk/ is whole (pyvista reads every
+    file) with no temporary file left."""
+    import errno
+    from hybrid.results import ResultsWriteError
+    real_save = pv.RectilinearGrid.save
+    calls = []
+
+    def save(self, filename, *args, **kwargs):
+        calls.append(filename)
+        if len(calls) == 2:
+            with open(filename, "wb") as fh:
+                fh.write(b"<?xml half a file")
+            raise OSError(errno.ENOSPC, "No space left on device")
+        return real_save(self, filename, *args, **kwargs)
+
+    monkeypatch.setattr(pv.RectilinearGrid, "save", save)
+    with pytest.raises(ResultsWriteError, match=r"fluid_000001\.vtr"):
+        export(results)
+    vtk = results / "vtk"
+    assert not [p for p in vtk.iterdir() if ".tmp" in p.name]
+    files = sorted(vtk.glob("*.vt?"))
+    assert [p.name for p in files if p.suffix == ".vtr"] == ["fluid_000000.vtr"]
+    for p in files:
+        assert pv.read(p).n_points > 0

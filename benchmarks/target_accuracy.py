@@ -3,11 +3,17 @@ a tightly converged run (fixed clock, 0.05 ms, solve residual 1e-8), on seeds 1.
 
 The condition: T1, T2 and both radii within 2 % of the tight run, or within the seed-to-seed
 spread (the relative standard deviation of the tight runs over the seeds), whichever is larger.
+The verdict compares the means over the seeds (the pile is chaotic: T2 moves by 5-17 % when
+a run is perturbed at round-off level, so one seed's default and tight runs part ways
+whatever the numerics); the per-seed differences are printed beside it.  The radii are
+measured on settled grains resting in the gaps of the base's 2 mm grains, so they come in
+steps of ~1 mm (2.6 % of R_all): a per-seed difference is 0 or a step.
 Every run goes to settling (T2) on its seed's prepared bed, in worker processes through
 hybrid.ensemble (cached in --out: a rerun with more seeds only runs the new ones).  The time
 of the full 1.5 s runs is benchmarks/bench_paper.py's (--models 4,6 --full).
 
     python benchmarks/target_accuracy.py [--seeds 5] [--models 4,6] [--workers 2] [--out DIR]
+    python benchmarks/target_accuracy.py --models 6 --set disturbance.hold_tolerance=0.003
 
 Prints, per model and quantity: the tight runs' mean and spread, the defaults' mean relative
 difference from the tight run of the same seed (and its largest), the allowance and the verdict.
@@ -35,7 +41,17 @@ def main() -> None:
     ap.add_argument("--models", default="4,6")
     ap.add_argument("--workers", type=int, default=None)
     ap.add_argument("--out", type=Path, default=ROOT / "benchmarks" / "out" / "target_accuracy")
+    ap.add_argument("--set", action="append", default=[], metavar="SECTION.KEY=VALUE",
+                    help="a case value for the runs against the tight one, instead of the "
+                         "default (repeatable; the value is read as TOML)")
     args = ap.parse_args()
+    import tomllib
+    overrides: dict = {}
+    for item in args.set:
+        key, _, value = item.partition("=")
+        section, _, name = key.partition(".")
+        overrides.setdefault(section, {})[name] = tomllib.loads(f"v = {value}")["v"]
+    label = "".join(f", {k}" for k in args.set)
 
     from hybrid import case as casefile
     from hybrid.ensemble import Task, run_tasks
@@ -43,8 +59,8 @@ def main() -> None:
 
     case = casefile.load(CASE)
     models = [int(m) for m in args.models.split(",")]
-    configs = {(m, tight): Configuration(f"model {m}" + (", tight" if tight else ""), m,
-                                         TIGHT if tight else {}, tight=tight)
+    configs = {(m, tight): Configuration(f"model {m}" + (", tight" if tight else label), m,
+                                         TIGHT if tight else overrides, tight=tight)
                for m in models for tight in (False, True)}
     beds = prepare_beds(case, CASE.parent, range(1, args.seeds + 1), print)["beds"]
     tasks = [Task(f"runs/{cfg.slug}/seed{seed}", cfg.name, simulate,
@@ -55,23 +71,24 @@ def main() -> None:
     outcomes = {o.task.key: o for o in run_tasks(tasks, args.out, workers=args.workers, progress=print,
                                                   label="accuracy runs")}
     print(f"\n{len(tasks)} runs in {time.perf_counter() - t0:.0f} s (cached ones reused) into {args.out}")
-    print(f"{'model':>5} {'quantity':>10} {'tight mean':>11} {'seed spread':>11} {'mean diff':>9} "
-          f"{'max diff':>8} {'allowed':>7}  verdict   defaults: s per simulated s")
+    print(f"{'model':>5} {'quantity':>10} {'tight mean':>11} {'seed spread':>11} {'default mean':>12} "
+          f"{'means differ':>12} {'allowed':>7}  verdict   per seed: mean, max diff")
     for m in models:
         results = {tight: [outcomes[f"runs/{configs[(m, tight)].slug}/seed{s}"].result for s in beds]
                    for tight in (False, True)}
-        cost = np.median([r["seconds_per_simulated_second"] for r in results[False]])
         for q in OUTCOMES:
             tight = np.array([r[q] if r[q] is not None else np.nan for r in results[True]], float)
             dflt = np.array([r[q] if r[q] is not None else np.nan for r in results[False]], float)
             spread = float(np.std(tight, ddof=1) / np.mean(tight)) if len(tight) > 1 else 0.0
             diff = np.abs(dflt - tight) / tight
+            means = abs(np.mean(dflt) - np.mean(tight)) / np.mean(tight)
             allowed = max(ALLOWANCE, spread)
-            verdict = "within" if np.nanmean(diff) <= allowed else "OUTSIDE"
-            print(f"{m:>5} {q:>10} {np.mean(tight):>11.4g} {spread:>10.1%} {np.nanmean(diff):>8.1%} "
-                  f"{np.nanmax(diff):>7.1%} {allowed:>6.1%}  {verdict:8s}  {cost:.1f}")
-    print(f"({time.strftime('%Y-%m-%d %H:%M')}, load average {os.getloadavg()[0]:.1f}; "
-          f"diff: |default - tight| / tight on the same seed, mean and largest over {len(beds)} seeds)")
+            verdict = "within" if means <= allowed else "OUTSIDE"
+            print(f"{m:>5} {q:>10} {np.mean(tight):>11.4g} {spread:>10.1%} {np.mean(dflt):>12.4g} "
+                  f"{means:>11.1%} {allowed:>7.1%}  {verdict:8s}  {np.nanmean(diff):.1%}, {np.nanmax(diff):.1%}")
+    print(f"({time.strftime('%Y-%m-%d %H:%M')}, load average {os.getloadavg()[0]:.1f}; seed spread: "
+          f"sd / mean of the tight runs; per seed diff: |default - tight| / tight on the same seed, "
+          f"mean and largest over {len(beds)} seeds)")
 
 
 if __name__ == "__main__":

@@ -21,6 +21,7 @@ difference from the tight run of the same seed (and its largest), the allowance 
 from __future__ import annotations
 
 import argparse
+import math
 import os
 import time
 from pathlib import Path
@@ -72,7 +73,7 @@ def main() -> None:
                                                   label="accuracy runs")}
     print(f"\n{len(tasks)} runs in {time.perf_counter() - t0:.0f} s (cached ones reused) into {args.out}")
     print(f"{'model':>5} {'quantity':>10} {'tight mean':>11} {'seed spread':>11} {'default mean':>12} "
-          f"{'means differ':>12} {'allowed':>7}  verdict   per seed: mean, max diff")
+          f"{'means differ':>12} {'allowed':>7}  verdict   {'z':>5}  per seed: mean, max diff")
     for m in models:
         results = {tight: [outcomes[f"runs/{configs[(m, tight)].slug}/seed{s}"].result for s in beds]
                    for tight in (False, True)}
@@ -84,11 +85,16 @@ def main() -> None:
             means = abs(np.mean(dflt) - np.mean(tight)) / np.mean(tight)
             allowed = max(ALLOWANCE, spread)
             verdict = "within" if means <= allowed else "OUTSIDE"
+            # the difference of the means in standard errors (Welch): |z| < 2 is what two
+            # samples of one distribution give 95 % of the time
+            se = math.sqrt((np.var(dflt, ddof=1) + np.var(tight, ddof=1)) / len(tight)) if len(tight) > 1 else 0.0
+            z = (np.mean(dflt) - np.mean(tight)) / se if se > 0 else 0.0
             print(f"{m:>5} {q:>10} {np.mean(tight):>11.4g} {spread:>10.1%} {np.mean(dflt):>12.4g} "
-                  f"{means:>11.1%} {allowed:>7.1%}  {verdict:8s}  {np.nanmean(diff):.1%}, {np.nanmax(diff):.1%}")
+                  f"{means:>11.1%} {allowed:>7.1%}  {verdict:8s}  {z:>5.1f}  "
+                  f"{np.nanmean(diff):.1%}, {np.nanmax(diff):.1%}")
     print(f"({time.strftime('%Y-%m-%d %H:%M')}, load average {os.getloadavg()[0]:.1f}; seed spread: "
           f"sd / mean of the tight runs; per seed diff: |default - tight| / tight on the same seed, "
-          f"mean and largest over {len(beds)} seeds)")
+          f"mean and largest over {len(beds)} seeds; z: (default mean - tight mean) / its standard error)")
 
 
 if __name__ == "__main__":

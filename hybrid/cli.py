@@ -1,4 +1,4 @@
-"""Command line: ``hybrid run``, ``advise``, ``compare``, ``study``, ``pareto``, ``stability``, ``export``, ``render``, ``prepare``, ``models``."""
+"""Command line: ``hybrid run``, ``advise``, ``compare``, ``study``, ``sweep``, ``pareto``, ``stability``, ``export``, ``render``, ``prepare``, ``models``."""
 from __future__ import annotations
 
 import argparse
@@ -328,6 +328,30 @@ def cmd_study(args) -> int:
     return 0 if ok else 3
 
 
+def cmd_sweep(args) -> int:
+    from hybrid import sweep as sw
+    from hybrid.cluster import dask_executor
+    sweep = sw.load(args.case)
+    out = Path(args.out) if args.out else Path("results") / sweep.name
+    say = (lambda msg: None) if args.quiet else (
+        lambda msg: print(f"[sweep] {msg}", file=sys.stderr, flush=True))
+    runs = len(sweep.points()) * len(sweep.seeds)
+    where = args.scheduler or "a local Dask cluster"
+    print(f"sweep {args.case}: {runs} runs ({len(sweep.points())} points x {len(sweep.seeds)} "
+          f"seeds) on {where}; results in {out}/", file=sys.stderr)
+    try:
+        with dask_executor(args.scheduler, args.workers) as (executor, workers):
+            report = sw.run_sweep(sweep, out, executor, workers, args.overwrite, say)
+    except KeyboardInterrupt:
+        print(f"\ninterrupted; the finished runs are kept in {out}/runs/: the same command "
+              f"continues from them", file=sys.stderr)
+        return EXIT_INTERRUPTED
+    print((out / "report.md").read_text())
+    print(f"table: {out}/sweep.csv; report: {out}/report.md; plots: "
+          f"{', '.join(report['figures']) or 'none'}")
+    return EXIT_OK if not report["failed"] else EXIT_RUN_FAILED
+
+
 def cmd_compare(args) -> int:
     from hybrid.compare import run_compare
     from hybrid.scene import load_or_prepare_bed
@@ -488,6 +512,20 @@ def build_parser() -> argparse.ArgumentParser:
     st.add_argument("--seed", type=int, help="seed of the bed preparation")
     st.add_argument("--quiet", action="store_true", help="no progress lines")
     st.set_defaults(func=cmd_study)
+    sw = sub.add_parser("sweep", help="a grid or ensemble of runs over case keys and seeds, on "
+                                      "Dask, in one table (docs/sweep.md)")
+    sw.add_argument("case", metavar="SWEEP", help="sweep file (TOML), e.g. cases/sweep_quick.toml")
+    sw.add_argument("--scheduler", metavar="ADDRESS",
+                    help="a running Dask scheduler, e.g. tcp://127.0.0.1:8786 (default: a "
+                         "local cluster of one worker process per core)")
+    sw.add_argument("--workers", type=int,
+                    help="worker processes of the local cluster (default: the machine's cores)")
+    sw.add_argument("--out", help="sweep folder (default results/<sweep>); the same command "
+                                  "again continues it")
+    sw.add_argument("--overwrite", action="store_true",
+                    help="replace the results folder of another sweep or run")
+    sw.add_argument("--quiet", action="store_true", help="no progress lines")
+    sw.set_defaults(func=cmd_sweep)
     pa = sub.add_parser("pareto", help="speed-accuracy chart over configurations (cost against "
                                        "error, Pareto front; docs/pareto.md)")
     pa.add_argument("case", help="case file (TOML), e.g. cases/paper.toml")

@@ -13,7 +13,9 @@ never stops the others, and is not cached (it runs again next time).
 The executor is anything with ``submit(fn, *args, **kwargs) -> Future`` in the
 sense of :mod:`concurrent.futures`: :func:`process_pool` by default (spawned
 processes with one numba thread each, so that workers do not oversubscribe
-the cores), a thread pool, or e.g. a Dask client's ``get_executor()``.
+the cores), a thread pool, or a Dask client's ``get_executor()`` (:mod:`hybrid.cluster`).
+A task whose worker died (a broken pool, Dask's KilledWorker) is an "error" like one that
+raised.
 """
 from __future__ import annotations
 
@@ -36,11 +38,12 @@ log = logging.getLogger(__name__)
 #: Environment of each worker process: one numba thread per worker (the
 #: workers themselves fill the cores).  It must be in place before numba is
 #: imported, which happens while the worker imports the parent's main module.
-WORKER_ENVIRONMENT = {"NUMBA_NUM_THREADS": "1", "OMP_NUM_THREADS": "1"}
+WORKER_ENVIRONMENT = {"NUMBA_NUM_THREADS": "1", "OMP_NUM_THREADS": "1", "OPENBLAS_NUM_THREADS": "1"}
 #: File, in each task's folder, that marks the task finished and holds its result.
 TASK_FILE = "task.json"
-#: Statuses (a result's "status") counted as failed in the progress line.
-FAILED = ("error", "failed", "crashed")
+#: Statuses (a result's "status") counted as failed in the progress line ("refused": the
+#: pre-run stability check refused the run's case).
+FAILED = ("error", "failed", "crashed", "refused")
 #: Statuses not cached: the task runs again next time (an exception, Ctrl-C).
 NOT_CACHED = ("error", "interrupted")
 
@@ -69,7 +72,8 @@ class Outcome:
 
 
 @contextmanager
-def _environment(values: dict[str, str]):
+def environment(values: dict[str, str]):
+    """os.environ with ``values`` set, restored on exit: processes spawned inside inherit them."""
     old = {k: os.environ.get(k) for k in values}
     os.environ.update(values)
     try:
@@ -89,7 +93,7 @@ def process_pool(workers: int) -> ProcessPoolExecutor:
     first submit), inside the changed environment, which is restored at once.
     """
     pool = ProcessPoolExecutor(workers, mp_context=multiprocessing.get_context("spawn"))
-    with _environment(WORKER_ENVIRONMENT):
+    with environment(WORKER_ENVIRONMENT):
         pool.submit(os.getpid).result()
     return pool
 
@@ -203,8 +207,10 @@ def run_tasks(tasks: list[Task], root: Path, executor: Executor | None = None,
             t = futures[fut]
             try:
                 result, wall = fut.result()
-            except BrokenProcessPool as exc:
-                result, wall = {"status": "error", "message": f"the worker process died ({exc})"}, 0.0
+            except Exception as exc:             # noqa: BLE001 - _call catches the task's own
+                why = "died" if isinstance(exc, BrokenProcessPool) else "could not run the task"
+                result, wall = {"status": "error", "message": f"the worker process {why} "
+                                f"({type(exc).__name__}: {exc})"}, 0.0
             status = result.get("status")
             if status not in NOT_CACHED:
                 _store(t, root, result, wall)

@@ -217,26 +217,32 @@ class _FluidRecorder:
                             u=np.array(self.u, dtype=np.float32).reshape(-1, self.run.n, 2))
 
 
-#: (model, fluid) pairs this worker process has already run once (see simulate).
+#: (model, fluid) pairs this worker process has already run once (see warm_up).
 _WARMED: set[tuple[int, str]] = set()
+
+
+def warm_up(case: dict, pos: np.ndarray, model: int, fluid: str, case_name: str) -> None:
+    """Run one output interval of the scene, thrown away, the first time a worker process
+    meets (model, fluid): loading the compiled kernels is then not in a timed run's cost."""
+    from hybrid.runner import SceneRun
+    if (model, fluid) not in _WARMED:
+        warm = SceneRun(case, pos, model=model, fluid=fluid, case_name=case_name)
+        warm.advance(until_step=warm.per_output)
+        _WARMED.add((model, fluid))
 
 
 def simulate(out_dir: str, case: dict, bed: str, model: int, fluid: str, case_name: str) -> dict:
     """Worker: one run of the chart into out_dir (series.csv, summary.json, case.json, final
     or last good state, FLUID_FILE); returns the summary's status, message and numbers.
 
-    The first run of a (model, fluid) in a worker process is preceded by one output interval
-    of the same scene, thrown away, so that loading the compiled kernels is not in its cost.
+    The first run of a (model, fluid) in a worker process is preceded by :func:`warm_up`.
     """
     from hybrid.fluid_errors import self_mobility
     from hybrid.runner import SceneRun
     from hybrid.scene import reference_solver
     out = Path(out_dir)
     pos = np.load(bed)["pos"]
-    if (model, fluid) not in _WARMED:            # compile or load numba's cache outside the timing
-        warm = SceneRun(case, pos, model=model, fluid=fluid, case_name=case_name)
-        warm.advance(until_step=warm.per_output)
-        _WARMED.add((model, fluid))
+    warm_up(case, pos, model, fluid, case_name)
     run = SceneRun(case, pos, model=model, fluid=fluid, case_name=case_name)
     s = 0.0
     if fluid == REFERENCE_FLUID:

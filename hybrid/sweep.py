@@ -1,0 +1,338 @@
+"""``hybrid sweep SWEEP.toml``: a grid or an ensemble of runs over case keys and seeds, on Dask.
+
+A sweep file (docs/sweep.md) names a base case file, the seeds of the prepared beds, and
+the case keys to vary, written ``"section.key"`` (or as TOML's dotted keys, section.key):
+
+* ``[grid]``: every combination of the values of its keys (their product);
+* ``[ensemble]``: lists of one length, taken together (the k-th value of each key in the
+  k-th point: a zip), combined with the grid;
+* ``[set]``: single values applied to every run (e.g. ``"run.t_end" = 1.0``).
+
+Every point x seed is one run of :func:`simulate_run`, the same run ``hybrid run`` makes of
+that case and seed (its summary.json numbers, bit for bit), in its own folder
+``OUT/runs/<point>/seed<k>/``.  The runs go through :func:`hybrid.ensemble.run_tasks` (its
+cache: a rerun reuses every finished run; its progress line with an ETA; a failed run is a row
+with its reason) on Dask (:mod:`hybrid.cluster`).  The tables and plots are written by
+:mod:`hybrid.sweep_report`.
+"""
+from __future__ import annotations
+
+import difflib
+import itertools
+import json
+import logging
+import shutil
+import time
+import tomllib
+from concurrent.futures import Executor
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any, Callable
+
+import numpy as np
+
+from dem.timestep import TimeStepError
+from hybrid import case as casefile
+from hybrid import results
+from hybrid.ensemble import Task, run_tasks
+
+log = logging.getLogger(__name__)
+
+#: the tables of a sweep file, and its top-level keys
+TABLES = ("grid", "ensemble", "set")
+TOP_KEYS = ("case", "seeds") + TABLES
+#: the sweep's record in its results folder: what it is (a rerun of the same sweep continues)
+SWEEP_FILE = "sweep.json"
+#: run statuses that give numbers (runner: settled, or t_end reached first)
+FINISHED = ("settled", "t_end")
+#: outcome numbers of a run (summary.json keys) and its Table 4 features
+OUTCOMES = ("T1", "T2", "T2-T1", "radius_all", "radius_90")
+FEATURES = ("bouncing", "concentration_faster", "wall_effect")
+COSTS = ("simulated_time", "wall_seconds", "seconds_per_simulated_second")
+#: the key the seeds set; a sweep gives seeds with ``seeds``, never in a table
+SEED_KEY = "preparation.seed"
+
+
+@dataclass(frozen=True)
+class Sweep:
+    """A validated sweep file: base case (validated, [set] applied), seeds, and the varied keys
+    ("section.key" -> values) of the grid and of the ensemble."""
+    name: str
+    case_path: Path
+    base: dict
+    seeds: tuple[int, ...]
+    grid: dict[str, list]
+    ensemble: dict[str, list]
+    fixed: dict[str, Any]
+
+    @property
+    def varied(self) -> tuple[str, ...]:
+        return tuple(self.grid) + tuple(self.ensemble)
+
+    def points(self) -> list[dict[str, Any]]:
+        """Every combination: the grid's product times the ensemble's zip, {key: value}."""
+        grid = [dict(zip(self.grid, vs)) for vs in itertools.product(*self.grid.values())]
+        ens = [dict(zip(self.ensemble, vs)) for vs in zip(*self.ensemble.values())] or [{}]
+        return [{**g, **e} for g in grid for e in ens]
+
+    def case_of(self, point: dict, seed: int) -> dict:
+        """The validated case of one run (CaseError naming the key if a value is refused)."""
+        case = json.loads(json.dumps(self.base))
+        for key, value in point.items():
+            _set(case, key, value, f"point {describe(point)}")
+        casefile.set_value(case, "preparation", "seed", seed)
+        return case
+
+    def record(self) -> dict:
+        """What the sweep is, as stored in SWEEP_FILE (a rerun with the same record continues)."""
+        return {"format": "hybrid-sweep", "case": str(self.case_path.resolve()),
+                "base": self.base, "seeds": list(self.seeds), "grid": self.grid,
+                "ensemble": self.ensemble, "set": self.fixed}
+
+
+def describe(point: dict) -> str:
+    return ", ".join(f"{k} = {v!r}" for k, v in point.items()) or "the base case"
+
+
+def slug(point: dict) -> str:
+    """A point's folder name: key=value pairs, characters other than letters, digits, '.',
+    '=', '-' and '+' made '_'; 'base' for the base case."""
+    text = "_".join(f"{k}={v}" for k, v in point.items()) or "base"
+    return "".join(c if c.isalnum() or c in ".=-+" else "_" for c in text)
+
+
+# -- reading ------------------------------------------------------------------------------
+def _split(key: str, where: str) -> tuple[str, str]:
+    """("section", "key") of a "section.key" of the case schema; CaseError naming it if not."""
+    section, _, name = key.partition(".")
+    if key == SEED_KEY:
+        raise casefile.CaseError(f"{where} \"{key}\": the seeds are given by the top-level key "
+                                 f"seeds (e.g. seeds = 8 or seeds = [1, 2, 3]); remove it here")
+    if section not in casefile.SCHEMA or name not in casefile.SCHEMA[section]:
+        known = [f"{s}.{k}" for s, fields in casefile.SCHEMA.items() for k in fields]
+        near = difflib.get_close_matches(key, known, n=1)
+        hint = f" Did you mean \"{near[0]}\"?" if near else ""
+        raise casefile.CaseError(f"{where} \"{key}\" is not a case key: write "
+                                 f"\"section.key\" of the case file, e.g. \"disturbance.zones\" "
+                                 f"or \"run.model\".{hint}")
+    return section, name
+
+
+def _set(case: dict, key: str, value: Any, where: str) -> None:
+    section, name = _split(key, where)
+    try:
+        casefile.set_value(case, section, name, value)
+    except casefile.CaseError as exc:
+        raise casefile.CaseError(f"{where}: {exc}") from None
+
+
+def _flat(table: dict, name: str) -> dict[str, Any]:
+    """{"section.key": value} of a table written with quoted or dotted keys."""
+    out = {}
+    for k, v in table.items():
+        items = ({f"{k}.{k2}": v2 for k2, v2 in v.items()} if isinstance(v, dict) else {k: v})
+        for key, value in items.items():
+            if isinstance(value, dict):
+                raise casefile.CaseError(f"[{name}] \"{key}\" is a table: give \"section.key\" "
+                                         f"= a value (or a list of values)")
+            out[key] = value
+    return out
+
+
+def _seeds(raw) -> tuple[int, ...]:
+    fix = "give seeds = K (seeds 1..K) or a list of distinct whole numbers >= 0, e.g. [1, 2, 3]"
+    if isinstance(raw, int) and not isinstance(raw, bool):
+        if raw < 1:
+            raise casefile.CaseError(f"seeds = {raw}: at least one seed is needed; {fix}")
+        return tuple(range(1, raw + 1))
+    if (isinstance(raw, list) and raw and all(isinstance(s, int) and not isinstance(s, bool)
+                                              and s >= 0 for s in raw)
+            and len(set(raw)) == len(raw)):
+        return tuple(raw)
+    raise casefile.CaseError(f"seeds = {raw!r} is not a seed count or a list of seeds; {fix}")
+
+
+def load(path: str | Path) -> Sweep:
+    """Read and validate a sweep file; every value is checked through the case schema, and
+    every point's case (with each seed) for consistency and its time step, before any run."""
+    path = Path(path)
+    if not path.is_file():
+        raise casefile.CaseError(f"sweep file '{path}' does not exist; give the path of a TOML "
+                                 f"sweep file, e.g. cases/sweep_quick.toml")
+    try:
+        raw = tomllib.loads(path.read_text())
+    except tomllib.TOMLDecodeError as exc:
+        raise casefile.CaseError(f"sweep file '{path}' is not valid TOML: {exc}. Fix the line "
+                                 f"it names.") from None
+    for key in raw:
+        if key not in TOP_KEYS:
+            near = difflib.get_close_matches(key, TOP_KEYS, n=1)
+            hint = f" Did you mean '{near[0]}'?" if near else ""
+            raise casefile.CaseError(f"unknown key '{key}' in the sweep file.{hint} Known keys: "
+                                     + ", ".join(TOP_KEYS) + " (docs/sweep.md)")
+    if not isinstance(raw.get("case"), str):
+        raise casefile.CaseError("the sweep file needs case = \"CASE.toml\": the base case file, "
+                                 "relative to the sweep file")
+    case_path = (path.parent / raw["case"])
+    try:
+        base = casefile.load(case_path)
+    except casefile.CaseError as exc:
+        raise casefile.CaseError(f"case = \"{raw['case']}\": {exc}") from None
+    seeds = _seeds(raw.get("seeds", 1))
+    tables = {}
+    for name in TABLES:
+        table = raw.get(name, {})
+        if not isinstance(table, dict):
+            raise casefile.CaseError(f"'{name}' must be a table: write [{name}] followed by "
+                                     f"\"section.key\" = ... lines")
+        tables[name] = _flat(table, name)
+    seen = {}
+    for name, table in tables.items():
+        for key in table:
+            if key in seen:
+                raise casefile.CaseError(f"\"{key}\" is in both [{seen[key]}] and [{name}]; "
+                                         f"give each key in one table")
+            seen[key] = name
+    fixed = tables["set"]
+    for key, value in fixed.items():
+        _set(base, key, value, f"[set] \"{key}\"")
+    for name in ("grid", "ensemble"):
+        for key, values in tables[name].items():
+            where = f"[{name}] \"{key}\""
+            _split(key, where)
+            if not isinstance(values, list) or not values:
+                raise casefile.CaseError(f"{where} = {values!r}: give a non-empty list of "
+                                         f"values, e.g. [\"i\", \"ii\"] (a single value goes in "
+                                         f"[set])")
+            if len({json.dumps(v) for v in values}) != len(values):
+                raise casefile.CaseError(f"{where} = {values!r} names a value twice; name each "
+                                         f"once")
+            for v in values:                       # each value alone, so the message names it
+                _set(json.loads(json.dumps(base)), key, v, f"{where} value {v!r}")
+    lengths = {len(v) for v in tables["ensemble"].values()}
+    if len(lengths) > 1:
+        raise casefile.CaseError("the lists of [ensemble] are taken together (k-th values in "
+                                 "the k-th point) and must have one length; they have "
+                                 + ", ".join(f"\"{k}\": {len(v)}" for k, v in
+                                             tables["ensemble"].items()))
+    sweep = Sweep(path.stem, case_path, base, seeds, tables["grid"], tables["ensemble"], fixed)
+    _check_points(sweep)
+    return sweep
+
+
+def _check_points(sweep: Sweep) -> None:
+    from hybrid.scene import check_time_step_of
+    for point in sweep.points():
+        case = sweep.case_of(point, sweep.seeds[0])
+        try:
+            check_time_step_of(case)
+        except TimeStepError as exc:
+            raise casefile.CaseError(f"point {describe(point)}: [run] dt: {exc}") from None
+
+
+# -- worker side --------------------------------------------------------------------------
+def simulate_run(out_dir: str, case: dict, bed: str, case_name: str) -> dict:
+    """Worker: the run ``hybrid run`` makes of ``case`` from the bed file ``bed`` (the same
+    SceneRun, continued with continue_run into out_dir: series.csv, summary.json, frames,
+    final or last good state).  Returns its status, message, outcomes, features (yes and the
+    deciding value), costs and the numba thread count of this worker process; a case the
+    pre-run stability check refuses is status "refused" with its reason (hybrid run: exit 2).
+    """
+    import numba
+    from hybrid.pareto import warm_up
+    from hybrid.runner import SceneRun, continue_run
+    threads = {"numba_threads": int(numba.config.NUMBA_NUM_THREADS)}
+    pos = np.load(bed)["pos"]
+    run = SceneRun(case, pos, case_name=case_name)
+    refused = [f["message"] for f in (run.preflight or {}).get("findings", [])
+               if f["severity"] == "refuse"]
+    if refused:
+        return {"status": "refused", "message": " ".join(refused), **threads}
+    warm_up(case, pos, run.model, "model", case_name)
+    s = continue_run(run, Path(out_dir), show_progress=False).summary
+    feats = s.get("features") or {}
+    return {"status": s["status"], "message": s["message"], **{k: s.get(k) for k in OUTCOMES},
+            **{k: (feats.get(k) or {}).get("yes") for k in FEATURES},
+            **{f"{k}_value": (feats.get(k) or {}).get("value") for k in FEATURES},
+            **{k: s.get(k) for k in COSTS}, **threads}
+
+
+# -- the sweep ----------------------------------------------------------------------------
+def claim(out: Path, sweep: Sweep, overwrite: bool) -> bool:
+    """Open ``out`` for ``sweep``: a new or empty folder, the folder of the same sweep (it
+    continues: True), or with ``overwrite`` a results folder whose earlier contents hybrid
+    wrote are removed.  Anything else is refused (DataFileError)."""
+    out = Path(out)
+    record = None
+    if results.is_results_folder(out):
+        try:
+            record = json.loads((out / SWEEP_FILE).read_text())
+        except (OSError, ValueError):
+            record = None
+        if record == json.loads(json.dumps(sweep.record())):
+            return True
+        if not overwrite:
+            what = ("the results of a run, not of a sweep" if record is None else
+                    "another sweep (a different sweep file, base case or values)")
+            raise results.DataFileError(f"{out} already holds {what}; add --overwrite to replace "
+                                        f"it, or give --out a new folder")
+        if record is not None:
+            from hybrid.sweep_report import OUTPUTS
+            shutil.rmtree(out / "runs", ignore_errors=True)
+            for name in OUTPUTS + (SWEEP_FILE,):
+                for p in out.glob(name):
+                    p.unlink()
+        results.clear(out)
+    results.open_folder(out)
+    return False
+
+
+def prepare_beds(sweep: Sweep, progress: Callable[[str], None]) -> dict[tuple[str, int], Path]:
+    """{(point slug, seed): bed file}, preparing (and caching beside the base case) each
+    distinct bed once (a point that varies a [grains] or [preparation] key has its own)."""
+    from hybrid.pareto import prepare_beds as prepare
+    from hybrid.scene import bed_path
+    beds, by_path = {}, {}
+    for point in sweep.points():
+        for seed in sweep.seeds:
+            case = sweep.case_of(point, seed)
+            path = bed_path(case, sweep.case_path.parent)
+            if path not in by_path:
+                by_path[path] = prepare(case, sweep.case_path.parent, [seed], progress)["beds"][seed]
+            beds[slug(point), seed] = by_path[path]
+    return beds
+
+
+def tasks(sweep: Sweep, beds: dict) -> list[Task]:
+    """One task per point and seed, key runs/<point>/seed<k>, grouped by point (the ETA)."""
+    out = []
+    for point in sweep.points():
+        s = slug(point)
+        for seed in sweep.seeds:
+            out.append(Task(f"runs/{s}/seed{seed}", s, simulate_run,
+                            {"case": sweep.case_of(point, seed), "bed": str(beds[s, seed]),
+                             "case_name": sweep.case_path.stem}))
+    return out
+
+
+def run_sweep(sweep: Sweep, out: Path, executor: Executor, workers: int,
+              overwrite: bool = False, progress: Callable[[str], None] = log.info) -> dict:
+    """Run (or reuse) every run of the sweep on ``executor`` and write the table, plots and
+    report into ``out``; returns the report dict (hybrid.sweep_report.write)."""
+    from hybrid.sweep_report import write
+    out = Path(out)
+    t0 = time.perf_counter()
+    if claim(out, sweep, overwrite):
+        progress(f"continuing the sweep in {out}/: finished runs are reused")
+    results.write_text(out / SWEEP_FILE, json.dumps(sweep.record(), indent=1))
+    beds = prepare_beds(sweep, progress)
+    todo = tasks(sweep, beds)
+    outcomes = run_tasks(todo, out, executor=executor, workers=workers, progress=progress,
+                         label="sweep runs")
+    points = {slug(p): p for p in sweep.points()}
+    rows = []
+    for o in outcomes:
+        s, seed = o.task.key.split("/")[1], int(o.task.key.rsplit("seed", 1)[1])
+        rows.append({**points[s], "seed": seed, **o.result, "reused": o.cached,
+                     "folder": str(Path(o.task.key))})
+    return write(sweep, rows, out, time.perf_counter() - t0)

@@ -1,0 +1,144 @@
+"""hybrid sweep: a tiny sweep on a LocalCluster of 2 workers, run as the user runs it.
+
+* 2 models x 2 seeds of a 10-grain poured case, with the paper's lagged update for the
+  disturbance (it diverges on a packed bed, so model 4 fails at run time, model 1 has no
+  disturbance and finishes): one row per run with the varied key and the seed; the failed runs
+  are listed with their reason and the others finish (exit 3: some runs failed);
+* the rows of model 1 equal, to the digit, the summary.json of ``hybrid run`` of the same
+  case and seed;
+* every worker saw NUMBA_NUM_THREADS = 1 (a column of the table, read from numba in the run);
+* the same command again runs nothing (the runs' summary.json are not rewritten) and gives
+  the same table; a folder holding something else is refused;
+* bad sweep files are refused with exit 2 and the key named.
+"""
+import csv
+import json
+import os
+import subprocess
+import sys
+
+import pytest
+
+from hybrid import cli
+
+CASE = """
+[grains]
+count = 10
+[scene]
+release_height = 0.005
+base_width = 0.03
+[preparation]
+container_width = 0.003
+container_height = 0.012
+wall_grain_count = 2
+compression_force = 0.002
+[run]
+model = 1
+t_end = 0.4
+"""
+SWEEP = """
+case = "tiny.toml"
+seeds = [1, 2]
+[grid]
+"run.model" = [1, 4]
+[set]
+disturbance.solve = "lagged"
+"""
+#: generous (s): the machine may be loaded
+LIMIT = 300
+
+
+def hybrid(*args, cwd):
+    return subprocess.run([sys.executable, "-m", "hybrid.cli", *map(str, args)], cwd=cwd,
+                          capture_output=True, text=True, timeout=LIMIT)
+
+
+def table(path):
+    with open(path, newline="") as fh:
+        return list(csv.DictReader(fh))
+
+
+@pytest.fixture(scope="module")
+def swept(tmp_path_factory):
+    root = tmp_path_factory.mktemp("sweep")
+    (root / "tiny.toml").write_text(CASE)
+    (root / "sweep.toml").write_text(SWEEP)
+    proc = hybrid("sweep", "sweep.toml", "--workers", 2, "--out", "out", cwd=root)
+    return root, proc
+
+
+def test_sweep_table_failed_runs_and_worker_threads(swept):
+    root, proc = swept
+    assert proc.returncode == 3, proc.stderr            # model 4 with the lagged update fails
+    rows = table(root / "out" / "sweep.csv")
+    assert [(r["run.model"], r["seed"]) for r in rows] == [("1", "1"), ("1", "2"),
+                                                            ("4", "1"), ("4", "2")]
+    assert [r["status"] for r in rows] == ["settled", "settled", "failed", "failed"]
+    for r in rows[2:]:
+        assert "lagged Stokeslet update" in r["message"] and "diverged" in r["message"]
+        assert r["folder"] in proc.stdout                 # listed with the reason
+    assert {r["numba_threads"] for r in rows} == {"1"}
+    assert "sweep runs: 4/4 done, 2 failed" in proc.stderr and "ETA" in proc.stderr
+    assert rows[0]["T1"] != rows[1]["T1"]                 # two beds: the seeds reach the runs
+    assert (root / "out" / "sweep_run.model.png").stat().st_size > 0
+
+
+def test_sweep_rows_equal_hybrid_run(swept):
+    root, _ = swept
+    rows = {r["seed"]: r for r in table(root / "out" / "sweep.csv") if r["run.model"] == "1"}
+    for seed in ("2",):                                     # one suffices; each costs ~7 s
+        run = hybrid("run", "tiny.toml", "--seed", seed, "--quiet", "--out", f"run{seed}",
+                     cwd=root)
+        assert run.returncode == 0, run.stderr
+        s = json.loads((root / f"run{seed}" / "summary.json").read_text())
+        for k in ("T1", "T2", "T2-T1", "radius_all", "radius_90", "simulated_time"):
+            assert float(rows[seed][k]) == s[k], k
+        for k in ("bouncing", "concentration_faster", "wall_effect"):
+            assert rows[seed][k] == str(s["features"][k]["yes"])
+
+
+def test_rerun_redoes_nothing_and_foreign_folder_refused(swept):
+    root, _ = swept
+    out = root / "out"
+    stamps = {p: p.stat().st_mtime_ns for p in out.glob("runs/*/*/summary.json")}
+    before = (out / "sweep.csv").read_text()
+    again = hybrid("sweep", "sweep.toml", "--workers", 2, "--out", "out", cwd=root)
+    assert again.returncode == 3
+    assert "4 finished before (reused), 0 to run" in again.stderr
+    assert {p: p.stat().st_mtime_ns for p in out.glob("runs/*/*/summary.json")} == stamps
+    assert (out / "sweep.csv").read_text() == before
+    (root / "foreign").mkdir()
+    (root / "foreign" / "notes.txt").write_text("mine")
+    refused = hybrid("sweep", "sweep.toml", "--out", "foreign", cwd=root)
+    assert refused.returncode == 2 and "not a hybrid results folder" in refused.stderr
+    assert os.listdir(root / "foreign") == ["notes.txt"]
+
+
+@pytest.mark.parametrize("text,needle", [
+    ('case = "tiny.toml"\n[grid]\n"disturbance.zones" = ["i", "vi"]\n',
+     '[grid] "disturbance.zones" value \'vi\''),
+    ('case = "tiny.toml"\n[grid]\n"disturbance.zone" = ["i"]\n', 'Did you mean "disturbance.zones"'),
+    ('case = "tiny.toml"\n[grid]\n"grains.restitution" = 0.5\n', "give a non-empty list"),
+    ('case = "tiny.toml"\nseed = 3\n', "unknown key 'seed'"),
+    ('case = "tiny.toml"\n[grid]\n"preparation.seed" = [1, 2]\n', "top-level key seeds"),
+    ('case = "tiny.toml"\n[ensemble]\n"grains.friction" = [0.1, 0.2]\n'
+     '"grains.restitution" = [0.5]\n', "must have one length"),
+    ('case = "missing.toml"\n', "missing.toml"),
+    ('case = "tiny.toml"\n[grid]\n"run.dt" = [5e-6, 1e-3]\n', "run.dt = 0.001"),
+])
+def test_bad_sweep_file_is_refused_naming_the_key(tmp_path, capsys, text, needle):
+    (tmp_path / "tiny.toml").write_text(CASE)
+    path = tmp_path / "bad.toml"
+    path.write_text(text)
+    assert cli.main(["sweep", str(path), "--out", str(tmp_path / "out")]) == 2
+    err = capsys.readouterr().err
+    assert needle in err and "Traceback" not in err
+    assert not (tmp_path / "out").exists()                # refused before any run
+
+
+def test_bad_sweep_file_exit_code_in_a_subprocess(tmp_path):
+    (tmp_path / "tiny.toml").write_text(CASE)
+    (tmp_path / "bad.toml").write_text('case = "tiny.toml"\n[grid]\n"run.model" = [1, 9]\n')
+    proc = hybrid("sweep", "bad.toml", cwd=tmp_path)
+    assert proc.returncode == 2 and '[grid] "run.model" value 9' in proc.stderr
+    assert "Traceback" not in proc.stderr

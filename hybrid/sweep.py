@@ -10,7 +10,8 @@ the case keys to vary, written ``"section.key"`` (or as TOML's dotted keys, sect
 
 Every point x seed is one run of :func:`simulate_run`, the same run ``hybrid run`` makes of
 that case and seed (its summary.json numbers, bit for bit), in its own folder
-``OUT/runs/<point>/seed<k>/``.  The runs go through :func:`hybrid.ensemble.run_tasks` (its
+``OUT/runs/<point>/seed<k>/``, named to the workers by absolute paths (a cluster's workers
+must see the same file system).  The runs go through :func:`hybrid.ensemble.run_tasks` (its
 cache: a rerun reuses every finished run; its progress line with an ETA; a failed run is a row
 with its reason) on Dask (:mod:`hybrid.cluster`).  The tables and plots are written by
 :mod:`hybrid.sweep_report`.
@@ -298,7 +299,8 @@ def prepare_beds(sweep: Sweep, progress: Callable[[str], None]) -> dict[tuple[st
             case = sweep.case_of(point, seed)
             path = bed_path(case, sweep.case_path.parent)
             if path not in by_path:
-                by_path[path] = prepare(case, sweep.case_path.parent, [seed], progress)["beds"][seed]
+                bed = prepare(case, sweep.case_path.parent, [seed], progress)["beds"][seed]
+                by_path[path] = Path(bed).resolve()    # workers elsewhere read it by this name
             beds[slug(point), seed] = by_path[path]
     return beds
 
@@ -327,7 +329,7 @@ def run_sweep(sweep: Sweep, out: Path, executor: Executor, workers: int,
     results.write_text(out / SWEEP_FILE, json.dumps(sweep.record(), indent=1))
     beds = prepare_beds(sweep, progress)
     todo = tasks(sweep, beds)
-    outcomes = run_tasks(todo, out, executor=executor, workers=workers, progress=progress,
+    outcomes = run_tasks(todo, out.resolve(), executor=executor, workers=workers, progress=progress,
                          label="sweep runs")
     points = {slug(p): p for p in sweep.points()}
     rows = []

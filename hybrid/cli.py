@@ -316,6 +316,11 @@ def cmd_study(args) -> int:
     case = _load(args)
     models = _model_list(args.models)
     case_path = Path(args.case)
+    if args.seeds is not None:
+        return _seed_study(args, case, models, case_path)
+    if args.workers is not None or args.scheduler is not None:
+        raise casefile.CaseError("--workers and --scheduler apply only with --seeds K (the "
+                                 "study over K beds, on Dask); add --seeds or drop them")
     out = _claim_report_folder(args, case_path, "study")
     bed = load_or_prepare_bed(case, case_path.parent, progress=_progress)
     print(f"study of {case_path}, models {','.join(map(str, models))}; results in {out}/",
@@ -350,6 +355,31 @@ def cmd_sweep(args) -> int:
     print(f"table: {out}/sweep.csv; report: {out}/report.md; plots: "
           f"{', '.join(report['figures']) or 'none'}")
     return EXIT_OK if not report["failed"] else EXIT_RUN_FAILED
+
+
+def _seed_study(args, case, models, case_path: Path) -> int:
+    """hybrid study --seeds K: Tables 3-5, mean +- sd over beds 1..K, on Dask (hybrid sweep)."""
+    from hybrid.cluster import dask_executor
+    from hybrid.study import run_seed_study, seeds_sweep
+    if args.seed is not None:
+        raise casefile.CaseError("--seed names one bed, --seeds K the beds 1..K: give one of them")
+    sweep = seeds_sweep(case, case_path, models, args.seeds)
+    out = Path(args.out) if args.out else Path("results") / f"{case_path.stem}-study-seeds"
+    print(f"study of {case_path}, models {','.join(map(str, models))}, beds 1-{args.seeds}; "
+          f"results in {out}/", file=sys.stderr)
+    say = (lambda msg: None) if args.quiet else (
+        lambda msg: print(f"[study] {msg}", file=sys.stderr, flush=True))
+    try:
+        with dask_executor(args.scheduler, args.workers) as (executor, workers):
+            report = run_seed_study(sweep, out, executor, workers, args.overwrite, say)
+    except KeyboardInterrupt:
+        print(f"\ninterrupted; the finished runs are kept in {out}/runs/: the same command "
+              f"continues from them", file=sys.stderr)
+        return EXIT_INTERRUPTED
+    print((out / "report.md").read_text())
+    print(f"report: {out}/report.md, report.json, sweep.csv; runs in {out}/runs/")
+    ok = all(not x["failed"] for x in report["runs"].values())
+    return EXIT_OK if ok else EXIT_RUN_FAILED
 
 
 def cmd_compare(args) -> int:
@@ -511,6 +541,11 @@ def build_parser() -> argparse.ArgumentParser:
     st.add_argument("--t-end", type=float, dest="t_end", help="stop each run at this simulated time (s)")
     st.add_argument("--seed", type=int, help="seed of the bed preparation")
     st.add_argument("--quiet", action="store_true", help="no progress lines")
+    st.add_argument("--seeds", type=int, metavar="K",
+                    help="Tables 3-5 as mean +- sd over the beds of seeds 1..K, run on Dask as "
+                         "hybrid sweep does (docs/sweep.md); the same command again continues")
+    st.add_argument("--workers", type=int, help="with --seeds: local cluster's worker processes")
+    st.add_argument("--scheduler", metavar="ADDRESS", help="with --seeds: a running Dask scheduler")
     st.set_defaults(func=cmd_study)
     sw = sub.add_parser("sweep", help="a grid or ensemble of runs over case keys and seeds, on "
                                       "Dask, in one table (docs/sweep.md)")

@@ -296,3 +296,113 @@ def markdown(r: dict) -> str:
           "closest to the experiment's radii. A run that failed or was not settled by t_end is "
           "marked in the model column; its T2 and radii are missing or provisional.", ""]
     return "\n".join(L)
+
+
+# -- over prepared beds: hybrid study --seeds K -----------------------------------------------
+def seeds_sweep(case: dict, case_path: Path, models, seeds: int):
+    """The sweep of ``hybrid study --seeds K``: ``models`` ([run] model) x beds 1..K of ``case``."""
+    from hybrid.sweep import Sweep
+    if seeds < 1:
+        from hybrid.case import CaseError
+        raise CaseError(f"--seeds {seeds}: at least one prepared bed is needed; e.g. --seeds 8")
+    return Sweep(f"{Path(case_path).stem}-study", Path(case_path), case,
+                 tuple(range(1, seeds + 1)), {"run.model": [int(m) for m in models]}, {}, {})
+
+
+def _seed_tables(rows: list[dict], models) -> dict:
+    """Tables 3-5 over the finished seeds of each model: mean, sd, n beside the paper."""
+    from hybrid.sweep_report import stats
+    exp = paper.values("experiment")
+    out = {"runs": {}, "table3": {}, "table4": {}, "table5": {}}
+    for m in models:
+        mine = [r for r in rows if r["run.model"] == m]
+        ok = [r for r in mine if r.get("status") in GOOD]
+        p = paper.values(m)
+        out["runs"][str(m)] = {
+            "runs": len(mine), "finished": len(ok),
+            "cost": stats(r.get("seconds_per_simulated_second") for r in ok),
+            "failed": [{"seed": r["seed"], "status": r.get("status"), "message": r.get("message")}
+                       for r in mine if r.get("status") not in GOOD]}
+        out["table3"][str(m)] = {k: {**stats(r.get(k) for r in ok), "paper": p[k],
+                                     "experiment": exp[k]} for k in TIMES}
+        out["table4"][str(m)] = {k: {"yes": sum(r.get(k) is True for r in ok),
+                                     "n": sum(r.get(k) is not None for r in ok),
+                                     "value": stats(r.get(f"{k}_value") for r in ok),
+                                     "paper": p[k], "experiment": exp[k]} for k, _ in FEATURES}
+        out["table5"][str(m)] = {k: {**stats(r.get(k) for r in ok), "paper": p[k],
+                                     "experiment": list(exp[k])} for k, _ in RADII}
+    return out
+
+
+def run_seed_study(sweep, out_dir, executor, workers: int, overwrite: bool = False,
+                   progress=None) -> dict:
+    """Run (or reuse) the sweep of :func:`seeds_sweep` and write report.md and report.json
+    (Tables 3-5, mean +- sd over the beds) with the sweep's table and plot (sweep.csv,
+    sweep_run.model.png) into out_dir.  Returns the report dict."""
+    from hybrid.sweep import run_rows
+    from hybrid.sweep_report import plot, write_csv
+    out_dir = Path(out_dir)
+    rows = run_rows(sweep, out_dir, executor, workers, overwrite,
+                    progress or (lambda msg: PROGRESS.info("[study] %s", msg)))
+    models = sweep.grid["run.model"]
+    write_csv(out_dir / "sweep.csv", sweep.varied, rows)
+    report = {"case": sweep.case_path.stem, "grains": sweep.base["grains"]["count"],
+              "models": models, "seeds": list(sweep.seeds), "t_end": sweep.base["run"]["t_end"],
+              "figures": plot(sweep, rows, out_dir), **_seed_tables(rows, models)}
+    (out_dir / "report.json").write_text(json.dumps(report, indent=2))
+    (out_dir / "report.md").write_text(seeds_markdown(report))
+    return report
+
+
+def _ms(s: dict, scale: float = 1.0) -> str:
+    """mean +- sd (n) of a stats dict."""
+    if s["mean"] is None:
+        return "-"
+    return f"{s['mean'] * scale:.3g} +- {s['sd'] * scale:.2g} ({s['n']})"
+
+
+def seeds_markdown(r: dict) -> str:
+    """report.md of :func:`run_seed_study`."""
+    ms = [str(m) for m in r["models"]]
+    k = len(r["seeds"])
+    L = [f"# Force-model study over {k} prepared beds: {r['case']}", "",
+         f"{r['grains']} grains; force models {', '.join(ms)} of the paper's Table 2, each "
+         f"released from the beds of seeds {r['seeds'][0]}..{r['seeds'][-1]} and run to settling "
+         f"or t_end = {_f(r['t_end'])} s. Each number is the mean +- the sample standard "
+         f"deviation over the finished runs, with their count in brackets (T2: the runs that "
+         f"settled). One row per run: sweep.csv. The paper's numbers are for its 450-grain "
+         f"scene (docs/study.md).", "",
+         "## Runs", "", "| model | finished | wall s per simulated s | failed (seed: reason) |",
+         "|---|---|---|---|"]
+    for m in ms:
+        x = r["runs"][m]
+        bad = "; ".join(f"{f['seed']}: {f['status']}: {f['message']}" for f in x["failed"])
+        L.append(f"| {m} | {x['finished']}/{x['runs']} | {_ms(x['cost'])} | "
+                 f"{bad.replace('|', chr(92) + '|') or '-'} |")
+    L += ["", "## Table 3: settling times (s)", "",
+          "| quantity | model | ours | paper | experiment | mean - paper |", "|---|---|---|---|---|---|"]
+    for q in TIMES:
+        for m in ms:
+            c = r["table3"][m][q]
+            L.append(f"| {q} | {m} | {_ms(c)} | {_f(c['paper'])} | {_f(c['experiment'])} | "
+                     f"{_f(_diff(c['mean'], c['paper']), signed=True)} |")
+    L += ["", "## Table 4: features", "",
+          "Ours: the finished runs that show it, and the deciding number (mean +- sd; "
+          "hybrid/metrics.py).", "",
+          "| model | feature | ours (yes / runs) | number | paper | experiment |",
+          "|---|---|---|---|---|---|"]
+    for m in ms:
+        for q, name in FEATURES:
+            c = r["table4"][m][q]
+            L.append(f"| {m} | {name} | {c['yes']}/{c['n']} | {_ms(c['value'])} | "
+                     f"{_yn(c['paper'])} | {_yn(c['experiment'])} |")
+    L += ["", "## Table 5: radii of the settled pile (mm)", "",
+          "| radius | model | ours | paper | experiment | mean - paper |", "|---|---|---|---|---|---|"]
+    for q, name in RADII:
+        for m in ms:
+            c = r["table5"][m][q]
+            L.append(f"| {name} | {m} | {_ms(c, 1e3)} | {_f(c['paper'], 1e3)} | "
+                     f"{_f(c['experiment'], 1e3)} | "
+                     f"{_f(_diff(c['mean'], c['paper']), 1e3, signed=True)} |")
+    L += [""] + [f"![{n}]({n})" for n in r["figures"]] + [""]
+    return "\n".join(L)

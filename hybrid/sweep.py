@@ -322,8 +322,16 @@ def run_sweep(sweep: Sweep, out: Path, executor: Executor, workers: int,
     """Run (or reuse) every run of the sweep on ``executor`` and write the table, plots and
     report into ``out``; returns the report dict (hybrid.sweep_report.write)."""
     from hybrid.sweep_report import write
-    out = Path(out)
     t0 = time.perf_counter()
+    rows = run_rows(sweep, out, executor, workers, overwrite, progress)
+    return write(sweep, rows, Path(out), time.perf_counter() - t0)
+
+
+def run_rows(sweep: Sweep, out: Path, executor: Executor, workers: int,
+             overwrite: bool = False, progress: Callable[[str], None] = log.info) -> list[dict]:
+    """Claim ``out``, prepare the beds, run (or reuse) every run; one row per run (the point's
+    values, seed, simulate_run's result, reused, folder), in the order of the points."""
+    out = Path(out)
     if claim(out, sweep, overwrite):
         progress(f"continuing the sweep in {out}/: finished runs are reused")
     results.write_text(out / SWEEP_FILE, json.dumps(sweep.record(), indent=1))
@@ -337,4 +345,4 @@ def run_sweep(sweep: Sweep, out: Path, executor: Executor, workers: int,
         s, seed = o.task.key.split("/")[1], int(o.task.key.rsplit("seed", 1)[1])
         rows.append({**points[s], "seed": seed, **o.result, "reused": o.cached,
                      "folder": str(Path(o.task.key))})
-    return write(sweep, rows, out, time.perf_counter() - t0)
+    return rows

@@ -53,7 +53,8 @@ def write_csv(path: Path, varied, rows: list[dict]) -> None:
             w.writerow([_cell(row.get(c)) for c in cols])
 
 
-def _stats(values) -> dict:
+def stats(values) -> dict:
+    """mean, sample sd (0 for one value) and n of the finite values; None's without any."""
     vals = [float(v) for v in values if v is not None and math.isfinite(float(v))]
     if not vals:
         return {"mean": None, "sd": None, "n": 0}
@@ -71,7 +72,7 @@ def summarise(sweep, rows: list[dict]) -> list[dict]:
         ok = [r for r in mine if r.get("status") in FINISHED]
         out.append({"point": point, "label": describe(point), "slug": slug(point),
                     "runs": len(mine), "finished": len(ok),
-                    **{q: _stats(r.get(q) for r in ok) for q, _, _ in PLOTTED},
+                    **{q: stats(r.get(q) for r in ok) for q, _, _ in PLOTTED},
                     "features": {k: sum(bool(r.get(k)) for r in ok) for k in FEATURES}})
     return out
 

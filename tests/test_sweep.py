@@ -142,3 +142,23 @@ def test_bad_sweep_file_exit_code_in_a_subprocess(tmp_path):
     proc = hybrid("sweep", "bad.toml", cwd=tmp_path)
     assert proc.returncode == 2 and '[grid] "run.model" value 9' in proc.stderr
     assert "Traceback" not in proc.stderr
+
+
+def test_study_over_seeds_gives_mean_and_sd_of_the_runs(swept):
+    """hybrid study --seeds 2: Table 3 and 5 are the mean and sample sd of the two runs, which
+    are the sweep's runs of model 1 (same case, same beds) to the digit."""
+    root, _ = swept
+    proc = hybrid("study", "tiny.toml", "--seeds", 2, "--models", 1, "--workers", 2, "--quiet",
+                  "--out", "study", cwd=root)
+    assert proc.returncode == 0, proc.stderr
+    report = json.loads((root / "study" / "report.json").read_text())
+    rows = [r for r in table(root / "out" / "sweep.csv") if r["run.model"] == "1"]
+    for table_name, key in (("table3", "T1"), ("table3", "T2"), ("table5", "radius_90")):
+        a, b = (float(r[key]) for r in rows)
+        cell = report[table_name]["1"][key]
+        assert cell["n"] == 2
+        assert cell["mean"] == pytest.approx((a + b) / 2, rel=1e-12)
+        assert cell["sd"] == pytest.approx(abs(a - b) / 2 ** 0.5, rel=1e-9)
+    assert "+-" in (root / "study" / "report.md").read_text()
+    lone = hybrid("study", "tiny.toml", "--workers", 2, cwd=root)
+    assert lone.returncode == 2 and "only with --seeds" in lone.stderr

@@ -162,3 +162,23 @@ def test_study_over_seeds_gives_mean_and_sd_of_the_runs(swept):
     assert "+-" in (root / "study" / "report.md").read_text()
     lone = hybrid("study", "tiny.toml", "--workers", 2, cwd=root)
     assert lone.returncode == 2 and "only with --seeds" in lone.stderr
+
+
+def test_grid_is_a_product_and_ensemble_a_zip(tmp_path):
+    """Two grid values x two ensemble pairs = four points; dotted and quoted keys alike; [set]
+    reaches every run's case, the seed each run's [preparation] seed."""
+    from hybrid import sweep
+    (tmp_path / "tiny.toml").write_text(CASE)
+    (tmp_path / "s.toml").write_text(
+        'case = "tiny.toml"\nseeds = [3, 5]\n[grid]\nrun.model = [1, 4]\n[ensemble]\n'
+        '"grains.friction" = [0.1, 0.2]\n"grains.restitution" = [0.6, 0.7]\n'
+        '[set]\n"run.t_end" = 0.25\n')
+    s = sweep.load(tmp_path / "s.toml")
+    assert s.varied == ("run.model", "grains.friction", "grains.restitution")
+    assert [tuple(p.values()) for p in s.points()] == [(1, 0.1, 0.6), (1, 0.2, 0.7),
+                                                        (4, 0.1, 0.6), (4, 0.2, 0.7)]
+    case = s.case_of(s.points()[3], 5)
+    assert (case["run"]["model"], case["grains"]["friction"], case["grains"]["restitution"],
+            case["run"]["t_end"], case["preparation"]["seed"]) == (4, 0.2, 0.7, 0.25, 5)
+    assert len({t.key for t in sweep.tasks(s, {(sweep.slug(p), k): tmp_path / "bed.npz"
+                                               for p in s.points() for k in s.seeds})}) == 8

@@ -8,7 +8,10 @@ import pytest
 from hybrid import case as casefile
 from hybrid.cli import main
 
-CASES = sorted((Path(__file__).resolve().parents[1] / "cases").glob("*.toml"))
+SHIPPED = sorted((Path(__file__).resolve().parents[1] / "cases").glob("*.toml"))
+#: sweep files (hybrid sweep, docs/sweep.md) beside the cases; the rest are case files
+SWEEPS = [p for p in SHIPPED if p.name.startswith("sweep_")]
+CASES = [p for p in SHIPPED if p not in SWEEPS]
 
 
 def run_cli(tmp_path, monkeypatch, capsys, text, *extra):
@@ -90,6 +93,13 @@ def test_shipped_cases_validate(path):
     assert 1 <= case["run"]["model"] <= 6
     from hybrid.scene import force_model
     force_model(case)
+
+
+@pytest.mark.parametrize("path", SWEEPS, ids=[p.name for p in SWEEPS])
+def test_shipped_sweeps_validate(path):
+    """Every sweep file in cases/ loads: its base case and every value validate."""
+    from hybrid import sweep
+    assert len(sweep.load(path).points()) >= 2
 
 
 def test_paper_case_holds_the_paper_scene():

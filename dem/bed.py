@@ -17,6 +17,10 @@ from dem.material import Material
 from dem.walls import Walls
 
 
+class PourError(ValueError):
+    """The grains do not fit the container: the random pour found no free place."""
+
+
 @dataclass(frozen=True)
 class PourProtocol:
     """Parameters of Fig. 4 (SI units).
@@ -49,7 +53,7 @@ def random_pour(n: int, diameter: float, width: float, height: float,
     while placed < n:
         tries += 1
         if tries > max_tries:
-            raise ValueError(f"cannot pour {n} grains of {diameter} m into a {width} x {height} m "
+            raise PourError(f"cannot pour {n} grains of {diameter} m into a {width} x {height} m "
                              f"container without overlap: make the container taller")
         p = rng.uniform([-0.5 * width + r, r], [0.5 * width - r, height - r])
         if placed and np.min(np.sum((pos[:placed] - p) ** 2, axis=1)) < diameter ** 2:

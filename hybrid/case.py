@@ -44,6 +44,10 @@ def law_choices() -> dict[tuple[str, str], tuple[str, ...]]:
     return {key: registry.names() for key, registry in LAW_KEYS.items()}
 
 
+class OptionError(CaseError):
+    """A user error in a command-line option; the message names the option and the fix."""
+
+
 @dataclass(frozen=True)
 class Field:
     default: Any
@@ -174,27 +178,43 @@ SCHEMA: dict[str, dict[str, Field]] = {
 }
 
 
+#: most steps in one output interval ([run] output_interval / dt): a run shows progress and
+#: stops on Ctrl-C only at output boundaries, and 1e9 steps take hours even for the 40-grain
+#: test scene (~1e5 steps/s); a smaller dt is a typo (dt = 1e-300 would never reach one)
+MAX_STEPS_PER_OUTPUT = 10**9
+#: most steps to [run] t_end: the step counter is a 64-bit integer
+MAX_STEPS = 2**62
+#: the area fraction at which a random pour of equal disks jams (random sequential addition,
+#: 0.547: Feder, J. Theor. Biol. 87, 1980); no pour into the container can hold more grains
+POUR_JAMMING_FRACTION = 0.547
+
+
 def _type_name(kind: type) -> str:
     return {float: "a number", int: "a whole number", str: "a string", bool: "true or false"}[kind]
 
 
-def _coerce(section: str, key: str, value: Any, fld: Field) -> Any:
-    where = f"[{section}] {key}"
+def _coerce(section: str, key: str, value: Any, fld: Field, option: str | None = None) -> Any:
+    """``value`` checked against ``fld``: its type, finiteness and range.  The message names
+    the case-file field, or ``option`` (e.g. "--t-end", OptionError) when the value came from
+    the command line."""
+    where, error = (f"[{section}] {key} = {value!r}", CaseError) if option is None else (
+        f"{option} {value!r}", OptionError)
+    example = f"{key} = {fld.default!r}" if option is None else f"{option} {fld.default!r}"
     ok = (isinstance(value, bool) if fld.kind is bool else
           isinstance(value, (int, float)) and not isinstance(value, bool) if fld.kind is float else
           isinstance(value, int) and not isinstance(value, bool) if fld.kind is int else
           isinstance(value, str))
     if not ok:
-        raise CaseError(f"{where} = {value!r} has the wrong type: it must be "
-                        f"{_type_name(fld.kind)} ({fld.help}). Example: {key} = {fld.default!r}.")
+        raise error(f"{where} has the wrong type: it must be {_type_name(fld.kind)} "
+                    f"({fld.help}). Example: {example}.")
     if fld.kind is float:
         value = float(value)
         if not math.isfinite(value):
-            raise CaseError(f"{where} = {value} must be a finite number ({fld.help}).")
+            raise error(f"{where} must be a finite number ({fld.help}). Example: {example}.")
     if fld.check is not None and not fld.check(value):
         need = fld.need() if callable(fld.need) else fld.need
-        raise CaseError(f"{where} = {value!r} is out of range: it must be {need} "
-                        f"({fld.help}). The default is {fld.default!r}.")
+        raise error(f"{where} is out of range: it must be {need} ({fld.help}). "
+                    f"The default is {fld.default!r}.")
     return value
 
 
@@ -243,22 +263,74 @@ def _check_consistency(case: dict[str, dict[str, Any]]) -> None:
     if r["output_interval"] < r["dt"]:
         raise CaseError(f"[run] output_interval = {r['output_interval']} s is shorter than the time "
                         f"step dt = {r['dt']} s; make it at least dt.")
+    if r["t_end"] < r["dt"]:
+        raise CaseError(f"[run] t_end = {r['t_end']} s is shorter than one time step dt = "
+                        f"{r['dt']} s, so the run would do nothing; make it at least dt.")
+    if r["output_interval"] / r["dt"] > MAX_STEPS_PER_OUTPUT or r["t_end"] / r["dt"] > MAX_STEPS:
+        raise CaseError(f"[run] dt = {r['dt']} s makes one output interval ({r['output_interval']} "
+                        f"s) {r['output_interval'] / r['dt']:.3g} steps and t_end "
+                        f"{r['t_end'] / r['dt']:.3g} steps; at most {MAX_STEPS_PER_OUTPUT:.0e} "
+                        f"steps per output interval (the run would never report or stop on "
+                        f"Ctrl-C). Use the paper's dt = {SCHEMA['run']['dt'].default} s or "
+                        f"shorten [run] output_interval.")
+    _check_pour_fits(g, p)
 
 
-def set_value(case: dict, section: str, key: str, value: Any) -> None:
-    """Set one value from the command line, with the same checks as the file."""
-    case[section][key] = _coerce(section, key, value, SCHEMA[section][key])
-    _check_consistency(case)
+def _check_pour_fits(g: dict, p: dict) -> None:
+    """Refuse a pour of more grains than the container can hold (POUR_JAMMING_FRACTION)."""
+    if p["method"] != "pour":
+        return
+    area = p["container_width"] * p["container_height"]
+    fraction = g["count"] * math.pi / 4.0 * g["diameter"] ** 2 / area
+    if fraction > POUR_JAMMING_FRACTION:
+        need = p["container_height"] * fraction / POUR_JAMMING_FRACTION
+        raise CaseError(f"[grains] count = {g['count']} grains of diameter {g['diameter']} m "
+                        f"would cover {fraction:.3g} times the area of the "
+                        f"{p['container_width']} x {p['container_height']} m container; a random "
+                        f"pour jams at {POUR_JAMMING_FRACTION} of it (random sequential packing "
+                        f"of disks). Lower "
+                        f"the count, or raise [preparation] container_height to at least "
+                        f"{need:.3g} m (or container_width).")
+
+
+def set_value(case: dict, section: str, key: str, value: Any, option: str | None = None) -> None:
+    """Set one value from the command line, with the same checks as the file; ``option``
+    (e.g. "--t-end") is the flag the value came from, named in the message (OptionError)."""
+    case[section][key] = _coerce(section, key, value, SCHEMA[section][key], option)
+    try:
+        _check_consistency(case)
+    except CaseError as exc:
+        if option is None:
+            raise
+        raise OptionError(f"{option} {value!r}: {exc}") from None
+
+
+def check_option(section: str, key: str, value: Any, option: str) -> Any:
+    """``value`` of command-line ``option`` checked as the case file's [section] key is
+    (OptionError naming the option)."""
+    return _coerce(section, key, value, SCHEMA[section][key], option)
 
 
 def load(path: str | Path) -> dict[str, dict[str, Any]]:
-    """Read and validate a case file."""
+    """Read and validate a case file (UTF-8 TOML)."""
     path = Path(path)
+    if path.is_dir():
+        raise CaseError(f"case file '{path}' is a folder. Give the path of a TOML case file in "
+                        f"it, e.g. cases/paper.toml.")
     if not path.is_file():
         raise CaseError(f"case file '{path}' does not exist. Give the path of a TOML case "
                         f"file, e.g. cases/paper.toml.")
     try:
-        raw = tomllib.loads(path.read_text())
+        text = path.read_bytes().decode("utf-8")
+    except UnicodeDecodeError as exc:
+        raise CaseError(f"case file '{path}' is not UTF-8 text (byte {exc.start} is "
+                        f"{exc.object[exc.start:exc.start + 1]!r}): is it a case file? Save it "
+                        f"as UTF-8 TOML, e.g. a copy of cases/paper.toml.") from None
+    except OSError as exc:
+        raise CaseError(f"case file '{path}' cannot be read ({exc.strerror or exc}); check its "
+                        f"permissions.") from None
+    try:
+        raw = tomllib.loads(text)
     except tomllib.TOMLDecodeError as exc:
         raise CaseError(f"case file '{path}' is not valid TOML: {exc}. Fix the line it names.")
     return validate(raw)

@@ -69,16 +69,29 @@ def _progress(msg: str) -> None:
 
 
 def _load(args) -> dict:
+    """The validated case of ``args.case`` with --seed, --model and --t-end applied (each
+    checked as the case file's value is, the option named in the message)."""
     from hybrid.scene import check_time_step_of
     case = casefile.load(args.case)
     if getattr(args, "seed", None) is not None:
-        casefile.set_value(case, "preparation", "seed", args.seed)
+        casefile.set_value(case, "preparation", "seed", args.seed, "--seed")
     if getattr(args, "model", None) not in (None, AUTO):
-        casefile.set_value(case, "run", "model", args.model)
+        casefile.set_value(case, "run", "model", args.model, "--model")
     if getattr(args, "t_end", None) is not None:
-        casefile.set_value(case, "run", "t_end", args.t_end)
+        casefile.set_value(case, "run", "t_end", args.t_end, "--t-end")
     check_time_step_of(case)
     return case
+
+
+def _fits(case, models=(), disturbed: bool = False, reference: bool = False,
+          processes: int = 1) -> None:
+    """Refuse (hybrid.memory.MemoryRefused, exit 2) a command whose runs will not fit the
+    memory available, before anything is allocated; ``models``: the presets it runs (one with
+    the Stokeslet disturbance needs W), ``disturbed``: it runs one whatever the models."""
+    from hybrid.memory import check_fits
+    from hybrid.scene import force_model
+    disturbed = disturbed or any(force_model(case, m).disturbance is not None for m in models)
+    check_fits(case, disturbed, reference, processes)
 
 
 #: run options that would change what a resumed run is: the checkpoint fixes them
@@ -96,7 +109,7 @@ def _refuse_with_resume(args) -> None:
     if args.overwrite:
         given.append("--overwrite")
     if given:
-        raise casefile.CaseError(
+        raise casefile.OptionError(
             f"--resume continues the run saved in {args.resume} with the case, model, bed and "
             f"fluid it was started with; {', '.join(given)} cannot change that. Drop "
             f"{'it' if len(given) == 1 else 'them'}, or start a new run into a new folder "
@@ -106,10 +119,10 @@ def _refuse_with_resume(args) -> None:
 def _extend(run, t_end: float) -> None:
     """Move a resumed run's end to ``t_end`` (s), checked like the case file's [run] t_end."""
     checked = copy.deepcopy(run.case)
-    casefile.set_value(checked, "run", "t_end", t_end)
+    casefile.set_value(checked, "run", "t_end", t_end, "--t-end")
     if t_end < run.sim.time:
-        raise casefile.CaseError(f"--t-end {t_end:g} s is before the resumed run's time "
-                                 f"t = {run.sim.time:.4f} s; give a later end or drop --t-end")
+        raise casefile.OptionError(f"--t-end {t_end:g} s is before the resumed run's time "
+                                   f"t = {run.sim.time:.4f} s; give a later end or drop --t-end")
     run.case = checked
     run.t_end = t_end
     run.n_end = int(round(t_end / run.sim.dt))
@@ -132,23 +145,27 @@ def cmd_run(args) -> int:
               file=sys.stderr)
         return _run_to_end(run, out, args, summary_table, continue_run)
     if args.case is None:
-        raise casefile.CaseError("hybrid run needs a case file (e.g. cases/paper.toml) or "
-                                 "--resume RESULTS_DIR")
+        raise casefile.OptionError("hybrid run needs a case file (e.g. cases/paper.toml) or "
+                                   "--resume RESULTS_DIR")
     case = _load(args)
     case_path = Path(args.case)
     if args.tolerance is not None and args.model != AUTO:
-        raise casefile.CaseError("--tolerance applies only with --model auto (the tolerance of "
-                                 "the advised configuration); add --model auto or drop it")
+        raise casefile.OptionError("--tolerance applies only with --model auto (the tolerance "
+                                   "of the advised configuration); add --model auto or drop it")
+    auto = args.model == AUTO                 # advise: the fullest model and the reference
+    _fits(case, [case["run"]["model"]], disturbed=auto,
+          reference=auto or args.fluid == "reference")
     tag = "-reference" if args.fluid == "reference" else ""
-    name = "auto" if args.model == AUTO else f"model{case['run']['model']}"
-    out = results.claim(Path(args.out) if args.out else
-                        Path("results") / f"{case_path.stem}-{name}{tag}", args.overwrite)
+    name = "auto" if auto else f"model{case['run']['model']}"
+    out = Path(args.out) if args.out else Path("results") / f"{case_path.stem}-{name}{tag}"
+    results.check_claim(out, args.overwrite)  # refused before the bed, claimed after it
     try:
         bed = load_or_prepare_bed(case, case_path.parent, progress=_progress)
     except KeyboardInterrupt:
         print("\ninterrupted during the bed preparation; the bed was not cached and no run "
               "started: run the same command again to prepare it anew", file=sys.stderr)
         return EXIT_INTERRUPTED
+    out = results.claim(out, args.overwrite)
     advice = None
     if args.model == AUTO:
         case, advice, reused = _advised(case, bed, case_path, args)
@@ -205,16 +222,38 @@ def _model_option(text: str):
                                          f"2) nor 'auto' (the configuration hybrid advise picks)")
 
 
-def _checkpoint_interval_option(text: str) -> float:
-    """--checkpoint-interval: a positive, finite number of seconds."""
-    try:
-        value = float(text)
-    except ValueError:
-        value = float("nan")
-    if not 0 < value < float("inf"):
-        raise argparse.ArgumentTypeError(f"{text!r} is not a positive number of seconds; e.g. "
-                                         f"--checkpoint-interval {CHECKPOINT_INTERVAL:g}")
-    return value
+def _seconds_option(flag: str, example: float):
+    """An argparse type: a positive, finite number of seconds for ``flag``."""
+    def parse(text: str) -> float:
+        try:
+            value = float(text)
+        except ValueError:
+            value = float("nan")
+        if not 0 < value < float("inf"):
+            raise argparse.ArgumentTypeError(f"{text!r} is not a positive number of seconds; "
+                                             f"e.g. {flag} {example:g}")
+        return value
+    return parse
+
+
+def _path_option(text: str) -> str:
+    """A path option (--out, --resume): not empty (an empty --out once meant the default)."""
+    if not text.strip():
+        raise argparse.ArgumentTypeError("the path is empty: give a folder or file name, or "
+                                         "leave the option out for the default")
+    return text
+
+
+def _png_option(text: str) -> str:
+    """render --out: a new or existing .png file (not a folder)."""
+    path = Path(_path_option(text))
+    if path.suffix.lower() != ".png":
+        raise argparse.ArgumentTypeError(f"{text!r} must name a .png file, e.g. "
+                                         f"--out {path.with_suffix('.png').name}")
+    if path.is_dir():
+        raise argparse.ArgumentTypeError(f"{text!r} is a folder; name a .png file in it, e.g. "
+                                         f"--out {path / 'render.png'}")
+    return text
 
 
 def _tolerance_option(text: str) -> float:
@@ -230,6 +269,7 @@ def cmd_advise(args) -> int:
     from hybrid.advise_report import text
     from hybrid.scene import load_or_prepare_bed
     case = _load(args)
+    _fits(case, disturbed=True, reference=True)      # it runs the fullest model and the reference
     case_path = Path(args.case)
     bed = load_or_prepare_bed(case, case_path.parent, progress=_progress)
     out = Path(args.out) if args.out else default_dir(case_path)
@@ -288,17 +328,17 @@ def _finish_run(result, out: Path, summary_table, vtk: bool = False) -> int:
 def _model_list(text: str) -> list[int]:
     items = [m.strip() for m in text.split(",")]
     if not any(items):
-        raise casefile.CaseError(f"--models names no model; e.g. --models {ALL_MODELS}")
+        raise casefile.OptionError(f"--models names no model; e.g. --models {ALL_MODELS}")
     try:
         models = [int(m) for m in items]
     except ValueError:
-        raise casefile.CaseError(f"--models {text!r} must be model numbers separated by single "
-                                 f"commas, e.g. --models 1,4,6")
+        raise casefile.OptionError(f"--models {text!r} must be model numbers separated by single "
+                                   f"commas, e.g. --models 1,4,6")
     for m in models:
         if m not in PRESETS:
-            raise casefile.CaseError(f"--models: model {m} is not in {numbers_text()} (paper Table 2)")
+            raise casefile.OptionError(f"--models: model {m} is not in {numbers_text()} (paper Table 2)")
     if len(set(models)) != len(models):
-        raise casefile.CaseError(f"--models {text!r} names a model twice; name each once")
+        raise casefile.OptionError(f"--models {text!r} names a model twice; name each once")
     return models
 
 
@@ -315,6 +355,7 @@ def cmd_study(args) -> int:
     from hybrid.study import run_study
     case = _load(args)
     models = _model_list(args.models)
+    _fits(case, models)
     case_path = Path(args.case)
     out = _claim_report_folder(args, case_path, "study")
     bed = load_or_prepare_bed(case, case_path.parent, progress=_progress)
@@ -332,10 +373,12 @@ def cmd_compare(args) -> int:
     from hybrid.compare import run_compare
     from hybrid.scene import load_or_prepare_bed
     if not args.reference:
-        raise casefile.CaseError("hybrid compare needs --reference (the resolved fluid to compare "
-                                 "against); e.g. hybrid compare cases/quick.toml --reference")
+        raise casefile.OptionError("hybrid compare needs --reference (the resolved fluid to "
+                                   "compare against); e.g. hybrid compare cases/quick.toml "
+                                   "--reference")
     case = _load(args)
     models = _model_list(args.models)
+    _fits(case, models + [case["run"]["model"]], reference=True)
     case_path = Path(args.case)
     out = _claim_report_folder(args, case_path, "compare")
     bed = load_or_prepare_bed(case, case_path.parent, progress=_progress)
@@ -347,8 +390,10 @@ def cmd_compare(args) -> int:
 
 
 def cmd_pareto(args) -> int:
-    from hybrid.pareto import GRID, QUICK_GRID, run_pareto
+    from hybrid.pareto import GRID, QUICK_GRID, check_options, run_pareto
+    check_options(args.seeds, args.workers)
     case = _load(args)
+    _fits(case, disturbed=True, processes=args.workers or os.cpu_count() or 1)
     case_path = Path(args.case)
     tag = "-pareto-quick" if args.quick else "-pareto"
     out = Path(args.out) if args.out else Path("results") / f"{case_path.stem}{tag}"
@@ -375,6 +420,7 @@ def cmd_stability(args) -> int:
     from hybrid.scene import load_or_prepare_bed
     from hybrid.stability_map import measure_map, write_map
     case = _load(args)
+    _fits(case, disturbed=True)
     case_path = Path(args.case)
     bed = load_or_prepare_bed(case, case_path.parent, progress=_progress)
     out = Path(args.out) if args.out else Path("results") / f"{case_path.stem}-stability"
@@ -395,7 +441,7 @@ def cmd_export(args) -> int:
     except casefile.CaseError:
         raise
     except ValueError as exc:
-        raise casefile.CaseError(str(exc))
+        raise casefile.OptionError(str(exc))
     print(f"wrote {info['grains_frames']} grain frames ({info['n_grains']} grains)"
           + (f", {info['fluid_frames']} fluid frames {info['fluid_shape']}" if info["fluid_frames"] else "")
           + f" to {info['vtk_dir']}/; open {info['grains_pvd']} in ParaView (see docs/vtk.md)")
@@ -409,7 +455,7 @@ def cmd_render(args) -> int:
     except casefile.CaseError:
         raise
     except ValueError as exc:
-        raise casefile.CaseError(str(exc))
+        raise casefile.OptionError(str(exc))
     print(f"wrote {out}")
     return 0
 
@@ -417,6 +463,7 @@ def cmd_render(args) -> int:
 def cmd_prepare(args) -> int:
     from hybrid.scene import bed_path, load_or_prepare_bed
     case = _load(args)
+    _fits(case)
     pos = load_or_prepare_bed(case, Path(args.case).parent, regenerate=True, progress=_progress)
     print(f"prepared bed of {len(pos)} grains: {bed_path(case, Path(args.case).parent)}")
     return 0
@@ -438,19 +485,20 @@ def build_parser() -> argparse.ArgumentParser:
     sub = p.add_subparsers(dest="command", required=True)
     r = sub.add_parser("run", help="run one scene with one force model")
     r.add_argument("case", nargs="?", help="case file (TOML), e.g. cases/paper.toml")
-    r.add_argument("--resume", metavar="RESULTS_DIR",
+    r.add_argument("--resume", metavar="RESULTS_DIR", type=_path_option,
                    help="continue the checkpointed run in this results folder")
     r.add_argument("--model", type=_model_option,
                    help=f"force model {numbers_text()} (paper Table 2), or 'auto': the configuration hybrid "
                         "advise picks (docs/advise.md)")
     r.add_argument("--tolerance", type=_tolerance_option,
                    help="with --model auto: the advice's tolerance, e.g. 5%% (the default)")
-    r.add_argument("--out", help="results folder (default results/<case>-model<N>); a new or "
+    r.add_argument("--out", type=_path_option, help="results folder (default results/<case>-model<N>); a new or "
                                  "empty folder, or a results folder with --overwrite")
     r.add_argument("--overwrite", action="store_true",
                    help="replace the results of an earlier run in the results folder (only the "
                         "files hybrid wrote are removed)")
-    r.add_argument("--checkpoint-interval", type=_checkpoint_interval_option,
+    r.add_argument("--checkpoint-interval",
+                   type=_seconds_option("--checkpoint-interval", CHECKPOINT_INTERVAL),
                    default=CHECKPOINT_INTERVAL, dest="checkpoint_interval", metavar="SECONDS",
                    help=f"wall time between checkpoints (default {CHECKPOINT_INTERVAL:g} s; the "
                         f"first after {FIRST_CHECKPOINT:g} s at most): what a kill can lose")
@@ -466,13 +514,14 @@ def build_parser() -> argparse.ArgumentParser:
     c.add_argument("case")
     c.add_argument("--reference", action="store_true", help="compare against the resolved fluid")
     c.add_argument("--models", default="1,4,6", help="cheap models to compare (default 1,4,6)")
-    c.add_argument("--out", help="report folder (default results/<case>-compare); a new or "
+    c.add_argument("--out", type=_path_option, help="report folder (default results/<case>-compare); a new or "
                                  "empty folder, or an earlier report folder with --overwrite")
     c.add_argument("--overwrite", action="store_true",
                    help="replace an earlier comparison in --out (only hybrid's files are removed)")
     c.add_argument("--t-end", type=float, dest="t_end")
     c.add_argument("--seed", type=int)
-    c.add_argument("--snapshot-interval", type=float, default=0.02, dest="snapshot_interval",
+    c.add_argument("--snapshot-interval", type=_seconds_option("--snapshot-interval", 0.02),
+                   default=0.02, dest="snapshot_interval",
                    help="time between comparison snapshots (s)")
     c.add_argument("--quiet", action="store_true")
     c.set_defaults(func=cmd_compare)
@@ -480,7 +529,7 @@ def build_parser() -> argparse.ArgumentParser:
                                       "(Tables 3-5, Figs. 5-6)")
     st.add_argument("case", help="case file (TOML), e.g. cases/paper.toml")
     st.add_argument("--models", default=ALL_MODELS, help=f"models to run (default {ALL_MODELS})")
-    st.add_argument("--out", help="report folder (default results/<case>-study); a new or "
+    st.add_argument("--out", type=_path_option, help="report folder (default results/<case>-study); a new or "
                                   "empty folder, or an earlier report folder with --overwrite")
     st.add_argument("--overwrite", action="store_true",
                     help="replace an earlier study in --out (only hybrid's files are removed)")
@@ -492,7 +541,7 @@ def build_parser() -> argparse.ArgumentParser:
                                        "error, Pareto front; docs/pareto.md)")
     pa.add_argument("case", help="case file (TOML), e.g. cases/paper.toml")
     pa.add_argument("--seeds", type=int, default=5, help="prepared beds, seeds 1..K (default 5)")
-    pa.add_argument("--out", help="chart folder (default results/<case>-pareto)")
+    pa.add_argument("--out", type=_path_option, help="chart folder (default results/<case>-pareto)")
     pa.add_argument("--quick", action="store_true", help="a tiny grid, for trying the command")
     pa.add_argument("--workers", type=int, help="worker processes (default: the machine's cores)")
     pa.add_argument("--quiet", action="store_true", help="no progress lines")
@@ -500,7 +549,7 @@ def build_parser() -> argparse.ArgumentParser:
     sb = sub.add_parser("stability", help="stability map: where each method fails, measured, "
                                           "beside the predicted boundary (docs/stability.md)")
     sb.add_argument("case", help="case file (TOML), e.g. cases/paper.toml")
-    sb.add_argument("--out", help="map folder (default results/<case>-stability)")
+    sb.add_argument("--out", type=_path_option, help="map folder (default results/<case>-stability)")
     sb.add_argument("--quick", action="store_true", help="a few cells (< 1 min)")
     sb.set_defaults(func=cmd_stability)
     q = sub.add_parser("prepare", help="(re)generate and cache the prepared bed of a case")
@@ -515,14 +564,14 @@ def build_parser() -> argparse.ArgumentParser:
     v.add_argument("--frames", default="0,-1", help="frame numbers, e.g. 0,10,20 (-1: last)")
     v.add_argument("--field", default="speed",
                    choices=("speed", "vel_y", "solid_fraction", "contacts", "fluid_speed"))
-    v.add_argument("--out", help="PNG path (default RESULTS/render_<field>.png)")
+    v.add_argument("--out", type=_png_option, help="PNG path (default RESULTS/render_<field>.png)")
     v.set_defaults(func=cmd_render)
     ad = sub.add_parser("advise", help="the cheapest force-model configuration within a "
                                        "tolerance of the fullest one (docs/advise.md)")
     ad.add_argument("case", help="case file (TOML), e.g. cases/paper.toml")
     ad.add_argument("--tolerance", type=_tolerance_option,
                     help="relative tolerance on the outcomes, e.g. 5%% (the default) or 0.1")
-    ad.add_argument("--out", help="advice folder (default results/<case>-advice)")
+    ad.add_argument("--out", type=_path_option, help="advice folder (default results/<case>-advice)")
     ad.add_argument("--seed", type=int, help="seed of the bed preparation")
     ad.add_argument("--quiet", action="store_true", help="no progress lines")
     ad.set_defaults(func=cmd_advise)
@@ -578,25 +627,60 @@ def console():
         PROGRESS.setLevel(level)
 
 
+def _source(args) -> str:
+    """Where a case error is: the case file, or the case a resumed run was started with."""
+    if getattr(args, "case", None):
+        return f" in {args.case}"
+    if getattr(args, "resume", None):
+        return f" in the case of the run saved in {args.resume}"
+    return ""
+
+
+def _crashed(args, exc: Exception) -> int:
+    """A bug (an exception no error path expected): one line on stderr, the traceback in a
+    file for the report, exit 3."""
+    import tempfile
+    import time
+    import traceback
+    path = Path(tempfile.gettempdir()) / f"hybrid-crash-{time.strftime('%Y%m%d-%H%M%S')}-{os.getpid()}.txt"
+    try:
+        path.write_text(f"hybrid {' '.join(sys.argv[1:])}\n\n{traceback.format_exc()}")
+        where = f"the traceback is in {path}"
+    except OSError:
+        where = "the traceback could not be saved"
+    print(f"error: hybrid {args.command} crashed with {type(exc).__name__}: {exc}. This is a bug "
+          f"in hybrid, not in your input: {where}; please report it with that file.",
+          file=sys.stderr)
+    return EXIT_RUN_FAILED
+
+
 def main(argv=None) -> int:
-    from hybrid.results import DataFileError
+    from hybrid.results import DataFileError, ResultsWriteError
     args = build_parser().parse_args(argv)
     previous = signal.signal(signal.SIGTERM, _terminate)
     try:
         with console():
             return args.func(args)
-    except DataFileError as exc:
+    except (DataFileError, casefile.OptionError) as exc:
         print(f"error: {exc}", file=sys.stderr)
         return EXIT_USER_ERROR
     except casefile.CaseError as exc:
-        print(f"error in {getattr(args, 'case', None) or 'the arguments'}: {exc}", file=sys.stderr)
+        print(f"error{_source(args)}: {exc}", file=sys.stderr)
         return EXIT_USER_ERROR
     except TimeStepError as exc:
-        print(f"error in {args.case}: [run] dt: {exc}", file=sys.stderr)
+        print(f"error{_source(args)}: [run] dt: {exc}", file=sys.stderr)
         return EXIT_USER_ERROR
     except KeyboardInterrupt:
         print(f"\ninterrupted: hybrid {args.command} stopped before it finished", file=sys.stderr)
         return EXIT_INTERRUPTED
+    except OSError as exc:            # a disk full or a folder that may not be written
+        what = (exc.strerror if isinstance(exc, ResultsWriteError) else
+                f"could not write or read {exc.filename or 'a file'} ({exc.strerror or exc})")
+        print(f"error: {what}: free space on its disk, or give a path you may write",
+              file=sys.stderr)
+        return EXIT_WRITE_FAILED
+    except Exception as exc:          # noqa: BLE001 - a bug: said in one line, never a traceback
+        return _crashed(args, exc)
     finally:
         signal.signal(signal.SIGTERM, previous)
 

@@ -406,6 +406,16 @@ def prepare_beds(case: dict, case_dir: Path, seeds, progress: Callable[[str], No
     return {"beds": beds, "seconds": seconds}
 
 
+def check_options(seeds: int, workers: int | None) -> None:
+    """Refuse (casefile.OptionError) fewer than one seed or worker."""
+    if seeds < 1:
+        raise casefile.OptionError(f"--seeds {seeds}: the chart needs at least one prepared "
+                                   f"bed, and its error bars several; e.g. --seeds 5 (the default)")
+    if workers is not None and workers < 1:
+        raise casefile.OptionError(f"--workers {workers}: at least one worker process is "
+                                   f"needed; leave it out to use every core")
+
+
 def run_pareto(case: dict, case_dir: Path, out_dir: Path, seeds: int = 5,
                grid: tuple[Configuration, ...] = GRID, case_name: str = "case",
                workers: int | None = None, executor: Executor | None = None,
@@ -414,12 +424,7 @@ def run_pareto(case: dict, case_dir: Path, out_dir: Path, seeds: int = 5,
 
     Returns the pareto.json dict.  A rerun reuses every finished run in out_dir/runs/.
     """
-    if seeds < 1:
-        raise casefile.CaseError(f"--seeds {seeds}: the chart needs at least one prepared bed, "
-                                 f"and its error bars several; e.g. --seeds 5 (the default)")
-    if workers is not None and workers < 1:
-        raise casefile.CaseError(f"--workers {workers}: at least one worker process is needed; "
-                                 f"leave it out to use every core")
+    check_options(seeds, workers)
     if not any(c.name == REFERENCE_NAME for c in grid):
         raise ValueError(f"the grid needs a configuration named {REFERENCE_NAME!r} (reference (b))")
     slugs = [c.slug for c in with_tight_runs(grid)]

@@ -33,7 +33,7 @@ def parse_frames(spec, available) -> list[int]:
     """'0,10,20' or a list of ints -> frame indices; negative counts from the end (-1: last)."""
     if isinstance(spec, str):
         try:
-            spec = [int(s) for s in spec.split(",") if s.strip()]
+            spec = [int(s) for s in spec.split(",")]       # an empty item is refused too
         except ValueError:
             raise ValueError(f"--frames {spec!r} must be frame numbers separated by commas, "
                              f"e.g. --frames 0,10,20 (-1 is the last frame)")
@@ -50,7 +50,7 @@ def parse_frames(spec, available) -> list[int]:
                              f"{available[-1]} ({len(available)} of them)")
         out.append(k)
     if not out:
-        raise ValueError("no frames to render: give e.g. frames=[0, 10, 20]")
+        raise ValueError("no frames to render: give e.g. --frames 0,10,20")
     return out
 
 

@@ -251,15 +251,9 @@ def is_results_folder(folder: Path) -> bool:
 def open_folder(folder: Path) -> Path:
     """Create ``folder`` if needed and mark it as a results folder; refuse (DataFileError) a
     folder that is neither empty nor marked, or that is a file."""
-    folder = Path(folder)
-    if folder.exists() and not folder.is_dir():
-        raise DataFileError(f"results folder {folder} is a file; give --out a folder path")
+    folder = check_claim(folder, overwrite=True)
     if is_results_folder(folder):
         return folder
-    if folder.is_dir() and any(folder.iterdir()):
-        raise DataFileError(f"{folder} is not empty and is not a hybrid results folder (it has "
-                            f"no {MARKER}): hybrid never writes into such a folder; give --out "
-                            f"a new or empty folder")
     try:
         folder.mkdir(parents=True, exist_ok=True)
         write_text(folder / MARKER, json.dumps({"format": "hybrid-results",
@@ -271,16 +265,38 @@ def open_folder(folder: Path) -> Path:
     return folder
 
 
-def claim(folder: Path, overwrite: bool, resumable: bool = True) -> Path:
-    """The folder for a new run (or study, comparison): new, empty, or (with ``overwrite``) a
-    results folder whose hybrid files are removed first; anything else is refused
-    (DataFileError).  ``resumable``: the refusal names hybrid run --resume too."""
+def check_claim(folder: Path, overwrite: bool, resumable: bool = True) -> Path:
+    """Refuse (DataFileError), touching nothing, a folder that claim() would refuse: a
+    results folder without ``overwrite``, a file, a non-empty folder that is not a results
+    folder, one that cannot be created (under a file, or in a folder that may not be
+    written).  ``resumable``: the refusal names hybrid run --resume too."""
     folder = Path(folder)
     if is_results_folder(folder):
         if not overwrite:
             resume = f", continue it with hybrid run --resume {folder}" if resumable else ""
             raise DataFileError(f"{folder} already holds the results of a run; add --overwrite "
                                 f"to replace them{resume}, or give --out a new folder")
+        return folder
+    if folder.exists() and not folder.is_dir():
+        raise DataFileError(f"results folder {folder} is a file; give --out a folder path")
+    if folder.is_dir() and any(folder.iterdir()):
+        raise DataFileError(f"{folder} is not empty and is not a hybrid results folder (it has "
+                            f"no {MARKER}): hybrid never writes into such a folder; give --out "
+                            f"a new or empty folder")
+    parent = next(p for p in (folder.absolute(), *folder.absolute().parents) if p.exists())
+    if not parent.is_dir() or not os.access(parent, os.W_OK | os.X_OK):
+        why = "is a file" if not parent.is_dir() else "may not be written"
+        raise DataFileError(f"results folder {folder} cannot be created: {parent} {why}; give "
+                            f"--out a folder you can write")
+    return folder
+
+
+def claim(folder: Path, overwrite: bool, resumable: bool = True) -> Path:
+    """The folder for a new run (or study, comparison): new, empty, or (with ``overwrite``) a
+    results folder whose hybrid files are removed first; anything else is refused
+    (DataFileError, check_claim)."""
+    folder = check_claim(folder, overwrite, resumable)
+    if is_results_folder(folder):
         removed = clear(folder)
         log.info("removed %d files of the earlier run in %s", removed, folder)
     return open_folder(folder)

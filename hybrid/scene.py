@@ -8,11 +8,12 @@ from typing import Callable
 
 import numpy as np
 
-from dem.bed import PourProtocol, prepare_bed
+from dem.bed import PourError, PourProtocol, prepare_bed
 from dem.grains import Grains
 from dem.material import CONTACT_LAWS, Material
 from dem.timestep import check_time_step
 from hybrid import results
+from hybrid.case import CaseError
 from hybrid.forces import (DRAG_LAWS, FLUID_VELOCITY_SOURCES, PRESETS, AddedMass, FluidForces,
                            ForceModel, numbers_text)
 
@@ -111,8 +112,12 @@ def make_bed(case, progress: Callable[[str], None] = lambda s: None) -> np.ndarr
     protocol = PourProtocol(p["container_width"], p["container_height"], p["wall_grain_count"],
                             p["wall_grain_diameter"], p["compression_force"], p["wall_speed"],
                             p["settle_speed"], p["max_settle_time"])
-    bed = prepare_bed(g["count"], g["diameter"], g["density"], material(case), case["run"]["dt"],
-                      case["scene"]["gravity"], protocol, p["seed"], progress)
+    try:
+        bed = prepare_bed(g["count"], g["diameter"], g["density"], material(case),
+                          case["run"]["dt"], case["scene"]["gravity"], protocol, p["seed"], progress)
+    except PourError as exc:
+        raise CaseError(f"[grains] count = {g['count']}: {exc} ([preparation] container_height "
+                        f"= {p['container_height']} m), or lower the count") from None
     return bed.pos
 
 
@@ -152,11 +157,17 @@ def _cached_bed(path: Path, count: int) -> np.ndarray:
 
 
 # -- the release scene -------------------------------------------------------
+def base_grain_count(case) -> int:
+    """Number of fixed base grains: base_width spanned by grains of base_grain_diameter."""
+    s = case["scene"]
+    return int(np.ceil(s["base_width"] / s["base_grain_diameter"])) + 1
+
+
 def base_grains(case) -> Grains:
     """Row of fixed base grains, tops at y = 0 (the mirror plane), spanning base_width."""
     s = case["scene"]
     db = s["base_grain_diameter"]
-    count = int(np.ceil(s["base_width"] / db)) + 1
+    count = base_grain_count(case)
     x = (np.arange(count) - 0.5 * (count - 1)) * db
     return Grains.create(np.column_stack([x, np.full(count, -0.5 * db)]), 0.5 * db,
                          case["grains"]["density"], fixed=np.ones(count))

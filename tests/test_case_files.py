@@ -21,7 +21,7 @@ def run_cli(tmp_path, monkeypatch, capsys, text, *extra):
 
 
 def error_paragraph(err):
-    lines = [ln for ln in err.splitlines() if ln.startswith("error in ")]
+    lines = [ln for ln in err.splitlines() if ln.startswith(("error in ", "error: "))]
     assert len(lines) == 1, err
     return lines[0]
 
@@ -34,7 +34,7 @@ def error_paragraph(err):
     ("[grains]\nrestitution = true\n", (), ["[grains] restitution", "wrong type"]),
     ("[grains]\ndiameter = -1e-3\n", (), ["[grains] diameter", "-0.001", "positive"]),
     ("[run]\nmodel = 7\n", (), ["[run] model", "1 to 6"]),
-    ("[run]\nmodel = 2\n", ("--model", "0"), ["[run] model", "1 to 6"]),
+    ("[run]\nmodel = 2\n", ("--model", "0"), ["--model 0", "1 to 6"]),   # the option named
     ("[run]\ndt = -5e-6\n", (), ["[run] dt", "positive"]),
     ("[fluid]\ndensity = 3000.0\n", (), ["[fluid] density", "[grains] density", "sink"]),
     ("[grains]\nrestitution = 0.01\n", (), ["[grains] restitution", "(0.05, 1]"]),
@@ -42,8 +42,8 @@ def error_paragraph(err):
 ])
 def test_bad_input_is_one_paragraph_naming_the_field(tmp_path, monkeypatch, capsys, text, extra,
                                                      needles):
-    """Exit code 2, one 'error in ...' line on stderr containing the field and the fix, nothing
-    on stdout, no traceback, and nothing prepared or written."""
+    """Exit code 2, one 'error in ...' line (an option's: 'error: ...') on stderr containing
+    the field and the fix, nothing on stdout, no traceback, and nothing prepared or written."""
     code, out, err = run_cli(tmp_path, monkeypatch, capsys, text, *extra)
     assert code == 2
     msg = error_paragraph(err)

@@ -10,10 +10,36 @@ import signal
 import sys
 from pathlib import Path
 
-from dem.timestep import TimeStepError
-from hybrid import case as casefile
-from hybrid.forces import PRESETS, numbers_text
-from hybrid.runner import CHECKPOINT_INTERVAL, FIRST_CHECKPOINT, PROGRESS, STATUS_LINE
+
+def _terminate(signum, _frame):
+    """SIGTERM outside a run stops the command as Ctrl-C does."""
+    raise KeyboardInterrupt(signal.Signals(signum).name)
+
+
+#: started as the program (the ``hybrid`` entry point or ``python -m hybrid.cli``), not
+#: imported: then SIGINT or SIGTERM while numpy, numba and scipy load (~1-2 s) is noted, not
+#: raised inside an import (where it becomes an ImportError or is swallowed), and ends the
+#: command with a line and exit 130 once they have loaded
+_PROGRAM = __name__ == "__main__" or Path(sys.argv[0]).name == "hybrid"
+_startup_signals: list[int] = []
+if _PROGRAM:
+    _startup_handlers = {s: signal.signal(s, lambda signum, _f: _startup_signals.append(signum))
+                         for s in (signal.SIGINT, signal.SIGTERM)}
+
+from dem.timestep import TimeStepError                                 # noqa: E402
+from hybrid import case as casefile                                    # noqa: E402
+from hybrid.forces import PRESETS, numbers_text                        # noqa: E402
+from hybrid.runner import (CHECKPOINT_INTERVAL, FIRST_CHECKPOINT, PROGRESS,  # noqa: E402
+                           STATUS_LINE)
+
+if _PROGRAM:
+    for _s, _h in _startup_handlers.items():
+        signal.signal(_s, _h)
+    if _startup_signals:
+        print(f"\n{signal.Signals(_startup_signals[0]).name} while hybrid was starting; nothing "
+              f"was done", file=sys.stderr)
+        raise SystemExit(130)
+
 
 #: --model auto: run the configuration hybrid advise picks.
 AUTO = "auto"
@@ -59,9 +85,17 @@ class StopSignals:
             signal.signal(s, handler)
 
 
-def _terminate(signum, _frame):
-    """SIGTERM outside a run stops the command as Ctrl-C does."""
-    raise KeyboardInterrupt(signal.Signals(signum).name)
+def _interrupted(exc: BaseException) -> bool:
+    """A KeyboardInterrupt (Ctrl-C, or SIGTERM through _terminate), or an error it caused: a
+    KeyboardInterrupt raised while numba's compiled code calls back into Python comes out of
+    the kernel as a SystemError whose cause is the interrupt."""
+    seen = set()
+    while exc is not None and id(exc) not in seen:
+        if isinstance(exc, KeyboardInterrupt):
+            return True
+        seen.add(id(exc))
+        exc = exc.__cause__ or exc.__context__
+    return False
 
 
 def _progress(msg: str) -> None:
@@ -161,7 +195,9 @@ def cmd_run(args) -> int:
     results.check_claim(out, args.overwrite)  # refused before the bed, claimed after it
     try:
         bed = load_or_prepare_bed(case, case_path.parent, progress=_progress)
-    except KeyboardInterrupt:
+    except BaseException as exc:
+        if not _interrupted(exc):
+            raise
         print("\ninterrupted during the bed preparation; the bed was not cached and no run "
               "started: run the same command again to prepare it anew", file=sys.stderr)
         return EXIT_INTERRUPTED
@@ -636,6 +672,11 @@ def _source(args) -> str:
     return ""
 
 
+def _stopped(args) -> int:
+    print(f"\ninterrupted: hybrid {args.command} stopped before it finished", file=sys.stderr)
+    return EXIT_INTERRUPTED
+
+
 def _crashed(args, exc: Exception) -> int:
     """A bug (an exception no error path expected): one line on stderr, the traceback in a
     file for the report, exit 3."""
@@ -671,8 +712,7 @@ def main(argv=None) -> int:
         print(f"error{_source(args)}: [run] dt: {exc}", file=sys.stderr)
         return EXIT_USER_ERROR
     except KeyboardInterrupt:
-        print(f"\ninterrupted: hybrid {args.command} stopped before it finished", file=sys.stderr)
-        return EXIT_INTERRUPTED
+        return _stopped(args)
     except OSError as exc:            # a disk full or a folder that may not be written
         what = (exc.strerror if isinstance(exc, ResultsWriteError) else
                 f"could not write or read {exc.filename or 'a file'} ({exc.strerror or exc})")
@@ -680,7 +720,7 @@ def main(argv=None) -> int:
               file=sys.stderr)
         return EXIT_WRITE_FAILED
     except Exception as exc:          # noqa: BLE001 - a bug: said in one line, never a traceback
-        return _crashed(args, exc)
+        return _stopped(args) if _interrupted(exc) else _crashed(args, exc)
     finally:
         signal.signal(signal.SIGTERM, previous)
 

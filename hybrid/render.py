@@ -149,7 +149,9 @@ def render(results_dir, frames, field: str = "speed", out_png=None,
         cb.set_ticks(np.arange(0, int(norm.boundaries[-1] + 0.5)))
     fig.suptitle(f"{results.name}: grains coloured by {field}", fontsize=13)
     out_png = Path(out_png) if out_png else results / f"render_{field}.png"
-    out_png.parent.mkdir(parents=True, exist_ok=True)
-    write_atomic(out_png, lambda fh: fig.savefig(fh, dpi=dpi, format="png"))
-    plt.close(fig)
+    try:                                   # closed also when the PNG cannot be written
+        out_png.parent.mkdir(parents=True, exist_ok=True)
+        write_atomic(out_png, lambda fh: fig.savefig(fh, dpi=dpi, format="png"))
+    finally:
+        plt.close(fig)
     return out_png

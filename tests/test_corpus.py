@@ -235,6 +235,8 @@ def test_bad_input_is_refused_and_nothing_is_lost(world, tmp_path, monkeypatch, 
     assert "Traceback" not in text and "error in None" not in text, text
     assert digest(world) == before                              # nothing earlier was lost
     assert sorted(p.name for p in tmp_path.iterdir()) == (["bad.toml"] if row.case else [])
+    if "matplotlib.pyplot" in sys.modules:                      # no figure left open either
+        assert sys.modules["matplotlib.pyplot"].get_fignums() == []
 
 
 def test_the_corpus_holds_sixty_rows():

@@ -7,20 +7,20 @@ an hour in.  The estimate is a sum of parts, each with a coefficient measured as
 (``resource.getrusage(...).ru_maxrss``) of ``hybrid run`` on lattice beds (dt = 5e-5 s, 20
 steps, frames and figures written; shared 2-core machine, 2026-12-14)::
 
-    model 1,     20 000 grains:  264 MiB measured, 269 MiB estimated
-    model 1,    100 000 grains:  386 MiB measured, 384 MiB estimated
-    model 1,    300 000 grains:  669 MiB measured, 670 MiB estimated
-    model 4,      1 000 grains:  348 MiB measured, 348 MiB estimated (dense W)
+    model 1,     20 000 grains:  266 MiB measured, 271 MiB estimated
+    model 1,    100 000 grains:  396 MiB measured, 393 MiB estimated
+    model 1,    300 000 grains:  697 MiB measured, 699 MiB estimated
+    model 4,      1 000 grains:  301 MiB measured, 318 MiB estimated (dense W)
     model 4,      1 500 grains:  391 MiB measured, 414 MiB estimated (matrix-free W)
     model 4,      2 000 grains:  552 MiB measured, 548 MiB estimated (matrix-free W)
-    model 1, reference fluid,  64 000 cells:  326 MiB measured, 356 MiB estimated
-    model 1, reference fluid, 128 000 cells:  439 MiB measured, 473 MiB estimated
+    model 1, reference fluid,  64 000 cells:  339 MiB measured, 356 MiB estimated
+    model 1, reference fluid, 128 000 cells:  456 MiB measured, 473 MiB estimated
 
-GRAIN_BYTES is the slope between 100 000 and 300 000 grains, W_COPIES_* fit the model-4
-runs at 1 000 and 2 000 grains, CELL_BYTES the slope between the two grids; 20 000 and 1 500
-grains are checks of the fit.  The 40-grain scene of the tests peaks at 234 MiB
-(BASELINE_BYTES).  For 10**9 grains the estimate is 1.4 TiB (the lattice bed's first
-array alone is 7.5 GiB).
+GRAIN_BYTES is the slope between 100 000 and 300 000 grains (1574 B), W_COPIES fits the
+model-4 run at 2 000 grains, CELL_BYTES the slope between the two grids (1909 B); the other
+rows are checks of the fit.  The 40-grain scene of the tests peaks at 234 MiB
+(BASELINE_BYTES).  For 10**9 grains the estimate is 1.5 TiB (the lattice bed's first array
+alone is 7.5 GiB).
 
 The memory available is /proc/meminfo's MemAvailable, lowered to what a cgroup limit leaves
 (a container), or the environment variable HYBRID_MEMORY_LIMIT (bytes, or a number with K,
@@ -35,19 +35,17 @@ from dataclasses import dataclass
 from pathlib import Path
 
 from hybrid.case import CaseError
-from hybrid.forces.disturbance import DENSE_MAX_GRAINS
 
 MIB = 2**20
 #: the interpreter with numpy, numba (its compiled kernels), scipy and matplotlib loaded
 BASELINE_BYTES = 240 * MIB
 #: per grain (mobile or base): the state arrays, pair list with contact history, coupling
 #: arrays, the last good state and redo marks, frames and figures while they are written
-GRAIN_BYTES = 1500
+GRAIN_BYTES = 1600
 #: copies of the 2N x 2N float64 disturbance matrix W at the peak: the pre-run stability
-#: check's eigenvalues of (W + W^T) / 2 (2.5, any N), plus the dense operator and its LU
-#: preconditioner up to DENSE_MAX_GRAINS grains (1.0 more)
-W_COPIES_CHECK = 2.5
-W_COPIES_DENSE = 1.0
+#: check's eigenvalues of (W + W^T) / 2, for any N; the dense operator (float32 W and its LU
+#: preconditioner, up to DENSE_MAX_GRAINS grains) comes after them and needs less
+W_COPIES = 2.5
 #: per cell of the reference fluid's MAC grid: fields, sparse operators, the pressure
 #: Poisson matrix's LU factors (SuperLU fill-in) and the solver's work vectors
 CELL_BYTES = 1900
@@ -101,8 +99,7 @@ def estimate(case, disturbed: bool = False, reference: bool = False,
              "the grains' arrays": GRAIN_BYTES * (n + base_grain_count(case)),
              "the time series": ROW_BYTES * (r["t_end"] / max(r["output_interval"], r["dt"]) + 1)}
     if disturbed:
-        copies = W_COPIES_CHECK + (W_COPIES_DENSE if n <= DENSE_MAX_GRAINS else 0.0)
-        parts["the disturbance matrix W"] = copies * 8.0 * (2 * n) ** 2
+        parts["the disturbance matrix W"] = W_COPIES * 8.0 * (2 * n) ** 2
     if reference:
         h = case["reference"]["cell_size"]
         cells = max(2, round(case["scene"]["base_width"] / h)) * max(2, round(case["reference"]["height"] / h))

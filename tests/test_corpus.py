@@ -126,7 +126,7 @@ ROWS = {
     "pour cannot fit": case_row(with_("grains", "count = 100000", with_("preparation", 'method = "pour"')),
                                 "a random pour jams"),
     "fixed clock, hold tolerance": case_row(with_("disturbance", 'clock = "fixed"'), "remove hold_tolerance"),
-    "1e9 grains": case_row(with_("grains", "count = 1000000000"), "needs ~1.36 TiB of memory"),
+    "1e9 grains": case_row(with_("grains", "count = 1000000000"), "most of it is the grains' arrays"),
     "1e20 grains": case_row(with_("grains", "count = 100000000000000000000"), "TiB of memory"),
     "memory limit": case_row(GOOD, "HYBRID_MEMORY_LIMIT=200M", env=(("HYBRID_MEMORY_LIMIT", "200M"),)),
     "memory limit, W": case_row(with_("run", "model = 4", with_("grains", "count = 4000")),

@@ -1,8 +1,23 @@
-"""Contact forces: Hertz normal + Mindlin tangential with history and Coulomb cap (eqs. 1-2).
+"""Contact forces: Hertz normal + Mindlin tangential with history and Coulomb cap (eqs. 1-2),
+and the options of dem.material: wet restitution and rolling resistance.
 
 Sign conventions (2D): n points from j to i, t = z x n.  The tangential
 history xi (m) is a scalar along t; the tangential force on i is F_t t and
 the torque on both grains is -r F_t.
+
+Each contact (a listed pair, or a grain and a wall) keeps a history row of HIST
+entries, all zero while the two are apart: HT the tangential displacement xi (m), HR the
+rolling displacement xi_r (m), HV the normal approach speed at first touch (m/s; the wet
+restitution model only).
+
+Rolling resistance (LAMMPS ``granular`` ``rolling sds``, Luding 2008) in 2D: the
+relative rolling velocity v_r = R_eff (omega_i - omega_j) (m/s, along t), a scalar, so
+the rolling displacement xi_r = int v_r dt needs no frame correction; the pseudo-force
+F_r = -k_r xi_r - gamma_r v_r, capped at mu_r |F_n| (xi_r rescaled to the cap), gives
+the torque R_eff F_r to i and -R_eff F_r to j and no force.  k_r and gamma_r are the
+contact's tangential stiffness k_t delta^{1/2} and damping gamma_t delta^{1/4} (our
+choice, LAMMPS leaves them to the user): the rolling mode is then no stiffer than the
+sliding one, so the time step of the Hertz law is stable for it too.
 """
 from __future__ import annotations
 
@@ -11,33 +26,53 @@ import math
 import numpy as np
 from numba import njit
 
+from dem.material import (DAMPING_TABLE_POINTS, MAT_ALPHA, MAT_E_DRY, MAT_MU, MAT_MU_ROLL,
+                          MAT_ST_C, MAT_TABLE, MAT_VISCOSITY, MAT_WET, WET_STOKES_SCALE)
 
-#: columns of the per-pair coefficient table of :func:`pair_coefficients`
-KN, KT, GN, GT = 0, 1, 2, 3
+#: columns of the per-pair coefficient table of :func:`pair_coefficients`: the Table 1
+#: coefficients, SQN = sqrt(m_eff k_n) (gamma_n = alpha SQN), STV = the impact Stokes
+#: number per m/s of approach speed (s/m), REFF = R_eff (m)
+KN, KT, GN, GT, SQN, STV, REFF = range(7)
+
+#: entries of a contact's history row (see the module docstring)
+HT, HR, HV = 0, 1, 2
+HIST = 3
+
+#: approach speed (m/s) recorded for a contact that starts with no approach (St ~ 0)
+TINY_APPROACH = 1e-30
 
 
 @njit(cache=True, inline="always")
 def contact_coefficients(r_eff, m_eff, mat):
     """Stiffness and damping of a contact of effective radius r_eff (m) and mass m_eff (kg).
 
-    mat = [E_eff, G_eff, alpha, mu].  Returns (k_n, k_t, gamma_n, gamma_t) of
-    Table 1: k in N m^-3/2, gamma = alpha sqrt(m_eff k) in kg s^-1 m^-1/4.
+    mat: :meth:`dem.material.Material.kernel_params`.  Returns (k_n, k_t, gamma_n, gamma_t)
+    of Table 1: k in N m^-3/2, gamma = alpha sqrt(m_eff k) in kg s^-1 m^-1/4.
     """
     sqrt_r = math.sqrt(r_eff)
     kn = 4.0 / 3.0 * sqrt_r * mat[0]                     # Table 1
     kt = 8.0 * sqrt_r * mat[1]                           # Table 1
-    return kn, kt, mat[2] * math.sqrt(m_eff * kn), mat[2] * math.sqrt(m_eff * kt)
+    alpha = mat[MAT_ALPHA]
+    return kn, kt, alpha * math.sqrt(m_eff * kn), alpha * math.sqrt(m_eff * kt)
+
+
+@njit(cache=True, inline="always")
+def stokes_per_speed(r_eff, m_eff, mat):
+    """Impact Stokes number per m/s of approach, m_eff / (6 pi mu R_eff^2) (s/m); 0 if dry."""
+    mu = mat[MAT_VISCOSITY]
+    return m_eff / (6.0 * math.pi * mu * r_eff * r_eff) if mu > 0.0 else 0.0
 
 
 @njit(cache=True)
 def pair_coefficients(pair_i, pair_j, radius, mass, fixed, mat):
-    """(k_n, k_t, gamma_n, gamma_t) of every listed pair, (M, 4): they depend only on the pair.
+    """The coefficients (columns KN .. REFF) of every listed pair, (M, 7): they depend only
+    on the pair.
 
     Computed once per pair-list build instead of per contact and step (three
     square roots and two divisions fewer per contact).  A fixed partner has
     infinite mass, so m_eff is the mobile grain's mass.
     """
-    coef = np.empty((pair_i.shape[0], 4))
+    coef = np.empty((pair_i.shape[0], 7))
     for k in range(pair_i.shape[0]):
         i = pair_i[k]
         j = pair_j[k]
@@ -49,29 +84,66 @@ def pair_coefficients(pair_i, pair_j, radius, mass, fixed, mat):
             m_eff = mass[i] * mass[j] / (mass[i] + mass[j])
         r_eff = radius[i] * radius[j] / (radius[i] + radius[j])
         coef[k, KN], coef[k, KT], coef[k, GN], coef[k, GT] = contact_coefficients(r_eff, m_eff, mat)
+        coef[k, SQN] = math.sqrt(m_eff * coef[k, KN])
+        coef[k, STV] = stokes_per_speed(r_eff, m_eff, mat)
+        coef[k, REFF] = r_eff
     return coef
 
 
 @njit(cache=True, inline="always")
-def hertz_mindlin(delta, vn, vt, hist, kn, kt, gn, gt, dt, mu):
-    """Normal and tangential force of one contact and its new history.
+def wet_damping(stokes, mat):
+    """Damping ratio alpha of a wet collision of impact Stokes number ``stokes``: that of
+    e = e_dry exp(-WET_STOKES_SCALE / St), from the e -> alpha table of mat; at St < St_c
+    (no rebound) the table's alpha at e = 0, the critical damping."""
+    table = mat[MAT_TABLE:]
+    if stokes < mat[MAT_ST_C] or stokes <= 0.0:
+        return table[0]
+    x = mat[MAT_E_DRY] * math.exp(-WET_STOKES_SCALE / stokes) * (DAMPING_TABLE_POINTS - 1)
+    s = min(int(x), DAMPING_TABLE_POINTS - 2)
+    f = x - s
+    return table[s] * (1.0 - f) + table[s + 1] * f
+
+
+@njit(cache=True, inline="always")
+def normal_damping(vn, h, gn, sqn, stv, mat):
+    """gamma_n of a contact: ``gn`` with the dry law; with the wet law the alpha of its impact
+    St times ``sqn``, the approach speed being recorded in h[HV] at first touch."""
+    if mat[MAT_WET] == 0.0:
+        return gn
+    if h[HV] == 0.0:
+        h[HV] = max(-vn, TINY_APPROACH)
+    return wet_damping(h[HV] * stv, mat) * sqn
+
+
+@njit(cache=True, inline="always")
+def slider(v, xi, k, g, dt, cap):
+    """Spring-dashpot-slider: force -k xi - g v with xi advanced by v dt, capped at ``cap``
+    (xi then rescaled so that the spring gives the capped force).  Returns (F, new xi)."""
+    xi = xi + v * dt
+    f = -k * xi - g * v
+    if abs(f) > cap:
+        f = math.copysign(cap, f)
+        xi = -(f + g * v) / k
+    return f, xi
+
+
+@njit(cache=True, inline="always")
+def hertz_mindlin(delta, vn, vt, h, kn, kt, gn, gt, dt, mu):
+    """Normal and tangential force of one contact; advances its tangential history h[HT].
 
     delta: overlap (m) > 0; vn, vt: normal and tangential relative velocity (m/s);
-    hist: tangential displacement xi (m); kn, kt, gn, gt: the contact's
-    :func:`contact_coefficients`; dt (s); mu: Coulomb friction (-).
-    Returns (F_n, F_t, new_hist) in N, N, m.
+    h: the contact's history row; kn, kt, gn, gt: the contact's
+    :func:`contact_coefficients` (gn: its :func:`normal_damping`); dt (s); mu: Coulomb
+    friction (-).  Returns (F_n, F_t, k_t delta^{1/2}, gamma_t delta^{1/4}) in N, N, N/m,
+    N s/m (the last two: the tangential spring and dashpot, which rolling reuses).
     """
     sd = math.sqrt(delta)
     qd = math.sqrt(sd)
     fn = kn * delta * sd - gn * qd * vn                                 # eq. 1
-    hist = hist + vt * dt
-    gt = gt * qd
-    ft = -kt * sd * hist - gt * vt                                      # eq. 2
-    cap = mu * abs(fn)
-    if abs(ft) > cap:
-        ft = math.copysign(cap, ft)
-        hist = -(ft + gt * vt) / (kt * sd)
-    return fn, ft, hist
+    k = kt * sd
+    g = gt * qd
+    ft, h[HT] = slider(vt, h[HT], k, g, dt, mu * abs(fn))               # eq. 2
+    return fn, ft, k, g
 
 
 @njit(cache=True, inline="always")
@@ -95,6 +167,8 @@ def add_contact_forces(pos, vel, omega, radius, mass, fixed, pair_i, pair_j, pai
                        n_fixed_contacts):
     """Add every contact's force (N) and torque (N m) and count it (see compute_forces)."""
     n = radius.shape[0]
+    mu = mat[MAT_MU]
+    mu_r = mat[MAT_MU_ROLL]
     for k in range(pair_i.shape[0]):
         i = pair_i[k]
         j = pair_j[k]
@@ -102,8 +176,9 @@ def add_contact_forces(pos, vel, omega, radius, mass, fixed, pair_i, pair_j, pai
         dy = pos[i, 1] - pos[j, 1]
         rs = radius[i] + radius[j]
         r2 = dx * dx + dy * dy
+        h = hist[k]
         if r2 >= rs * rs:
-            hist[k] = 0.0
+            h[:] = 0.0
             continue
         r = math.sqrt(r2)
         nx = dx / r
@@ -112,9 +187,9 @@ def add_contact_forces(pos, vel, omega, radius, mass, fixed, pair_i, pair_j, pai
         rvy = vel[i, 1] - vel[j, 1]
         vn = rvx * nx + rvy * ny
         vt = -rvx * ny + rvy * nx - (radius[i] * omega[i] + radius[j] * omega[j])
-        fn, ft, hist[k] = hertz_mindlin(rs - r, vn, vt, hist[k], pair_coef[k, KN],
-                                        pair_coef[k, KT], pair_coef[k, GN], pair_coef[k, GT],
-                                        dt, mat[3])
+        gn = normal_damping(vn, h, pair_coef[k, GN], pair_coef[k, SQN], pair_coef[k, STV], mat)
+        fn, ft, k_t, g_t = hertz_mindlin(rs - r, vn, vt, h, pair_coef[k, KN], pair_coef[k, KT],
+                                         gn, pair_coef[k, GT], dt, mu)
         fx = fn * nx - ft * ny
         fy = fn * ny + ft * nx
         force[i, 0] += fx
@@ -123,6 +198,12 @@ def add_contact_forces(pos, vel, omega, radius, mass, fixed, pair_i, pair_j, pai
         force[j, 1] -= fy
         torque[i] -= radius[i] * ft
         torque[j] -= radius[j] * ft
+        if mu_r > 0.0:
+            r_eff = pair_coef[k, REFF]
+            fr, h[HR] = slider(r_eff * (omega[i] - omega[j]), h[HR], k_t, g_t, dt,
+                               mu_r * abs(fn))
+            torque[i] += r_eff * fr
+            torque[j] -= r_eff * fr
         n_contacts[i] += 1
         n_contacts[j] += 1
         if fixed[j] != 0:
@@ -138,33 +219,40 @@ def add_contact_forces(pos, vel, omega, radius, mass, fixed, pair_i, pair_j, pai
             ny = wall_normal[w, 1]
             dist = (pos[i, 0] - wall_point[w, 0]) * nx + (pos[i, 1] - wall_point[w, 1]) * ny
             delta = radius[i] - dist
+            h = wall_hist[i, w]
             if delta <= 0.0:
-                wall_hist[i, w] = 0.0
+                h[:] = 0.0
                 continue
             vn = vel[i, 0] * nx + vel[i, 1] * ny
             vt = -vel[i, 0] * ny + vel[i, 1] * nx - radius[i] * omega[i]
             kn, kt, gn, gt = contact_coefficients(radius[i], mass[i], mat)
-            fn, ft, wall_hist[i, w] = hertz_mindlin(delta, vn, vt, wall_hist[i, w], kn, kt, gn, gt,
-                                                    dt, mat[3])
+            if mat[MAT_WET] != 0.0:     # a wall is a plane: R_eff = r, m_eff = m
+                gn = normal_damping(vn, h, gn, math.sqrt(mass[i] * kn),
+                                    stokes_per_speed(radius[i], mass[i], mat), mat)
+            fn, ft, k_t, g_t = hertz_mindlin(delta, vn, vt, h, kn, kt, gn, gt, dt, mu)
             force[i, 0] += fn * nx - ft * ny
             force[i, 1] += fn * ny + ft * nx
             torque[i] -= radius[i] * ft
+            if mu_r > 0.0:
+                fr, h[HR] = slider(radius[i] * omega[i], h[HR], k_t, g_t, dt, mu_r * abs(fn))
+                torque[i] += radius[i] * fr
             n_contacts[i] += 1
             n_fixed_contacts[i] += 1
 
 
 @njit(cache=True)
-def normal_forces(pos, vel, radius, pair_i, pair_j, pair_coef, dt, mat):
+def normal_forces(pos, vel, radius, pair_i, pair_j, pair_coef, hist, dt, mat):
     """Which listed pairs touch now, and the normal force F_n (N) of eq. 1 of each.
 
     Returns (touching (M,) bool, F_n (M,), zero where apart).  F_n is the force along n
     (from j to i) that add_contact_forces applies: positive pushes the grains apart; it is
     negative only while the damping of a fast separation outweighs the elastic part.
-    Reads the state only (the tangential history does not enter F_n).
+    Reads the state only (of the history, only the wet model's impact speed enters F_n).
     """
     m = pair_i.shape[0]
     touching = np.zeros(m, np.bool_)
     fn = np.zeros(m)
+    h = np.zeros(HIST)
     for k in range(m):
         i = pair_i[k]
         j = pair_j[k]
@@ -176,8 +264,10 @@ def normal_forces(pos, vel, radius, pair_i, pair_j, pair_coef, dt, mat):
             continue
         r = math.sqrt(r2)
         vn = (vel[i, 0] - vel[j, 0]) * (dx / r) + (vel[i, 1] - vel[j, 1]) * (dy / r)
-        fn[k] = hertz_mindlin(rs - r, vn, 0.0, 0.0, pair_coef[k, KN], pair_coef[k, KT],
-                              pair_coef[k, GN], pair_coef[k, GT], dt, mat[3])[0]
+        h[:] = hist[k]
+        gn = normal_damping(vn, h, pair_coef[k, GN], pair_coef[k, SQN], pair_coef[k, STV], mat)
+        fn[k] = hertz_mindlin(rs - r, vn, 0.0, h, pair_coef[k, KN], pair_coef[k, KT], gn,
+                              pair_coef[k, GT], dt, mat[MAT_MU])[0]
         touching[k] = True
     return touching, fn
 

@@ -5,7 +5,7 @@ from typing import Callable
 
 import numpy as np
 
-from dem.contacts import compute_forces, normal_forces
+from dem.contacts import HIST, compute_forces, normal_forces
 from dem.coupling import Coupling, CouplingProvider
 from dem.grains import Grains
 from dem.integrate import advance, refresh_pairs
@@ -60,18 +60,18 @@ class Simulation:
         self.torque = np.zeros(n)
         self.n_contacts = np.zeros(n, np.int64)
         self.n_fixed_contacts = np.zeros(n, np.int64)
-        self.wall_hist = np.zeros((n, self.walls.count))
+        self.wall_hist = np.zeros((n, self.walls.count, HIST))
         self.pair_i = np.zeros(0, np.int64)
         self.pair_j = np.zeros(0, np.int64)
         self._keys = np.zeros(0, np.int64)
-        self.hist = np.zeros(0)
+        self.hist = np.zeros((0, HIST))
         self.rebuild()
         self.refresh_coupling()
         self.recompute_forces()
 
     # -- state changes ---------------------------------------------------
     def rebuild(self) -> None:
-        """Rebuild the pair list, carrying tangential history over.
+        """Rebuild the pair list, carrying the contact history over.
 
         Also tabulates each pair's contact coefficients (from radius, mass and
         fixed): change those only followed by a rebuild.
@@ -84,7 +84,7 @@ class Simulation:
 
     def set_walls(self, walls: Walls) -> None:
         self.walls = walls
-        self.wall_hist = np.zeros((self.grains.count, walls.count))
+        self.wall_hist = np.zeros((self.grains.count, walls.count, HIST))
         self.recompute_forces()
 
     def recompute_forces(self) -> None:
@@ -117,8 +117,8 @@ class Simulation:
         (eq. 1; positive pushes the two apart).  Wall contacts are not listed.  Reads the
         state only: a run continues bit for bit whether or not this is called."""
         touching, fn = normal_forces(self.grains.pos, self.grains.vel, self.grains.radius,
-                                     self.pair_i, self.pair_j, self._pair_coef, self.dt,
-                                     self._mat)
+                                     self.pair_i, self.pair_j, self._pair_coef, self.hist,
+                                     self.dt, self._mat)
         return np.column_stack([self.pair_i[touching], self.pair_j[touching]]), fn[touching]
 
     # -- state marks -------------------------------------------------------

@@ -31,7 +31,7 @@ from dem.neighbours import build_pairs, carry_history
 
 @njit(cache=True)
 def refresh_pairs(pos, radius, mass, fixed, skin, mat, old_keys, old_hist):
-    """New pair list at ``pos`` with the tangential history carried over.
+    """New pair list at ``pos`` with the contact history carried over.
 
     Returns (pair_i, pair_j, keys, pair_coef, hist): see
     :func:`dem.neighbours.build_pairs` and :func:`dem.contacts.pair_coefficients`.

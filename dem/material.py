@@ -11,6 +11,22 @@ gamma = alpha sqrt(m_eff k) (Table 1).  With this damping the coefficient of
 restitution depends on alpha only (not on impact speed), so the user gives the
 restitution and alpha is found by solving the contact ODE once.
 
+Two options extend the law, both off by default (the law is then exactly eqs. 1-2):
+
+- ``restitution_model = "wet"``: the restitution of a collision in a liquid falls with
+  its impact Stokes number St = m_eff v_n / (6 pi mu R_eff^2) (inertia over the
+  lubrication force 6 pi mu R_eff^2 v / h of the closing gap; = rho_s v_n d / (9 mu) for a
+  sphere on a plane), v_n the normal approach speed at first touch:
+  e = e_dry exp(-WET_STOKES_SCALE / St) (Legendre et al. 2005) for St >= St_c and no
+  rebound below (Gondret et al. 2002; Joseph et al. 2001); the contact's damping ratio is
+  the alpha of that e by the same e -> alpha map as the dry law, and for e = 0 the
+  critical damping (:func:`critical_damping`: the least alpha whose overlap never
+  closes).  The viscosity mu is a coefficient of the law (``restitution_viscosity``): the
+  law knows no fluid.
+- ``rolling_friction = mu_r > 0``: rolling resistance as LAMMPS ``granular`` ``rolling
+  sds``, a spring-dashpot-slider on the relative rolling displacement whose torque is
+  capped at mu_r |F_n| R_eff (see dem.contacts).
+
 Contact laws are registered by the name a case file gives ([grains] contact_law)
 in :data:`CONTACT_LAWS`; a law is a class built from its coefficients by name
 (``from_coefficients``) that gives the compiled contact kernel its parameters
@@ -28,10 +44,24 @@ import numpy as np
 from scipy.integrate import solve_ivp
 from scipy.optimize import brentq
 
-from dem.registry import Registry
+from dem.registry import Registry, check_choice
 
 #: contact laws by their case-file name ([grains] contact_law)
 CONTACT_LAWS: Registry = Registry("contact law")
+
+#: the restitution models: "dry", one e for every collision; "wet", e of the impact St
+RESTITUTION_MODELS = ("dry", "wet")
+
+#: Legendre et al. (2005)'s fit of wet restitution, e / e_dry = exp(-WET_STOKES_SCALE / St)
+WET_STOKES_SCALE = 35.0
+
+#: points of the e -> alpha table of the wet law, uniform in e over [0, 1]
+DAMPING_TABLE_POINTS = 1025
+
+#: layout of :meth:`Material.kernel_params`: the compiled kernel's parameter vector;
+#: from MAT_TABLE on (wet model only), alpha at e = 0 .. 1 in DAMPING_TABLE_POINTS steps
+(MAT_E, MAT_G, MAT_ALPHA, MAT_MU, MAT_MU_ROLL, MAT_WET, MAT_VISCOSITY, MAT_ST_C,
+ MAT_E_DRY, MAT_TABLE) = range(10)
 
 
 def restitution_of_damping(alpha: float) -> float:
@@ -66,31 +96,75 @@ def damping_for_restitution(restitution: float) -> float:
     return brentq(lambda a: restitution_of_damping(a) - restitution, 0.0, 5.0, xtol=1e-12)
 
 
+@lru_cache(maxsize=1)
+def critical_damping() -> float:
+    """The least damping ratio alpha whose contact overlap never closes: no rebound (e = 0).
+
+    The Hertz + Tsuji analogue of critical damping (above it the overlap creeps back to
+    zero without crossing it); found by bisection to 1e-4 (about 2.15).
+    """
+    lo, hi = 0.0, 5.0
+    while hi - lo > 1e-4:
+        mid = 0.5 * (lo + hi)
+        lo, hi = (lo, mid) if restitution_of_damping(mid) == 0.0 else (mid, hi)
+    return hi
+
+
+@lru_cache(maxsize=1)
+def damping_table() -> np.ndarray:
+    """alpha at e = 0, 1/(n-1), .., 1 (n = DAMPING_TABLE_POINTS): the e -> alpha map of the
+    wet law, from e(alpha) at 97 damping ratios in [0, critical_damping()] (e(alpha)
+    decreases), interpolated linearly.  At e = 0.05 .. 1 it agrees with
+    damping_for_restitution to 1e-3 in alpha (tests/test_wet_contacts.py)."""
+    alphas = np.linspace(0.0, critical_damping(), 97)
+    es = np.array([restitution_of_damping(a) for a in alphas])
+    return np.interp(np.linspace(0.0, 1.0, DAMPING_TABLE_POINTS), es[::-1], alphas[::-1])
+
+
 @CONTACT_LAWS.register("hertz")
 @dataclass(frozen=True)
 class Material:
     """One material for every grain, fixed grain and wall: the Hertz-Mindlin contact law.
 
     youngs_modulus (Pa, > 0), poisson_ratio (-, in [0, 0.5)), restitution (-, normal,
-    0 < e <= 1), friction (-, Coulomb mu^c, >= 0).
+    0 < e <= 1; the dry value e_dry with the wet model), friction (-, Coulomb mu^c, >= 0);
+    restitution_model ("dry" or "wet", see the module docstring), restitution_viscosity
+    (Pa s: the mu of the wet model's St, > 0 when wet), critical_stokes (-, St_c of the wet
+    model: no rebound below it, >= 0), rolling_friction (-, mu_r of the rolling
+    resistance, >= 0; 0: none).
     """
     youngs_modulus: float
     poisson_ratio: float
     restitution: float
     friction: float
+    restitution_model: str = "dry"
+    restitution_viscosity: float = 0.0
+    critical_stokes: float = 10.0
+    rolling_friction: float = 0.0
 
     def __post_init__(self):
         for name, ok, need in (("youngs_modulus", self.youngs_modulus > 0, "positive"),
                                ("poisson_ratio", 0 <= self.poisson_ratio < 0.5, "in [0, 0.5)"),
                                ("restitution", 0 < self.restitution <= 1, "in (0, 1]"),
-                               ("friction", self.friction >= 0, "zero or positive")):
+                               ("friction", self.friction >= 0, "zero or positive"),
+                               ("restitution_viscosity", self.restitution_viscosity >= 0,
+                                "zero or positive"),
+                               ("critical_stokes", self.critical_stokes >= 0, "zero or positive"),
+                               ("rolling_friction", self.rolling_friction >= 0,
+                                "zero or positive")):
             if not ok:
                 raise ValueError(f"Hertz contact law: {name} = {getattr(self, name)!r} must be {need}")
+        check_choice("Hertz contact law: restitution_model", self.restitution_model,
+                     RESTITUTION_MODELS)
+        if self.restitution_model == "wet" and not self.restitution_viscosity > 0:
+            raise ValueError("Hertz contact law: restitution_model = 'wet' needs the liquid's "
+                             "viscosity: set restitution_viscosity (Pa s) to a positive value")
 
     @classmethod
     def from_coefficients(cls, coefficients: Mapping) -> "Material":
-        """The law of the coefficients named as its fields in ``coefficients`` (other keys ignored)."""
-        return cls(**{f.name: coefficients[f.name] for f in fields(cls)})
+        """The law of the coefficients named as its fields in ``coefficients`` (other keys
+        ignored; a field with a default may be missing)."""
+        return cls(**{f.name: coefficients[f.name] for f in fields(cls) if f.name in coefficients})
 
     @property
     def alpha(self) -> float:
@@ -110,8 +184,11 @@ class Material:
         return self.youngs_modulus / (4.0 * (1.0 + nu) * (2.0 - nu))
 
     def kernel_params(self) -> np.ndarray:
-        """Flat parameter vector for the compiled contact kernel."""
-        return np.array([self.e_eff, self.g_eff, self.alpha, self.friction], dtype=np.float64)
+        """Flat parameter vector for the compiled contact kernel (layout: the MAT_* indices)."""
+        wet = self.restitution_model == "wet"
+        head = [self.e_eff, self.g_eff, self.alpha, self.friction, self.rolling_friction,
+                float(wet), self.restitution_viscosity, self.critical_stokes, self.restitution]
+        return np.concatenate([head, damping_table() if wet else []]).astype(np.float64)
 
     def shear_modulus(self) -> float:
         """G = E / (2 (1 + nu)) (Pa)."""

@@ -118,11 +118,12 @@ def build_pairs(pos, radius, fixed, skin):
 
 @njit(cache=True)
 def carry_history(old_keys, old_hist, new_keys):
-    """Tangential history of the new pair list: kept where the pair existed before, else 0.
+    """Contact history rows (M_old, H) of the new pair list: kept where the pair existed
+    before, else 0.
 
     Both key lists are ascending, so one merge pass finds the common pairs.
     """
-    new_hist = np.zeros(new_keys.shape[0])
+    new_hist = np.zeros((new_keys.shape[0], old_hist.shape[1]))
     s = 0
     for k in range(new_keys.shape[0]):
         while s < old_keys.shape[0] and old_keys[s] < new_keys[k]:

@@ -19,7 +19,8 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Any, Callable
 
-from dem.material import CONTACT_LAWS
+from dem.material import CONTACT_LAWS, RESTITUTION_MODELS
+from dem.material import Material as _HERTZ
 from hybrid.forces.added_mass import ADDED_MASS_LAWS
 from hybrid.forces.disturbance import KERNELS, SOLVES, ZONE_SETTINGS
 from hybrid.forces.disturbance import StokesletDisturbance as _STOKESLET
@@ -86,6 +87,18 @@ SCHEMA: dict[str, dict[str, Field]] = {
         "friction": _f(0.5, _non_negative, "zero or positive", "Coulomb friction mu^c"),
         "contact_law": _c("hertz", CONTACT_LAWS.names, "contact law of eqs. 1-2; 'hertz': "
                           "Hertz normal, Mindlin tangential, Tsuji damping"),
+        # defaults: those of dem.material.Material (one home)
+        "restitution_model": _c(_HERTZ.restitution_model, RESTITUTION_MODELS,
+                                "'dry': restitution for every collision; 'wet': e = restitution "
+                                "x exp(-35/St) of the impact Stokes number St (Legendre et al. "
+                                "2005) with the [fluid] viscosity, no rebound below "
+                                "critical_stokes"),
+        "critical_stokes": _f(_HERTZ.critical_stokes, _non_negative, "zero or positive",
+                              "impact Stokes number below which a wet collision does not "
+                              "rebound (restitution_model = 'wet')"),
+        "rolling_friction": _f(_HERTZ.rolling_friction, lambda v: 0 <= v <= 1, "in [0, 1]",
+                               "rolling friction mu_r (LAMMPS 'rolling sds'): the rolling torque "
+                               "is at most mu_r |F_n| R_eff; 0: no rolling resistance"),
     },
     "fluid": {
         "density": _f(1030.0, help="fluid density rho_f (kg/m^3)"),

@@ -26,9 +26,11 @@ def check_time_step_of(case) -> None:
 
 
 def material(case) -> Material:
-    """The [grains] contact_law, built from the [grains] coefficients it names."""
+    """The [grains] contact_law, built from the [grains] coefficients it names; the wet
+    restitution's viscosity is the [fluid] viscosity."""
     g = case["grains"]
-    return CONTACT_LAWS[g["contact_law"]].from_coefficients(g)
+    return CONTACT_LAWS[g["contact_law"]].from_coefficients(
+        {**g, "restitution_viscosity": case["fluid"]["viscosity"]})
 
 
 def force_model(case, model: int | None = None) -> ForceModel:
@@ -80,6 +82,11 @@ def _bed_recipe(case) -> dict:
     grains = dict(case["grains"])
     if grains["contact_law"] == "hertz":     # likewise
         del grains["contact_law"]
+    for key in ("restitution_model", "critical_stokes", "rolling_friction"):     # likewise
+        if grains[key] == getattr(Material, key):
+            del grains[key]
+    if case["grains"]["restitution_model"] == "wet":     # the law reads the fluid's viscosity
+        grains["restitution_viscosity"] = case["fluid"]["viscosity"]
     return {"format": BED_FORMAT, "grains": grains, "preparation": prep,
             "gravity": case["scene"]["gravity"], "dt": case["run"]["dt"]}
 

@@ -5,10 +5,13 @@ Sign conventions (2D): n points from j to i, t = z x n.  The tangential
 history xi (m) is a scalar along t; the tangential force on i is F_t t and
 the torque on both grains is -r F_t.
 
-Each contact (a listed pair, or a grain and a wall) keeps a history row of HIST
-entries, all zero while the two are apart: HT the tangential displacement xi (m), HR the
-rolling displacement xi_r (m), HV the normal approach speed at first touch (m/s; the wet
-restitution model only).
+Each contact (a listed pair, or a grain and a wall) keeps HIST history entries, all zero
+while the two are apart: HT the tangential displacement xi (m), HR the rolling
+displacement xi_r (m), HV the normal approach speed at first touch (m/s; the wet
+restitution model only).  Pair k's are hist[HIST k + HT ..] of a flat (HIST M,) array,
+grain i's with wall w wall_hist[i, HIST w + HT ..] of an (N, HIST W) one (flat rather
+than a (M, HIST) array: the stepping loop of dem.integrate ran 1.6 times slower with the
+2-D one).
 
 Rolling resistance (LAMMPS ``granular`` ``rolling sds``, Luding 2008) in 2D: the
 relative rolling velocity v_r = R_eff (omega_i - omega_j) (m/s, along t), a scalar, so
@@ -105,14 +108,15 @@ def wet_damping(stokes, mat):
 
 
 @njit(cache=True, inline="always")
-def normal_damping(vn, h, gn, sqn, stv, mat):
-    """gamma_n of a contact: ``gn`` with the dry law; with the wet law the alpha of its impact
-    St times ``sqn``, the approach speed being recorded in h[HV] at first touch."""
+def normal_damping(vn, v_imp, gn, sqn, stv, mat):
+    """gamma_n of a contact and its recorded approach speed v_imp (m/s, 0 before first touch,
+    when it is recorded as -vn): ``gn`` with the dry law; with the wet law the alpha of its
+    impact St times ``sqn``.  Returns (gamma_n, v_imp)."""
     if mat[MAT_WET] == 0.0:
-        return gn
-    if h[HV] == 0.0:
-        h[HV] = max(-vn, TINY_APPROACH)
-    return wet_damping(h[HV] * stv, mat) * sqn
+        return gn, v_imp
+    if v_imp == 0.0:
+        v_imp = max(-vn, TINY_APPROACH)
+    return wet_damping(v_imp * stv, mat) * sqn, v_imp
 
 
 @njit(cache=True, inline="always")
@@ -128,22 +132,23 @@ def slider(v, xi, k, g, dt, cap):
 
 
 @njit(cache=True, inline="always")
-def hertz_mindlin(delta, vn, vt, h, kn, kt, gn, gt, dt, mu):
-    """Normal and tangential force of one contact; advances its tangential history h[HT].
+def hertz_mindlin(delta, vn, vt, hist, kn, kt, gn, gt, dt, mu):
+    """Normal and tangential force of one contact and its new tangential history.
 
     delta: overlap (m) > 0; vn, vt: normal and tangential relative velocity (m/s);
-    h: the contact's history row; kn, kt, gn, gt: the contact's
+    hist: tangential displacement xi (m); kn, kt, gn, gt: the contact's
     :func:`contact_coefficients` (gn: its :func:`normal_damping`); dt (s); mu: Coulomb
-    friction (-).  Returns (F_n, F_t, k_t delta^{1/2}, gamma_t delta^{1/4}) in N, N, N/m,
-    N s/m (the last two: the tangential spring and dashpot, which rolling reuses).
+    friction (-).  Returns (F_n, F_t, new_hist, k_t delta^{1/2}, gamma_t delta^{1/4}) in
+    N, N, m, N/m, N s/m (the last two: the tangential spring and dashpot, which rolling
+    reuses).
     """
     sd = math.sqrt(delta)
     qd = math.sqrt(sd)
     fn = kn * delta * sd - gn * qd * vn                                 # eq. 1
     k = kt * sd
     g = gt * qd
-    ft, h[HT] = slider(vt, h[HT], k, g, dt, mu * abs(fn))               # eq. 2
-    return fn, ft, k, g
+    ft, hist = slider(vt, hist, k, g, dt, mu * abs(fn))                 # eq. 2
+    return fn, ft, hist, k, g
 
 
 @njit(cache=True, inline="always")
@@ -176,9 +181,11 @@ def add_contact_forces(pos, vel, omega, radius, mass, fixed, pair_i, pair_j, pai
         dy = pos[i, 1] - pos[j, 1]
         rs = radius[i] + radius[j]
         r2 = dx * dx + dy * dy
-        h = hist[k]
+        h = HIST * k
         if r2 >= rs * rs:
-            h[:] = 0.0
+            hist[h + HT] = 0.0
+            hist[h + HR] = 0.0
+            hist[h + HV] = 0.0
             continue
         r = math.sqrt(r2)
         nx = dx / r
@@ -187,9 +194,11 @@ def add_contact_forces(pos, vel, omega, radius, mass, fixed, pair_i, pair_j, pai
         rvy = vel[i, 1] - vel[j, 1]
         vn = rvx * nx + rvy * ny
         vt = -rvx * ny + rvy * nx - (radius[i] * omega[i] + radius[j] * omega[j])
-        gn = normal_damping(vn, h, pair_coef[k, GN], pair_coef[k, SQN], pair_coef[k, STV], mat)
-        fn, ft, k_t, g_t = hertz_mindlin(rs - r, vn, vt, h, pair_coef[k, KN], pair_coef[k, KT],
-                                         gn, pair_coef[k, GT], dt, mu)
+        gn, hist[h + HV] = normal_damping(vn, hist[h + HV], pair_coef[k, GN], pair_coef[k, SQN],
+                                          pair_coef[k, STV], mat)
+        fn, ft, hist[h + HT], k_t, g_t = hertz_mindlin(rs - r, vn, vt, hist[h + HT],
+                                                       pair_coef[k, KN], pair_coef[k, KT], gn,
+                                                       pair_coef[k, GT], dt, mu)
         fx = fn * nx - ft * ny
         fy = fn * ny + ft * nx
         force[i, 0] += fx
@@ -200,8 +209,8 @@ def add_contact_forces(pos, vel, omega, radius, mass, fixed, pair_i, pair_j, pai
         torque[j] -= radius[j] * ft
         if mu_r > 0.0:
             r_eff = pair_coef[k, REFF]
-            fr, h[HR] = slider(r_eff * (omega[i] - omega[j]), h[HR], k_t, g_t, dt,
-                               mu_r * abs(fn))
+            fr, hist[h + HR] = slider(r_eff * (omega[i] - omega[j]), hist[h + HR], k_t, g_t,
+                                      dt, mu_r * abs(fn))
             torque[i] += r_eff * fr
             torque[j] -= r_eff * fr
         n_contacts[i] += 1
@@ -219,22 +228,27 @@ def add_contact_forces(pos, vel, omega, radius, mass, fixed, pair_i, pair_j, pai
             ny = wall_normal[w, 1]
             dist = (pos[i, 0] - wall_point[w, 0]) * nx + (pos[i, 1] - wall_point[w, 1]) * ny
             delta = radius[i] - dist
-            h = wall_hist[i, w]
+            h = HIST * w
             if delta <= 0.0:
-                h[:] = 0.0
+                wall_hist[i, h + HT] = 0.0
+                wall_hist[i, h + HR] = 0.0
+                wall_hist[i, h + HV] = 0.0
                 continue
             vn = vel[i, 0] * nx + vel[i, 1] * ny
             vt = -vel[i, 0] * ny + vel[i, 1] * nx - radius[i] * omega[i]
             kn, kt, gn, gt = contact_coefficients(radius[i], mass[i], mat)
             if mat[MAT_WET] != 0.0:     # a wall is a plane: R_eff = r, m_eff = m
-                gn = normal_damping(vn, h, gn, math.sqrt(mass[i] * kn),
-                                    stokes_per_speed(radius[i], mass[i], mat), mat)
-            fn, ft, k_t, g_t = hertz_mindlin(delta, vn, vt, h, kn, kt, gn, gt, dt, mu)
+                gn, wall_hist[i, h + HV] = normal_damping(
+                    vn, wall_hist[i, h + HV], gn, math.sqrt(mass[i] * kn),
+                    stokes_per_speed(radius[i], mass[i], mat), mat)
+            fn, ft, wall_hist[i, h + HT], k_t, g_t = hertz_mindlin(
+                delta, vn, vt, wall_hist[i, h + HT], kn, kt, gn, gt, dt, mu)
             force[i, 0] += fn * nx - ft * ny
             force[i, 1] += fn * ny + ft * nx
             torque[i] -= radius[i] * ft
             if mu_r > 0.0:
-                fr, h[HR] = slider(radius[i] * omega[i], h[HR], k_t, g_t, dt, mu_r * abs(fn))
+                fr, wall_hist[i, h + HR] = slider(radius[i] * omega[i], wall_hist[i, h + HR],
+                                                  k_t, g_t, dt, mu_r * abs(fn))
                 torque[i] += radius[i] * fr
             n_contacts[i] += 1
             n_fixed_contacts[i] += 1
@@ -252,7 +266,6 @@ def normal_forces(pos, vel, radius, pair_i, pair_j, pair_coef, hist, dt, mat):
     m = pair_i.shape[0]
     touching = np.zeros(m, np.bool_)
     fn = np.zeros(m)
-    h = np.zeros(HIST)
     for k in range(m):
         i = pair_i[k]
         j = pair_j[k]
@@ -264,9 +277,9 @@ def normal_forces(pos, vel, radius, pair_i, pair_j, pair_coef, hist, dt, mat):
             continue
         r = math.sqrt(r2)
         vn = (vel[i, 0] - vel[j, 0]) * (dx / r) + (vel[i, 1] - vel[j, 1]) * (dy / r)
-        h[:] = hist[k]
-        gn = normal_damping(vn, h, pair_coef[k, GN], pair_coef[k, SQN], pair_coef[k, STV], mat)
-        fn[k] = hertz_mindlin(rs - r, vn, 0.0, h, pair_coef[k, KN], pair_coef[k, KT], gn,
+        gn = normal_damping(vn, hist[HIST * k + HV], pair_coef[k, GN], pair_coef[k, SQN],
+                            pair_coef[k, STV], mat)[0]
+        fn[k] = hertz_mindlin(rs - r, vn, 0.0, 0.0, pair_coef[k, KN], pair_coef[k, KT], gn,
                               pair_coef[k, GT], dt, mat[MAT_MU])[0]
         touching[k] = True
     return touching, fn

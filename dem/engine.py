@@ -60,11 +60,11 @@ class Simulation:
         self.torque = np.zeros(n)
         self.n_contacts = np.zeros(n, np.int64)
         self.n_fixed_contacts = np.zeros(n, np.int64)
-        self.wall_hist = np.zeros((n, self.walls.count, HIST))
+        self.wall_hist = np.zeros((n, HIST * self.walls.count))
         self.pair_i = np.zeros(0, np.int64)
         self.pair_j = np.zeros(0, np.int64)
         self._keys = np.zeros(0, np.int64)
-        self.hist = np.zeros((0, HIST))
+        self.hist = np.zeros(0)
         self.rebuild()
         self.refresh_coupling()
         self.recompute_forces()
@@ -84,7 +84,7 @@ class Simulation:
 
     def set_walls(self, walls: Walls) -> None:
         self.walls = walls
-        self.wall_hist = np.zeros((self.grains.count, walls.count, HIST))
+        self.wall_hist = np.zeros((self.grains.count, HIST * walls.count))
         self.recompute_forces()
 
     def recompute_forces(self) -> None:
@@ -145,6 +145,11 @@ class Simulation:
                 np.copyto(current, value)
             else:
                 setattr(obj, name, value.copy())
+        if (self.hist.shape != (HIST * self.pair_i.shape[0],)
+                or self.wall_hist.shape != (self.grains.count, HIST * self.walls.count)):
+            raise ValueError(f"the snapshot's contact history (pairs {self.hist.shape}, walls "
+                             f"{self.wall_hist.shape}) does not hold {HIST} entries per contact: "
+                             f"it is the snapshot of another version of the engine")
 
     # -- stepping ----------------------------------------------------------
     def _advance(self, n_steps: int) -> None:

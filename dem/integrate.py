@@ -25,7 +25,7 @@ from __future__ import annotations
 import numpy as np
 from numba import njit
 
-from dem.contacts import add_contact_forces, pair_coefficients, reset_grain
+from dem.contacts import HIST, add_contact_forces, pair_coefficients, reset_grain
 from dem.neighbours import build_pairs, carry_history
 
 
@@ -37,7 +37,7 @@ def refresh_pairs(pos, radius, mass, fixed, skin, mat, old_keys, old_hist):
     :func:`dem.neighbours.build_pairs` and :func:`dem.contacts.pair_coefficients`.
     """
     pair_i, pair_j, keys = build_pairs(pos, radius, fixed, skin)
-    hist = carry_history(old_keys, old_hist, keys)
+    hist = carry_history(old_keys, old_hist, keys, HIST)
     return pair_i, pair_j, keys, pair_coefficients(pair_i, pair_j, radius, mass, fixed, mat), hist
 
 

@@ -117,17 +117,18 @@ def build_pairs(pos, radius, fixed, skin):
 
 
 @njit(cache=True)
-def carry_history(old_keys, old_hist, new_keys):
-    """Contact history rows (M_old, H) of the new pair list: kept where the pair existed
-    before, else 0.
+def carry_history(old_keys, old_hist, new_keys, width):
+    """Contact history of the new pair list, ``width`` entries per pair in a flat array
+    (dem.contacts): kept where the pair existed before, else 0.
 
     Both key lists are ascending, so one merge pass finds the common pairs.
     """
-    new_hist = np.zeros((new_keys.shape[0], old_hist.shape[1]))
+    new_hist = np.zeros(width * new_keys.shape[0])
     s = 0
     for k in range(new_keys.shape[0]):
         while s < old_keys.shape[0] and old_keys[s] < new_keys[k]:
             s += 1
         if s < old_keys.shape[0] and old_keys[s] == new_keys[k]:
-            new_hist[k] = old_hist[s]
+            for c in range(width):
+                new_hist[width * k + c] = old_hist[width * s + c]
     return new_hist

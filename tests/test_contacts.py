@@ -249,3 +249,15 @@ def test_contact_network_normal_force_by_hand():
     sim.contacts()
     for a, b in zip(before, (sim.grains.pos, sim.hist, sim.force)):
         np.testing.assert_array_equal(a, b)                       # reads the state only
+
+
+def test_snapshot_of_one_entry_history_is_refused():
+    """A snapshot whose contact history holds one entry per pair (the tangential one only, as
+    before the rolling and wet entries) is refused with a ValueError, not run on garbage."""
+    g = Grains.create([[0.0, 0.0], [0.0, 2 * R - 1e-6]], R, RHO)
+    sim = Simulation(g, Material(E, NU, 0.5, 0.5), 1e-7, gravity=(0.0, 0.0))
+    snap = sim.snapshot()
+    sim.restore(snap)                                   # its own snapshot fits
+    snap["hist"] = snap["hist"][::3].copy()
+    with pytest.raises(ValueError, match="contact history"):
+        sim.restore(snap)

@@ -22,7 +22,7 @@ from typing import Any, Callable
 from dem.material import CONTACT_LAWS, RESTITUTION_MODELS
 from dem.material import Material as _HERTZ
 from hybrid.forces.added_mass import ADDED_MASS_LAWS
-from hybrid.forces.disturbance import KERNELS, SOLVES, ZONE_SETTINGS
+from hybrid.forces.disturbance import KERNELS, SOLVES, WALLS, ZONE_SETTINGS
 from hybrid.forces.disturbance import StokesletDisturbance as _STOKESLET
 from hybrid.forces.drag import BETA_LOGS, CD_FORMS, DRAG_LAWS, REYNOLDS_VELOCITIES
 from hybrid.forces.model import PRESETS, numbers_text
@@ -175,6 +175,8 @@ SCHEMA: dict[str, dict[str, Field]] = {
         "solve": _c(_STOKESLET.solve, SOLVES, "'lagged' (the paper's literal update) or "
                     "'self-consistent' ((I + W) u = W v)"),
         "zones": _c(_STOKESLET.zones, tuple(ZONE_SETTINGS), "mirror/real zones, Table 6"),
+        "wall": _c(_STOKESLET.wall, WALLS, "images of the base: 'mirror' (the paper's, appendix "
+                   "A) or 'blake' (Blake's no-slip image; Rotne-Prager-Blake with kernel 'rpy')"),
         "clock": _c(_STOKESLET.clock, CLOCKS, "'adaptive': the update interval follows "
                     "hold_tolerance; 'fixed': an update every interval"),
         "interval": _f(_STOKESLET.interval, help="simulated time between disturbance updates with "

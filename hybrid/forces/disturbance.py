@@ -51,6 +51,8 @@ from hybrid.forces.source import FLUID_VELOCITY_SOURCES
 from hybrid.forces.update_clock import UpdateClock
 
 KERNELS = ("oseen", "rpy")
+#: the base's image system: the paper's mirror (appendix A) or Blake's no-slip image
+WALLS = ("mirror", "blake")
 SOLVES = ("lagged", "self-consistent")
 OPERATORS = ("auto", "dense", "matrix-free")
 #: "auto" assembles W densely (with the LU preconditioner) up to this many grains.  Measured
@@ -140,14 +142,67 @@ def _pair_coefficients(dx, dy, d, use_rpy):
     return a, b
 
 
+@njit(cache=True, fastmath=True, inline="always")
+def _wall_image_block(dx, h_recv, h_src, d, use_rpy, min_height):
+    """Blake's no-slip image of a source of diameter d (m) at height h_src (m) above the wall,
+    seen by a receiver at height h_recv (m) and dx = x_recv - x_src (m) along it: the block
+    (kxx, kxy, kyx, kyy) (-), k_kl the velocity k per unit strength l, acting like the mirror's
+    K(R) on the image's strength -q (so that the image adds k (-q)).
+
+    With R = (dx, Y), Y = h_recv + h_src, rho = |R|, Blake's (1971) image system of a point
+    force is -G(R) (the paper's mirror) + D (Stokes doublet and source dipole, 2 h_src (...));
+    use_rpy adds the Faxen terms (1 + a^2/6 lap_recv)(1 + a^2/6 lap_src) of the
+    Rotne-Prager-Blake mobility (Swan & Brady 2007), a = d/2.  Heights below min_height x a
+    count as that: with 1 (SourceSet's), a grain nestled in the bumpy base, its centre less
+    than a radius above the mirror plane, interacts as a sphere touching the wall (RPB is
+    positive definite only above h = a); 0 gives the bare field.  The in-plane blocks, derived with sympy (docs/stokeslet.md), in units of 1/m with
+    the strength's 3 pi mu d / (8 pi mu) = 3d/8 in front:
+        -G + D:  xx -(1/rho + dx^2/rho^3) + 2 h_src h_recv (3 dx^2 - rho^2)/rho^5
+                 xy -dx Y/rho^3 + 2 h_src dx (rho^2 - 3 Y h_recv)/rho^5   (yx: + 3 Y h_recv)
+                 yy -(1/rho + Y^2/rho^3) - 2 h_src h_recv (3 Y^2 - rho^2)/rho^5
+        Faxen:   2 a^2/(3 rho^9) x the polynomials below (yx = -xy).
+    """
+    a = 0.5 * d
+    hi = max(h_recv, min_height * a)
+    hj = max(h_src, min_height * a)
+    x = dx
+    y = hi + hj
+    x2 = x * x
+    y2 = y * y
+    rho2 = x2 + y2
+    inv = 1.0 / math.sqrt(rho2)
+    inv2 = inv * inv
+    inv3 = inv * inv2
+    t = 2.0 * hj * inv3 * inv2
+    kxx = -(inv + x2 * inv3) + t * hi * (3.0 * x2 - rho2)
+    kxy = -x * y * inv3 + t * x * (rho2 - 3.0 * y * hi)
+    kyx = -x * y * inv3 + t * x * (rho2 + 3.0 * y * hi)
+    kyy = -(inv + y2 * inv3) - t * hi * (3.0 * y2 - rho2)
+    a2 = use_rpy * a * a
+    c = 2.0 * a2 / 3.0 * inv3 * inv3 * inv3
+    fxx = -c * (-2.0 * x2 * x2 * x2 + 9.0 * x2 * x2 * y2 + 9.0 * x2 * y2 * y2 - 2.0 * y2 * y2 * y2
+                + a2 * (4.0 * x2 * x2 - 27.0 * x2 * y2 + 4.0 * y2 * y2))
+    fxy = c * x * y * (-3.0 * x2 * x2 + 9.0 * x2 * y2 + 12.0 * y2 * y2 + a2 * (15.0 * x2 - 20.0 * y2))
+    fyy = -c * (x2 * x2 * x2 + 9.0 * x2 * x2 * y2 - 8.0 * y2 * y2 * y2
+                + a2 * (3.0 * x2 * x2 - 24.0 * x2 * y2 + 8.0 * y2 * y2))
+    f = -0.375 * d                      # 3d/8, negated: the block acts on -q
+    return f * (kxx + fxx), f * (kxy + fxy), f * (kyx - fxy), f * (kyy + fyy)
+
+
 @njit(parallel=True, fastmath=True, cache=True)
-def stokeslet_sum(recv_pos, src_pos, src_strength, src_d, rpy, out):
+def stokeslet_sum(recv_pos, src_pos, src_strength, src_d, rpy, out, first_image=-1, wall_y=0.0,
+                  min_height=1.0):
     """out_i = sum_s K(x_i - x_s) q_s (m/s); a source at the receiver's own position is skipped (j != i).
 
+    Sources from first_image on (none if -1) are Blake images about y = wall_y (m) with the
+    image strength -q, summed by _wall_image_block (min_height: its floor, in radii) after
+    the others (the paper's mirror images are ordinary sources of strength -q).
     Branch-free inner loop over contiguous coordinate arrays, so that it
     vectorises: ~0.7e9 pair terms per second on 2 cores.
     """
     use_rpy = 1.0 if rpy else 0.0
+    n_src = src_pos.shape[0]
+    n_plain = n_src if first_image < 0 else first_image
     sx = src_pos[:, 0].copy()
     sy = src_pos[:, 1].copy()
     qxs = src_strength[:, 0].copy()
@@ -157,7 +212,7 @@ def stokeslet_sum(recv_pos, src_pos, src_strength, src_d, rpy, out):
         yi = recv_pos[i, 1]
         ux = 0.0
         uy = 0.0
-        for s in range(sx.shape[0]):
+        for s in range(n_plain):
             dx = xi - sx[s]
             dy = yi - sy[s]
             a, b = _pair_coefficients(dx, dy, src_d[s], use_rpy)
@@ -166,36 +221,55 @@ def stokeslet_sum(recv_pos, src_pos, src_strength, src_d, rpy, out):
             proj = b * (dx * qx + dy * qy)
             ux += a * qx + proj * dx
             uy += a * qy + proj * dy
+        for s in range(n_plain, n_src):
+            kxx, kxy, kyx, kyy = _wall_image_block(xi - sx[s], yi - wall_y, wall_y - sy[s],
+                                                   src_d[s], use_rpy, min_height)
+            ux += kxx * qxs[s] + kxy * qys[s]
+            uy += kyx * qxs[s] + kyy * qys[s]
         out[i, 0] = ux
         out[i, 1] = uy
 
 
 @njit(parallel=True, fastmath=True, cache=True)
-def stokeslet_matrix(recv_pos, src_pos, src_d, src_grain, src_sign, rpy, out):
+def stokeslet_matrix(recv_pos, src_pos, src_d, src_grain, src_sign, rpy, out, first_image=-1,
+                     wall_y=0.0, min_height=1.0):
     """The dense W (2N x 2N): out[2i+k, 2j+l] = sum over the sources s of grain j of
-    src_sign[s] K_kl(x_i - x_s), so that u = W q for grain strengths q (N,2) flattened.
+    src_sign[s] K_kl(x_i - x_s), so that u = W q for grain strengths q (N,2) flattened;
+    sources from first_image on (none if -1) are Blake images about y = wall_y (m)
+    (min_height: see _wall_image_block).
 
     Per row, the kernel is first evaluated into contiguous buffers (a loop that
     vectorises like stokeslet_sum's), then scattered to the grains' columns.
     """
     use_rpy = 1.0 if rpy else 0.0
     n_src = src_pos.shape[0]
+    n_plain = n_src if first_image < 0 else first_image
     sx = src_pos[:, 0].copy()
     sy = src_pos[:, 1].copy()
     for i in prange(recv_pos.shape[0]):
         kxx = np.empty(n_src)
         kxy = np.empty(n_src)
+        kyx = np.empty(n_src)
         kyy = np.empty(n_src)
         xi = recv_pos[i, 0]
         yi = recv_pos[i, 1]
-        for s in range(n_src):
+        for s in range(n_plain):
             dx = xi - sx[s]
             dy = yi - sy[s]
             a, b = _pair_coefficients(dx, dy, src_d[s], use_rpy)
             sign = src_sign[s]
             kxx[s] = sign * (a + b * dx * dx)
             kxy[s] = sign * b * dx * dy
+            kyx[s] = kxy[s]
             kyy[s] = sign * (a + b * dy * dy)
+        for s in range(n_plain, n_src):
+            bxx, bxy, byx, byy = _wall_image_block(xi - sx[s], yi - wall_y, wall_y - sy[s],
+                                                   src_d[s], use_rpy, min_height)
+            sign = src_sign[s]
+            kxx[s] = sign * bxx
+            kxy[s] = sign * bxy
+            kyx[s] = sign * byx
+            kyy[s] = sign * byy
         row_x = out[2 * i]
         row_y = out[2 * i + 1]
         row_x[:] = 0.0
@@ -204,7 +278,7 @@ def stokeslet_matrix(recv_pos, src_pos, src_d, src_grain, src_sign, rpy, out):
             j = 2 * src_grain[s]
             row_x[j] += kxx[s]
             row_x[j + 1] += kxy[s]
-            row_y[j] += kxy[s]
+            row_y[j] += kyx[s]
             row_y[j + 1] += kyy[s]
 
 
@@ -282,12 +356,14 @@ class SourceSet:
     ``dense`` W is assembled once as a 2N x 2N matrix (``single``: stored in single
     precision, products still summed in double) and every product is a
     matrix-vector product (dense_products); otherwise each product re-evaluates the kernel
-    over all pairs (no O(N^2) memory).
+    over all pairs (no O(N^2) memory).  wall: the images are the paper's mirror or Blake's
+    (WALLS).  Every receiver sees the images of all mirrored grains, its own included: that
+    is the wall's correction to its own mobility (docs/stokeslet.md).
     """
 
     def __init__(self, pos, diameter, wall_y, zones, rpy, dense: bool = False,
-                 single: bool = False):
-        self.zones, self.wall_y = zones, wall_y
+                 single: bool = False, wall: str = "mirror"):
+        self.zones, self.wall_y, self.wall = zones, wall_y, wall
         self.real, self.mirror = self._zone_members(pos, diameter)
         img = pos[self.mirror].copy()
         img[:, 1] = 2.0 * wall_y - img[:, 1]
@@ -302,7 +378,13 @@ class SourceSet:
             grain = np.concatenate([self.real, self.mirror]).astype(np.int64)
             sign = np.concatenate([np.ones(len(self.real)), -np.ones(len(self.mirror))])
             self.matrix = np.empty((pos.size, pos.size), np.float32 if single else np.float64)
-            stokeslet_matrix(pos, self.src_pos, self.src_d, grain, sign, rpy, self.matrix)
+            stokeslet_matrix(pos, self.src_pos, self.src_d, grain, sign, rpy, self.matrix,
+                             self.first_image, wall_y)
+
+    @property
+    def first_image(self) -> int:
+        """Index of the first Blake image among the sources (-1: none, the mirror's are plain)."""
+        return len(self.real) if self.wall == "blake" else -1
 
     def _zone_members(self, pos, diameter):
         """Indices of the grains that are real sources and of those that are mirrored."""
@@ -337,7 +419,7 @@ class SourceSet:
         out = np.empty((k,) + self.pos.shape)
         for q, o in zip(strengths, out):
             stokeslet_sum(self.pos, self.src_pos, np.concatenate([q[self.real], -q[self.mirror]]),
-                          self.src_d, self.rpy, o)
+                          self.src_d, self.rpy, o, self.first_image, self.wall_y)
         return out
 
     def to_state(self) -> dict:
@@ -346,7 +428,7 @@ class SourceSet:
         later positions would not give the same bits."""
         return {"matrix": self.matrix, "assembled_at": self._assembled_at, "real": self.real,
                 "mirror": self.mirror, "src_pos": self.src_pos, "src_d": self.src_d,
-                "wall_y": self.wall_y, "zones": self.zones, "rpy": self.rpy,
+                "wall_y": self.wall_y, "zones": self.zones, "rpy": self.rpy, "wall": self.wall,
                 "matvecs": self.matvecs}
 
     @classmethod
@@ -354,6 +436,7 @@ class SourceSet:
         """The source set of ``to_state()``, its receivers at the assembly positions."""
         self = cls.__new__(cls)
         self.zones, self.wall_y, self.rpy = state["zones"], state["wall_y"], state["rpy"]
+        self.wall = state.get("wall", "mirror")          # checkpoints from before the option
         self.real, self.mirror = state["real"], state["mirror"]
         self.src_pos, self.src_d = state["src_pos"], state["src_d"]
         self._assembled_at = state["assembled_at"]
@@ -383,7 +466,8 @@ class StokesletDisturbance:
 
     kernel: "oseen" (eq. 14) or "rpy"; solve: "lagged" (paper) or
     "self-consistent"; zones: Table 6 setting "i".."v"; wall_y: height of the
-    mirror plane (m).  clock: when u is updated (it is held in between), an
+    mirror plane (m); wall: its images, the paper's "mirror" or "blake" (Blake's no-slip
+    image system, Rotne-Prager-Blake with the RPY kernel).  clock: when u is updated (it is held in between), an
     :class:`UpdateClock` ("fixed": every ``interval`` s; "adaptive": from the
     hold error, aiming at ``hold_tolerance``).  tolerance: relative residual of
     the self-consistent solve, 0 to follow the error budget (SOLVE_SHARE x the
@@ -401,6 +485,7 @@ class StokesletDisturbance:
     solve: str = "self-consistent"
     zones: str = "i"
     wall_y: float = 0.0
+    wall: str = "mirror"
     clock: str = "adaptive"
     interval: float = 2.5e-4
     hold_tolerance: float = 0.01
@@ -430,7 +515,7 @@ class StokesletDisturbance:
 
     def __post_init__(self):
         for name, options in (("kernel", KERNELS), ("solve", SOLVES), ("zones", ZONE_SETTINGS),
-                              ("operator", OPERATORS)):
+                              ("operator", OPERATORS), ("wall", WALLS)):
             check_choice(f"Stokeslet disturbance: {name}", getattr(self, name), options)
         if not 0 <= self.tolerance < 1:
             raise ValueError(f"Stokeslet disturbance: tolerance = {self.tolerance} must be in [0, 1)")
@@ -465,7 +550,8 @@ class StokesletDisturbance:
                     and sources.still_holds(pos, diameter, REUSE_DISPLACEMENT * float(diameter.min()))):
                 single = self.solve != "lagged" and self.solve_tolerance >= SINGLE_PRECISION_TOLERANCE
                 sources = self._sources = SourceSet(pos, diameter, self.wall_y, self.zones,
-                                                    self.kernel == "rpy", dense, single)
+                                                    self.kernel == "rpy", dense, single,
+                                                    self.wall)
                 self.assemblies += 1
             before = sources.matvecs
             if self.solve == "lagged":
@@ -529,7 +615,8 @@ class StokesletDisturbance:
     def describe(self) -> str:
         clock = (f"adaptive clock, hold tolerance {self.hold_tolerance:g}" if self.schedule.adaptive
                  else f"fixed clock {self.interval:g} s")
-        return f"stokeslet({self.solve}, {self.kernel}, zones {self.zones}, {clock})"
+        wall = "" if self.wall == "mirror" else f", {self.wall} wall"
+        return f"stokeslet({self.solve}, {self.kernel}, zones {self.zones}{wall}, {clock})"
 
     def _check_lagged(self, sources, u, u_prev, vel) -> None:
         limit = self.divergence_factor * float(np.abs(vel).max(initial=0.0)) + 1e-3

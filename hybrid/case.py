@@ -26,6 +26,8 @@ from hybrid.forces.disturbance import KERNELS, SOLVES, WALLS, ZONE_SETTINGS
 from hybrid.forces.disturbance import StokesletDisturbance as _STOKESLET
 from hybrid.forces.drag import BETA_LOGS, CD_FORMS, DRAG_LAWS, REYNOLDS_VELOCITIES
 from hybrid.forces.model import PRESETS, numbers_text
+from hybrid.forces.solid_fraction import SELF_TERMS, WINDOWS
+from hybrid.forces.solid_fraction import SolidFraction as _PHI
 from hybrid.forces.source import FLUID_VELOCITY_SOURCES
 from hybrid.forces.update_clock import CLOCKS
 
@@ -152,6 +154,10 @@ SCHEMA: dict[str, dict[str, Field]] = {
         "disturbance": _c("preset", _preset_or(FLUID_VELOCITY_SOURCES),
                           "neighbour disturbance: the fluid-velocity source"),
         "drag_weight": _f(1.0, help="factor on the drag force (paper sect. 5.2)"),
+        "solid_fraction_self": _c(_PHI.self_term, SELF_TERMS, "whether a grain counts in its own "
+                                  "eq. 3 window ('include': eq. 3 as written)"),
+        "solid_fraction_window": _c(_PHI.window, WINDOWS, "'box': eq. 3's window, a grain counts "
+                                    "by its centre; 'smooth': by the area of its disc inside"),
     },
     "drag": {
         "cd_form": _c("paper", CD_FORMS, "eq. 6 as printed, or Dallavalle's squared form"),

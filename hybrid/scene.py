@@ -16,6 +16,7 @@ from hybrid import results
 from hybrid.case import CaseError
 from hybrid.forces import (DRAG_LAWS, FLUID_VELOCITY_SOURCES, PRESETS, AddedMass, FluidForces,
                            ForceModel, numbers_text)
+from hybrid.forces.solid_fraction import SolidFraction
 
 BED_FORMAT = 1
 
@@ -72,7 +73,8 @@ def fluid_forces(case, model: int | None = None, fluid: str = "model",
         fm.disturbance = ReferenceFluid(reference_solver(case, cell_size),
                                         case["reference"]["grain_depth"])
     return FluidForces(fm, case["fluid"]["density"], case["fluid"]["viscosity"],
-                       sample_interval=case["run"]["output_interval"])
+                       sample_interval=case["run"]["output_interval"],
+                       solid_fraction_rule=SolidFraction.from_case(case))
 
 
 # -- the prepared bed --------------------------------------------------------

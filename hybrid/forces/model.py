@@ -19,7 +19,7 @@ from dem.coupling import Coupling
 from hybrid.forces.added_mass import AddedMass
 from hybrid.forces.disturbance import StokesletDisturbance
 from hybrid.forces.drag import HydrodynamicDrag, StokesDrag, terminal_resistance
-from hybrid.forces.solid_fraction import local_solid_fraction
+from hybrid.forces.solid_fraction import SolidFraction
 from hybrid.forces.update_clock import HoldRejected, hold_stability_limit
 
 #: the shortest disturbance interval, in coupling intervals: a redo must start after the
@@ -100,12 +100,15 @@ class FluidForces:
 
     fluid_density (kg/m^3), viscosity (Pa s); solid_fraction_interval (s):
     eq. 3 is re-evaluated on this clock (grains move a tiny fraction of the
-    10 d window in it), the drag every coupling interval.
+    10 d window in it), the drag every coupling interval; solid_fraction_rule: eq. 3's
+    definitions (self term, window).
     """
 
     def __init__(self, model: ForceModel, fluid_density: float, viscosity: float,
-                 solid_fraction_interval: float = 2e-4, sample_interval: float = math.inf):
+                 solid_fraction_interval: float = 2e-4, sample_interval: float = math.inf,
+                 solid_fraction_rule: SolidFraction = SolidFraction()):
         self.model = model
+        self.solid_fraction_rule = solid_fraction_rule
         self.rho_f = float(fluid_density)
         self.mu = float(viscosity)
         self.solid_fraction_interval = float(solid_fraction_interval)
@@ -146,7 +149,7 @@ class FluidForces:
         half = 0.5 * sim.dt
         needs_phi = model.drag.uses_solid_fraction or model.added_mass.uses_solid_fraction
         if needs_phi and sim.time >= self._next_phi - half:
-            st.solid_fraction = local_solid_fraction(pos, d, self._counted)
+            st.solid_fraction = self.solid_fraction_rule.of(pos, d, self._counted)
             self._next_phi = sim.time + self.solid_fraction_interval
         dist = model.disturbance
         if dist is not None and sim.time >= self._next_disturbance - half:
@@ -277,4 +280,4 @@ class FluidForces:
     def solid_fraction(self, sim) -> np.ndarray:
         """Eq. 3 for the current state of the mobile grains."""
         m = self._selection(sim.grains)
-        return local_solid_fraction(sim.grains.pos[m], self._d, self._counted)
+        return self.solid_fraction_rule.of(sim.grains.pos[m], self._d, self._counted)

@@ -4,28 +4,97 @@ phi_i = sum_j (pi d_j^2 / 4) / (10 d_i)^2 over the mobile grains j whose
 centres lie in the square window of side 10 d_i centred on grain i (itself
 included; |dx| < 5 d_i and |dy| < 5 d_i, strict).  Fixed base grains are not
 counted: the paper's phi describes the sediment, and the base is a boundary.
+
+Two definitions the paper leaves open are options (:class:`SolidFraction`, the case's
+[force_model] solid_fraction_self and solid_fraction_window; docs/decisions.md):
+
+* self: "include" (eq. 3 as written: a lone grain has phi = pi/400) or "exclude" (j != i:
+  a lone grain has phi = 0, the voidage of a single particle is one);
+* window: "box" (eq. 3: a grain counts wholly or not at all, by its centre) or "smooth"
+  (each grain counts the area of its disc inside the window, so phi does not jump when a
+  row of centres crosses a window edge; on a hex packing it gives the true 0.907 where the
+  box gives 0.849).
+
+phi is an **area** fraction of the plane of the grains' centres, and it is what the drag's
+voidage eps = 1 - phi and the added mass read.  A monolayer of spheres of diameter d in a
+slab of depth d holds the volume pi d^3/6 per sphere where its disc has the area
+pi d^2/4: its volume fraction is phi_3D = (2/3) phi.  The paper's phi (and its voidage
+"approaching one" for a lone grain) is the 2D one; the tool keeps it (no option).
 """
 from __future__ import annotations
+
+import math
+from dataclasses import dataclass
 
 import numpy as np
 from numba import njit
 
 from dem.neighbours import bin_cells
+from dem.registry import check_choice
 
 #: Side of the eq. 3 window in grain diameters.
 WINDOW_DIAMETERS = 10.0
 #: Columns of cells a window reaches (its own and one each side): the cells are as wide as
 #: the half-window of the largest grain, so any window lies in the 3 x 3 cells around its centre.
 STENCIL_COLUMNS = 3
+#: whether a grain counts in its own window: eq. 3 as written ("include"), or not
+SELF_TERMS = ("include", "exclude")
+#: how a grain fills a window: by its centre, strict edges ("box", eq. 3), or by the area of
+#: its disc inside ("smooth")
+WINDOWS = ("box", "smooth")
+
+
+@njit(cache=True, inline="always")
+def _quadrant_area(x, y, r):
+    """Signed area (m^2) of the disc of radius r (m) centred at 0 inside the rectangle between
+    0 and (x, y): odd in x and in y, so that sums of four corners give any rectangle."""
+    ax = min(abs(x), r)
+    ay = min(abs(y), r)
+    xc = min(ax, math.sqrt(max(r * r - ay * ay, 0.0)))     # where Y = ay leaves the disc
+    # xc ay (the part under Y = ay) + the circle's integral from xc to ax
+    area = xc * ay + 0.5 * (ax * math.sqrt(r * r - ax * ax) + r * r * math.asin(ax / r)
+                            - xc * math.sqrt(r * r - xc * xc) - r * r * math.asin(xc / r))
+    return math.copysign(1.0, x) * math.copysign(1.0, y) * area
+
+
+@njit(cache=True, inline="always")
+def _segment_fraction(t, r):
+    """Fraction (-) of a disc of radius r (m) on the inner side of a line its centre is t (m)
+    inside of (|t| < r)."""
+    return (r * r * math.acos(-t / r) + t * math.sqrt(r * r - t * t)) / (math.pi * r * r)
+
+
+@njit(cache=True, inline="always")
+def disc_fraction_in_window(dx, dy, h, r):
+    """Fraction (-) of a disc of radius r (m) whose centre is (dx, dy) (m) from the centre of
+    the square window of half-side h (m) that lies inside the window.  A disc across one
+    edge only (clear of the corners) is a circular segment; across two, the four corners."""
+    tx = h - abs(dx)            # the centre's distance inside the nearer x edge (m)
+    ty = h - abs(dy)
+    if ty >= r and abs(tx) < r:
+        return _segment_fraction(tx, r)
+    if tx >= r and abs(ty) < r:
+        return _segment_fraction(ty, r)
+    x0 = -h - dx
+    x1 = h - dx
+    y0 = -h - dy
+    y1 = h - dy
+    area = (_quadrant_area(x1, y1, r) - _quadrant_area(x0, y1, r)
+            - _quadrant_area(x1, y0, r) + _quadrant_area(x0, y0, r))
+    return area / (math.pi * r * r)
 
 
 @njit(cache=True)
-def local_solid_fraction(pos, diameter, counted, window=WINDOW_DIAMETERS):
+def local_solid_fraction(pos, diameter, counted, window=WINDOW_DIAMETERS, include_self=True,
+                         smooth=False):
     """phi (N,), dimensionless, of grains at pos (N, 2) in m with diameter (N,) in m.
 
     Only grains with counted[j] != 0 fill windows; ``window`` is the window's side in
-    diameters of the receiving grain.  The grains are binned into cells of side
-    window * max(d) / 2 (m) and visited in cell order.  A window's 3 x 3 block of cells
+    diameters of the receiving grain.  include_self: grain i counts in its own window (eq. 3);
+    smooth: a grain counts the fraction of its disc inside the window
+    (disc_fraction_in_window) instead of 1 or 0 by its centre.  The grains are binned into
+    cells of side window * max(d) / 2 (m; (window + 1) max(d) / 2 with ``smooth``, so that
+    the discs reaching into a window are in the stencil) and visited in cell order.  A window's 3 x 3 block of cells
     is three columns of 3 cells with consecutive keys, so each column is one range of
     the cell-sorted grains, found by pointers that only move forward (no binary search
     per cell).  The candidates are gathered into that order first, with their area
@@ -36,14 +105,17 @@ def local_solid_fraction(pos, diameter, counted, window=WINDOW_DIAMETERS):
     order: ascending within a column, columns left to right), so phi is bit-identical.
     """
     n = pos.shape[0]
-    cell_key, order, sorted_keys, ny = bin_cells(pos, 0.5 * window * diameter.max())
+    reach = window + 1.0 if smooth else window
+    cell_key, order, sorted_keys, ny = bin_cells(pos, 0.5 * reach * diameter.max())
     xs = np.empty(n)
     ys = np.empty(n)
+    rs = np.empty(n)
     area_of = np.empty(n)
     for s in range(n):
         j = order[s]
         xs[s] = pos[j, 0]
         ys[s] = pos[j, 1]
+        rs[s] = 0.5 * diameter[j]
         area_of[s] = 0.25 * np.pi * diameter[j] ** 2 if counted[j] != 0 else 0.0
 
     lo = np.zeros(STENCIL_COLUMNS, np.int64)   # first grain of column c's 3 cells
@@ -63,7 +135,37 @@ def local_solid_fraction(pos, diameter, counted, window=WINDOW_DIAMETERS):
             while hi[c] < n and sorted_keys[hi[c]] <= middle + 1:
                 hi[c] += 1
             for s in range(lo[c], hi[c]):
-                inside = (abs(xs[s] - x) < h) & (abs(ys[s] - y) < h)
+                dx = xs[s] - x
+                dy = ys[s] - y
+                inside = (abs(dx) < h) & (abs(dy) < h)
                 area += area_of[s] * inside
+                # smooth: a disc across an edge (few) counts its fraction inside instead
+                if smooth and ((abs(h - abs(dx)) < rs[s]) | (abs(h - abs(dy)) < rs[s])):
+                    area += area_of[s] * (disc_fraction_in_window(dx, dy, h, rs[s]) - inside)
+        if not include_self:
+            # its own term: the whole disc, in the box and in the smooth window (h > r)
+            area = max(area - area_of[si], 0.0)
         phi[i] = area / (window * diameter[i]) ** 2
     return phi
+
+
+@dataclass(frozen=True)
+class SolidFraction:
+    """Eq. 3 with the definitions the paper leaves open: self_term (SELF_TERMS) and window
+    (WINDOWS), see the module docstring; the defaults are eq. 3 as written."""
+    self_term: str = "include"
+    window: str = "box"
+
+    def __post_init__(self):
+        check_choice("solid fraction: self_term", self.self_term, SELF_TERMS)
+        check_choice("solid fraction: window", self.window, WINDOWS)
+
+    @classmethod
+    def from_case(cls, case):
+        fm = case["force_model"]
+        return cls(fm["solid_fraction_self"], fm["solid_fraction_window"])
+
+    def of(self, pos, diameter, counted) -> np.ndarray:
+        """phi (N,) of grains at pos (N, 2) m with diameter (N,) m (see local_solid_fraction)."""
+        return local_solid_fraction(pos, diameter, counted, WINDOW_DIAMETERS,
+                                    self.self_term == "include", self.window == "smooth")

@@ -123,3 +123,148 @@ def test_mixed_diameters_and_far_apart_grains():
     phi = local_solid_fraction(pos, d, counted)
     assert phi == pytest.approx(plain_python_phi(pos, d, counted), rel=1e-13)
     assert phi[-2:] == pytest.approx([ONE, ONE], rel=1e-14)
+
+
+# -- the definitions eq. 3 leaves open: self term and window ([force_model] solid_fraction_*) --
+from scipy.integrate import quad  # noqa: E402
+
+from hybrid.case import CaseError, validate  # noqa: E402
+from hybrid.forces.solid_fraction import SolidFraction, disc_fraction_in_window  # noqa: E402
+from hybrid.scene import fluid_forces, lattice_bed  # noqa: E402
+
+HEX = math.pi / (2.0 * math.sqrt(3.0))      # area fraction of touching discs on a hex lattice
+
+
+def phi_with(pos, diameter=D, self_term="include", window="box"):
+    pos = np.ascontiguousarray(pos, dtype=np.float64)
+    d = np.broadcast_to(np.asarray(diameter, dtype=np.float64), (len(pos),)).copy()
+    return SolidFraction(self_term, window).of(pos, d, np.ones(len(pos), np.uint8))
+
+
+def fraction_by_quadrature(dx, dy, h, r):
+    """Area of the disc (centre (dx, dy)) inside [-h, h]^2 over its area: the integral over x
+    of its chord clipped to the window, by scipy's quad."""
+    def chord(x):
+        s = math.sqrt(max(r * r - (x - dx) ** 2, 0.0))
+        return max(0.0, min(h, dy + s) - max(-h, dy - s))
+    lo, hi = max(-h, dx - r), min(h, dx + r)
+    if hi <= lo:
+        return 0.0
+    # the chord's kinks: where the circle crosses y = +-h
+    kinks = [dx + sign * math.sqrt(r * r - (edge - dy) ** 2) for edge in (-h, h) for sign in (-1, 1)
+             if abs(edge - dy) < r]
+    points = [p for p in [dx, *kinks] if lo < p < hi]
+    return quad(chord, lo, hi, points=points or None, epsabs=1e-15, epsrel=1e-12,
+                limit=200)[0] / (math.pi * r * r)
+
+
+def hex_patch():
+    """A 41 x 41 hex lattice of touching grains and its interior grains (8 d from every edge)."""
+    pos = np.ascontiguousarray(lattice_bed(41 * 41, D, 41))
+    mid = pos.mean(axis=0)
+    return pos, np.all(np.abs(pos - mid) < 8 * D, axis=1)
+
+
+def test_lone_grain_include_and_exclude():
+    """A lone grain: pi/400 when it counts itself (box or smooth), 0 without (voidage one)."""
+    for window in ("box", "smooth"):
+        assert phi_with([[0.3, -0.2]], window=window)[0] == pytest.approx(ONE, rel=1e-12)
+        assert phi_with([[0.3, -0.2]], self_term="exclude", window=window)[0] == 0.0
+
+
+def test_hex_patch_box_is_jumpy_and_smooth_is_the_area_fraction():
+    """Box: rows at k sqrt(3)/2 d, |k| <= 5 (11 rows): 5 rows of 9 centres (offsets m d, |m| < 5)
+    and 6 of 10 (offsets (m + 1/2) d) = 105 grains, phi = 105 pi/400 = 0.825 at every interior
+    grain (104 without itself); smooth: the true pi/(2 sqrt 3) = 0.907 to < 1 %."""
+    pos, inner = hex_patch()
+    assert phi_with(pos)[inner] == pytest.approx(np.full(inner.sum(), 105 * ONE), rel=1e-12)
+    assert phi_with(pos, self_term="exclude")[inner] == pytest.approx(104 * ONE, rel=1e-12)
+    smooth = phi_with(pos, window="smooth")[inner]
+    assert np.abs(smooth / HEX - 1.0).max() < 0.01
+    assert 105 * ONE / HEX - 1.0 < -0.09        # the box misses 9 %
+
+
+@pytest.mark.parametrize("point", [(4.8, 1.0), (4.8, 4.6), (5.0, 5.0), (-5.3, 0.2), (0.1, -4.75),
+                                   (5.49, -5.2), (0.0, 0.0), (6.0, 0.0)])
+def test_disc_fraction_against_quadrature(point):
+    """The closed form (segments, four corner areas) against scipy's quad of clipped chords."""
+    dx, dy = point
+    assert disc_fraction_in_window(dx * D, dy * D, 5 * D, 0.5 * D) == pytest.approx(
+        fraction_by_quadrature(dx * D, dy * D, 5 * D, 0.5 * D), rel=1e-9, abs=1e-12)
+
+
+def test_smooth_phi_is_continuous_as_a_grain_crosses_the_edge():
+    """A neighbour moves from 4 d to 6 d in steps of d/100: the box jumps by one grain (pi/400)
+    at 5 d; the smooth phi changes by at most the chord's slope (2 step/(pi r) of a grain,
+    0.0127 pi/400) a step, is 1.5 grains with the centre on the edge and 1 / 2 grains past it."""
+    xs = np.linspace(4.0, 6.0, 201) * D
+    box = np.array([phi_with([[0.0, 0.0], [x, 0.3 * D]])[0] for x in xs])
+    smooth = np.array([phi_with([[0.0, 0.0], [x, 0.3 * D]], window="smooth")[0] for x in xs])
+    assert np.abs(np.diff(box)).max() == pytest.approx(ONE, rel=1e-12)
+    assert np.abs(np.diff(smooth)).max() < 0.0128 * ONE
+    assert smooth[100] == pytest.approx(1.5 * ONE, rel=1e-12)            # centre on the edge
+    assert smooth[[0, 50, 150, 200]] == pytest.approx([2 * ONE, 2 * ONE, ONE, ONE], rel=1e-12)
+
+
+def smooth_by_quadrature(pos, diameter):
+    """Smooth eq. 3 by brute force over all pairs, each weight by quadrature."""
+    phi = []
+    for xi, yi, di in zip(pos[:, 0], pos[:, 1], diameter):
+        area = sum(0.25 * np.pi * dj ** 2 * fraction_by_quadrature(xj - xi, yj - yi, 5 * di, 0.5 * dj)
+                   for xj, yj, dj in zip(pos[:, 0], pos[:, 1], diameter))
+        phi.append(area / (10.0 * di) ** 2)
+    return np.array(phi)
+
+
+def test_smooth_window_equals_brute_force_with_mixed_diameters():
+    """60 grains d .. 3 d in a 25 d square: the cell search reaches every disc that overlaps a
+    window (centres up to 5 d_i + r_j away), against a brute-force sum of quadratures."""
+    rng = np.random.default_rng(5)
+    pos = rng.uniform(0.0, 25 * D, (60, 2))
+    d = rng.uniform(D, 3 * D, 60)
+    np.testing.assert_allclose(phi_with(pos, d, window="smooth"), smooth_by_quadrature(pos, d),
+                               rtol=1e-9)
+
+
+def test_case_keys_reach_the_force_model():
+    """[force_model] solid_fraction_self / _window: defaults eq. 3 as written; set, they reach the
+    fluid forces of a run; a wrong value is a CaseError naming the key and its choices."""
+    case = validate({})
+    assert (case["force_model"]["solid_fraction_self"], case["force_model"]["solid_fraction_window"]) \
+        == ("include", "box")
+    case = validate({"force_model": {"solid_fraction_self": "exclude",
+                                     "solid_fraction_window": "smooth"}, "run": {"model": 1}})
+    assert fluid_forces(case).solid_fraction_rule == SolidFraction("exclude", "smooth")
+    with pytest.raises(CaseError, match=r"\[force_model\] solid_fraction_window = 'gauss'.*'box', 'smooth'"):
+        validate({"force_model": {"solid_fraction_window": "gauss"}})
+
+
+def test_lone_grain_settles_like_an_isolated_sphere_only_without_itself():
+    """One grain, model 1 (eqs. 6-9, no added mass), 0.6 s from rest: "exclude" settles at the
+    force balance with eps = 1 (an isolated sphere, brentq of eqs. 6-9 written out here);
+    "include" (eq. 3 as written, eps = 1 - pi/400) 1.4 % slower, as the issue says."""
+    from scipy.optimize import brentq
+    rho, rho_f, mu, g = 2400.0, 1030.0, 1.08e-3, 9.81
+    d = 1.0e-3
+    weight = (rho - rho_f) * math.pi * d ** 3 / 6.0 * g
+
+    def terminal(eps):
+        def excess(v):
+            re = rho_f * d * v / mu
+            beta = 3.7 - 0.65 * math.exp(-0.5 * (1.5 - math.log10(re)) ** 2)
+            cd = 0.63 + 4.8 / math.sqrt(re)
+            return 0.5 * cd * rho_f * math.pi * d * d / 4.0 * eps ** (-beta) * v * v - weight
+        return brentq(excess, 1e-4, 10.0, xtol=1e-14)
+
+    speeds = {}
+    for self_term in ("include", "exclude"):
+        grain = Grains.create([[0.0, 0.0]], 0.5 * d, rho)
+        ff = FluidForces(ForceModel(HydrodynamicDrag(), AddedMass("none")), rho_f, mu,
+                         solid_fraction_rule=SolidFraction(self_term))
+        sim = Simulation(grain, Material(1.0e5, 0.3, 0.5, 0.5), 1e-4, gravity=(0.0, -g),
+                         skin=0.02, provider=ff)
+        sim.run(6000)
+        speeds[self_term] = -sim.grains.vel[0, 1]
+    assert speeds["exclude"] == pytest.approx(terminal(1.0), rel=1e-4)
+    assert speeds["include"] == pytest.approx(terminal(1.0 - ONE), rel=1e-4)
+    assert speeds["include"] / speeds["exclude"] - 1.0 == pytest.approx(-0.014, abs=0.001)

@@ -18,8 +18,10 @@ Two definitions the paper leaves open are options (:class:`SolidFraction`, the c
 phi is an **area** fraction of the plane of the grains' centres, and it is what the drag's
 voidage eps = 1 - phi and the added mass read.  A monolayer of spheres of diameter d in a
 slab of depth d holds the volume pi d^3/6 per sphere where its disc has the area
-pi d^2/4: its volume fraction is phi_3D = (2/3) phi.  The paper's phi (and its voidage
-"approaching one" for a lone grain) is the 2D one; the tool keeps it (no option).
+pi d^2/4: its volume fraction is phi_3D = (2/3) phi.  The tool keeps the area fraction (no
+option): eq. 3 is written with it, and the 2D scene stands for a plane section through a
+3D cloud, whose area fraction equals its volume fraction (Delesse's principle), the
+fraction Di Felice's voidage means (docs/decisions.md).
 """
 from __future__ import annotations
 
@@ -135,13 +137,16 @@ def local_solid_fraction(pos, diameter, counted, window=WINDOW_DIAMETERS, includ
             while hi[c] < n and sorted_keys[hi[c]] <= middle + 1:
                 hi[c] += 1
             for s in range(lo[c], hi[c]):
-                dx = xs[s] - x
-                dy = ys[s] - y
-                inside = (abs(dx) < h) & (abs(dy) < h)
+                inside = (abs(xs[s] - x) < h) & (abs(ys[s] - y) < h)
                 area += area_of[s] * inside
-                # smooth: a disc across an edge (few) counts its fraction inside instead
-                if smooth and ((abs(h - abs(dx)) < rs[s]) | (abs(h - abs(dy)) < rs[s])):
-                    area += area_of[s] * (disc_fraction_in_window(dx, dy, h, rs[s]) - inside)
+            if smooth:
+                # a disc across an edge counts its fraction inside instead of 1 or 0
+                for s in range(lo[c], hi[c]):
+                    dx = xs[s] - x
+                    dy = ys[s] - y
+                    if (abs(h - abs(dx)) < rs[s]) | (abs(h - abs(dy)) < rs[s]):
+                        inside = (abs(dx) < h) & (abs(dy) < h)
+                        area += area_of[s] * (disc_fraction_in_window(dx, dy, h, rs[s]) - inside)
         if not include_self:
             # its own term: the whole disc, in the box and in the smooth window (h > r)
             area = max(area - area_of[si], 0.0)

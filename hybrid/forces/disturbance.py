@@ -15,7 +15,10 @@ y = wall_y has an image at (x_j, 2 wall_y - y_j) with strength -(v_j - u_j),
 which cancels the disturbance along the wall (exactly below the grain and in
 the isotropic part everywhere).  Zones (Table 6) classify *sources* by h:
 real grains contribute when h > real_above, images when h > mirror_above.
-Every mobile grain receives the sum, whatever its zone.
+Every mobile grain receives the sum, whatever its zone, its own image included.
+With wall = "blake" the images are Blake's exact no-slip image system instead
+(image Stokeslet, Stokes doublet and source dipole; Rotne-Prager-Blake with
+the RPY kernel): _wall_image_block.
 
 Two formulations of the coupling between the u_j:
 
@@ -155,8 +158,9 @@ def _wall_image_block(dx, h_recv, h_src, d, use_rpy, min_height):
     Rotne-Prager-Blake mobility (Swan & Brady 2007), a = d/2.  Heights below min_height x a
     count as that: with 1 (SourceSet's), a grain nestled in the bumpy base, its centre less
     than a radius above the mirror plane, interacts as a sphere touching the wall (RPB is
-    positive definite only above h = a); 0 gives the bare field.  The in-plane blocks, derived with sympy (docs/stokeslet.md), in units of 1/m with
-    the strength's 3 pi mu d / (8 pi mu) = 3d/8 in front:
+    positive definite only above h = a); 0 gives the bare field.  The in-plane blocks
+    (derived with sympy; docs/stokeslet.md), in 1/m, with the strength's
+    3 pi mu d / (8 pi mu) = 3d/8 in front:
         -G + D:  xx -(1/rho + dx^2/rho^3) + 2 h_src h_recv (3 dx^2 - rho^2)/rho^5
                  xy -dx Y/rho^3 + 2 h_src dx (rho^2 - 3 Y h_recv)/rho^5   (yx: + 3 Y h_recv)
                  yy -(1/rho + Y^2/rho^3) - 2 h_src h_recv (3 Y^2 - rho^2)/rho^5

@@ -209,3 +209,16 @@ def test_wall_option_in_the_case_file():
     assert "blake wall" in StokesletDisturbance.from_case(case).describe()
     with pytest.raises(CaseError, match=r"\[disturbance\] wall = 'Blake'.*'mirror', 'blake'"):
         validate({"disturbance": {"wall": "Blake"}})
+
+
+def test_cli_names_a_wrong_wall(tmp_path):
+    """hybrid run with [disturbance] wall = "blaek": exit 2, the key and the choices, no traceback."""
+    import subprocess
+    import sys
+    case = tmp_path / "case.toml"
+    case.write_text('[disturbance]\nwall = "blaek"\n')
+    proc = subprocess.run([sys.executable, "-m", "hybrid.cli", "run", str(case), "--out",
+                           str(tmp_path / "out")], capture_output=True, text=True, timeout=120)
+    assert proc.returncode == 2
+    assert "[disturbance] wall = 'blaek'" in proc.stderr and "'mirror', 'blake'" in proc.stderr
+    assert "Traceback" not in proc.stderr

@@ -268,3 +268,17 @@ def test_lone_grain_settles_like_an_isolated_sphere_only_without_itself():
     assert speeds["exclude"] == pytest.approx(terminal(1.0), rel=1e-4)
     assert speeds["include"] == pytest.approx(terminal(1.0 - ONE), rel=1e-4)
     assert speeds["include"] / speeds["exclude"] - 1.0 == pytest.approx(-0.014, abs=0.001)
+
+
+def test_cli_names_a_wrong_solid_fraction_option(tmp_path):
+    """hybrid run with [force_model] solid_fraction_self = "itself": exit 2, the key and the
+    choices, no traceback."""
+    import subprocess
+    import sys
+    case = tmp_path / "case.toml"
+    case.write_text('[force_model]\nsolid_fraction_self = "itself"\n')
+    proc = subprocess.run([sys.executable, "-m", "hybrid.cli", "run", str(case), "--out",
+                           str(tmp_path / "out")], capture_output=True, text=True, timeout=120)
+    assert proc.returncode == 2
+    assert "[force_model] solid_fraction_self = 'itself'" in proc.stderr
+    assert "'include', 'exclude'" in proc.stderr and "Traceback" not in proc.stderr

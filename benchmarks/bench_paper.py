@@ -91,6 +91,9 @@ def main() -> None:
     ap.add_argument("--repeats", type=int, default=None,
                     help="runs per model, median printed (default 3; with --full 1)")
     ap.add_argument("--full", action="store_true", help="run the paper's 1.5 s once per model")
+    ap.add_argument("--seeds", type=int, default=1,
+                    help="runs on the prepared beds of seeds 1..K (each --repeats times); the "
+                         "median and the range over all of them are printed")
     ap.add_argument("--no-compile", action="store_true", help="skip the cold-compile measurement")
     ap.add_argument("--profile", action="store_true",
                     help="also print where the wall time of each model goes")
@@ -101,7 +104,11 @@ def main() -> None:
     from hybrid.scene import load_or_prepare_bed
 
     case = casefile.load(CASE)
-    bed = load_or_prepare_bed(case, CASE.parent)
+    beds = []
+    for seed in range(1, args.seeds + 1):
+        casefile.set_value(case, "preparation", "seed", seed)
+        beds.append(load_or_prepare_bed(case, CASE.parent))
+    bed = beds[0]
     dt = case["run"]["dt"]
     steps = int(round(1.5 / dt)) if args.full else args.steps
     repeats = args.repeats or (1 if args.full else 3)
@@ -110,10 +117,10 @@ def main() -> None:
     run_scene(case, bed, model=1, t_end=10 * dt, show_progress=False)       # warm the cache
     profile = Profile() if args.profile else None
     print(f"{'model':>5} {'steps':>7} {'particle-steps/s':>17} {'s per sim. s':>13} "
-          f"{'paper run (1.5 s)':>18} {'CPU s':>7} {'disturbance share':>18}")
+          f"{'paper run (1.5 s), range':>24} {'CPU s':>7} {'disturbance share':>18}")
     for model in (int(m) for m in args.models.split(",")):
         rates, spss, share, walls, cpus = [], [], [], [], []
-        for _ in range(repeats):
+        for bed in (b for b in beds for _ in range(repeats)):
             t, c = time.perf_counter(), time.process_time()
             s = run_scene(case, bed, model=model, t_end=steps * dt, show_progress=False,
                           stop_when_settled=False).summary
@@ -123,12 +130,15 @@ def main() -> None:
             spss.append(s["seconds_per_simulated_second"])
             d = s.get("disturbance")
             share.append(d["seconds"] / s["wall_seconds"] if d else 0.0)
+        runs = 1.5 * np.array(spss)
         print(f"{model:>5} {s['steps']:>7} {np.median(rates):>17.3g} {np.median(spss):>13.1f} "
-              f"{1.5 * np.median(spss):>16.1f} s {np.median(cpus):>7.1f} {np.median(share):>17.0%}")
+              f"{np.median(runs):>9.1f} s ({runs.min():.1f}-{runs.max():.1f}) {np.median(cpus):>7.1f} "
+              f"{np.median(share):>17.0%}")
         if profile is not None:
-            profile.report(model, sum(walls), repeats)
+            profile.report(model, sum(walls), len(walls))
     rss = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024
-    print(f"peak memory: {rss:.0f} MiB (medians of {repeats} run(s); {time.strftime('%Y-%m-%d %H:%M')}, "
+    print(f"peak memory: {rss:.0f} MiB (medians of {repeats} run(s) on each of {len(beds)} bed(s), "
+          f"range in brackets; {time.strftime('%Y-%m-%d %H:%M')}, "
           f"load average {os.getloadavg()[0]:.1f}: on a busy machine quote CPU s, which counts "
           f"every thread of the process)")
 

@@ -25,6 +25,11 @@ from hybrid.forces.update_clock import HoldRejected, hold_stability_limit
 #: the shortest disturbance interval, in coupling intervals: a redo must start after the
 #: state it returns to, which is marked one coupling interval after an accepted update
 MIN_INTERVAL_CHUNKS = 2
+#: eq. 3 is not re-evaluated while no mobile grain has moved this many (smallest) diameters
+#: since it last was: the box window's phi can then differ only where a centre sits within
+#: that distance of a window edge, the smooth window's by ~that fraction of one grain.  A pile
+#: at rest (0.6-1.5 s of the paper run) then skips its ~4500 evaluations (0.1 ms each)
+SOLID_FRACTION_REUSE_DISPLACEMENT = 1e-3
 
 class Preset(NamedTuple):
     """One force model of paper Table 2, as the registered names of its three parts."""
@@ -100,7 +105,8 @@ class FluidForces:
 
     fluid_density (kg/m^3), viscosity (Pa s); solid_fraction_interval (s):
     eq. 3 is re-evaluated on this clock (grains move a tiny fraction of the
-    10 d window in it), the drag every coupling interval; solid_fraction_rule: eq. 3's
+    10 d window in it) unless no grain has moved SOLID_FRACTION_REUSE_DISPLACEMENT since,
+    the drag every coupling interval; solid_fraction_rule: eq. 3's
     definitions (self term, window).
     """
 
@@ -118,6 +124,7 @@ class FluidForces:
         self._next_disturbance = 0.0
         self._last_disturbance = 0.0
         self._next_phi = 0.0
+        self._phi_at: np.ndarray | None = None      # positions (m) eq. 3 was last evaluated at
         self._sel = None
         self.state: FluidState | None = None
         #: True after an accepted disturbance update: the driver should mark the state
@@ -149,7 +156,10 @@ class FluidForces:
         half = 0.5 * sim.dt
         needs_phi = model.drag.uses_solid_fraction or model.added_mass.uses_solid_fraction
         if needs_phi and sim.time >= self._next_phi - half:
-            st.solid_fraction = self.solid_fraction_rule.of(pos, d, self._counted)
+            if self._phi_at is None or (np.abs(pos - self._phi_at).max(initial=0.0)
+                                        > SOLID_FRACTION_REUSE_DISPLACEMENT * float(d.min())):
+                st.solid_fraction = self.solid_fraction_rule.of(pos, d, self._counted)
+                self._phi_at = np.array(pos, copy=True)
             self._next_phi = sim.time + self.solid_fraction_interval
         dist = model.disturbance
         if dist is not None and sim.time >= self._next_disturbance - half:
@@ -225,7 +235,7 @@ class FluidForces:
         """The state to redo a rejected interval from (see :class:`HoldRejected`)."""
         st = self.state
         return {"solid_fraction": st.solid_fraction.copy(), "fluid_velocity": st.fluid_velocity.copy(),
-                "c": self._c.copy(), "next_phi": self._next_phi,
+                "c": self._c.copy(), "next_phi": self._next_phi, "phi_at": self._phi_at,
                 "last_disturbance": self._last_disturbance,
                 "source": self.model.disturbance.mark()}
 
@@ -235,7 +245,7 @@ class FluidForces:
         st.solid_fraction = mark["solid_fraction"].copy()
         st.fluid_velocity = mark["fluid_velocity"].copy()
         np.copyto(self._c, mark["c"])
-        self._next_phi = mark["next_phi"]
+        self._next_phi, self._phi_at = mark["next_phi"], mark["phi_at"]
         self._last_disturbance = mark["last_disturbance"]
         self.model.disturbance.restore(mark["source"])
         self._plan_next(dt)
@@ -248,7 +258,7 @@ class FluidForces:
         dist = self.model.disturbance
         return {"solid_fraction": None if st is None else st.solid_fraction,
                 "fluid_velocity": None if st is None else st.fluid_velocity,
-                "c": getattr(self, "_c", None), "next_phi": self._next_phi,
+                "c": getattr(self, "_c", None), "next_phi": self._next_phi, "phi_at": self._phi_at,
                 "next_disturbance": self._next_disturbance,
                 "last_disturbance": self._last_disturbance, "mark_due": self.mark_due,
                 "hold_limit": self._hold_limit, "hold_limit_key": self._hold_limit_key,
@@ -263,7 +273,7 @@ class FluidForces:
             self.state = FluidState(state["solid_fraction"].copy(), state["fluid_velocity"].copy())
         if state["c"] is not None:
             np.copyto(self._c, state["c"])
-        self._next_phi = state["next_phi"]
+        self._next_phi, self._phi_at = state["next_phi"], state["phi_at"]
         self._next_disturbance = state["next_disturbance"]
         self._last_disturbance = state["last_disturbance"]
         self.mark_due = state["mark_due"]

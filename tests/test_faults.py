@@ -22,20 +22,12 @@ import pytest
 from hybrid import results
 from hybrid.cli import EXIT_INTERRUPTED, EXIT_USER_ERROR, EXIT_WRITE_FAILED, main
 from hybrid.runner import SceneRun
+from scenes import LATTICE_40
 
 #: a 40-grain lattice bed falling 1 cm; 2.5 s simulated (settle_hold keeps it running to
 #: t_end) take ~1 s of wall time.  The tight hold tolerance makes the adaptive clock of
 #: model 4 reject and redo intervals (6 in this run), so its redo marks are exercised.
-CASE = """
-[grains]
-count = 40
-youngs_modulus = 3.0e5
-[scene]
-release_height = 0.01
-base_width = 0.04
-[preparation]
-method = "lattice"
-container_width = 0.005
+CASE = LATTICE_40.format(base_width=0.04) + """
 [run]
 model = {model}
 dt = 5.0e-5

@@ -19,18 +19,9 @@ import pytest
 from hybrid import case as casefile
 from hybrid import cli, paper
 from hybrid import pareto as P
+from scenes import TINY_POUR
 
-TINY = """
-[grains]
-count = 10
-[scene]
-release_height = 0.005
-base_width = 0.03
-[preparation]
-container_width = 0.003
-container_height = 0.012
-wall_grain_count = 2
-compression_force = 0.002
+TINY = TINY_POUR + """
 [run]
 t_end = 0.4
 [reference]

@@ -27,6 +27,7 @@ from hybrid.cli import EXIT_RUN_FAILED, main
 from hybrid.forces import AddedMass, FluidForces, ForceModel, HydrodynamicDrag
 from hybrid.runner import SceneRun, continue_run
 from hybrid.scene import make_bed
+from scenes import LATTICE_40
 
 RHO, D, RHO_F, G = 2400.0, 1.0e-3, 1030.0, 9.81
 #: buoyant weight (m - m_f) g of one grain (N): what the drag balances at terminal velocity
@@ -50,16 +51,7 @@ frame_interval = 0.05
 
 #: the fault corpus's 40-grain lattice (tests/test_faults.py), falling 1 cm with model 1:
 #: it settles (T2 ~ 0.47 s) in ~0.3 s of wall time
-LATTICE = """
-[grains]
-count = 40
-youngs_modulus = 3.0e5
-[scene]
-release_height = 0.01
-base_width = {base_width}
-[preparation]
-method = "lattice"
-container_width = 0.005
+LATTICE = LATTICE_40 + """
 [run]
 model = {model}
 dt = 5.0e-5

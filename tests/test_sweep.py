@@ -20,18 +20,9 @@ import sys
 import pytest
 
 from hybrid import cli
+from scenes import TINY_POUR
 
-CASE = """
-[grains]
-count = 10
-[scene]
-release_height = 0.005
-base_width = 0.03
-[preparation]
-container_width = 0.003
-container_height = 0.012
-wall_grain_count = 2
-compression_force = 0.002
+CASE = TINY_POUR + """
 [run]
 model = 1
 t_end = 0.4

@@ -368,9 +368,13 @@ def test_signal_while_the_program_starts(world, tmp_path, sig, seed):
     assert not (tmp_path / "out").exists()
 
 
-#: a pour of 200 grains at dt = 5 us: ~1 s of preparation after "pour: settling" (idle machine)
-POUR = with_("run", "dt = 5.0e-6", with_("preparation", "container_width = 0.01", with_(
-    "grains", "count = 200", with_("preparation", 'method = "pour"'))))
+#: a pour of 600 grains at dt = 5 us: ~4 s of preparation after "pour: settling" (idle
+#: machine), so that a signal sent up to 0.15 s after that line lands in the preparation even
+#: when a loaded machine holds the test process back (with 200 grains, ~1 s, a loaded run of
+#: the suite once sent it after the command had finished); the signal ends it at once, so
+#: the larger pour costs no time
+POUR = with_("run", "dt = 5.0e-6", with_("preparation", "container_width = 0.016", with_(
+    "grains", "count = 600", with_("preparation", 'method = "pour"'))))
 
 
 @pytest.mark.parametrize("command, sig, seed, fragment", [

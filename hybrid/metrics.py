@@ -25,9 +25,11 @@ Features of Table 4, each decided by a number:
 """
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass, field
 
 import numpy as np
+from numba import njit
 
 SERIES_COLUMNS = ("time", "xrange", "mean_y", "mean_vy", "max_y", "min_y", "kinetic_energy",
                   "max_speed")
@@ -44,6 +46,37 @@ def enclosing_radius(x: np.ndarray, fraction: float) -> float:
     if k >= len(xs):
         return 0.5 * float(xs[-1] - xs[0])
     return 0.5 * float(np.min(xs[k - 1:] - xs[:len(xs) - k + 1]))
+
+
+@njit(cache=True)
+def track_touches(y, n_contacts, n_fixed_contacts, touched, y_low):
+    """The per-interval bookkeeping of the bouncing feature, in place, for the n grains of y
+    (m): a grain with a base contact is touched; a touched grain's lowest height y_low (m)
+    follows it down.  Returns (any base contact now, the highest rebound y - y_low (m) of a
+    touched grain touching nothing, -inf if none): the numpy expressions this replaced, in
+    one pass (a Python step of 13 us, 0.4 s of a paper run, was 7 numpy calls)."""
+    any_fixed = False
+    rebound = -math.inf
+    for i in range(y.shape[0]):
+        if n_fixed_contacts[i] > 0:
+            any_fixed = True
+            touched[i] = True
+        if touched[i]:
+            y_low[i] = min(y_low[i], y[i])
+            if n_contacts[i] == 0:
+                rebound = max(rebound, y[i] - y_low[i])
+    return any_fixed, rebound
+
+
+@njit(cache=True)
+def settled_now(vel, n_contacts, settle_speed):
+    """True if every grain touches something and none is faster than settle_speed (m/s)."""
+    v2max = 0.0
+    for i in range(vel.shape[0]):
+        if n_contacts[i] == 0:
+            return False
+        v2max = max(v2max, vel[i, 0] * vel[i, 0] + vel[i, 1] * vel[i, 1])
+    return math.sqrt(v2max) < settle_speed
 
 
 @dataclass
@@ -68,24 +101,15 @@ class Recorder:
 
     def observe(self, sim) -> bool:
         """Events at every coupling interval; True once the pile has settled for settle_hold."""
-        g = sim.grains
         n = self.n
-        fixed_contacts = sim.n_fixed_contacts[:n]
-        if self.t1 is None and np.any(fixed_contacts > 0):
+        any_fixed, rebound = track_touches(sim.grains.pos[:n, 1], sim.n_contacts[:n],
+                                           sim.n_fixed_contacts[:n], self._touched, self._y_low)
+        if self.t1 is None and any_fixed:
             self.t1 = sim.time
-        self._touched |= fixed_contacts > 0
-        y = g.pos[:n, 1]
-        if self._touched.any():
-            low = np.where(self._touched, np.minimum(self._y_low, y), np.inf)
-            self._y_low = low
-            flying = self._touched & (sim.n_contacts[:n] == 0)
-            if flying.any():
-                self.max_rebound = max(self.max_rebound, float(np.max(y[flying] - low[flying])))
+        self.max_rebound = max(self.max_rebound, rebound)
         if self.t1 is None or self.t2 is not None:
             return self.t2 is not None
-        # contacts first: while any grain flies the speed is not needed (most of the fall)
-        vel = g.vel[:n]
-        if np.all(sim.n_contacts[:n] > 0) and np.sqrt(np.max(vel[:, 0] ** 2 + vel[:, 1] ** 2)) < self.settle_speed:
+        if settled_now(sim.grains.vel[:n], sim.n_contacts[:n], self.settle_speed):
             if self._settled_since is None:
                 self._settled_since = sim.time
             if sim.time - self._settled_since >= self.settle_hold - 1e-12:

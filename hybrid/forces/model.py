@@ -126,6 +126,7 @@ class FluidForces:
         self._next_phi = 0.0
         self._phi_at: np.ndarray | None = None      # positions (m) eq. 3 was last evaluated at
         self._sel = None
+        self._buoyancy: np.ndarray | None = None     # (N, 2) N, the mobile grains' buoyancy
         self.state: FluidState | None = None
         #: True after an accepted disturbance update: the driver should mark the state
         self.mark_due = False
@@ -171,7 +172,9 @@ class FluidForces:
         coupling.ref_velocity[m] = st.fluid_velocity
         if model.added_mass.law != "none":
             coupling.added_mass[m] = model.added_mass.coefficient_of(st.solid_fraction) * self._fluid_mass
-        coupling.force[m] = -self._fluid_mass[:, None] * sim.gravity[None, :]     # buoyancy
+        if self._buoyancy is None:      # like the selection, fixed for the provider's scene
+            self._buoyancy = -self._fluid_mass[:, None] * sim.gravity[None, :]
+        coupling.force[m] = self._buoyancy
 
     def _update_disturbance(self, sim, dist, pos, vel, d, m) -> None:
         """A new u from the fluid-velocity source; raises HoldRejected when the clock

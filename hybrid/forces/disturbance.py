@@ -475,7 +475,8 @@ class StokesletDisturbance:
     :class:`UpdateClock` ("fixed": every ``interval`` s; "adaptive": from the
     hold error, aiming at ``hold_tolerance``).  tolerance: relative residual of
     the self-consistent solve, 0 to follow the error budget (SOLVE_SHARE x the
-    hold tolerance, or FIXED_CLOCK_TOLERANCE with the fixed clock).
+    hold tolerance, or FIXED_CLOCK_TOLERANCE with the fixed clock), relative to the larger
+    of |W v| and speed_floor sqrt(N), the scale the hold error is measured on.
     speed_floor (m/s): see :class:`UpdateClock`.  operator:
     "dense" (W assembled once per update, BLAS products: fast for N up to a few
     thousand), "matrix-free" (the kernel re-evaluated in every product), or
@@ -647,11 +648,12 @@ class StokesletDisturbance:
         if not np.any(rhs):
             return np.zeros(pos.shape)
         u = guess.ravel().copy()
+        scale = self._residual_scale(rhs)
         if dense:
             u, res, converged = self._refine(sources, rhs, u, rhs - u - products[1].ravel(),
-                                             self._preconditioner(sources))
+                                             self._preconditioner(sources), scale)
         else:
-            u, res, converged = self._gmres(sources, rhs, u, None)
+            u, res, converged = self._gmres(sources, rhs, u, None, scale)
         self._excess_products += max(0, sources.matvecs - before - FRESH_PRODUCTS)
         if not (converged and np.all(np.isfinite(u))):
             raise DisturbanceDiverged(
@@ -662,41 +664,49 @@ class StokesletDisturbance:
         self.residuals.append(res)
         return u.reshape(pos.shape)
 
+    def _residual_scale(self, rhs) -> float:
+        """What a residual of the solve with right-hand side ``rhs`` (flat, m/s) is relative
+        to: |rhs|, or speed_floor sqrt(N) when that is larger -- the hold error's scale
+        (UpdateClock.hold_error), so that a pile at rest, whose W v is noise, is not solved
+        to a relative residual of that noise."""
+        return max(float(np.linalg.norm(rhs)), self.speed_floor * math.sqrt(rhs.size // 2))
+
     @staticmethod
     def _system(sources, u):
         """(I + W) u, flat (products summed in double precision, W as stored)."""
         return u + sources.apply(u.reshape(sources.pos.shape)).ravel()
 
-    def _refine(self, sources, rhs, u, r, factors):
+    def _refine(self, sources, rhs, u, r, factors, scale):
         """Mixed-precision iterative refinement u <- u + A_f^-1 (rhs - A u) from u and its
         residual r; GMRES (with the same factors as preconditioner) once a step cuts the
-        residual by less than REFINEMENT_CONTRACTION.  Returns u, its relative residual and
-        whether it converged."""
-        target = self.solve_tolerance * np.linalg.norm(rhs)
+        residual by less than REFINEMENT_CONTRACTION.  Returns u, its residual relative to
+        ``scale`` (m/s, _residual_scale) and whether it converged."""
+        target = self.solve_tolerance * scale
         previous = math.inf
         for step in range(REFINEMENT_STEPS):
             if step:
                 r = rhs - self._system(sources, u)
             norm = np.linalg.norm(r)
             if norm <= target:
-                return u, float(norm / np.linalg.norm(rhs)), True
+                return u, float(norm / scale), True
             if norm > REFINEMENT_CONTRACTION * previous or not math.isfinite(norm):
                 break
             previous = norm
             u += factors.solve(r)
-        return self._gmres(sources, rhs, u, factors)
+        return self._gmres(sources, rhs, u, factors, scale)
 
-    def _gmres(self, sources, rhs, guess, factors):
+    def _gmres(self, sources, rhs, guess, factors, scale):
         """Restarted GMRES on (I + W) u = rhs from ``guess``, preconditioned by ``factors``
-        (or not); u, its relative residual and whether GMRES converged."""
+        (or not), to a residual of solve_tolerance x ``scale`` (m/s); u, its residual relative
+        to ``scale`` and whether GMRES converged."""
         n2 = rhs.size
         op = LinearOperator((n2, n2), matvec=lambda x: self._system(sources, x), dtype=np.float64)
         precondition = None if factors is None else LinearOperator((n2, n2), matvec=factors.solve,
                                                                    dtype=np.float64)
-        u, info = gmres(op, rhs, x0=guess, rtol=self.solve_tolerance, atol=0.0,
+        u, info = gmres(op, rhs, x0=guess, rtol=0.0, atol=self.solve_tolerance * scale,
                         restart=GMRES_RESTART, maxiter=max(1, self.max_iterations // GMRES_RESTART),
                         M=precondition)
-        res = float(np.linalg.norm(rhs - self._system(sources, u)) / np.linalg.norm(rhs))
+        res = float(np.linalg.norm(rhs - self._system(sources, u)) / scale)
         return u, res, info == 0
 
     def _preconditioner(self, sources) -> Factors:

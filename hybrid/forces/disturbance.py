@@ -493,7 +493,7 @@ class StokesletDisturbance:
     wall: str = "mirror"
     clock: str = "adaptive"
     interval: float = 2.5e-4
-    hold_tolerance: float = 0.01
+    hold_tolerance: float = 0.03
     tolerance: float = 0.0
     operator: str = "auto"
     speed_floor: float = 5e-3

@@ -45,7 +45,7 @@ import numpy as np
 from hybrid import case as casefile
 from hybrid.forces import PRESETS, HydrodynamicDrag, StokesDrag, models_text, presets_with
 from hybrid.forces.drag import terminal_resistance
-from hybrid.forces.solid_fraction import WINDOW_DIAMETERS, local_solid_fraction
+from hybrid.forces.solid_fraction import SolidFraction
 from hybrid.runner import _jsonable
 from hybrid.stability import disturbance_matrix, impact_speed_bound, predict
 
@@ -169,9 +169,9 @@ def diagnostics(case, bed: np.ndarray) -> dict:
     g, f, s = case["grains"], case["fluid"], case["scene"]
     n, d, rho, rho_f, mu = g["count"], g["diameter"], g["density"], f["density"], f["viscosity"]
     hydro = HydrodynamicDrag.from_case(case)
-    phi = local_solid_fraction(np.ascontiguousarray(bed, dtype=np.float64), np.full(n, d),
-                               np.ones(n, np.uint8))
-    phi_lone = math.pi / 4.0 / WINDOW_DIAMETERS ** 2
+    rule = SolidFraction.from_case(case)
+    phi = rule.of(np.ascontiguousarray(bed, dtype=np.float64), np.full(n, d), np.ones(n, np.uint8))
+    phi_lone = float(rule.of(np.zeros((1, 2)), np.full(1, d), np.ones(1, np.uint8))[0])
     phi_median = float(np.median(phi))
     v_h = _terminal_speed(hydro, phi_median, case)
     v_h_lone = _terminal_speed(hydro, phi_lone, case)

@@ -48,7 +48,7 @@ from hybrid import case as casefile
 from hybrid.forces.disturbance import SourceSet
 from hybrid.forces.drag import terminal_resistance as drag_terminal_resistance
 from hybrid.forces.update_clock import hold_stability_limit
-from hybrid.forces.solid_fraction import local_solid_fraction
+from hybrid.forces.solid_fraction import SolidFraction
 from hybrid.scene import force_model, material, release
 
 log = logging.getLogger(__name__)
@@ -239,7 +239,7 @@ def predict(case, bed_pos: np.ndarray, model: int | None = None,
     grains = release(case, bed_pos)
     pos = grains.pos[:n]
     d = np.full(n, case["grains"]["diameter"])
-    phi = local_solid_fraction(pos, d, np.ones(n, np.uint8))
+    phi = SolidFraction.from_case(case).of(pos, d, np.ones(n, np.uint8))
     tau_i = effective_mass(case, model, phi) / terminal_resistance(case, model, phi)
     ds, dt = case["disturbance"], case["run"]["dt"]
     clock = ds["clock"]

@@ -38,7 +38,7 @@ from hybrid.forces.update_clock import hold_stability_limit
 from hybrid.stability import (DRAG_OSCILLATION_LIMIT, LAGGED_RHO_LIMIT, POSITIVE_DEFINITE_LIMIT, effective_mass,
                               hertz_verlet_limit, rayleigh_time, spectrum,
                               terminal_resistance, trapezoid_factor)
-from hybrid.forces.solid_fraction import local_solid_fraction
+from hybrid.forces.solid_fraction import SolidFraction
 
 log = logging.getLogger(__name__)
 
@@ -237,7 +237,7 @@ def _predictors(case, model, pos) -> dict:
     """rho(W), lambda_min(I + W), D_max (s) per kernel and tau_min (s) for mobile grains at pos."""
     n = len(pos)
     d = np.full(n, case["grains"]["diameter"])
-    phi = local_solid_fraction(pos, d, np.ones(n, np.uint8))
+    phi = SolidFraction.from_case(case).of(pos, d, np.ones(n, np.uint8))
     tau = effective_mass(case, model, phi) / terminal_resistance(case, model, phi)
     out = {"tau_min": float(tau.min()), "phi_max": float(phi.max()),
            "phi_median": float(np.median(phi))}

@@ -149,3 +149,26 @@ def test_hybrid_run_refuses_with_the_key_and_exit_2(tmp_path, capsys):
     assert main(["run", str(case_file), "--out", str(tmp_path / "out"), "--quiet"]) == 2
     err = capsys.readouterr().err
     assert "[disturbance] kernel" in err and 'kernel = "rpy"' in err and "Traceback" not in err
+
+
+@pytest.mark.parametrize("self_term", ["include", "exclude"])
+def test_predictors_read_the_case_solid_fraction_rule(self_term):
+    """A 4 x 5 lattice at 12 d: every grain is alone in its 10 d window, so eq. 3 gives
+    phi = pi/400 with the self term and 0 without.  The preflight's tau_min = m*/c (model 4:
+    C_m = 0.5, the hydrodynamic drag at the terminal velocity) follows the case's rule: c solved
+    here from eqs. 6-9 (c w = buoyant weight, Re = rho_f d w / mu, eps = 1 - phi)."""
+    from scipy.optimize import brentq
+    case, bed = lattice_case(12.0, "self-consistent", "rpy", 2.5e-4, 0.01, model=4)
+    case["force_model"]["solid_fraction_self"] = self_term
+    phi = math.pi / 400 if self_term == "include" else 0.0
+    rho_f, mu, rho_s = 1030.0, 1.08e-3, 2400.0
+    weight = (rho_s - rho_f) * math.pi / 6 * D ** 3 * 9.81
+
+    def resistance(w):
+        re = rho_f * D * w / mu
+        beta = 3.7 - 0.65 * math.exp(-0.5 * (1.5 - math.log10(re)) ** 2)
+        return 0.5 * (0.63 + 4.8 / math.sqrt(re)) * rho_f * math.pi * D ** 2 / 4 * (1 - phi) ** -beta * w
+
+    w = brentq(lambda w: resistance(w) * w - weight, 1e-6, 10.0, xtol=1e-14, rtol=1e-14)
+    tau = math.pi / 6 * D ** 3 * (rho_s + 0.5 * rho_f) / resistance(w)
+    assert predict(case, bed).tau_min == pytest.approx(tau, rel=1e-9)

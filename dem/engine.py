@@ -5,11 +5,12 @@ from typing import Callable
 
 import numpy as np
 
-from dem.contacts import HIST, compute_forces, normal_forces
+from dem.contacts import contact_kernel
 from dem.coupling import Coupling, CouplingProvider
 from dem.grains import Grains
-from dem.integrate import advance, refresh_pairs
+from dem.integrate import integrator
 from dem.material import Material
+from dem.submodels import HIST
 from dem.timestep import check_time_step
 from dem.walls import Walls
 
@@ -23,7 +24,8 @@ SKIN_RADII = 0.6
 class Simulation:
     """A DEM scene advanced in time.
 
-    grains: the state (modified in place); material: contact law; dt (s);
+    grains: the state (modified in place); material: contact law (a law of
+    dem.material.CONTACT_LAWS: its ``contact_model()`` gives the sub-models); dt (s);
     gravity (m/s^2, 2-vector); walls: flat walls; skin (m): pair-list skin,
     default SKIN_RADII x the smallest mobile radius; provider: sets the coupling arrays
     every ``coupling_steps`` steps (None: no coupling).
@@ -52,7 +54,11 @@ class Simulation:
         self.step = 0
         self.rebuilds = 0
         n = grains.count
-        self._mat = material.kernel_params()
+        model = material.contact_model()
+        #: the sub-models' coefficient vectors, the ``law`` argument of the compiled loops
+        self._law = model.coefficients()
+        self._kernel = contact_kernel(model.composition())
+        self._integrator = integrator(self._kernel)
         self.force = np.zeros((n, 2))
         #: impulse (N s) the coupling's resistance has given each grain since the last reset
         self.resistance_impulse = np.zeros((n, 2))
@@ -77,8 +83,9 @@ class Simulation:
         fixed): change those only followed by a rebuild.
         """
         g = self.grains
-        self.pair_i, self.pair_j, self._keys, self._pair_coef, self.hist = refresh_pairs(
-            g.pos, g.radius, g.mass, g.fixed, self.skin, self._mat, self._keys, self.hist)
+        self.pair_i, self.pair_j, self._keys, self._pair_coef, self.hist = (
+            self._integrator.refresh_pairs(g.pos, g.radius, g.mass, g.fixed, self.skin,
+                                           self._law, self._keys, self.hist))
         self._pos_at_build = g.pos.copy()
         self.rebuilds += 1
 
@@ -90,10 +97,12 @@ class Simulation:
     def recompute_forces(self) -> None:
         """Evaluate F^n for the current state (after any change made from outside)."""
         g = self.grains
-        compute_forces(g.pos, g.vel, g.omega, g.radius, g.mass, g.fixed, self.gravity,
-                       self.coupling.force, self.pair_i, self.pair_j, self._pair_coef, self.hist,
-                       self.walls.point, self.walls.normal, self.wall_hist, self.dt, self._mat,
-                       self.force, self.torque, self.n_contacts, self.n_fixed_contacts)
+        self._kernel.compute_forces(g.pos, g.vel, g.omega, g.radius, g.mass, g.fixed,
+                                    self.gravity, self.coupling.force, self.pair_i, self.pair_j,
+                                    self._pair_coef, self.hist, self.walls.point,
+                                    self.walls.normal, self.wall_hist, self.dt, self._law,
+                                    self.force, self.torque, self.n_contacts,
+                                    self.n_fixed_contacts)
 
     def refresh_coupling(self) -> None:
         """Ask the provider for new coupling arrays; F^n follows the new external force."""
@@ -116,9 +125,9 @@ class Simulation:
         fixed grains such as the base have indices too) and their normal force F_n (k,) in N
         (eq. 1; positive pushes the two apart).  Wall contacts are not listed.  Reads the
         state only: a run continues bit for bit whether or not this is called."""
-        touching, fn = normal_forces(self.grains.pos, self.grains.vel, self.grains.radius,
-                                     self.pair_i, self.pair_j, self._pair_coef, self.hist,
-                                     self.dt, self._mat)
+        touching, fn = self._kernel.normal_forces(self.grains.pos, self.grains.vel,
+                                                  self.grains.radius, self.pair_i, self.pair_j,
+                                                  self._pair_coef, self.hist, self._law)
         return np.column_stack([self.pair_i[touching], self.pair_j[touching]]), fn[touching]
 
     # -- state marks -------------------------------------------------------
@@ -154,12 +163,13 @@ class Simulation:
     # -- stepping ----------------------------------------------------------
     def _advance(self, n_steps: int) -> None:
         g, c, w = self.grains, self.coupling, self.walls
-        k, self.pair_i, self.pair_j, self._keys, self._pair_coef, self.hist = advance(
-            n_steps, self.dt, g.pos, g.vel, g.omega, g.radius, g.mass, g.inertia, g.fixed,
-            self.gravity, c.force, c.resistance, c.ref_velocity, c.added_mass, self.pair_i,
-            self.pair_j, self._keys, self._pair_coef, self.hist, self._pos_at_build, self.skin,
-            w.point, w.normal, self.wall_hist, self._mat, self.force, self.torque,
-            self.n_contacts, self.n_fixed_contacts, self.resistance_impulse)
+        k, self.pair_i, self.pair_j, self._keys, self._pair_coef, self.hist = (
+            self._integrator.advance(
+                n_steps, self.dt, g.pos, g.vel, g.omega, g.radius, g.mass, g.inertia, g.fixed,
+                self.gravity, c.force, c.resistance, c.ref_velocity, c.added_mass, self.pair_i,
+                self.pair_j, self._keys, self._pair_coef, self.hist, self._pos_at_build,
+                self.skin, w.point, w.normal, self.wall_hist, self._law, self.force,
+                self.torque, self.n_contacts, self.n_fixed_contacts, self.resistance_impulse))
         self.rebuilds += k
         self.step += n_steps
         self.time = self.step * self.dt

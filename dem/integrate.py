@@ -22,84 +22,106 @@ missed, however fast the grains.
 """
 from __future__ import annotations
 
+from functools import lru_cache
+from typing import Callable, NamedTuple
+
 import numpy as np
-from numba import njit
 
-from dem.contacts import HIST, add_contact_forces, pair_coefficients, reset_grain
+from dem.contacts import ContactKernel, reset_grain
+from dem.kernel_cache import composed
 from dem.neighbours import build_pairs, carry_history
+from dem.submodels import HIST
 
 
-@njit(cache=True)
-def refresh_pairs(pos, radius, mass, fixed, skin, mat, old_keys, old_hist):
-    """New pair list at ``pos`` with the contact history carried over.
+class Integrator(NamedTuple):
+    """The stepping loops of one contact law (see :func:`integrator`)."""
+    refresh_pairs: Callable
+    advance: Callable
 
-    Returns (pair_i, pair_j, keys, pair_coef, hist): see
-    :func:`dem.neighbours.build_pairs` and :func:`dem.contacts.pair_coefficients`.
+
+@lru_cache(maxsize=None)
+def integrator(kernel: ContactKernel) -> Integrator:
+    """The stepping loops built on the contact loops of ``kernel`` (dem.contacts.contact_kernel),
+    once per process, cached on disk by numba:
+
+    refresh_pairs(pos, radius, mass, fixed, skin, law, old_keys, old_hist) -> (pair_i,
+    pair_j, keys, pair_coef, hist): a new pair list at ``pos`` with the contact history
+    carried over (dem.neighbours.build_pairs, the kernel's pair_coefficients);
+
+    advance(n_steps, dt, ...): see its docstring.
     """
-    pair_i, pair_j, keys = build_pairs(pos, radius, fixed, skin)
-    hist = carry_history(old_keys, old_hist, keys, HIST)
-    return pair_i, pair_j, keys, pair_coefficients(pair_i, pair_j, radius, mass, fixed, mat), hist
+    pair_coefficients = kernel.pair_coefficients
+    add_contact_forces = kernel.add_contact_forces
 
+    @composed
+    def refresh_pairs(pos, radius, mass, fixed, skin, law, old_keys, old_hist):
+        pair_i, pair_j, keys = build_pairs(pos, radius, fixed, skin)
+        hist = carry_history(old_keys, old_hist, keys, HIST)
+        return pair_i, pair_j, keys, pair_coefficients(pair_i, pair_j, radius, mass, fixed,
+                                                       law), hist
 
-@njit(cache=True)
-def advance(n_steps, dt, pos, vel, omega, radius, mass, inertia, fixed, gravity,
-            ext_force, resistance, ref_velocity, added_mass,
-            pair_i, pair_j, keys, pair_coef, hist, pos_at_build, skin,
-            wall_point, wall_normal, wall_hist, mat,
-            force, torque, n_contacts, n_fixed_contacts, resistance_impulse):
-    """Advance ``n_steps`` steps of ``dt`` (s), rebuilding the pair list when needed.
+    @composed
+    def advance(n_steps, dt, pos, vel, omega, radius, mass, inertia, fixed, gravity,
+                ext_force, resistance, ref_velocity, added_mass,
+                pair_i, pair_j, keys, pair_coef, hist, pos_at_build, skin,
+                wall_point, wall_normal, wall_hist, law,
+                force, torque, n_contacts, n_fixed_contacts, resistance_impulse):
+        """Advance ``n_steps`` steps of ``dt`` (s), rebuilding the pair list when needed.
 
-    ``force``/``torque`` must hold F^n, T^n on entry and hold them on exit.
-    ``resistance_impulse`` (N s) accumulates what the resistance term gave
-    each grain, so that a coupled fluid can take exactly the opposite.
-    ``pos_at_build`` (m) is updated in place at a rebuild.  Returns
-    (rebuilds, pair_i, pair_j, keys, pair_coef, hist): the number of
-    rebuilds and the pair list in use at the end (the arrays passed in when
-    there was no rebuild).
-    """
-    n = radius.shape[0]
-    h = 0.5 * dt
-    limit = (0.5 * skin) ** 2
-    rebuilds = 0
-    # the coupling is held during the call: 1 + c dt / (2 m*) once per call, not per step
-    den = np.empty(n)
-    for i in range(n):
-        den[i] = 1.0 + h * resistance[i] / (mass[i] + added_mass[i])
-    for step in range(n_steps):
-        d2max = 0.0
+        ``force``/``torque`` must hold F^n, T^n on entry and hold them on exit.
+        ``resistance_impulse`` (N s) accumulates what the resistance term gave
+        each grain, so that a coupled fluid can take exactly the opposite.
+        ``pos_at_build`` (m) is updated in place at a rebuild.  Returns
+        (rebuilds, pair_i, pair_j, keys, pair_coef, hist): the number of
+        rebuilds and the pair list in use at the end (the arrays passed in when
+        there was no rebuild).
+        """
+        n = radius.shape[0]
+        h = 0.5 * dt
+        limit = (0.5 * skin) ** 2
+        rebuilds = 0
+        # the coupling is held during the call: 1 + c dt / (2 m*) once per call, not per step
+        den = np.empty(n)
         for i in range(n):
-            if fixed[i] == 0:
+            den[i] = 1.0 + h * resistance[i] / (mass[i] + added_mass[i])
+        for step in range(n_steps):
+            d2max = 0.0
+            for i in range(n):
+                if fixed[i] == 0:
+                    m = mass[i] + added_mass[i]
+                    c = resistance[i]
+                    for k in range(2):
+                        f_res = -c * (vel[i, k] - ref_velocity[i, k])
+                        resistance_impulse[i, k] += h * f_res
+                        vel[i, k] += h * (force[i, k] + f_res) / m
+                    omega[i] += h * torque[i] / inertia[i]
+                pos[i, 0] += dt * vel[i, 0]
+                pos[i, 1] += dt * vel[i, 1]
+                dx = pos[i, 0] - pos_at_build[i, 0]
+                dy = pos[i, 1] - pos_at_build[i, 1]
+                d2max = max(d2max, dx * dx + dy * dy)
+                reset_grain(i, mass, fixed, gravity, ext_force, force, torque, n_contacts,
+                            n_fixed_contacts)
+            if d2max > limit:
+                pair_i, pair_j, keys, pair_coef, hist = refresh_pairs(pos, radius, mass, fixed,
+                                                                      skin, law, keys, hist)
+                pos_at_build[:] = pos
+                rebuilds += 1
+
+            add_contact_forces(pos, vel, omega, radius, mass, fixed, pair_i, pair_j, pair_coef,
+                               hist, wall_point, wall_normal, wall_hist, dt, law, force, torque,
+                               n_contacts, n_fixed_contacts)
+
+            for i in range(n):
+                if fixed[i] != 0:
+                    continue
                 m = mass[i] + added_mass[i]
                 c = resistance[i]
                 for k in range(2):
-                    f_res = -c * (vel[i, k] - ref_velocity[i, k])
-                    resistance_impulse[i, k] += h * f_res
-                    vel[i, k] += h * (force[i, k] + f_res) / m
+                    vel[i, k] = ((vel[i, k] + h * (force[i, k] + c * ref_velocity[i, k]) / m)
+                                 / den[i])
+                    resistance_impulse[i, k] -= h * c * (vel[i, k] - ref_velocity[i, k])
                 omega[i] += h * torque[i] / inertia[i]
-            pos[i, 0] += dt * vel[i, 0]
-            pos[i, 1] += dt * vel[i, 1]
-            dx = pos[i, 0] - pos_at_build[i, 0]
-            dy = pos[i, 1] - pos_at_build[i, 1]
-            d2max = max(d2max, dx * dx + dy * dy)
-            reset_grain(i, mass, fixed, gravity, ext_force, force, torque, n_contacts,
-                        n_fixed_contacts)
-        if d2max > limit:
-            pair_i, pair_j, keys, pair_coef, hist = refresh_pairs(pos, radius, mass, fixed, skin,
-                                                                  mat, keys, hist)
-            pos_at_build[:] = pos
-            rebuilds += 1
+        return rebuilds, pair_i, pair_j, keys, pair_coef, hist
 
-        add_contact_forces(pos, vel, omega, radius, mass, fixed, pair_i, pair_j, pair_coef,
-                           hist, wall_point, wall_normal, wall_hist, dt, mat, force, torque,
-                           n_contacts, n_fixed_contacts)
-
-        for i in range(n):
-            if fixed[i] != 0:
-                continue
-            m = mass[i] + added_mass[i]
-            c = resistance[i]
-            for k in range(2):
-                vel[i, k] = (vel[i, k] + h * (force[i, k] + c * ref_velocity[i, k]) / m) / den[i]
-                resistance_impulse[i, k] -= h * c * (vel[i, k] - ref_velocity[i, k])
-            omega[i] += h * torque[i] / inertia[i]
-    return rebuilds, pair_i, pair_j, keys, pair_coef, hist
+    return Integrator(refresh_pairs, advance)

@@ -25,14 +25,18 @@ Two options extend the law, both off by default (the law is then exactly eqs. 1-
   law knows no fluid.
 - ``rolling_friction = mu_r > 0``: rolling resistance as LAMMPS ``granular`` ``rolling
   sds``, a spring-dashpot-slider on the relative rolling displacement whose torque is
-  capped at mu_r |F_n| R_eff (see dem.contacts).
+  capped at mu_r |F_n| R_eff (see dem.rolling).
 
-Contact laws are registered by the name a case file gives ([grains] contact_law)
-in :data:`CONTACT_LAWS`; a law is a class built from its coefficients by name
-(``from_coefficients``) that gives the compiled contact kernel its parameters
-(``kernel_params``).  Only "hertz" (this module's :class:`Material`) exists: the
-kernel of dem.contacts evaluates eqs. 1-2 inline, so a second law also needs its
-pair force there (docs/decisions.md, "Registries").
+Contact laws are registered by the name a case file gives ([grains] contact_law) in
+:data:`CONTACT_LAWS`.  A law is a class built from its coefficients by name
+(``from_coefficients``), checking them, that composes sub-models of dem.submodels
+(``contact_model()``: a normal, damping, tangential and optional rolling model, whose
+compiled functions dem.contacts builds the contact loops from) and gives the time scale
+dem.timestep limits dt by (``rayleigh_time(radius, density)``).  This module's
+:class:`Material` ("hertz") composes Hertz normal, Tsuji or wet damping, Mindlin tangential
+and, with rolling friction, the sds rolling model; a law of other sub-models is one class
+registered in CONTACT_LAWS (docs/decisions.md, "Registries"), a new sub-model one class registered in
+its kind's table (dem.submodels), and neither touches the loops.
 """
 from __future__ import annotations
 
@@ -44,7 +48,12 @@ import numpy as np
 from scipy.integrate import solve_ivp
 from scipy.optimize import brentq
 
+from dem.damping import WET_STOKES_SCALE, TsujiDamping, WetDamping
+from dem.normal import HertzNormal
 from dem.registry import Registry, check_choice
+from dem.rolling import SDSRolling
+from dem.submodels import ContactModel
+from dem.tangential import MindlinTangential
 
 #: contact laws by their case-file name ([grains] contact_law)
 CONTACT_LAWS: Registry = Registry("contact law")
@@ -52,16 +61,12 @@ CONTACT_LAWS: Registry = Registry("contact law")
 #: the restitution models: "dry", one e for every collision; "wet", e of the impact St
 RESTITUTION_MODELS = ("dry", "wet")
 
-#: Legendre et al. (2005)'s fit of wet restitution, e / e_dry = exp(-WET_STOKES_SCALE / St)
-WET_STOKES_SCALE = 35.0
-
 #: points of the e -> alpha table of the wet law, uniform in e over [0, 1]
 DAMPING_TABLE_POINTS = 1025
 
-#: layout of :meth:`Material.kernel_params`: the compiled kernel's parameter vector;
-#: from MAT_TABLE on (wet model only), alpha at e = 0 .. 1 in DAMPING_TABLE_POINTS steps
-(MAT_E, MAT_G, MAT_ALPHA, MAT_MU, MAT_MU_ROLL, MAT_WET, MAT_VISCOSITY, MAT_ST_C,
- MAT_E_DRY, MAT_TABLE) = range(10)
+__all__ = ["CONTACT_LAWS", "RESTITUTION_MODELS", "WET_STOKES_SCALE", "DAMPING_TABLE_POINTS",
+           "Material", "critical_damping", "damping_for_restitution", "damping_table",
+           "restitution_of_damping"]
 
 
 def restitution_of_damping(alpha: float) -> float:
@@ -183,12 +188,18 @@ class Material:
         nu = self.poisson_ratio
         return self.youngs_modulus / (4.0 * (1.0 + nu) * (2.0 - nu))
 
-    def kernel_params(self) -> np.ndarray:
-        """Flat parameter vector for the compiled contact kernel (layout: the MAT_* indices)."""
-        wet = self.restitution_model == "wet"
-        head = [self.e_eff, self.g_eff, self.alpha, self.friction, self.rolling_friction,
-                float(wet), self.restitution_viscosity, self.critical_stokes, self.restitution]
-        return np.concatenate([head, damping_table() if wet else []]).astype(np.float64)
+    def contact_model(self) -> ContactModel:
+        """Hertz normal (E_eff), Tsuji damping (alpha) or, wet, the wet model (alpha, the
+        viscosity, St_c, e_dry and the e -> alpha table), Mindlin tangential (G_eff, mu) and,
+        with rolling friction, the sds rolling model (mu_r)."""
+        if self.restitution_model == "wet":
+            damping = WetDamping(self.alpha, self.restitution_viscosity, self.critical_stokes,
+                                 self.restitution, damping_table())
+        else:
+            damping = TsujiDamping(self.alpha)
+        rolling = SDSRolling(self.rolling_friction) if self.rolling_friction > 0 else None
+        return ContactModel(HertzNormal(self.e_eff), damping,
+                            MindlinTangential(self.g_eff, self.friction), rolling)
 
     def shear_modulus(self) -> float:
         """G = E / (2 (1 + nu)) (Pa)."""

@@ -1,0 +1,62 @@
+"""numba's on-disk cache for the loops that dem.contacts and dem.integrate build per contact law.
+
+A loop built by a factory is a closure over the compiled functions of the law's sub-models.
+numba keys the cache of a closure by the pickled contents of its cells, and a compiled
+function pickles with a random id of its process, so every new process would compile the
+loops anew (measured: 7 s CPU per process for one law, against 0.9 s from the cache).
+:func:`composed` compiles the closure with the cache keyed instead by what the loop is built
+from: its own bytecode and constants and, for each captured value, the value itself or, for
+a compiled function, its module, name, bytecode and the stamp of its source file (and so on
+for the closures it captures).  An edited sub-model's file thus compiles anew, as numba does
+for the file of a function; as in numba, a change in a function only *called* by a sub-model
+is not seen (clear __pycache__).
+"""
+from __future__ import annotations
+
+import hashlib
+import inspect
+import os
+
+from numba import njit
+from numba.core.caching import FunctionCache
+from numba.core.registry import CPUDispatcher
+
+
+def _describe(value) -> bytes:
+    """Bytes that identify a captured value across processes."""
+    if isinstance(value, CPUDispatcher):
+        f = value.py_func
+        path = inspect.getsourcefile(f) or ""
+        stamp = os.stat(path) if path and os.path.exists(path) else None
+        where = (f.__module__, f.__qualname__, path,
+                 None if stamp is None else (stamp.st_mtime_ns, stamp.st_size))
+        return repr(where).encode() + _digest(f)
+    if value is None or isinstance(value, (bool, int, float, str)):
+        return repr(value).encode()
+    if isinstance(value, tuple):
+        return b"(" + b",".join(map(_describe, value)) + b")"
+    raise TypeError(f"a composed loop captures {value!r}, which has no stable identity "
+                    f"across processes: capture compiled functions and plain constants only")
+
+
+def _digest(py_func) -> bytes:
+    h = hashlib.sha256(py_func.__code__.co_code)
+    h.update(repr([c for c in py_func.__code__.co_consts if not inspect.iscode(c)]).encode())
+    for cell in py_func.__closure__ or ():
+        h.update(_describe(cell.cell_contents))
+    return h.hexdigest().encode()
+
+
+class ComposedCache(FunctionCache):
+    """numba's FunctionCache with the index keyed by :func:`_digest` instead of the pickled
+    closure (numba.core.caching.Cache._index_key, numba pinned in constraints.txt)."""
+
+    def _index_key(self, sig, codegen):
+        return sig, codegen.magic_tuple(), (_digest(self._py_func).decode(),)
+
+
+def composed(py_func):
+    """njit ``py_func`` (a closure built by a factory) with the cache of :class:`ComposedCache`."""
+    dispatcher = njit(py_func)
+    dispatcher._cache = ComposedCache(py_func)
+    return dispatcher

@@ -1,0 +1,125 @@
+"""Contact sub-models: a contact law is composed of one model of each kind, as LAMMPS GRANULAR's.
+
+The kinds, in the order a contact evaluates them, and the compiled functions a model of each
+kind provides (``@njit(inline="always")``, as static methods of its class; ``c`` is the
+model's own coefficient vector, :meth:`SubModel.coefficients`; SI units):
+
+- ``normal``: ``stiffness(r_eff, c) -> k_n`` for a contact of effective radius r_eff (m),
+  once per pair (at a pair-list build; per step for a wall contact); ``force(delta, k_n, c)
+  -> (F_e, s_k, s_g)``: the elastic normal force (N) at overlap delta (m) > 0, and the
+  factors that scale, at this overlap, the tangential spring (s_k: its stiffness is k_t s_k)
+  and every dashpot (s_g: gamma s_g).  Hertz: F_e = k_n delta^{3/2}, s_k = delta^{1/2},
+  s_g = delta^{1/4}; a linear spring: F_e = k_n delta, s_k = s_g = 1.
+- ``damping``: ``coefficient(m_eff, k, c) -> gamma``, the dashpot of a spring of stiffness k
+  between bodies of effective mass m_eff (kg), for the normal (k_n) and the tangential (k_t)
+  spring, once per pair; ``normal(v_n, h, gamma_n, r_eff, m_eff, k_n, c) -> (gamma_n, h)``:
+  the normal dashpot of this contact now, from that of the pair and the model's history
+  entry h.  The normal force is F_n = F_e - gamma_n s_g v_n (v_n > 0: separating).
+- ``tangential``: ``stiffness(r_eff, c) -> k_t`` once per pair; ``force(v_t, xi, k, g, dt,
+  F_n, c) -> (F_t, xi)``: the tangential force (N) of a contact whose spring is k (N/m) and
+  dashpot g (N s/m) now, from its history xi (m) and the tangential velocity v_t (m/s).
+- ``rolling`` (optional): ``torque(v_r, xi_r, k, g, dt, F_n, c) -> (F_r, xi_r)``: the rolling
+  pseudo-force (N; the torque is R_eff F_r) of the relative rolling velocity v_r (m/s), given
+  the contact's tangential spring k and dashpot g.
+
+Each model names and checks its own coefficients where it is built (a dataclass's
+``__post_init__``: "hertz normal model: youngs_modulus ... must be positive") and declares
+how many history entries it keeps per contact (``history``: 0 or 1; a contact's row has one
+slot per kind that keeps history, :data:`HISTORY_SLOTS`).  A model is registered under its
+name in its kind's registry in :data:`SUB_MODELS`, which is all a new model touches besides
+its own class (as LAMMPS's gran_sub_mod_register.cpp); dem.contacts composes the compiled
+loops of a law from the registered classes.
+"""
+from __future__ import annotations
+
+import math
+from typing import Callable, ClassVar, NamedTuple
+
+import numpy as np
+from numba import njit
+
+from dem.registry import Registry
+
+#: the kinds of sub-model, in the order a contact evaluates them
+KINDS = ("normal", "damping", "tangential", "rolling")
+
+#: the sub-models of each kind by name
+SUB_MODELS: dict[str, Registry] = {kind: Registry(f"{kind} contact model") for kind in KINDS}
+
+#: each contact's history row: the entry of the kinds that keep one (the tangential
+#: displacement xi, m; the rolling displacement xi_r, m; the damping's entry, e.g. the wet
+#: model's approach speed at first touch, m/s), all zero while the two bodies are apart
+HISTORY_SLOTS = {"tangential": 0, "rolling": 1, "damping": 2}
+#: entries per contact (the width of the history row)
+HIST = 3
+
+#: the functions a model of each kind provides (see the module docstring)
+KERNELS = {"normal": ("stiffness", "force"), "damping": ("coefficient", "normal"),
+           "tangential": ("stiffness", "force"), "rolling": ("torque",)}
+
+
+class SubModel:
+    """A sub-model: its coefficients (the fields of a frozen dataclass, checked in its
+    ``__post_init__``) and, as class attributes, its ``kind``, ``name``, ``history``
+    (entries per contact: 0 or 1) and the compiled functions of its kind (KERNELS)."""
+    kind: ClassVar[str]
+    name: ClassVar[str]
+    history: ClassVar[int] = 0
+
+    def coefficients(self) -> np.ndarray:
+        """The model's coefficient vector, ``c`` of its compiled functions."""
+        raise NotImplementedError
+
+    def fail(self, coefficient: str, need: str):
+        """Raise the ValueError of a coefficient out of range: "<name> <kind> model: x = v
+        must be <need>"."""
+        raise ValueError(f"{self.name} {self.kind} model: {coefficient} = "
+                         f"{getattr(self, coefficient)!r} must be {need}")
+
+
+def register(kind: str, name: str) -> Callable[[type], type]:
+    """Class decorator: register a sub-model class of ``kind`` under ``name``, after checking
+    that it provides its kind's compiled functions and keeps no more history than its slot."""
+    def add(cls: type) -> type:
+        missing = [f for f in KERNELS[kind] if not callable(getattr(cls, f, None))]
+        if missing:
+            raise TypeError(f"{kind} contact model {name!r} ({cls.__name__}) lacks its compiled "
+                            f"{', '.join(missing)} (dem.submodels: what a {kind} model provides)")
+        slots = 1 if kind in HISTORY_SLOTS else 0
+        if not 0 <= cls.history <= slots:
+            raise TypeError(f"{kind} contact model {name!r} keeps {cls.history} history entries "
+                            f"per contact; a {kind} model has {slots}")
+        cls.kind, cls.name = kind, name
+        return SUB_MODELS[kind].register(name)(cls)
+    return add
+
+
+class ContactModel(NamedTuple):
+    """A contact law as its sub-models (rolling None: no rolling resistance)."""
+    normal: SubModel
+    damping: SubModel
+    tangential: SubModel
+    rolling: SubModel | None = None
+
+    def composition(self) -> tuple:
+        """The classes of the sub-models: what the compiled loops are built from."""
+        return tuple(None if m is None else type(m) for m in self)
+
+    def coefficients(self) -> tuple[np.ndarray, ...]:
+        """The coefficient vectors of the four kinds (empty for no rolling), the ``law``
+        argument of the compiled loops."""
+        return tuple(np.zeros(0) if m is None else np.ascontiguousarray(m.coefficients(),
+                                                                          dtype=np.float64)
+                     for m in self)
+
+
+@njit(cache=True, inline="always")
+def slider(v, xi, k, g, dt, cap):
+    """Spring-dashpot-slider: force -k xi - g v with xi advanced by v dt, capped at ``cap``
+    (xi then rescaled so that the spring gives the capped force).  Returns (F, new xi)."""
+    xi = xi + v * dt
+    f = -k * xi - g * v
+    if abs(f) > cap:
+        f = math.copysign(cap, f)
+        xi = -(f + g * v) / k
+    return f, xi

@@ -63,12 +63,24 @@ def random_pour(n: int, diameter: float, width: float, height: float,
     return pos
 
 
-def _settle(sim: Simulation, speed: float, max_time: float, check_steps: int) -> bool:
+class PreparationStopped(KeyboardInterrupt):
+    """The ``stop`` callable of :func:`prepare_bed` asked the preparation to end."""
+
+
+def _step(sim: Simulation, steps: int, stop: Callable[[], bool]) -> None:
+    """``steps`` steps of ``sim`` unless ``stop()`` says to end (then PreparationStopped)."""
+    if stop():
+        raise PreparationStopped("the bed preparation was asked to stop")
+    sim.run(steps)
+
+
+def _settle(sim: Simulation, speed: float, max_time: float, check_steps: int,
+            stop: Callable[[], bool]) -> bool:
     """Run until every mobile grain is slower than ``speed``; False if max_time ran out."""
     t_stop = sim.time + max_time
     mobile = sim.grains.mobile
     while sim.time < t_stop:
-        sim.run(check_steps)
+        _step(sim, check_steps, stop)
         if np.sqrt(np.max(np.sum(sim.grains.vel[mobile] ** 2, axis=1))) < speed:
             return True
     return False
@@ -76,8 +88,14 @@ def _settle(sim: Simulation, speed: float, max_time: float, check_steps: int) ->
 
 def prepare_bed(n: int, diameter: float, density: float, material: Material, dt: float,
                 gravity: float, protocol: PourProtocol, seed: int,
-                progress: Callable[[str], None] = lambda s: None) -> Grains:
-    """Prepare a lightly compacted bed; returns the grains at rest (container frame, floor y = 0)."""
+                progress: Callable[[str], None] = lambda s: None,
+                stop: Callable[[], bool] = lambda: False) -> Grains:
+    """Prepare a lightly compacted bed; returns the grains at rest (container frame, floor y = 0).
+
+    ``stop()`` is asked before every 2 ms of the pour: True ends it with PreparationStopped
+    (a KeyboardInterrupt), so that a caller's signal handler can only note a signal and the
+    preparation still ends promptly and at a known point (a KeyboardInterrupt raised by the
+    signal itself can land inside numba's compiler, which does not always let it out)."""
     p = protocol
     rng = np.random.default_rng(seed)
     bed = Grains.create(random_pour(n, diameter, p.container_width, p.container_height, rng),
@@ -87,7 +105,7 @@ def prepare_bed(n: int, diameter: float, density: float, material: Material, dt:
     sim = Simulation(bed, material, dt, gravity=(0.0, -gravity), walls=walls,
                      provider=ViscousDamper(p.damping_time), coupling_steps=check)
     progress("pour: settling")
-    settled = _settle(sim, p.settle_speed, p.max_settle_time, check)
+    settled = _settle(sim, p.settle_speed, p.max_settle_time, check, stop)
     top = float(np.max(bed.pos[:, 1] + bed.radius))
     progress(f"settled at t = {sim.time:.3f} s (fill height {top * 1e3:.1f} mm"
              + ("" if settled else ", not fully still") + "); compressing")
@@ -104,13 +122,13 @@ def prepare_bed(n: int, diameter: float, density: float, material: Material, dt:
     is_wall = grains.fixed != 0
     t_stop = sim.time + p.max_settle_time
     while sim.time < t_stop:
-        sim.run(check)
+        _step(sim, check, stop)
         if np.sum(sim.force[is_wall, 1]) >= p.compression_force:     # bed pushes the wall up
             break
     grains.vel[is_wall] = 0.0
     progress(f"wall force {np.sum(sim.force[is_wall, 1]):.3g} N at t = {sim.time:.3f} s; resettling")
     sim.recompute_forces()
-    _settle(sim, p.settle_speed, p.max_settle_time, check)
+    _settle(sim, p.settle_speed, p.max_settle_time, check, stop)
     out = grains.select(~is_wall)
     out.vel[:] = 0.0
     out.omega[:] = 0.0

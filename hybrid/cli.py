@@ -85,6 +85,26 @@ class StopSignals:
             signal.signal(s, handler)
 
 
+def _bed(case, case_path: Path, regenerate: bool = False):
+    """The case's bed (hybrid.scene.load_or_prepare_bed, progress on stderr), with SIGINT and
+    SIGTERM only noted while it is prepared: the pour asks between its 2 ms steps and ends
+    with a KeyboardInterrupt there, or right after if the signal came later.  (Raised by the
+    signal itself, a KeyboardInterrupt that lands in numba compiling a kernel of the pour can
+    be lost, and the pour then ran on to the end.)"""
+    from hybrid.scene import load_or_prepare_bed
+    noted: list[int] = []
+    previous = {s: signal.signal(s, lambda signum, _f: noted.append(signum)) for s in STOP_SIGNALS}
+    try:
+        bed = load_or_prepare_bed(case, case_path.parent, regenerate, progress=_progress,
+                                  stop=lambda: bool(noted))
+    finally:
+        for s, handler in previous.items():
+            signal.signal(s, handler)
+    if noted:
+        raise KeyboardInterrupt(signal.Signals(noted[0]).name)
+    return bed
+
+
 def _interrupted(exc: BaseException) -> bool:
     """A KeyboardInterrupt (Ctrl-C, or SIGTERM through _terminate), or an error it caused: a
     KeyboardInterrupt raised while numba's compiled code calls back into Python comes out of
@@ -168,7 +188,6 @@ def cmd_run(args) -> int:
     from hybrid import results
     from hybrid.report import summary_table
     from hybrid.runner import SceneRun, continue_run
-    from hybrid.scene import load_or_prepare_bed
     if args.resume:
         _refuse_with_resume(args)
         out = Path(args.resume)
@@ -194,7 +213,7 @@ def cmd_run(args) -> int:
     out = Path(args.out) if args.out else Path("results") / f"{case_path.stem}-{name}{tag}"
     results.check_claim(out, args.overwrite)  # refused before the bed, claimed after it
     try:
-        bed = load_or_prepare_bed(case, case_path.parent, progress=_progress)
+        bed = _bed(case, case_path)
     except BaseException as exc:
         if not _interrupted(exc):
             raise
@@ -303,11 +322,10 @@ def _tolerance_option(text: str) -> float:
 def cmd_advise(args) -> int:
     from hybrid.advise import DEFAULT_TOLERANCE, advise, default_dir, write
     from hybrid.advise_report import text
-    from hybrid.scene import load_or_prepare_bed
     case = _load(args)
     _fits(case, disturbed=True, reference=True)      # it runs the fullest model and the reference
     case_path = Path(args.case)
-    bed = load_or_prepare_bed(case, case_path.parent, progress=_progress)
+    bed = _bed(case, case_path)
     out = Path(args.out) if args.out else default_dir(case_path)
     say = (lambda msg: None) if args.quiet else (
         lambda msg: print(f"[advise] {msg}", file=sys.stderr, flush=True))
@@ -387,7 +405,6 @@ def _claim_report_folder(args, case_path: Path, tag: str) -> Path:
 
 
 def cmd_study(args) -> int:
-    from hybrid.scene import load_or_prepare_bed
     from hybrid.study import run_study
     case = _load(args)
     models = _model_list(args.models)
@@ -399,7 +416,7 @@ def cmd_study(args) -> int:
         raise casefile.CaseError("--workers and --scheduler apply only with --seeds K (the "
                                  "study over K beds, on Dask); add --seeds or drop them")
     out = _claim_report_folder(args, case_path, "study")
-    bed = load_or_prepare_bed(case, case_path.parent, progress=_progress)
+    bed = _bed(case, case_path)
     print(f"study of {case_path}, models {','.join(map(str, models))}; results in {out}/",
           file=sys.stderr)
     report = run_study(case, bed, out, models=models, t_end=args.t_end,
@@ -461,7 +478,6 @@ def _seed_study(args, case, models, case_path: Path) -> int:
 
 def cmd_compare(args) -> int:
     from hybrid.compare import run_compare
-    from hybrid.scene import load_or_prepare_bed
     if not args.reference:
         raise casefile.OptionError("hybrid compare needs --reference (the resolved fluid to "
                                    "compare against); e.g. hybrid compare cases/quick.toml "
@@ -471,7 +487,7 @@ def cmd_compare(args) -> int:
     _fits(case, models + [case["run"]["model"]], reference=True)
     case_path = Path(args.case)
     out = _claim_report_folder(args, case_path, "compare")
-    bed = load_or_prepare_bed(case, case_path.parent, progress=_progress)
+    bed = _bed(case, case_path)
     report = run_compare(case, bed, models, out, args.snapshot_interval,
                          show_progress=not args.quiet, case_name=case_path.stem)
     print((out / "report.md").read_text())
@@ -507,12 +523,11 @@ def cmd_pareto(args) -> int:
 
 
 def cmd_stability(args) -> int:
-    from hybrid.scene import load_or_prepare_bed
     from hybrid.stability_map import measure_map, write_map
     case = _load(args)
     _fits(case, disturbed=True)
     case_path = Path(args.case)
-    bed = load_or_prepare_bed(case, case_path.parent, progress=_progress)
+    bed = _bed(case, case_path)
     out = Path(args.out) if args.out else Path("results") / f"{case_path.stem}-stability"
     print(f"stability map of {case_path}{' (quick)' if args.quick else ''}; results in {out}/",
           file=sys.stderr)
@@ -551,10 +566,10 @@ def cmd_render(args) -> int:
 
 
 def cmd_prepare(args) -> int:
-    from hybrid.scene import bed_path, load_or_prepare_bed
+    from hybrid.scene import bed_path
     case = _load(args)
     _fits(case)
-    pos = load_or_prepare_bed(case, Path(args.case).parent, regenerate=True, progress=_progress)
+    pos = _bed(case, Path(args.case), regenerate=True)
     print(f"prepared bed of {len(pos)} grains: {bed_path(case, Path(args.case).parent)}")
     return 0
 

@@ -111,8 +111,10 @@ def lattice_bed(n: int, diameter: float, columns: int, spacing: float = 1.0) -> 
     return np.column_stack([x, y])
 
 
-def make_bed(case, progress: Callable[[str], None] = lambda s: None) -> np.ndarray:
-    """Grain centres (n, 2) of a freshly prepared bed (container frame, floor at y = 0)."""
+def make_bed(case, progress: Callable[[str], None] = lambda s: None,
+             stop: Callable[[], bool] = lambda: False) -> np.ndarray:
+    """Grain centres (n, 2) of a freshly prepared bed (container frame, floor at y = 0);
+    ``stop``: see dem.bed.prepare_bed."""
     g, p = case["grains"], case["preparation"]
     if p["method"] == "lattice":
         spacing = p["lattice_spacing"]
@@ -123,7 +125,7 @@ def make_bed(case, progress: Callable[[str], None] = lambda s: None) -> np.ndarr
                             p["settle_speed"], p["max_settle_time"])
     try:
         bed = prepare_bed(g["count"], g["diameter"], g["density"], material(case),
-                          case["run"]["dt"], case["scene"]["gravity"], protocol, p["seed"], progress)
+                          case["run"]["dt"], case["scene"]["gravity"], protocol, p["seed"], progress, stop)
     except PourError as exc:
         raise CaseError(f"[grains] count = {g['count']}: {exc} ([preparation] container_height "
                         f"= {p['container_height']} m), or lower the count") from None
@@ -131,16 +133,17 @@ def make_bed(case, progress: Callable[[str], None] = lambda s: None) -> np.ndarr
 
 
 def load_or_prepare_bed(case, case_dir: Path, regenerate: bool = False,
-                        progress: Callable[[str], None] = lambda s: None) -> np.ndarray:
+                        progress: Callable[[str], None] = lambda s: None,
+                        stop: Callable[[], bool] = lambda: False) -> np.ndarray:
     """The cached bed of this case, prepared (and cached, atomically) if missing, damaged
-    (said through ``progress``) or if ``regenerate``."""
+    (said through ``progress``) or if ``regenerate``; ``stop``: see dem.bed.prepare_bed."""
     path = bed_path(case, case_dir)
     if path.exists() and not regenerate:
         try:
             return _cached_bed(path, case["grains"]["count"])
         except results.DataFileError as exc:
             progress(f"{exc} Preparing the bed anew.")
-    pos = make_bed(case, progress)
+    pos = make_bed(case, progress, stop)
     try:
         path.parent.mkdir(parents=True, exist_ok=True)
         results.save_npz(path, results.BED_FORMAT, {"pos": pos},

@@ -7,6 +7,15 @@ solve as a run makes it).  The peak is the CPU's: cores x clock x 32 double flop
 (AVX-512, two fused multiply-add units) -- read from /proc/cpuinfo, stated, not measured.
 
     python benchmarks/bench_disturbance.py [--repeats 20]
+
+With ``--scaling N1,N2,...`` it measures instead, for hex-packed beds of N grains (4 times
+as wide as high, 0.1 m above the wall, zones i: real and mirror sources), one product W q by
+the direct sum and by the FMM at each ``--precisions``, interleaved, wall and CPU seconds
+(medians), and the FMM's error against the direct sum over all grains; ``--chart PNG``
+draws time against N.  The crossover it finds is disturbance.FMM_MIN_GRAINS (docs/scale.md):
+
+    nice -n 10 python benchmarks/bench_disturbance.py --scaling 1000,3000,10000,30000,100000 \
+        --chart docs/scale/disturbance_scaling.png
 """
 from __future__ import annotations
 
@@ -41,10 +50,85 @@ def _median_seconds(fn, repeats: int) -> float:
     return float(np.median(times))
 
 
+def _timed(fn) -> tuple[float, float, object]:
+    """(wall s, CPU s, result) of one call."""
+    w0, c0 = time.perf_counter(), time.process_time()
+    out = fn()
+    return time.perf_counter() - w0, time.process_time() - c0, out
+
+
+def scaling(counts, precisions, chart: str | None) -> None:
+    """Direct against FMM products on packed beds of each count (module docstring)."""
+    from hybrid.forces.disturbance import SourceSet
+    from hybrid.forces.stokes_fmm import FmmSum
+    from hybrid.scene import lattice_bed
+
+    rng = np.random.default_rng(0)
+    d = 1e-3
+    rows = []
+    print(f"{'N':>7} {'sources':>7} {'direct s':>9} {'CPU s':>6} "
+          + " ".join(f"{'fmm ' + format(p, 'g') + ' s':>12} {'CPU s':>6} {'error':>8}"
+                     for p in precisions))
+    for n in counts:
+        pos = lattice_bed(n, d, max(1, int(round(np.sqrt(4 * n)))))
+        pos[:, 1] += 0.1
+        diam = np.full(n, d)
+        q = rng.standard_normal((n, 2))
+        direct = SourceSet(pos, diam, 0.0, "i", True)
+        fmm = {p: SourceSet(pos, diam, 0.0, "i", True, fmm=FmmSum(p)) for p in precisions}
+        repeats = max(1, min(5, int(3e4 // n)))
+        t_dir, c_dir, t_fmm, c_fmm, err = [], [], {p: [] for p in precisions}, {p: [] for p in precisions}, {}
+        for _ in range(repeats):            # interleaved, so that the load hits both alike
+            w, c, exact = _timed(lambda: direct.apply(q))
+            t_dir.append(w)
+            c_dir.append(c)
+            for p in precisions:
+                w, c, got = _timed(lambda: fmm[p].apply(q))
+                t_fmm[p].append(w)
+                c_fmm[p].append(c)
+                err[p] = float(np.linalg.norm(got - exact) / np.linalg.norm(exact))
+        row = {"n": n, "sources": len(direct.src_d), "direct": float(np.median(t_dir)),
+               "direct_cpu": float(np.median(c_dir))}
+        row.update({f"fmm {p:g}": float(np.median(t_fmm[p])) for p in precisions})
+        row.update({f"fmm_cpu {p:g}": float(np.median(c_fmm[p])) for p in precisions})
+        row.update({f"error {p:g}": err[p] for p in precisions})
+        rows.append(row)
+        print(f"{n:>7} {row['sources']:>7} {row['direct']:>9.4f} {row['direct_cpu']:>6.2f} "
+              + " ".join(f"{row[f'fmm {p:g}']:>12.4f} {row[f'fmm_cpu {p:g}']:>6.2f} "
+                         f"{row[f'error {p:g}']:>8.1e}" for p in precisions), flush=True)
+    print(f"({time.strftime('%Y-%m-%d %H:%M')}, load average {os.getloadavg()[0]:.1f}; "
+          f"{os.cpu_count()} cores; medians of up to 5 interleaved products)")
+    if chart:
+        import matplotlib
+        matplotlib.use("Agg")
+        import matplotlib.pyplot as plt
+        n = np.array([r["n"] for r in rows])
+        fig, ax = plt.subplots(figsize=(6, 4))
+        ax.loglog(n, [r["direct"] for r in rows], "o-", label="direct sum (all pairs)")
+        for p in precisions:
+            ax.loglog(n, [r[f"fmm {p:g}"] for r in rows], "s-", label=f"FMM, precision {p:g}")
+        ax.set_xlabel("grains N")
+        ax.set_ylabel("one product W q (s)")
+        ax.set_title("Stokeslet/RPY sum with mirror images, packed bed")
+        ax.grid(True, which="both", alpha=0.3)
+        ax.legend()
+        fig.tight_layout()
+        Path(chart).parent.mkdir(parents=True, exist_ok=True)
+        fig.savefig(chart, dpi=120)
+        print(f"chart: {chart}")
+
+
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     ap.add_argument("--repeats", type=int, default=20)
+    ap.add_argument("--scaling", help="grain counts, comma-separated: direct against FMM")
+    ap.add_argument("--precisions", default="1e-3,3e-6", help="FMM precisions for --scaling")
+    ap.add_argument("--chart", help="PNG of the --scaling times")
     args = ap.parse_args()
+    if args.scaling:
+        scaling([int(float(x)) for x in args.scaling.split(",")],
+                [float(x) for x in args.precisions.split(",")], args.chart)
+        return
 
     from hybrid import case as casefile
     from hybrid.forces.disturbance import _BLAS, SourceSet, StokesletDisturbance

@@ -22,7 +22,7 @@ from typing import Any, Callable
 from dem.material import CONTACT_LAWS, RESTITUTION_MODELS
 from dem.material import Material as _HERTZ
 from hybrid.forces.added_mass import ADDED_MASS_LAWS
-from hybrid.forces.disturbance import KERNELS, SOLVES, WALLS, ZONE_SETTINGS
+from hybrid.forces.disturbance import EVALUATIONS, KERNELS, SOLVES, WALLS, ZONE_SETTINGS
 from hybrid.forces.disturbance import StokesletDisturbance as _STOKESLET
 from hybrid.forces.drag import BETA_LOGS, CD_FORMS, DRAG_LAWS, REYNOLDS_VELOCITIES
 from hybrid.forces.model import PRESETS, numbers_text
@@ -195,6 +195,13 @@ SCHEMA: dict[str, dict[str, Field]] = {
                         "relative residual of the self-consistent solve; 0: follow the error "
                         "budget (3e-3 x hold_tolerance with the adaptive clock, 1e-5 with the "
                         "fixed one)"),
+        "evaluation": _c(_STOKESLET.evaluation, EVALUATIONS, "how the sum over all grains is "
+                         "made without a dense W: 'direct' (all pairs), 'fmm' (fast multipole, "
+                         "wall = 'mirror' only), 'auto' (FMM from the measured crossover on; "
+                         "docs/scale.md)"),
+        "fmm_precision": _f(_STOKESLET.fmm_precision, lambda v: 0 <= v < 1, "in [0, 1)",
+                            "relative precision requested of the FMM; 0: a tenth of the solve "
+                            "tolerance"),
     },
 }
 
@@ -281,6 +288,10 @@ def _check_consistency(case: dict[str, dict[str, Any]]) -> None:
         raise CaseError(f"[disturbance] hold_tolerance = {ds['hold_tolerance']} is set, but clock = "
                         f"\"fixed\" updates every interval = {ds['interval']} s whatever the error; "
                         f"remove hold_tolerance or set clock = \"adaptive\".")
+    if ds["evaluation"] == "fmm" and ds["wall"] != "mirror":
+        raise CaseError(f"[disturbance] evaluation = \"fmm\" sums the mirror wall's images, and "
+                        f"wall = \"{ds['wall']}\" is set: Blake's image system keeps the direct "
+                        f"sum. Set evaluation = \"auto\" (or \"direct\"), or wall = \"mirror\".")
     if r["output_interval"] < r["dt"]:
         raise CaseError(f"[run] output_interval = {r['output_interval']} s is shorter than the time "
                         f"step dt = {r['dt']} s; make it at least dt.")

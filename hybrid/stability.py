@@ -56,6 +56,13 @@ log = logging.getLogger(__name__)
 #: eigvalsh of 900 x 900 took 0.2-30 s against 0.08 s single-threaded (measured).
 _BLAS = ThreadpoolController()
 
+#: Above this many grains the spectrum of W is that of a window, the grains nearest the
+#: bed's centre: eigvalsh of the full 2N x 2N W costs O(N^3) time and O(N^2) memory (10^4
+#: grains: 3.2 GB, about an hour).  The window's W is a principal submatrix of the full one
+#: (an entry depends only on its two grains), so by Cauchy's interlacing theorem its rho is a
+#: lower bound and its lambda_min an upper bound of the full bed's: a warning or refusal from
+#: the window holds for the bed; the hold bound D_max from it can be optimistic.
+SPECTRUM_MAX_GRAINS = 1000
 #: The lagged update is stable (without the hold) iff rho(W) is below this.
 LAGGED_RHO_LIMIT = 1.0
 #: I + W is positive definite iff its smallest eigenvalue is above this.
@@ -123,9 +130,20 @@ class Spectrum:
         return 1.0 + float(self.values[0])
 
 
+def spectrum_window(pos, diameter) -> np.ndarray:
+    """Indices of the grains whose W the spectrum is computed on: all of them up to
+    SPECTRUM_MAX_GRAINS, else that many nearest the bed's centre (median position)."""
+    if len(pos) <= SPECTRUM_MAX_GRAINS:
+        return np.arange(len(pos))
+    dist = np.linalg.norm(pos - np.median(pos, axis=0), axis=1)
+    return np.sort(np.argpartition(dist, SPECTRUM_MAX_GRAINS - 1)[:SPECTRUM_MAX_GRAINS])
+
+
 def spectrum(pos, diameter, wall_y: float, zones: str, kernel: str) -> Spectrum:
-    """The spectrum of W for grains at pos (N,2) m with diameters (N,) m."""
-    w = disturbance_matrix(pos, diameter, wall_y, zones, kernel)
+    """The spectrum of W for grains at pos (N,2) m with diameters (N,) m; above
+    SPECTRUM_MAX_GRAINS grains that of the window spectrum_window (bounds, see there)."""
+    keep = spectrum_window(pos, diameter)
+    w = disturbance_matrix(pos[keep], diameter[keep], wall_y, zones, kernel)
     with _BLAS.limit(limits=1, user_api="blas"):
         return Spectrum(np.linalg.eigvalsh(0.5 * (w + w.T)))
 
@@ -202,7 +220,9 @@ class Prediction:
     case's kernel; lambda_min_other: the same for the other kernel (None unless asked);
     tau_min / tau_median: drag relaxation time m*/c over the grains (s); hold_max: D_max of
     the self-consistent hold (s); drag_factor: the largest c dt / (2 m*) (-); dt_over_rayleigh: dt / T_R (-);
-    hertz_dt_limit: explicit-Verlet limit of a grain-on-base impact at impact_speed (s).
+    hertz_dt_limit: explicit-Verlet limit of a grain-on-base impact at impact_speed (s);
+    spectrum_grains: the grains whose W gave rho and lambda_min (fewer than grains above
+    SPECTRUM_MAX_GRAINS: then bounds, see there).
     """
     grains: int
     disturbance: bool
@@ -221,6 +241,7 @@ class Prediction:
     dt_over_rayleigh: float
     impact_speed: float
     hertz_dt_limit: float
+    spectrum_grains: int | None = None
 
     def as_dict(self) -> dict:
         return {k: (None if isinstance(v, float) and math.isinf(v) else v)
@@ -259,7 +280,8 @@ def predict(case, bed_pos: np.ndarray, model: int | None = None,
         tau_min=float(tau_i.min()), tau_median=float(np.median(tau_i)), hold_max=hold,
         drag_factor=float(np.max(0.5 * dt / tau_i)), dt=dt,
         dt_over_rayleigh=dt / rayleigh_time(case), impact_speed=speed,
-        hertz_dt_limit=hertz_verlet_limit(case, speed, fixed_partner=True))
+        hertz_dt_limit=hertz_verlet_limit(case, speed, fixed_partner=True),
+        spectrum_grains=min(n, SPECTRUM_MAX_GRAINS) if disturbed else None)
 
 
 # -- the pre-run check -----------------------------------------------------------------------

@@ -51,6 +51,7 @@ from threadpoolctl import ThreadpoolController
 
 from dem.registry import check_choice
 from hybrid.forces.source import FLUID_VELOCITY_SOURCES
+from hybrid.forces.stokes_fmm import FmmSum
 from hybrid.forces.update_clock import UpdateClock
 
 KERNELS = ("oseen", "rpy")
@@ -58,6 +59,16 @@ KERNELS = ("oseen", "rpy")
 WALLS = ("mirror", "blake")
 SOLVES = ("lagged", "self-consistent")
 OPERATORS = ("auto", "dense", "matrix-free")
+#: how the matrix-free sum is evaluated: all pairs ("direct", stokeslet_sum), by the fast
+#: multipole method ("fmm", stokes_fmm: the mirror wall only), or "auto": the FMM from
+#: FMM_MIN_GRAINS grains on, with the mirror wall
+EVALUATIONS = ("auto", "direct", "fmm")
+#: "auto" evaluates the matrix-free sum by FMM from this many grains on: the measured
+#: crossover with the direct sum (benchmarks/bench_disturbance.py --scaling, docs/scale.md)
+FMM_MIN_GRAINS = 20000
+#: the FMM's requested precision when [disturbance] fmm_precision = 0: this share of the
+#: solve's relative residual, so that the FMM's error moves the true residual by <= 10 %
+FMM_SHARE = 0.1
 #: "auto" assembles W densely (with the LU preconditioner) up to this many grains.  Measured
 #: per update of model 4 on the loaded 2-core machine: 450 grains, dense 7 ms against
 #: matrix-free 18 ms; 1800 grains (lattice bed), dense 0.35 s (its LU: (2N)^3) against
@@ -366,7 +377,7 @@ class SourceSet:
     """
 
     def __init__(self, pos, diameter, wall_y, zones, rpy, dense: bool = False,
-                 single: bool = False, wall: str = "mirror"):
+                 single: bool = False, wall: str = "mirror", fmm: FmmSum | None = None):
         self.zones, self.wall_y, self.wall = zones, wall_y, wall
         self.real, self.mirror = self._zone_members(pos, diameter)
         img = pos[self.mirror].copy()
@@ -378,6 +389,7 @@ class SourceSet:
         self.matvecs = 0
         self.matrix = None
         self._assembled_at = np.array(pos, copy=True)
+        self._fmm = None if dense or fmm is None else fmm.bind(pos, self.src_pos, self.src_d, rpy)
         if dense:
             grain = np.concatenate([self.real, self.mirror]).astype(np.int64)
             sign = np.concatenate([np.ones(len(self.real)), -np.ones(len(self.mirror))])
@@ -420,6 +432,9 @@ class SourceSet:
             out = np.empty((k, self.pos.size))
             dense_products(self.matrix, np.ascontiguousarray(strengths.reshape(k, -1)), out)
             return out.reshape((k,) + self.pos.shape)
+        if self._fmm is not None:
+            return self._fmm.apply(np.stack([np.concatenate([q[self.real], -q[self.mirror]])
+                                             for q in strengths]))
         out = np.empty((k,) + self.pos.shape)
         for q, o in zip(strengths, out):
             stokeslet_sum(self.pos, self.src_pos, np.concatenate([q[self.real], -q[self.mirror]]),
@@ -444,6 +459,7 @@ class SourceSet:
         self.real, self.mirror = state["real"], state["mirror"]
         self.src_pos, self.src_d = state["src_pos"], state["src_d"]
         self._assembled_at = state["assembled_at"]
+        self._fmm = None
         self.pos = self._assembled_at.copy()
         self.matrix = state["matrix"]
         self.matvecs = state["matvecs"]
@@ -480,7 +496,12 @@ class StokesletDisturbance:
     speed_floor (m/s): see :class:`UpdateClock`.  operator:
     "dense" (W assembled once per update, BLAS products: fast for N up to a few
     thousand), "matrix-free" (the kernel re-evaluated in every product), or
-    "auto" (dense up to DENSE_MAX_GRAINS grains).  divergence_factor: the
+    "auto" (dense up to DENSE_MAX_GRAINS grains, unless evaluation = "fmm").  evaluation:
+    how the matrix-free sum is made, "direct" (all pairs), "fmm" (fast multipole,
+    stokes_fmm; mirror wall only; matrix-free whatever the number of grains) or
+    "auto" (FMM from FMM_MIN_GRAINS grains on with the mirror wall); fmm_precision: the
+    FMM's requested relative precision, 0 for FMM_SHARE x the solve tolerance.
+    divergence_factor: the
     lagged update is declared diverged when max |u| > divergence_factor *
     max |v| + 1 mm/s, or when its change between updates has more than doubled
     two updates running (and exceeds 1 mm/s): grains pinned to a runaway u
@@ -496,6 +517,8 @@ class StokesletDisturbance:
     hold_tolerance: float = 0.03
     tolerance: float = 0.0
     operator: str = "auto"
+    evaluation: str = "auto"
+    fmm_precision: float = 0.0
     speed_floor: float = 5e-3
     max_iterations: int = 300
     divergence_factor: float = 10.0
@@ -503,6 +526,7 @@ class StokesletDisturbance:
     _older: np.ndarray | None = field(default=None, init=False, repr=False)
     _factors: Factors | None = field(default=None, init=False, repr=False)
     _sources: SourceSet | None = field(default=None, init=False, repr=False)
+    _fmm: FmmSum | None = field(default=None, init=False, repr=False)
     _excess_products: int = field(default=0, init=False, repr=False)
     _last_change: float = field(default=0.0, init=False, repr=False)
     _growths: int = field(default=0, init=False, repr=False)
@@ -520,11 +544,21 @@ class StokesletDisturbance:
 
     def __post_init__(self):
         for name, options in (("kernel", KERNELS), ("solve", SOLVES), ("zones", ZONE_SETTINGS),
-                              ("operator", OPERATORS), ("wall", WALLS)):
+                              ("operator", OPERATORS), ("wall", WALLS),
+                              ("evaluation", EVALUATIONS)):
             check_choice(f"Stokeslet disturbance: {name}", getattr(self, name), options)
         if not 0 <= self.tolerance < 1:
             raise ValueError(f"Stokeslet disturbance: tolerance = {self.tolerance} must be in [0, 1)")
+        if not 0 <= self.fmm_precision < 1:
+            raise ValueError(f"Stokeslet disturbance: fmm_precision = {self.fmm_precision} must "
+                             f"be in [0, 1)")
+        if self.evaluation == "fmm" and (self.wall != "mirror" or self.operator == "dense"):
+            raise ValueError(f"Stokeslet disturbance: evaluation = \"fmm\" sums the mirror "
+                             f"wall's images without a dense W; it cannot serve "
+                             f"{'wall = ' + repr(self.wall) if self.wall != 'mirror' else 'operator = dense'}:"
+                             f" use evaluation = \"direct\" (or \"auto\")")
         self.schedule = UpdateClock(self.clock, self.interval, self.hold_tolerance, self.speed_floor)
+        self._fmm = FmmSum(self.fmm_precision or FMM_SHARE * self.solve_tolerance)
 
     @classmethod
     def from_case(cls, case):
@@ -539,6 +573,11 @@ class StokesletDisturbance:
             return self.tolerance
         return SOLVE_SHARE * self.hold_tolerance if self.schedule.adaptive else FIXED_CLOCK_TOLERANCE
 
+    def uses_fmm(self, grains: int) -> bool:
+        """Whether the matrix-free sum over ``grains`` grains is made by FMM."""
+        return self.evaluation == "fmm" or (self.evaluation == "auto" and self.wall == "mirror"
+                                            and grains >= FMM_MIN_GRAINS)
+
     def fluid_velocity(self, pos, vel, diameter, u_prev, resistance=None, impulse=None):
         """New disturbance u (N,2) m/s at the grains from their state and the held u_prev.
 
@@ -548,15 +587,17 @@ class StokesletDisturbance:
         """
         t0 = time.perf_counter()
         fresh = self._older is None or self._older.shape != u_prev.shape
-        dense = self.operator == "dense" or (self.operator == "auto" and len(pos) <= DENSE_MAX_GRAINS)
+        dense = self.operator == "dense" or (self.operator == "auto" and self.evaluation != "fmm"
+                                             and len(pos) <= DENSE_MAX_GRAINS)
         with _BLAS.limit(limits=1, user_api="blas"):
             sources = self._sources
             if not (dense and sources is not None
                     and sources.still_holds(pos, diameter, REUSE_DISPLACEMENT * float(diameter.min()))):
                 single = self.solve != "lagged" and self.solve_tolerance >= SINGLE_PRECISION_TOLERANCE
+                fmm = self._fmm if not dense and self.uses_fmm(len(pos)) else None
                 sources = self._sources = SourceSet(pos, diameter, self.wall_y, self.zones,
                                                     self.kernel == "rpy", dense, single,
-                                                    self.wall)
+                                                    self.wall, fmm)
                 self.assemblies += 1
             before = sources.matvecs
             if self.solve == "lagged":
@@ -592,7 +633,8 @@ class StokesletDisturbance:
         out.update(schedule=self.schedule.to_state(), older=self._older,
                    factors=None if self._factors is None else self._factors.to_state(),
                    sources=None if sources is None or sources.matrix is None else sources.to_state(),
-                   residuals=np.asarray(self.residuals, dtype=np.float64))
+                   residuals=np.asarray(self.residuals, dtype=np.float64),
+                   fmm=self._fmm.to_state())
         return out
 
     def from_state(self, state: dict) -> None:
@@ -605,6 +647,8 @@ class StokesletDisturbance:
         self._factors = None if state["factors"] is None else Factors.from_state(state["factors"])
         self._sources = None if state["sources"] is None else SourceSet.from_state(state["sources"])
         self.residuals = np.asarray(state["residuals"], dtype=np.float64).tolist()
+        if "fmm" in state:                               # checkpoints from before the FMM
+            self._fmm.from_state(state["fmm"])
 
     def report(self) -> dict:
         """Cost and error budget of this source for summary.json."""
@@ -615,6 +659,7 @@ class StokesletDisturbance:
                "solve_residual_max": float(res.max()) if len(res) else None,
                "solve_residual_median": float(np.median(res)) if len(res) else None}
         out.update(self.schedule.report())
+        out.update(self._fmm.report() if self._fmm.products else {"evaluation": "direct"})
         return out
 
     def describe(self) -> str:

@@ -1,0 +1,183 @@
+"""The Stokeslet/RPY sum of eq. 13 by the fast multipole method (fmm3dpy): O(N log N).
+
+The direct sum (disturbance.stokeslet_sum) costs N x S pair terms for N receivers and S
+sources (real grains and their mirror images): at 10^4 grains ~2e8 terms, 0.3 s a product on
+2 cores, and ten times the grains is a hundred times the cost.  Here the same sum is split
+into what the FMM libraries of Greengard, Gimbutas et al. (FMM3D) compute in O(S + N):
+
+* the Oseen part, K = 3d/(8r) (I + r_hat r_hat) (eq. 14), is a Stokeslet of strength
+  3 pi d q: fmm3dpy.stfmm3d sums G = (I/r + r r^T/r^3) / (8 pi) (checked in the tests);
+* the RPY part for r >= d adds (d^3/16) (I - 3 r_hat r_hat) q / r^3 = (a^2/3) lap of the
+  Oseen tensor, a = d/2: the gradient of a Laplace dipole potential, since
+  grad (v . r / (4 pi r^3)) = (I - 3 r_hat r_hat) v / (4 pi r^3): fmm3dpy.lfmm3d with dipole
+  vectors (pi d^3/4) q, gradients at the receivers;
+* pairs closer than d (overlapping grains, a receiver within d of an image) follow RPY's
+  near form (1 - 9r/(16d)) I + (3r/(16d)) r_hat r_hat instead: the difference from the two
+  far terms is a sparse correction, its pairs found once per source set (scipy cKDTree)
+  and its 2 x 2 blocks kept.
+
+The grains lie in the plane z = 0 (the 2D scene): the FMM's octree is then a quadtree in
+effect, and the velocity stays in the plane.  A source at a receiver's own position is
+skipped (FMM3D drops coincident target-source pairs), as in the direct sum.  The paper's
+mirror images (appendix A) are ordinary sources of strength -q; Blake's image system
+(wall = "blake") is not a sum of free-space Stokeslets and dipoles at fixed strengths that
+this module offers, so it keeps the direct sum (disturbance.py refuses evaluation = "fmm"
+with it).
+
+``precision`` is FMM3D's requested relative precision (eps).  Every product is checked
+against the direct sum at SAMPLE_RECEIVERS receivers spread over the grains (their exact sum
+is ~SAMPLE_RECEIVERS x S pair terms: 1-3 % of the FMM's time), and the relative error
+||u_fmm - u_direct|| / ||u_direct|| over them is kept: :meth:`FmmSum.report` gives its
+largest and median value for the run's summary.  Measurements: docs/scale.md.
+"""
+from __future__ import annotations
+
+import math
+import time
+
+import fmm3dpy
+import numpy as np
+from numba import njit
+from scipy.spatial import cKDTree
+
+#: receivers at which every FMM product is checked against the direct sum
+SAMPLE_RECEIVERS = 64
+#: Stokeslet strength per unit q and source diameter: K = 3 pi mu d w (eq. 13) with w the
+#: Oseen tensor (eq. 14) and FMM3D's G = 8 pi mu w, so K q = G (3 pi d q)
+STOKESLET_PER_DIAMETER = 3.0 * math.pi
+#: Laplace dipole vector per unit q and source diameter cubed: (d^3/16) x 4 pi (FMM3D's 1/(4 pi r))
+DIPOLE_PER_DIAMETER_CUBED = math.pi / 4.0
+
+
+@njit(cache=True)
+def _near_blocks(dx, dy, d):
+    """For pairs at separation (dx, dy) (m), 0 < r < d (m): the 2 x 2 blocks (n, 3) as
+    (a, b, c) of [[a, b], [b, c]], RPY's near form less the Oseen and dipole far terms (-)."""
+    n = dx.shape[0]
+    out = np.empty((n, 3))
+    for k in range(n):
+        r2 = dx[k] * dx[k] + dy[k] * dy[k]
+        r = math.sqrt(r2)
+        ex = dx[k] / r
+        ey = dy[k] / r
+        dk = d[k]
+        f = 0.375 * dk / r
+        dd = dk * dk / r2
+        a_far = f * (1.0 + dd / 6.0)            # RPY's r >= d form: Oseen + dipole term
+        b_far = f * (1.0 - 0.5 * dd)
+        a_near = 1.0 - 0.5625 * r / dk
+        b_near = 0.1875 * r / dk
+        da = a_near - a_far
+        db = b_near - b_far
+        out[k, 0] = da + db * ex * ex
+        out[k, 1] = db * ex * ey
+        out[k, 2] = da + db * ey * ey
+    return out
+
+
+class FmmSum:
+    """u_i = sum_s K(x_i - x_s) q_s (m/s) for the receivers and sources of a source set, by
+    FMM to relative ``precision`` (-), each product checked on a sample (module docstring).
+
+    One object serves a whole run (its checks accumulate); :meth:`bind` gives the
+    evaluator of one configuration (receivers, sources), with its near-field correction.
+    """
+
+    def __init__(self, precision: float):
+        if not 0.0 < precision < 1.0:
+            raise ValueError(f"FMM precision = {precision} must be in (0, 1)")
+        self.precision = float(precision)
+        self.errors: list[float] = []
+        self.products = 0
+        self.seconds = 0.0
+
+    def bind(self, recv_pos, src_pos, src_d, rpy: bool) -> "BoundFmm":
+        return BoundFmm(self, recv_pos, src_pos, src_d, rpy)
+
+    def report(self) -> dict:
+        """What a run's summary shows of the FMM: precision asked, error measured against the
+        direct sum on the sampled receivers (largest, median), products."""
+        err = np.asarray(self.errors)
+        return {"evaluation": "fmm", "fmm_precision": self.precision, "fmm_products": self.products,
+                "fmm_seconds": self.seconds,
+                "fmm_sample_receivers": SAMPLE_RECEIVERS,
+                "fmm_error_max": float(err.max()) if len(err) else None,
+                "fmm_error_median": float(np.median(err)) if len(err) else None}
+
+    def to_state(self) -> dict:
+        return {"errors": np.asarray(self.errors, dtype=np.float64), "products": self.products,
+                "seconds": self.seconds}
+
+    def from_state(self, state: dict) -> None:
+        self.errors = np.asarray(state["errors"], dtype=np.float64).tolist()
+        self.products = int(state["products"])
+        self.seconds = float(state["seconds"])
+
+
+class BoundFmm:
+    """The FMM sum of one configuration: receivers (N,2) m, sources (S,2) m of diameters (S,) m."""
+
+    def __init__(self, owner: FmmSum, recv_pos, src_pos, src_d, rpy: bool):
+        self.owner, self.rpy = owner, rpy
+        self.recv_pos = np.ascontiguousarray(recv_pos, dtype=np.float64)
+        self.src_pos = np.ascontiguousarray(src_pos, dtype=np.float64)
+        self.src_d = np.asarray(src_d, dtype=np.float64)
+        self._targets = _plane(self.recv_pos)
+        self._sources = _plane(self.src_pos)
+        n = len(self.recv_pos)
+        self.sample = np.unique(np.linspace(0, n - 1, min(n, SAMPLE_RECEIVERS)).astype(np.int64))
+        self._near_i = self._near_s = self._near = None
+        if rpy and len(self.src_d):
+            pairs = cKDTree(self.recv_pos).sparse_distance_matrix(
+                cKDTree(self.src_pos), float(self.src_d.max()), output_type="ndarray")
+            i, s = pairs["i"].astype(np.int64), pairs["j"].astype(np.int64)
+            sep = self.recv_pos[i] - self.src_pos[s]
+            r = np.hypot(sep[:, 0], sep[:, 1])
+            keep = (r > 0.0) & (r < self.src_d[s])
+            self._near_i, self._near_s = i[keep], s[keep]
+            self._near = _near_blocks(sep[keep, 0], sep[keep, 1], self.src_d[s[keep]])
+
+    def apply(self, strengths: np.ndarray) -> np.ndarray:
+        """K q for k source strengths (k,S,2) m/s at once: (k,N,2) m/s."""
+        t0 = time.perf_counter()
+        k, n_src = strengths.shape[0], strengths.shape[1]
+        eps = self.owner.precision
+        q3 = np.zeros((k, 3, n_src))
+        q3[:, :2, :] = np.transpose(strengths, (0, 2, 1))
+        if k == 1:
+            q3 = q3[0]                  # fmm3dpy takes (3, S) for one density, (nd, 3, S) else
+        out = fmm3dpy.stfmm3d(eps=eps, sources=self._sources, targets=self._targets,
+                              stoklet=q3 * (STOKESLET_PER_DIAMETER * self.src_d), ifppregtarg=1,
+                              nd=k).pottarg.reshape(k, 3, -1)[:, :2, :]
+        if self.rpy:
+            out = out + fmm3dpy.lfmm3d(eps=eps, sources=self._sources, targets=self._targets,
+                                       dipvec=q3 * (DIPOLE_PER_DIAMETER_CUBED * self.src_d ** 3),
+                                       pgt=2, nd=k).gradtarg.reshape(k, 3, -1)[:, :2, :]
+        u = np.ascontiguousarray(np.transpose(out, (0, 2, 1)))
+        if self._near is not None and len(self._near):
+            q = strengths[:, self._near_s, :]
+            blk = self._near
+            np.add.at(u, (slice(None), self._near_i, 0), blk[:, 0] * q[..., 0] + blk[:, 1] * q[..., 1])
+            np.add.at(u, (slice(None), self._near_i, 1), blk[:, 1] * q[..., 0] + blk[:, 2] * q[..., 1])
+        self._check(strengths, u)
+        self.owner.products += k
+        self.owner.seconds += time.perf_counter() - t0
+        return u
+
+    def _check(self, strengths, u) -> None:
+        """The relative error of u on the sampled receivers against the direct sum."""
+        from hybrid.forces.disturbance import stokeslet_sum
+        exact = np.empty((len(self.sample), 2))
+        for q, got in zip(strengths, u):
+            stokeslet_sum(self.recv_pos[self.sample], self.src_pos, np.ascontiguousarray(q),
+                          self.src_d, self.rpy, exact)
+            norm = float(np.linalg.norm(exact))
+            if norm > 0.0:
+                self.owner.errors.append(float(np.linalg.norm(got[self.sample] - exact)) / norm)
+
+
+def _plane(pos: np.ndarray) -> np.ndarray:
+    """(3, n) coordinates for FMM3D of points (n, 2) in the plane z = 0."""
+    out = np.zeros((3, len(pos)))
+    out[:2] = pos.T
+    return out

@@ -17,7 +17,9 @@ steps, frames and figures written; shared 2-core machine, 2026-12-14)::
     model 1, reference fluid, 128 000 cells:  456 MiB measured, 473 MiB estimated
 
 GRAIN_BYTES is the slope between 100 000 and 300 000 grains (1574 B), W_COPIES fits the
-model-4 run at 2 000 grains, CELL_BYTES the slope between the two grids (1909 B); the other
+model-4 run at 2 000 grains (when the pre-run check took the spectrum of all grains; it now
+takes that of at most SPECTRUM_MAX_GRAINS, and the matrix-free disturbance above
+DENSE_MAX_GRAINS costs MATRIX_FREE_GRAIN_BYTES and, by FMM, FMM_GRAIN_BYTES a grain), CELL_BYTES the slope between the two grids (1909 B); the other
 rows are checks of the fit.  The 40-grain scene of the tests peaks at 234 MiB
 (BASELINE_BYTES).  For 10**9 grains the estimate is 1.5 TiB (the lattice bed's first array
 alone is 7.5 GiB).
@@ -43,9 +45,20 @@ BASELINE_BYTES = 240 * MIB
 #: arrays, the last good state and redo marks, frames and figures while they are written
 GRAIN_BYTES = 1600
 #: copies of the 2N x 2N float64 disturbance matrix W at the peak: the pre-run stability
-#: check's eigenvalues of (W + W^T) / 2, for any N; the dense operator (float32 W and its LU
-#: preconditioner, up to DENSE_MAX_GRAINS grains) comes after them and needs less
+#: check's eigenvalues of (W + W^T) / 2 (of at most SPECTRUM_MAX_GRAINS grains: a window of
+#: larger beds); the dense operator (float32 W and its LU preconditioner, up to
+#: DENSE_MAX_GRAINS grains) comes after them and needs less
 W_COPIES = 2.5
+#: per grain of the matrix-free disturbance (above DENSE_MAX_GRAINS): GMRES's Krylov basis
+#: (GMRES_RESTART + 1 vectors of 2N doubles: 976 B), the source set with its images, the
+#: solve's work vectors
+MATRIX_FREE_GRAIN_BYTES = 3000
+#: per grain, in addition, when the sum is made by FMM: fmm3dpy's Stokes FMM of grains in a
+#: plane peaks at +41, +55, +29, +48 kB a grain for 5e3, 2e4, 5e4, 1e5 grains with their
+#: images (peak RSS of one product less that before it, at precision 1e-3; its Laplace FMM
+#: for the RPY term needs a quarter of that and runs after it).  The same number of points
+#: spread through a cube needs 2.7 kB: FMM3D's tree is wasteful for planar data
+FMM_GRAIN_BYTES = 55000
 #: per cell of the reference fluid's MAC grid: fields, sparse operators, the pressure
 #: Poisson matrix's LU factors (SuperLU fill-in) and the solver's work vectors
 CELL_BYTES = 1900
@@ -58,7 +71,7 @@ _UNITS = {"": 1, "K": 2**10, "M": 2**20, "G": 2**30, "T": 2**40}
 #: what lowers each part, for the message
 _FIXES = {
     "the grains' arrays": "lower [grains] count",
-    "the disturbance matrix W": "lower [grains] count, or use a model without the Stokeslet "
+    "the disturbance": "lower [grains] count, or use a model without the Stokeslet "
                                 "disturbance ([force_model] disturbance = \"none\")",
     "the reference fluid's grid": "raise [reference] cell_size (or lower [reference] height "
                                   "or [scene] base_width)",
@@ -99,7 +112,15 @@ def estimate(case, disturbed: bool = False, reference: bool = False,
              "the grains' arrays": GRAIN_BYTES * (n + base_grain_count(case)),
              "the time series": ROW_BYTES * (r["t_end"] / max(r["output_interval"], r["dt"]) + 1)}
     if disturbed:
-        parts["the disturbance matrix W"] = W_COPIES * 8.0 * (2 * n) ** 2
+        from hybrid.forces.disturbance import DENSE_MAX_GRAINS
+        from hybrid.stability import SPECTRUM_MAX_GRAINS
+        dense = min(n, max(DENSE_MAX_GRAINS, SPECTRUM_MAX_GRAINS))
+        from hybrid.forces.disturbance import StokesletDisturbance
+        free = n > DENSE_MAX_GRAINS
+        fmm = free and StokesletDisturbance.from_case(case).uses_fmm(n)
+        parts["the disturbance"] = (W_COPIES * 8.0 * (2 * dense) ** 2
+                                    + (MATRIX_FREE_GRAIN_BYTES * n if free else 0)
+                                    + (FMM_GRAIN_BYTES * n if fmm else 0))
     if reference:
         h = case["reference"]["cell_size"]
         cells = max(2, round(case["scene"]["base_width"] / h)) * max(2, round(case["reference"]["height"] / h))

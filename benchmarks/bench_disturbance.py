@@ -20,6 +20,7 @@ draws time against N.  The crossover it finds is disturbance.FMM_MIN_GRAINS (doc
 from __future__ import annotations
 
 import argparse
+import json
 import os
 import re
 import time
@@ -103,19 +104,23 @@ def scaling(counts, precisions, chart: str | None) -> None:
         matplotlib.use("Agg")
         import matplotlib.pyplot as plt
         n = np.array([r["n"] for r in rows])
-        fig, ax = plt.subplots(figsize=(6, 4))
-        ax.loglog(n, [r["direct"] for r in rows], "o-", label="direct sum (all pairs)")
-        for p in precisions:
-            ax.loglog(n, [r[f"fmm {p:g}"] for r in rows], "s-", label=f"FMM, precision {p:g}")
+        fig, ax = plt.subplots(figsize=(6.5, 4.2))
+        ax.loglog(n, [r["direct_cpu"] for r in rows], "o-", color="C0", label="direct sum (all pairs)")
+        ax.loglog(n, [r["direct"] for r in rows], "o:", color="C0", alpha=0.4)
+        for k, p in enumerate(precisions):
+            ax.loglog(n, [r[f"fmm_cpu {p:g}"] for r in rows], "s-", color=f"C{k + 1}",
+                      label=f"FMM, precision {p:g}")
+            ax.loglog(n, [r[f"fmm {p:g}"] for r in rows], "s:", color=f"C{k + 1}", alpha=0.4)
         ax.set_xlabel("grains N")
-        ax.set_ylabel("one product W q (s)")
+        ax.set_ylabel("one product W q: CPU s (solid), wall s (dotted)")
         ax.set_title("Stokeslet/RPY sum with mirror images, packed bed")
         ax.grid(True, which="both", alpha=0.3)
         ax.legend()
         fig.tight_layout()
         Path(chart).parent.mkdir(parents=True, exist_ok=True)
         fig.savefig(chart, dpi=120)
-        print(f"chart: {chart}")
+        Path(chart).with_suffix(".json").write_text(json.dumps(rows, indent=1))
+        print(f"chart: {chart} (numbers: {Path(chart).with_suffix('.json')})")
 
 
 def main() -> None:

@@ -114,7 +114,7 @@ def run_one(path: Path, out: Path, command: str = "run") -> dict:
     return json.loads(proc.stdout.strip().splitlines()[-1])
 
 
-def releases(counts, models, steps, particle_steps, chart) -> None:
+def releases(counts, models, steps, particle_steps, chart, merge=()) -> None:
     rows = []
     print(f"{'N':>7} {'model':>5} {'steps':>6} {'run s':>8} {'CPU s':>8} {'p-steps/s':>9} {'/CPU s':>8} "
           f"{'s/sim s':>9} {'updates':>7} {'products':>8} {'evaluation':>10} {'peak MiB':>8}")
@@ -142,6 +142,10 @@ def releases(counts, models, steps, particle_steps, chart) -> None:
           f"{os.cpu_count()} cores; run and CPU s: the run with its preflight and outputs, "
           f"not the process's start; p-steps/s per wall s and per CPU s)")
     if chart:
+        Path(chart).parent.mkdir(parents=True, exist_ok=True)
+        Path(chart).with_suffix(".json").write_text(json.dumps(rows, indent=1))
+        for extra in merge:
+            rows += json.loads(Path(extra).read_text())
         _chart(rows, chart)
 
 
@@ -166,11 +170,14 @@ def _chart(rows, path) -> None:
     fig, (ax1, ax2) = plt.subplots(1, 2, figsize=(10, 4))
     for model in sorted({r["model"] for r in rows}):
         mine = [r for r in rows if r["model"] == model]
+        mine = sorted(mine, key=lambda r: r["n"])
         n = [r["n"] for r in mine]
-        ax1.loglog(n, [1e6 / r["rate"] for r in mine], "o-", label=f"model {model}")
-        ax2.loglog(n, [r["peak_mib"] for r in mine], "o-", label=f"model {model}")
+        c = f"C{model - 1}"
+        ax1.loglog(n, [1e6 / r["cpu_rate"] for r in mine], "o-", color=c, label=f"model {model}")
+        ax1.loglog(n, [1e6 / r["rate"] for r in mine], "o:", color=c, alpha=0.4)
+        ax2.loglog(n, [r["peak_mib"] for r in mine], "o-", color=c, label=f"model {model}")
     ax1.set_xlabel("grains N")
-    ax1.set_ylabel("wall microseconds per particle-step")
+    ax1.set_ylabel("us per particle-step (CPU solid, wall dotted)")
     ax1.set_title("cost per particle-step (2D, packed bed)")
     ax2.axhline(4096, color="k", ls=":", label="4 GiB")
     ax2.set_xlabel("grains N")
@@ -192,14 +199,16 @@ def main() -> None:
     ap.add_argument("--steps", type=int, default=1000, help="fewest steps of a run")
     ap.add_argument("--particle-steps", type=float, default=2e7,
                     help="particle-steps a run should reach (steps = this / N, capped)")
-    ap.add_argument("--chart")
+    ap.add_argument("--chart", help="PNG of the cost and memory against N (its rows: .json beside)")
+    ap.add_argument("--merge", nargs="*", default=(), help="rows (.json) of earlier runs to chart too")
     ap.add_argument("--pour", help="grain counts: time the bed preparation instead")
     args = ap.parse_args()
     if args.pour:
         pours([int(float(x)) for x in args.pour.split(",")])
         return
     releases([int(float(x)) for x in args.counts.split(",")],
-             [int(x) for x in args.models.split(",")], args.steps, args.particle_steps, args.chart)
+             [int(x) for x in args.models.split(",")], args.steps, args.particle_steps, args.chart,
+             args.merge)
 
 
 if __name__ == "__main__":

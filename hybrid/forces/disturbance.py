@@ -64,8 +64,12 @@ OPERATORS = ("auto", "dense", "matrix-free")
 #: FMM_MIN_GRAINS grains on, with the mirror wall
 EVALUATIONS = ("auto", "direct", "fmm")
 #: "auto" evaluates the matrix-free sum by FMM from this many grains on: the measured
-#: crossover with the direct sum (benchmarks/bench_disturbance.py --scaling, docs/scale.md)
-FMM_MIN_GRAINS = 20000
+#: crossover with the direct sum at the FMM's default precision (a tenth of the default
+#: solve's 3e-5).  CPU seconds of one product on packed beds with their mirror images
+#: (benchmarks/bench_disturbance.py --scaling, 2-core machine under load, docs/scale.md):
+#: 1e4 grains direct 0.43, FMM 3.3 (precision 1e-3: 1.2); 3e4 grains 3.9 against 8.1 (3.8);
+#: 1e5 grains 45 against 29 (17): the direct sum grows as N^2, the FMM as N^1.1-1.3
+FMM_MIN_GRAINS = 60000
 #: the FMM's requested precision when [disturbance] fmm_precision = 0: this share of the
 #: solve's relative residual, so that the FMM's error moves the true residual by <= 10 %
 FMM_SHARE = 0.1

@@ -11,7 +11,7 @@ import sys
 import numpy as np
 import pytest
 
-from hybrid.forces.disturbance import FMM_MIN_GRAINS, SourceSet, StokesletDisturbance
+from hybrid.forces.disturbance import FMM_MIN_GRAINS, SourceSet, StokesletDisturbance, stokeslet_sum
 from hybrid.forces.stokes_fmm import FmmSum
 from scenes import LATTICE_40
 
@@ -20,7 +20,7 @@ D = 1e-3
 
 def fmm_set(pos, rpy, precision=1e-10, zones="v"):
     return SourceSet(np.asarray(pos, float), np.full(len(pos), D), 0.0, zones, rpy,
-                     fmm=FmmSum(precision))
+                     fmm=FmmSum(precision, stokeslet_sum))
 
 
 @pytest.mark.parametrize("r", [0.6 * D, 0.95 * D, 1.5 * D, 7.0 * D])
@@ -67,7 +67,7 @@ def test_fmm_matches_the_direct_sum_with_images(rpy, precision):
     d = np.full(len(pos), D)
     q = rng.standard_normal((2, len(pos), 2))
     direct = SourceSet(pos, d, 0.0, "i", rpy)
-    fmm = FmmSum(precision)
+    fmm = FmmSum(precision, stokeslet_sum)
     fast = SourceSet(pos, d, 0.0, "i", rpy, fmm=fmm)
     assert 0 < len(direct.mirror) < len(direct.real) < len(pos)
     exact, got = direct.apply_many(q), fast.apply_many(q)

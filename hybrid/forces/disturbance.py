@@ -68,7 +68,7 @@ EVALUATIONS = ("auto", "direct", "fmm")
 #: solve's 3e-5).  CPU seconds of one product on packed beds with their mirror images
 #: (benchmarks/bench_disturbance.py --scaling, 2-core machine under load, docs/scale.md):
 #: 1e4 grains direct 0.43, FMM 3.3 (precision 1e-3: 1.2); 3e4 grains 3.9 against 8.1 (3.8);
-#: 1e5 grains 45 against 29 (17): the direct sum grows as N^2, the FMM as N^1.1-1.3
+#: 1e5 grains 45 against 28-29 (14-17): the direct sum grows as N^2, the FMM as N^1.1-1.3
 FMM_MIN_GRAINS = 60000
 #: the FMM's requested precision when [disturbance] fmm_precision = 0: this share of the
 #: solve's relative residual, so that the FMM's error moves the true residual by <= 10 %
@@ -562,7 +562,7 @@ class StokesletDisturbance:
                              f"{'wall = ' + repr(self.wall) if self.wall != 'mirror' else 'operator = dense'}:"
                              f" use evaluation = \"direct\" (or \"auto\")")
         self.schedule = UpdateClock(self.clock, self.interval, self.hold_tolerance, self.speed_floor)
-        self._fmm = FmmSum(self.fmm_precision or FMM_SHARE * self.solve_tolerance)
+        self._fmm = FmmSum(self.fmm_precision or FMM_SHARE * self.solve_tolerance, stokeslet_sum)
 
     @classmethod
     def from_case(cls, case):

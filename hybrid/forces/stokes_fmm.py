@@ -81,12 +81,16 @@ class FmmSum:
 
     One object serves a whole run (its checks accumulate); :meth:`bind` gives the
     evaluator of one configuration (receivers, sources), with its near-field correction.
+    ``direct(recv_pos, src_pos, src_strength, src_d, rpy, out)`` is the exact sum the samples
+    are checked against (disturbance.stokeslet_sum, which passes itself: this module stays
+    below disturbance.py).
     """
 
-    def __init__(self, precision: float):
+    def __init__(self, precision: float, direct):
         if not 0.0 < precision < 1.0:
             raise ValueError(f"FMM precision = {precision} must be in (0, 1)")
         self.precision = float(precision)
+        self.direct = direct
         self.errors: list[float] = []
         self.products = 0
         self.seconds = 0.0
@@ -166,10 +170,9 @@ class BoundFmm:
 
     def _check(self, strengths, u) -> None:
         """The relative error of u on the sampled receivers against the direct sum."""
-        from hybrid.forces.disturbance import stokeslet_sum
         exact = np.empty((len(self.sample), 2))
         for q, got in zip(strengths, u):
-            stokeslet_sum(self.recv_pos[self.sample], self.src_pos, np.ascontiguousarray(q),
+            self.owner.direct(self.recv_pos[self.sample], self.src_pos, np.ascontiguousarray(q),
                           self.src_d, self.rpy, exact)
             norm = float(np.linalg.norm(exact))
             if norm > 0.0:

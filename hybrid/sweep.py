@@ -6,6 +6,11 @@ the case keys to vary, written ``"section.key"`` (or as TOML's dotted keys, sect
 * ``[grid]``: every combination of the values of its keys (their product);
 * ``[ensemble]``: lists of one length, taken together (the k-th value of each key in the
   k-th point: a zip), combined with the grid;
+* ``[vary]``: one at a time: each listed value alone, every other key of the table at the
+  base case's value, plus the base point itself, for every grid x ensemble point.  A change
+  that leaves a point's run as it was (a key its force model does not read: a Stokeslet key
+  for a model without the disturbance, a drag key for Stokes drag, eq. 3's options where no
+  part reads phi) is left out and listed (:meth:`Sweep.not_applicable`);
 * ``[set]``: single values applied to every run (e.g. ``"run.t_end" = 1.0``).
 
 Every point x seed is one run of :func:`simulate_run`, the same run ``hybrid run`` makes of
@@ -26,7 +31,7 @@ import shutil
 import time
 import tomllib
 from concurrent.futures import Executor
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any, Callable
 
@@ -40,7 +45,7 @@ from hybrid.ensemble import Task, run_tasks
 log = logging.getLogger(__name__)
 
 #: the tables of a sweep file, and its top-level keys
-TABLES = ("grid", "ensemble", "set")
+TABLES = ("grid", "ensemble", "vary", "set")
 TOP_KEYS = ("case", "seeds") + TABLES
 #: the sweep's record in its results folder: what it is (a rerun of the same sweep continues)
 SWEEP_FILE = "sweep.json"
@@ -57,7 +62,8 @@ SEED_KEY = "preparation.seed"
 @dataclass(frozen=True)
 class Sweep:
     """A validated sweep file: base case (validated, [set] applied), seeds, and the varied keys
-    ("section.key" -> values) of the grid and of the ensemble."""
+    ("section.key" -> values) of the grid, of the ensemble and of the one-at-a-time table
+    (vary: the values other than the base case's)."""
     name: str
     case_path: Path
     base: dict
@@ -65,30 +71,88 @@ class Sweep:
     grid: dict[str, list]
     ensemble: dict[str, list]
     fixed: dict[str, Any]
+    vary: dict[str, list] = field(default_factory=dict)
 
     @property
     def varied(self) -> tuple[str, ...]:
-        return tuple(self.grid) + tuple(self.ensemble)
+        return tuple(self.grid) + tuple(self.ensemble) + tuple(self.vary)
 
-    def points(self) -> list[dict[str, Any]]:
-        """Every combination: the grid's product times the ensemble's zip, {key: value}."""
+    @property
+    def vary_base(self) -> dict[str, Any]:
+        """The base case's value of each [vary] key."""
+        return {key: self.base[_split(key, "[vary]")[0]][_split(key, "[vary]")[1]]
+                for key in self.vary}
+
+    def values(self, key: str) -> list:
+        """The values a varied key takes, in order (a [vary] key: its base value first)."""
+        if key in self.vary:
+            return [self.vary_base[key], *self.vary[key]]
+        return list((self.grid | self.ensemble)[key])
+
+    def _crossed(self) -> list[dict[str, Any]]:
         grid = [dict(zip(self.grid, vs)) for vs in itertools.product(*self.grid.values())]
         ens = [dict(zip(self.ensemble, vs)) for vs in zip(*self.ensemble.values())] or [{}]
         return [{**g, **e} for g in grid for e in ens]
+
+    def _one_at_a_time(self) -> tuple[list[dict], list[dict]]:
+        """(points, left out): every grid x ensemble point at the [vary] base values, then each
+        [vary] value alone; a change that does not alter the point's run is left out."""
+        base = self.vary_base
+        points, left = [], []
+        for crossed in self._crossed():
+            centre = {**crossed, **base}
+            points.append(centre)
+            if not self.vary:
+                continue
+            physics = run_physics(self.case_of(centre, self.seeds[0]))
+            for key, values in self.vary.items():
+                for value in values:
+                    p = {**centre, key: value}
+                    same = run_physics(self.case_of(p, self.seeds[0])) == physics
+                    (left if same else points).append(p)
+        return points, left
+
+    def points(self) -> list[dict[str, Any]]:
+        """Every point {key: value} (every varied key, base values included): the grid's
+        product times the ensemble's zip, each with the [vary] changes one at a time."""
+        return self._one_at_a_time()[0]
+
+    def not_applicable(self) -> list[dict[str, Any]]:
+        """The one-at-a-time points left out: their change does not alter the run."""
+        return self._one_at_a_time()[1]
+
+    def shown(self, point: dict) -> dict:
+        """The point less its [vary] keys at their base value: what names it."""
+        base = self.vary_base
+        return {k: v for k, v in point.items() if not (k in base and v == base[k])}
 
     def case_of(self, point: dict, seed: int) -> dict:
         """The validated case of one run (CaseError naming the key if a value is refused)."""
         case = json.loads(json.dumps(self.base))
         for key, value in point.items():
-            _set(case, key, value, f"point {describe(point)}")
+            _set(case, key, value, f"point {describe(self.shown(point))}")
         casefile.set_value(case, "preparation", "seed", seed)
         return case
 
     def record(self) -> dict:
         """What the sweep is, as stored in SWEEP_FILE (a rerun with the same record continues)."""
-        return {"format": "hybrid-sweep", "case": str(self.case_path.resolve()),
-                "base": self.base, "seeds": list(self.seeds), "grid": self.grid,
-                "ensemble": self.ensemble, "set": self.fixed}
+        record = {"format": "hybrid-sweep", "case": str(self.case_path.resolve()),
+                  "base": self.base, "seeds": list(self.seeds), "grid": self.grid,
+                  "ensemble": self.ensemble, "set": self.fixed}
+        return record | ({"vary": self.vary} if self.vary else {})   # earlier records hold
+
+
+def run_physics(case: dict) -> str:
+    """What a run of ``case`` computes, as text: equal for two cases whose runs are the same.
+    The case less the sections read only through the force model ([force_model], [drag],
+    [disturbance]), the force model built from them, and eq. 3's rule where a part reads phi."""
+    from hybrid.forces.solid_fraction import SolidFraction
+    from hybrid.scene import force_model
+    fm = force_model(case)
+    rest = {s: v for s, v in case.items() if s not in ("force_model", "drag", "disturbance")}
+    reads_phi = fm.drag.uses_solid_fraction or fm.added_mass.uses_solid_fraction
+    return (json.dumps(rest, sort_keys=True) + repr(fm)
+            + (repr(SolidFraction.from_case(case)) if reads_phi else ""))
 
 
 def describe(point: dict) -> str:
@@ -197,7 +261,7 @@ def load(path: str | Path) -> Sweep:
     fixed = tables["set"]
     for key, value in fixed.items():
         _set(base, key, value, f"[set] \"{key}\"")
-    for name in ("grid", "ensemble"):
+    for name in ("grid", "ensemble", "vary"):
         for key, values in tables[name].items():
             where = f"[{name}] \"{key}\""
             _split(key, where)
@@ -210,13 +274,19 @@ def load(path: str | Path) -> Sweep:
                                          f"once")
             for v in values:                       # each value alone, so the message names it
                 _set(json.loads(json.dumps(base)), key, v, f"{where} value {v!r}")
+                section, field_name = _split(key, where)
+                if name == "vary" and json.dumps(v) == json.dumps(base[section][field_name]):
+                    raise casefile.CaseError(f"{where} value {v!r} is the base case's value: "
+                                             f"the base point runs it already; list only the "
+                                             f"other values")
     lengths = {len(v) for v in tables["ensemble"].values()}
     if len(lengths) > 1:
         raise casefile.CaseError("the lists of [ensemble] are taken together (k-th values in "
                                  "the k-th point) and must have one length; they have "
                                  + ", ".join(f"\"{k}\": {len(v)}" for k, v in
                                              tables["ensemble"].items()))
-    sweep = Sweep(path.stem, case_path, base, seeds, tables["grid"], tables["ensemble"], fixed)
+    sweep = Sweep(path.stem, case_path, base, seeds, tables["grid"], tables["ensemble"], fixed,
+                  tables["vary"])
     _check_points(sweep)
     return sweep
 
@@ -228,7 +298,8 @@ def _check_points(sweep: Sweep) -> None:
         try:
             check_time_step_of(case)
         except TimeStepError as exc:
-            raise casefile.CaseError(f"point {describe(point)}: [run] dt: {exc}") from None
+            raise casefile.CaseError(f"point {describe(sweep.shown(point))}: [run] dt: "
+                                     f"{exc}") from None
 
 
 # -- worker side --------------------------------------------------------------------------
@@ -288,20 +359,43 @@ def claim(out: Path, sweep: Sweep, overwrite: bool) -> bool:
     return False
 
 
-def prepare_beds(sweep: Sweep, progress: Callable[[str], None]) -> dict[tuple[str, int], Path]:
+def prepare_bed(case: dict, case_dir: str) -> float:
+    """Worker: prepare and cache the bed of ``case`` in case_dir/beds/; its wall time (s)."""
+    from hybrid.scene import load_or_prepare_bed
+    t0 = time.perf_counter()
+    load_or_prepare_bed(case, Path(case_dir))
+    return time.perf_counter() - t0
+
+
+def prepare_beds(sweep: Sweep, progress: Callable[[str], None],
+                 executor: Executor | None = None) -> dict[tuple[str, int], Path]:
     """{(point slug, seed): bed file}, preparing (and caching beside the base case) each
-    distinct bed once (a point that varies a [grains] or [preparation] key has its own)."""
-    from hybrid.pareto import prepare_beds as prepare
+    distinct bed once (a point that varies a [grains] or [preparation] key has its own).  The
+    missing beds are prepared on ``executor`` side by side (in this process without one)."""
     from hybrid.scene import bed_path
-    beds, by_path = {}, {}
+    case_dir = sweep.case_path.parent.resolve()    # workers elsewhere read the beds by name
+    beds, missing = {}, {}
     for point in sweep.points():
         for seed in sweep.seeds:
             case = sweep.case_of(point, seed)
-            path = bed_path(case, sweep.case_path.parent)
-            if path not in by_path:
-                bed = prepare(case, sweep.case_path.parent, [seed], progress)["beds"][seed]
-                by_path[path] = Path(bed).resolve()    # workers elsewhere read it by this name
-            beds[slug(point), seed] = by_path[path]
+            path = bed_path(case, case_dir)
+            if not path.is_file():
+                missing.setdefault(path, case)
+            beds[slug(sweep.shown(point)), seed] = path
+    progress(f"beds: {len(set(beds.values()))} in all, {len(missing)} to prepare")
+    if executor is None:
+        done = {path: prepare_bed(case, str(case_dir)) for path, case in missing.items()}
+    else:
+        futures = {path: executor.submit(prepare_bed, case, str(case_dir))
+                   for path, case in missing.items()}
+        done = {path: fut.result() for path, fut in futures.items()}
+    for path, seconds in done.items():
+        if not path.is_file():
+            raise casefile.CaseError(f"the bed {path.name} could not be cached in {path.parent} "
+                                     f"(the sweep's workers read it from there); make that "
+                                     f"folder writable")
+        progress(f"bed of seed {missing[path]['preparation']['seed']} prepared in "
+                 f"{seconds:.1f} s ({path})")
     return beds
 
 
@@ -309,7 +403,7 @@ def tasks(sweep: Sweep, beds: dict) -> list[Task]:
     """One task per point and seed, key runs/<point>/seed<k>, grouped by point (the ETA)."""
     out = []
     for point in sweep.points():
-        s = slug(point)
+        s = slug(sweep.shown(point))
         for seed in sweep.seeds:
             out.append(Task(f"runs/{s}/seed{seed}", s, simulate_run,
                             {"case": sweep.case_of(point, seed), "bed": str(beds[s, seed]),
@@ -335,11 +429,11 @@ def run_rows(sweep: Sweep, out: Path, executor: Executor, workers: int,
     if claim(out, sweep, overwrite):
         progress(f"continuing the sweep in {out}/: finished runs are reused")
     results.write_text(out / SWEEP_FILE, json.dumps(sweep.record(), indent=1))
-    beds = prepare_beds(sweep, progress)
+    beds = prepare_beds(sweep, progress, executor)
     todo = tasks(sweep, beds)
     outcomes = run_tasks(todo, out.resolve(), executor=executor, workers=workers, progress=progress,
                          label="sweep runs")
-    points = {slug(p): p for p in sweep.points()}
+    points = {slug(sweep.shown(p)): p for p in sweep.points()}
     rows = []
     for o in outcomes:
         s, seed = o.task.key.split("/")[1], int(o.task.key.rsplit("seed", 1)[1])

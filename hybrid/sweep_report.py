@@ -8,7 +8,8 @@
 * sweep_<key>.png per varied key: each outcome and the cost against that key's values, the
   mean over the seeds with error bars of one standard deviation and the seeds' own points,
   one series per combination of the other varied keys.  Only finished runs count.
-* report.md: the runs, the failed ones with their reason, mean +- sd per point.
+* report.md: the runs, the failed ones with their reason, mean +- sd per point, and the
+  one-at-a-time points left out as not applicable.
 """
 from __future__ import annotations
 
@@ -70,7 +71,8 @@ def summarise(sweep, rows: list[dict]) -> list[dict]:
     for point in sweep.points():
         mine = [r for r in rows if all(r.get(k) == v for k, v in point.items())]
         ok = [r for r in mine if r.get("status") in FINISHED]
-        out.append({"point": point, "label": describe(point), "slug": slug(point),
+        shown = sweep.shown(point)
+        out.append({"point": point, "label": describe(shown), "slug": slug(shown),
                     "runs": len(mine), "finished": len(ok),
                     **{q: stats(r.get(q) for r in ok) for q, _, _ in PLOTTED},
                     "features": {k: sum(bool(r.get(k)) for r in ok) for k in FEATURES}})
@@ -83,11 +85,14 @@ def plot(sweep, rows: list[dict], out: Path) -> list[str]:
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
     from hybrid.sweep import FINISHED, slug
-    ok = [r for r in rows if r.get("status") in FINISHED]
+    base = sweep.vary_base
     written = []
     for key in sweep.varied:
-        values = list((sweep.grid | sweep.ensemble)[key])
-        others = [k for k in sweep.varied if k != key]
+        values = sweep.values(key)
+        others = [k for k in sweep.varied if k != key and k not in base]
+        # against a [vary] key (or a crossed key): the runs with the other [vary] keys at base
+        ok = [r for r in rows if r.get("status") in FINISHED
+              and all(r.get(k) == v for k, v in base.items() if k != key)]
         series = sorted({tuple(r[k] for k in others) for r in rows}, key=str)
         fig, axes = plt.subplots(1, len(PLOTTED), figsize=(3.2 * len(PLOTTED), 3.2),
                                  squeeze=False)
@@ -140,6 +145,10 @@ def markdown(report: dict) -> str:
     if report["numba_threads"] not in ([], [1]):
         L += [f"**Numba threads per worker: {report['numba_threads']}** (expected 1: start "
               f"hand-made workers with NUMBA_NUM_THREADS=1; docs/sweep.md).", ""]
+    if report.get("not_applicable"):
+        L += ["Left out of the one-at-a-time design, as they would rerun the point they change "
+              "(the force model does not read the key): "
+              + "; ".join(report["not_applicable"]) + ".", ""]
     if report["failed"]:
         L += ["## Failed runs", "", "| run | status | reason |", "|---|---|---|"]
         for f in report["failed"]:
@@ -163,7 +172,7 @@ def markdown(report: dict) -> str:
 
 def write(sweep, rows: list[dict], out: Path, seconds: float) -> dict:
     """sweep.csv, the plots, report.md and report.json in ``out``; the report dict."""
-    from hybrid.sweep import FINISHED
+    from hybrid.sweep import FINISHED, describe
     out = Path(out)
     write_csv(out / "sweep.csv", sweep.varied, rows)
     figures = plot(sweep, rows, out)
@@ -176,7 +185,8 @@ def write(sweep, rows: list[dict], out: Path, seconds: float) -> dict:
                          if r.get("status") not in FINISHED],
               "numba_threads": sorted({r["numba_threads"] for r in rows
                                        if r.get("numba_threads") is not None}),
-              "seconds": seconds, "figures": figures, "points": summarise(sweep, rows)}
+              "seconds": seconds, "figures": figures, "points": summarise(sweep, rows),
+              "not_applicable": [describe(sweep.shown(p)) for p in sweep.not_applicable()]}
     results.write_text(out / "report.json", json.dumps(report, indent=1))
     results.write_text(out / "report.md", markdown(report))
     return report

@@ -269,7 +269,7 @@ def load(path: str | Path) -> Sweep:
                 raise casefile.CaseError(f"{where} = {values!r}: give a non-empty list of "
                                          f"values, e.g. [\"i\", \"ii\"] (a single value goes in "
                                          f"[set])")
-            if len({json.dumps(v) for v in values}) != len(values):
+            if name != "ensemble" and len({json.dumps(v) for v in values}) != len(values):
                 raise casefile.CaseError(f"{where} = {values!r} names a value twice; name each "
                                          f"once")
             for v in values:                       # each value alone, so the message names it
@@ -285,6 +285,12 @@ def load(path: str | Path) -> Sweep:
                                  "the k-th point) and must have one length; they have "
                                  + ", ".join(f"\"{k}\": {len(v)}" for k, v in
                                              tables["ensemble"].items()))
+    zipped = [json.dumps(vs) for vs in zip(*tables["ensemble"].values())]
+    if len(set(zipped)) != len(zipped):          # a value may repeat in one list, not a point
+        raise casefile.CaseError("[ensemble] names a point twice (the same k-th values of "
+                                 "every list): " + ", ".join(sorted({z for z in zipped
+                                                                     if zipped.count(z) > 1}))
+                                 + "; name each point once")
     sweep = Sweep(path.stem, case_path, base, seeds, tables["grid"], tables["ensemble"], fixed,
                   tables["vary"])
     _check_points(sweep)

@@ -114,6 +114,8 @@ def test_rerun_redoes_nothing_and_foreign_folder_refused(swept):
     ('case = "tiny.toml"\n[grid]\n"preparation.seed" = [1, 2]\n', "top-level key seeds"),
     ('case = "tiny.toml"\n[ensemble]\n"grains.friction" = [0.1, 0.2]\n'
      '"grains.restitution" = [0.5]\n', "must have one length"),
+    ('case = "tiny.toml"\n[ensemble]\n"grains.friction" = [0.1, 0.1]\n'
+     '"grains.restitution" = [0.6, 0.6]\n', "names a point twice"),
     ('case = "missing.toml"\n', "missing.toml"),
     ('case = "tiny.toml"\n[grid]\n"run.dt" = [5e-6, 1e-3]\n', "run.dt = 0.001"),
 ])
@@ -162,14 +164,86 @@ def test_grid_is_a_product_and_ensemble_a_zip(tmp_path):
     (tmp_path / "tiny.toml").write_text(CASE)
     (tmp_path / "s.toml").write_text(
         'case = "tiny.toml"\nseeds = [3, 5]\n[grid]\nrun.model = [1, 4]\n[ensemble]\n'
-        '"grains.friction" = [0.1, 0.2]\n"grains.restitution" = [0.6, 0.7]\n'
+        '"grains.friction" = [0.1, 0.2]\n"grains.restitution" = [0.6, 0.6]\n'
         '[set]\n"run.t_end" = 0.25\n')
-    s = sweep.load(tmp_path / "s.toml")
+    s = sweep.load(tmp_path / "s.toml")          # a value may repeat in an ensemble's list
     assert s.varied == ("run.model", "grains.friction", "grains.restitution")
-    assert [tuple(p.values()) for p in s.points()] == [(1, 0.1, 0.6), (1, 0.2, 0.7),
-                                                        (4, 0.1, 0.6), (4, 0.2, 0.7)]
+    assert [tuple(p.values()) for p in s.points()] == [(1, 0.1, 0.6), (1, 0.2, 0.6),
+                                                        (4, 0.1, 0.6), (4, 0.2, 0.6)]
     case = s.case_of(s.points()[3], 5)
     assert (case["run"]["model"], case["grains"]["friction"], case["grains"]["restitution"],
-            case["run"]["t_end"], case["preparation"]["seed"]) == (4, 0.2, 0.7, 0.25, 5)
+            case["run"]["t_end"], case["preparation"]["seed"]) == (4, 0.2, 0.6, 0.25, 5)
     assert len({t.key for t in sweep.tasks(s, {(sweep.slug(p), k): tmp_path / "bed.npz"
                                                for p in s.points() for k in s.seeds})}) == 8
+
+
+# -- one at a time: [vary] ----------------------------------------------------------------------
+VARY = """
+case = "tiny.toml"
+seeds = [1]
+[grid]
+"run.model" = [1, 5]
+[vary]
+"grains.rolling_friction" = [0.2]
+"drag.cd_form" = ["dallavalle"]
+"disturbance.wall" = ["blake"]
+"""
+
+
+def test_vary_is_one_at_a_time_around_the_base_and_leaves_out_what_a_model_does_not_read(
+        tmp_path):
+    """Per grid point: the base case, then each [vary] value alone (the other keys at the base
+    case's values, written in every point). Model 1 has no disturbance (the wall is left out);
+    model 5's Stokes drag reads no Cd and it has no disturbance (both left out)."""
+    from hybrid import sweep
+    (tmp_path / "tiny.toml").write_text(CASE)
+    (tmp_path / "s.toml").write_text(VARY)
+    s = sweep.load(tmp_path / "s.toml")
+    assert s.varied == ("run.model", "grains.rolling_friction", "drag.cd_form",
+                        "disturbance.wall")
+    assert [tuple(p.values()) for p in s.points()] == [
+        (1, 0.0, "paper", "mirror"), (1, 0.2, "paper", "mirror"), (1, 0.0, "dallavalle", "mirror"),
+        (5, 0.0, "paper", "mirror"), (5, 0.2, "paper", "mirror")]
+    assert [s.shown(p) for p in s.not_applicable()] == [
+        {"run.model": 1, "disturbance.wall": "blake"},
+        {"run.model": 5, "drag.cd_form": "dallavalle"}, {"run.model": 5, "disturbance.wall": "blake"}]
+    assert [sweep.slug(s.shown(p)) for p in s.points()][:2] == [
+        "run.model=1", "run.model=1_grains.rolling_friction=0.2"]
+    assert s.values("grains.rolling_friction") == [0.0, 0.2]
+    case = s.case_of(s.points()[2], 1)
+    assert (case["drag"]["cd_form"], case["grains"]["rolling_friction"]) == ("dallavalle", 0.0)
+
+
+def test_vary_sweep_runs_the_base_and_each_change_and_a_left_out_change_is_the_base_run(swept):
+    """The vary sweep as the user runs it: its base point of model 1 is the grid sweep's model 1
+    run to the digit; rolling resistance changes the run; the left-out wall change is listed,
+    and `hybrid run` with it gives the base run's numbers (it was rightly left out)."""
+    root, _ = swept
+    (root / "vary.toml").write_text(VARY)
+    proc = hybrid("sweep", "vary.toml", "--workers", 2, "--out", "vary", cwd=root)
+    assert proc.returncode == 0, proc.stderr
+    rows = table(root / "vary" / "sweep.csv")
+    assert [(r["run.model"], r["grains.rolling_friction"], r["drag.cd_form"]) for r in rows] == [
+        ("1", "0.0", "paper"), ("1", "0.2", "paper"), ("1", "0.0", "dallavalle"),
+        ("5", "0.0", "paper"), ("5", "0.2", "paper")]
+    grid = {(r["run.model"], r["seed"]): r for r in table(root / "out" / "sweep.csv")}
+    keys = ("T1", "T2", "radius_all", "radius_90", "simulated_time")
+    assert all(rows[0][k] == grid["1", "1"][k] for k in keys)
+    assert any(rows[1][k] != rows[0][k] for k in keys)
+    report = (root / "vary" / "report.md").read_text()
+    assert "run.model = 1, disturbance.wall = 'blake'" in report and "Left out" in report
+    assert (root / "vary" / "sweep_grains.rolling_friction.png").stat().st_size > 0
+    (root / "blake.toml").write_text(CASE + '[disturbance]\nwall = "blake"\n')
+    run = hybrid("run", "blake.toml", "--seed", 1, "--quiet", "--out", "blake", cwd=root)
+    assert run.returncode == 0, run.stderr
+    s = json.loads((root / "blake" / "summary.json").read_text())
+    assert all(float(rows[0][k]) == s[k] for k in keys)
+
+
+def test_vary_value_of_the_base_case_is_refused(tmp_path, capsys):
+    (tmp_path / "tiny.toml").write_text(CASE)
+    (tmp_path / "s.toml").write_text('case = "tiny.toml"\n[vary]\n"grains.friction" = [0.5, 0.2]\n')
+    assert cli.main(["sweep", str(tmp_path / "s.toml"), "--out", str(tmp_path / "out")]) == 2
+    err = capsys.readouterr().err
+    assert "[vary] \"grains.friction\" value 0.5 is the base case's value" in err
+    assert not (tmp_path / "out").exists()

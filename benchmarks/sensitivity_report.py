@@ -14,6 +14,10 @@ writes into --out (default docs/sensitivity/):
   paper's value (red) and the experiment's value or range (green);
 * ``<sweep name>.csv``: a copy of each sweep's table (one row per run).
 
+A run in which some grain moved faster than free fall in vacuum from the top of the
+preparation container (its series.csv max_speed against :func:`speed_bound`) gained energy
+from nowhere: it is listed as "unphysical" under its model's table and left out of the means.
+
 Nothing is run here: run the sweeps first (README, docs/sensitivity.md).
 """
 from __future__ import annotations
@@ -39,6 +43,14 @@ QUANTITIES = (("T1", "T1 (s)", 1.0, 3), ("T2", "T2 (s)", 1.0, 2),
 #: widened by two sd
 MATCH = 0.10
 SPREAD = 2.0
+#: the highest speed a grain can reach (m/s) without energy from nowhere: free fall in vacuum
+#: from the top of the preparation container, sqrt(2 g (release height + container height));
+#: a run whose series shows a faster grain blew up (the tool did not stop it) and is left out
+def speed_bound(case: dict) -> float:
+    return float(np.sqrt(2 * case["scene"]["gravity"] * (case["scene"]["release_height"]
+                                                          + case["preparation"]["container_height"])))
+
+
 #: the label of the base case (no key changed, nothing [set])
 BASE = "base (the tool's preset)"
 
@@ -52,10 +64,20 @@ def target_matches(mean: float, sd: float, target) -> bool:
 
 
 def rows_by_point(sweep, table: Path) -> dict[str, list[dict]]:
-    """{point slug: its finished and failed rows} of a sweep's sweep.csv."""
+    """{point slug: its rows} of a sweep's sweep.csv, each with "max_speed" (m/s), the
+    largest of its series.csv, and "status" "unphysical" where that exceeds speed_bound."""
     out: dict[str, list[dict]] = {}
+    bound = speed_bound(sweep.base)
     with open(table, newline="") as fh:
         for r in csv.DictReader(fh):
+            series = table.parent / r["folder"] / "series.csv"
+            if series.is_file():
+                speeds = np.genfromtxt(series, delimiter=",", names=True)["max_speed"]
+                r["max_speed"] = float(np.nanmax(speeds))
+                if r["max_speed"] > bound and r["status"] in FINISHED:
+                    r["status"] = "unphysical"
+                    r["message"] = (f"a grain at {r['max_speed']:.1f} m/s, faster than free fall "
+                                    f"from the container's top ({bound:.2f} m/s)")
             out.setdefault(Path(r["folder"]).parts[1], []).append(r)
     return out
 
@@ -83,8 +105,8 @@ def settings(sweeps: list[tuple], model: int) -> list[dict]:
                 continue                                 # the same setting in a second sweep
             out.append({"label": label, "sweep": sweep.name, "runs": len(mine),
                         "finished": len(ok),
-                        "failed": [f"seed {r['seed']}: {r['status']}" for r in mine
-                                   if r["status"] not in FINISHED],
+                        "failed": [f"seed {r['seed']}: {r['status']} ({r['message']})"
+                                   for r in mine if r["status"] not in FINISHED],
                         "bouncing": sum(r["bouncing"] == "True" for r in ok),
                         "wall": stats(float(r["wall_seconds"]) for r in ok),
                         **{q: stats(float(r[q]) if r[q] else None for r in ok)
@@ -139,7 +161,7 @@ def markdown(models: dict[int, list[dict]], seeds: int) -> str:
             wall = f"{r['wall']['mean']:.0f}" if r["wall"]["mean"] is not None else "-"
             L.append(f"| {r['label']}{n} | {cells} | {r['bouncing']}/{r['finished']} | {wall} |")
         failed = [f"{r['label']}: " + ", ".join(r["failed"]) for r in rows if r["failed"]]
-        L += [""] + ([f"Did not finish: {'; '.join(failed)}.", ""] if failed else [])
+        L += [""] + ([f"Left out of the means: {'; '.join(failed)}.", ""] if failed else [])
     return "\n".join(L)
 
 

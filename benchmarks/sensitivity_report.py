@@ -215,6 +215,7 @@ def main(argv=None) -> int:
         shutil.copyfile(table, args.out / f"{sweep.name}.csv")
         sweeps.append((sweep, rows_by_point(sweep, table)))
         seeds = max(seeds, len(sweep.seeds))
+    sweeps.sort(key=lambda s: not s[0].vary)     # one at a time first (base first), then the rest
     numbers = sorted({p["run.model"] for s, _ in sweeps for p in s.points()})
     models = {m: settings(sweeps, m) for m in numbers}
     for m, rows in models.items():

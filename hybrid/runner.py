@@ -100,6 +100,14 @@ def _snapshot(sim, forces, n, phi) -> dict:
             "base_pos": g.pos[n:].copy(), "base_radius": g.radius[n:].copy()}
 
 
+#: a grain faster than this many times the free-fall speed from the bed's top to the base
+#: (in vacuum: no grain of a fall through water can reach it) fails the run.  Measured over
+#: 392 runs of the sweeps (docs/sensitivity.md, docs/section5.md): every sound run stays
+#: below 1.0 x (1.78 m/s at most, 1.75 m/s free fall), every blown-up model-4 run above
+#: 4.7 x (8.3-45 m/s), while its kinetic energy stayed below the energy check's limit
+SPEED_LIMIT_FACTOR = 3.0
+
+
 class _Health:
     """Checks at every output sample that the state is still meaningful."""
 
@@ -109,6 +117,8 @@ class _Health:
         fluid_mass = rho_f * 4.0 / 3.0 * np.pi * g.radius[:n] ** 3
         drop = case["scene"]["release_height"] + float(np.ptp(g.pos[:n, 1])) + 0.01
         self.energy_limit = 10.0 * float(np.sum((g.mass[:n] - fluid_mass) * sim.gravity[1] * -1.0)) * drop
+        self.free_fall = float(np.sqrt(2.0 * np.linalg.norm(sim.gravity) * drop))
+        self.speed_limit = SPEED_LIMIT_FACTOR * self.free_fall
         self.half_width = 0.5 * case["scene"]["base_width"]
         self.floor = float(np.min(g.pos[n:, 1] - g.radius[n:])) if g.count > n else -np.inf
         self.n = n
@@ -123,6 +133,14 @@ class _Health:
             raise RunFailure(f"energy blow-up at t = {sim.time:.5f} s: kinetic energy {ke:.3g} J is "
                              f"over 10x all the potential energy the fall can release "
                              f"({self.energy_limit / 10:.3g} J)")
+        fastest = float(np.sqrt(np.max(np.sum(g.vel[:n] ** 2, axis=1)))) if n else 0.0
+        if fastest > self.speed_limit:
+            raise RunFailure(f"speed blow-up at t = {sim.time:.5f} s: a grain moves at "
+                             f"{fastest:.3g} m/s, over {SPEED_LIMIT_FACTOR:g}x the free-fall speed "
+                             f"from the bed's top to the base ({self.free_fall:.3g} m/s): the "
+                             f"coupled fluid force went unstable. With the hydrodynamic drag and "
+                             f"the disturbance (model 4) refresh the drag more often: [run] "
+                             f"coupling_steps = 2 (docs/stability.md)")
         x = g.pos[:n, 0]
         if np.any(np.abs(x) > self.half_width) or np.any(g.pos[:n, 1] < self.floor):
             raise RunFailure(f"a grain left the base (|x| > {self.half_width} m) at t = "

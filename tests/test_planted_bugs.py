@@ -164,3 +164,24 @@ def test_solid_fraction_follows_the_neighbours():
     # history) get the same resistance, the middle one, in a denser window, more (eps^-beta)
     c = sim.coupling.resistance[:3]
     assert c[0] == pytest.approx(c[2], rel=1e-12) and c[1] > c[0]
+
+
+def test_speed_blow_up_fails_the_run(tmp_path):
+    """The same lattice, its top grain flung upwards at 5 m/s: kinetic energy 1.6e-5 J, below
+    the energy check's limit (10 x ~2e-5 J), but 5 m/s is over 3x the free-fall speed from the
+    bed's top to the base, sqrt(2 g (0.01 m + bed height + 0.01 m)) ~ 0.7 m/s (a blown-up
+    model-4 run looks like this: a few grains at 8-45 m/s, the energy check silent)."""
+    case = casefile.validate({"grains": {"count": 40, "youngs_modulus": 3e5},
+                              "scene": {"release_height": 0.01, "base_width": 0.04},
+                              "preparation": {"method": "lattice", "container_width": 0.005},
+                              "run": {"model": 5, "dt": 5e-5, "t_end": 0.1,
+                                      "output_interval": 4e-3}})
+    run = SceneRun(case, make_bed(case))
+    g = run.sim.grains
+    top = int(np.argmax(g.pos[:run.n, 1]))
+    drop = 0.01 + np.ptp(g.pos[:run.n, 1]) + 0.01
+    assert 3 * math.sqrt(2 * 9.81 * drop) < 4.0
+    g.vel[top] = (0.0, 5.0)
+    s = continue_run(run, tmp_path, show_progress=False).summary
+    assert s["status"] == "failed" and "speed blow-up" in s["message"], s["message"]
+    assert s["simulated_time"] < 0.01

@@ -56,7 +56,7 @@ class Profile:
         from hybrid.metrics import Recorder
         self.seconds = defaultdict(float)
         self.calls = defaultdict(int)
-        self._wrap(dem.engine, "advance", "DEM kernel (steps, pair-list rebuilds)")
+        self._wrap(dem.engine.Simulation, "_advance", "DEM kernel (steps, pair-list rebuilds)")
         self._wrap(FluidForces, "update", "coupling provider (fluid force model)")
         self._wrap(Recorder, "observe", "observer (events, every coupling interval)")
         self._wrap(Recorder, "sample", "series rows")

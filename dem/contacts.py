@@ -193,6 +193,8 @@ def contact_kernel(composition: tuple) -> ContactKernel:
             if fixed[i] != 0:
                 n_fixed_contacts[j] += 1
 
+        if wall_point.shape[0] == 0:
+            return
         for i in range(n):
             if fixed[i] != 0:
                 continue

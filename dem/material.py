@@ -35,8 +35,8 @@ compiled functions dem.contacts builds the contact loops from) and gives the tim
 dem.timestep limits dt by (``rayleigh_time(radius, density)``).  This module's
 :class:`Material` ("hertz") composes Hertz normal, Tsuji or wet damping, Mindlin tangential
 and, with rolling friction, the sds rolling model; a law of other sub-models is one class
-registered in CONTACT_LAWS (docs/decisions.md, "Registries"), a new sub-model one class registered in
-its kind's table (dem.submodels), and neither touches the loops.
+registered in CONTACT_LAWS (docs/decisions.md, "Registries"), a new sub-model one class
+registered in its kind's table (dem.submodels), and neither touches the loops.
 """
 from __future__ import annotations
 

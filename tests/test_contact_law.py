@@ -10,7 +10,6 @@ t_c = pi / (omega_n sqrt(1 - zeta^2)), omega_n = sqrt(k / m_eff).  Nothing in de
 from __future__ import annotations
 
 import math
-import os
 import subprocess
 import sys
 import tomllib
@@ -127,7 +126,8 @@ def test_the_registration_table_holds_the_kinds_and_checks_a_model():
     with pytest.raises(TypeError, match="keeps 1 history entries"):
         register("normal", "greedy")(type("Greedy", (LinearNormal,), {"history": 1}))
     assert "broken" not in SUB_MODELS["normal"] and "greedy" not in SUB_MODELS["normal"]
-    with pytest.raises(ValueError, match="linear normal model: stiffness_n = -1.0 must be positive"):
+    with pytest.raises(ValueError,
+                       match="linear normal model: stiffness_n = -1.0 must be positive"):
         LinearNormal(-1.0)
     with pytest.raises(ValueError, match="tsuji damping model: alpha = -0.1"):
         TsujiDamping(-0.1)

@@ -99,7 +99,7 @@ def contact_kernel(composition: tuple) -> ContactKernel:
     keeps_r = rolls and rolling.history > 0
     keeps_d = damping.history > 0
 
-    @njit(inline="always")
+    @composed(inline=True)
     def coefficients(r_eff, m_eff, law):
         """(k_n, k_t, gamma_n, gamma_t) of a contact of effective radius and mass."""
         kn = normal_stiffness(r_eff, law[0])
@@ -125,7 +125,7 @@ def contact_kernel(composition: tuple) -> ContactKernel:
             coef[k, KN], coef[k, KT], coef[k, GN], coef[k, GT] = coefficients(r_eff, m_eff, law)
         return coef
 
-    @njit(inline="always")
+    @composed(inline=True)
     def clear(hist, h):
         """The history of a contact whose bodies are apart: zero in the slots in use."""
         if keeps_t:

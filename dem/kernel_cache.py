@@ -55,8 +55,21 @@ class ComposedCache(FunctionCache):
         return sig, codegen.magic_tuple(), (_digest(self._py_func).decode(),)
 
 
-def composed(py_func):
-    """njit ``py_func`` (a closure built by a factory) with the cache of :class:`ComposedCache`."""
+def composed(py_func=None, *, inline: bool = False):
+    """njit ``py_func`` (a closure built by a factory) with the cache of
+    :class:`ComposedCache`; with ``inline``, as ``inline="always"`` and uncached (it is
+    compiled into its callers).
+
+    The closure's ``__qualname__`` gets the digest appended first: numba names a compiled
+    function's symbol by its qualified name and a per-process counter, so two compositions'
+    loops of one factory, one compiled here and one loaded from the cache that another
+    process wrote, could share a symbol, and linking would then call the wrong one (seen:
+    a Hertz run calling a linear law's pair coefficients loaded with the stepping loop)."""
+    if py_func is None:
+        return lambda f: composed(f, inline=inline)
+    py_func.__qualname__ = f"{py_func.__qualname__}_{_digest(py_func)[:16].decode()}"
+    if inline:
+        return njit(inline="always")(py_func)
     dispatcher = njit(py_func)
     dispatcher._cache = ComposedCache(py_func)
     return dispatcher

@@ -191,3 +191,28 @@ def test_the_composed_loops_are_not_compiled_again_by_a_second_process():
         assert r.returncode == 0, r.stderr
     assert sum(map(int, runs[0].stdout.split())) == 2
     assert runs[1].stdout.split() == ["2", "0"]
+
+
+
+def test_two_laws_loops_have_their_own_compiled_symbols():
+    """The loops of two compositions come from one factory: their compiled symbols must
+    differ by what they are built from, not only by numba's per-process counter, or a loop
+    compiled here could link to another law's loaded from the cache another process wrote
+    (a Hertz collision once ran the linear spring's pair coefficients: t_c 18 us, not 85)."""
+    from dem.contacts import contact_kernel
+    from dem.integrate import integrator
+    from dem.material import Material
+    laws = [LinearLaw(1e5, D, 0.5, 0.5, 0.3), Material(3e7, 0.3, 0.5, 0.5)]
+    names = []
+    for law in laws:
+        grains = Grains.create([[0.0, 0.0], [0.99 * D, 0.0]], 0.5 * D, RHO)
+        Simulation(grains, law, 1e-7, gravity=(0.0, 0.0)).run(2)
+        kernel = contact_kernel(law.contact_model().composition())
+        loops = [*kernel, *integrator(kernel)]
+        names.append({f.py_func.__qualname__.split("_")[-1]: [o.fndesc.mangled_name
+                                                              for o in f.overloads.values()]
+                      for f in loops if f.overloads})
+    for digest_names in names:
+        for digest, mangled in digest_names.items():
+            assert mangled and all(digest in m for m in mangled), (digest, mangled)
+    assert not set(names[0]) & set(names[1])

@@ -123,21 +123,28 @@ def test_grain_outside_the_base_fails_the_run(tmp_path):
     assert (out / "last_good_state.npz").is_file() and not (out / "final_state.npz").exists()
 
 
-def test_energy_blow_up_fails_the_run(tmp_path):
-    """The top grain of the lattice flung upwards at 30 m/s with Stokes drag (model 5: it keeps
-    ~97 % of its speed over an output interval, tau = m/(3 pi mu d) = 0.12 s): its kinetic
-    energy, 5.7e-4 J, is over 10x all the potential energy the fall can release (~2e-5 J),
-    so the run stops as an energy blow-up, keeping the series and the last good state."""
+def flung_lattice(out, speed):
+    """A 40-grain lattice released 1 cm above the base with model 5 (Stokes drag), its top
+    grain flung upwards at ``speed`` (m/s; nothing above it to hit), run into ``out``:
+    (the summary, the bed's height (m) of grain centres)."""
     case = casefile.validate({"grains": {"count": 40, "youngs_modulus": 3e5},
                               "scene": {"release_height": 0.01, "base_width": 0.04},
                               "preparation": {"method": "lattice", "container_width": 0.005},
                               "run": {"model": 5, "dt": 5e-5, "t_end": 0.1,
                                       "output_interval": 4e-3}})
     run = SceneRun(case, make_bed(case))
-    top = int(np.argmax(run.sim.grains.pos[:run.n, 1]))     # nothing above it to hit
-    run.sim.grains.vel[top] = (0.0, 30.0)
-    result = continue_run(run, tmp_path, show_progress=False)
-    s = result.summary
+    g = run.sim.grains
+    height = float(np.ptp(g.pos[:run.n, 1]))
+    g.vel[int(np.argmax(g.pos[:run.n, 1]))] = (0.0, speed)
+    return continue_run(run, out, show_progress=False).summary, height
+
+
+def test_energy_blow_up_fails_the_run(tmp_path):
+    """The top grain of the lattice flung upwards at 30 m/s with Stokes drag (model 5: it keeps
+    ~97 % of its speed over an output interval, tau = m/(3 pi mu d) = 0.12 s): its kinetic
+    energy, 5.7e-4 J, is over 10x all the potential energy the fall can release (~2e-5 J),
+    so the run stops as an energy blow-up, keeping the series and the last good state."""
+    s = flung_lattice(tmp_path, 30.0)[0]
     assert s["status"] == "failed" and "energy blow-up" in s["message"], s["message"]
     assert s["simulated_time"] < 0.01                 # at the first samples, not at t_end
     assert json.loads((tmp_path / "summary.json").read_text())["status"] == "failed"
@@ -171,17 +178,7 @@ def test_speed_blow_up_fails_the_run(tmp_path):
     the energy check's limit (10 x ~2e-5 J), but 5 m/s is over 3x the free-fall speed from the
     bed's top to the base, sqrt(2 g (0.01 m + bed height + 0.01 m)) ~ 0.7 m/s (a blown-up
     model-4 run looks like this: a few grains at 8-45 m/s, the energy check silent)."""
-    case = casefile.validate({"grains": {"count": 40, "youngs_modulus": 3e5},
-                              "scene": {"release_height": 0.01, "base_width": 0.04},
-                              "preparation": {"method": "lattice", "container_width": 0.005},
-                              "run": {"model": 5, "dt": 5e-5, "t_end": 0.1,
-                                      "output_interval": 4e-3}})
-    run = SceneRun(case, make_bed(case))
-    g = run.sim.grains
-    top = int(np.argmax(g.pos[:run.n, 1]))
-    drop = 0.01 + np.ptp(g.pos[:run.n, 1]) + 0.01
-    assert 3 * math.sqrt(2 * 9.81 * drop) < 4.0
-    g.vel[top] = (0.0, 5.0)
-    s = continue_run(run, tmp_path, show_progress=False).summary
+    s, bed_height = flung_lattice(tmp_path, 5.0)
+    assert 3 * math.sqrt(2 * 9.81 * (0.01 + bed_height + 0.01)) < 4.0
     assert s["status"] == "failed" and "speed blow-up" in s["message"], s["message"]
     assert s["simulated_time"] < 0.01

@@ -184,7 +184,12 @@ def effective_mass(case, model: int | None, phi: np.ndarray) -> np.ndarray:
 def hertz_verlet_limit(case, speed: float, fixed_partner: bool = False) -> float:
     """Largest stable explicit-Verlet dt (s) for an undamped Hertz impact of two grains (or a
     grain on a fixed grain of [scene] base_grain_diameter) at relative speed (m/s): 2/omega at
-    the largest overlap, omega^2 = 3/2 k_n delta_max^(1/2) / m_eff."""
+    the largest overlap, omega^2 = 3/2 k_n delta_max^(1/2) / m_eff.  inf (no limit checked)
+    for a contact law that is not Hertz's (no effective modulus e_eff): the impact limit is
+    Hertz's; the time-step check of dem.timestep, from the law's Rayleigh time, still holds."""
+    e_eff = getattr(material(case), "e_eff", None)
+    if e_eff is None:
+        return math.inf
     g = case["grains"]
     r = 0.5 * g["diameter"]
     m = g["density"] * 4.0 / 3.0 * math.pi * r ** 3
@@ -193,7 +198,7 @@ def hertz_verlet_limit(case, speed: float, fixed_partner: bool = False) -> float
         r_eff, m_eff = r * rb / (r + rb), m
     else:
         r_eff, m_eff = 0.5 * r, 0.5 * m
-    k_n = 4.0 / 3.0 * math.sqrt(r_eff) * material(case).e_eff
+    k_n = 4.0 / 3.0 * math.sqrt(r_eff) * e_eff
     delta = (5.0 * m_eff * speed ** 2 / (4.0 * k_n)) ** 0.4
     return 2.0 / math.sqrt(1.5 * k_n * math.sqrt(delta) / m_eff)
 

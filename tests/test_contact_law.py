@@ -25,6 +25,7 @@ from dem.material import CONTACT_LAWS
 from dem.submodels import SUB_MODELS, ContactModel, SubModel, register
 from dem.tangential import MindlinTangential
 from hybrid import case as casefile
+from hybrid.runner import SceneRun, continue_run
 from hybrid.scene import make_bed, material
 from scenes import TINY_POUR
 
@@ -173,6 +174,12 @@ def test_the_case_prepares_a_bed_with_the_registered_law():
     assert pos.shape == (10, 2) and np.all(np.isfinite(pos))
     assert pos[:, 1].min() > 0.5 * D - overlap
     assert np.abs(pos[:, 0]).max() < 0.5 * width - 0.5 * D + overlap
+    # and released through a run, its preflight included: Hertz's impact limit does not
+    # apply to it (none is checked), the grains land on the base
+    run = SceneRun(case, pos, model=5, t_end=0.2)
+    result = continue_run(run, None, show_progress=False)
+    assert result.summary["preflight"]["predictors"]["hertz_dt_limit"] is None
+    assert result.summary["status"] in ("settled", "t_end") and result.summary["T1"] > 0
 
 
 def test_the_composed_loops_are_not_compiled_again_by_a_second_process():

@@ -28,6 +28,7 @@ import pytest
 
 from hybrid import cli, results
 from test_faults import CASE
+from subprocesses import wait_for
 
 #: the 40-grain lattice scene of the fault corpus, model 1, to 0.05 s (< 1 s once compiled)
 GOOD = CASE.format(model=1).replace("t_end = 2.5", "t_end = 0.05")
@@ -329,15 +330,6 @@ def libraries_loading(proc) -> None:
     while "_multiarray_umath" not in maps.read_text():
         assert proc.poll() is None and time.monotonic() < deadline
         time.sleep(0.005)
-
-
-def wait_for(stream, needle: str) -> str:
-    seen = []
-    for line in stream:
-        seen.append(line)
-        if needle in line:
-            return "".join(seen)
-    raise AssertionError(f"{needle!r} never came: {''.join(seen)}")
 
 
 def test_entry_point_refuses_a_binary_case_file(tmp_path):

@@ -23,6 +23,7 @@ from hybrid import results
 from hybrid.cli import EXIT_INTERRUPTED, EXIT_USER_ERROR, EXIT_WRITE_FAILED, main
 from hybrid.runner import SceneRun
 from scenes import LATTICE_40
+from subprocesses import wait_for
 
 #: a 40-grain lattice bed falling 1 cm; 2.5 s simulated (settle_hold keeps it running to
 #: t_end) take ~1 s of wall time.  The tight hold tolerance makes the adaptive clock of
@@ -78,16 +79,6 @@ def cases(tmp_path_factory):
         assert proc.returncode == 0, err
         out[model] = (path, whole)
     return out
-
-
-def wait_for(stream, needle: str) -> str:
-    """Read stderr lines until one holds ``needle`` (the marker; no fixed sleeps)."""
-    seen = []
-    for line in stream:
-        seen.append(line)
-        if needle in line:
-            return "".join(seen)
-    raise AssertionError(f"{needle!r} never came; stderr: {''.join(seen)}")
 
 
 @pytest.mark.parametrize("model,how,seed", [

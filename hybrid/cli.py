@@ -440,7 +440,8 @@ def cmd_sweep(args) -> int:
           f"seeds) on {where}; results in {out}/", file=sys.stderr)
     try:
         with dask_executor(args.scheduler, args.workers) as (executor, workers):
-            report = sw.run_sweep(sweep, out, executor, workers, args.overwrite, say)
+            report = sw.run_sweep(sweep, out, executor, workers, args.overwrite, say,
+                                  args.extend)
     except KeyboardInterrupt:
         print(f"\ninterrupted; the finished runs are kept in {out}/runs/: the same command "
               f"continues from them", file=sys.stderr)
@@ -659,6 +660,9 @@ def build_parser() -> argparse.ArgumentParser:
                                   "again continues it")
     sw.add_argument("--overwrite", action="store_true",
                     help="replace the results folder of another sweep or run")
+    sw.add_argument("--extend", action="store_true",
+                    help="continue in the folder of another sweep (e.g. this file with more "
+                         "values or seeds): its finished runs this sweep also has are reused")
     sw.add_argument("--quiet", action="store_true", help="no progress lines")
     sw.set_defaults(func=cmd_sweep)
     pa = sub.add_parser("pareto", help="speed-accuracy chart over configurations (cost against "

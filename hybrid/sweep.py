@@ -336,10 +336,11 @@ def simulate_run(out_dir: str, case: dict, bed: str, case_name: str) -> dict:
 
 
 # -- the sweep ----------------------------------------------------------------------------
-def claim(out: Path, sweep: Sweep, overwrite: bool) -> bool:
+def claim(out: Path, sweep: Sweep, overwrite: bool, extend: bool = False) -> bool:
     """Open ``out`` for ``sweep``: a new or empty folder, the folder of the same sweep (it
-    continues: True), or with ``overwrite`` a results folder whose earlier contents hybrid
-    wrote are removed.  Anything else is refused (DataFileError)."""
+    continues: True), with ``extend`` the folder of another sweep (its tables are removed, its
+    runs kept for reuse: True), or with ``overwrite`` a results folder whose earlier contents
+    hybrid wrote are removed.  Anything else is refused (DataFileError)."""
     out = Path(out)
     record = None
     if results.is_results_folder(out):
@@ -349,20 +350,46 @@ def claim(out: Path, sweep: Sweep, overwrite: bool) -> bool:
             record = None
         if record == json.loads(json.dumps(sweep.record())):
             return True
+        if record is not None and extend and not overwrite:
+            _remove_tables(out)
+            return True
         if not overwrite:
             what = ("the results of a run, not of a sweep" if record is None else
                     "another sweep (a different sweep file, base case or values)")
-            raise results.DataFileError(f"{out} already holds {what}; add --overwrite to replace "
-                                        f"it, or give --out a new folder")
+            fix = "" if record is None else ("--extend to reuse its finished runs that this "
+                                             "sweep also has, ")
+            raise results.DataFileError(f"{out} already holds {what}; add {fix}--overwrite to "
+                                        f"replace it, or give --out a new folder")
         if record is not None:
-            from hybrid.sweep_report import OUTPUTS
             shutil.rmtree(out / "runs", ignore_errors=True)
-            for name in OUTPUTS + (SWEEP_FILE,):
-                for p in out.glob(name):
-                    p.unlink()
+            _remove_tables(out)
         results.clear(out)
     results.open_folder(out)
     return False
+
+
+def _remove_tables(out: Path) -> None:
+    """Remove a sweep folder's tables, plots, report and sweep record (not its runs)."""
+    from hybrid.sweep_report import OUTPUTS
+    for name in OUTPUTS + (SWEEP_FILE,):
+        for p in out.glob(name):
+            p.unlink()
+
+
+def prune_runs(out: Path, todo: list[Task]) -> list[str]:
+    """Remove the run folders under out/runs/ that no task of ``todo`` has (the runs of the
+    sweep an --extend replaced that this one lacks); their keys."""
+    keep = {t.key for t in todo}
+    gone = []
+    for folder in sorted(Path(out).glob("runs/*/seed*")):
+        key = folder.relative_to(out).as_posix()
+        if key not in keep and folder.is_dir():
+            shutil.rmtree(folder)
+            gone.append(key)
+    for point in Path(out).glob("runs/*"):
+        if point.is_dir() and not any(point.iterdir()):
+            point.rmdir()
+    return gone
 
 
 def prepare_bed(case: dict, case_dir: str) -> float:
@@ -418,25 +445,31 @@ def tasks(sweep: Sweep, beds: dict) -> list[Task]:
 
 
 def run_sweep(sweep: Sweep, out: Path, executor: Executor, workers: int,
-              overwrite: bool = False, progress: Callable[[str], None] = log.info) -> dict:
+              overwrite: bool = False, progress: Callable[[str], None] = log.info,
+              extend: bool = False) -> dict:
     """Run (or reuse) every run of the sweep on ``executor`` and write the table, plots and
     report into ``out``; returns the report dict (hybrid.sweep_report.write)."""
     from hybrid.sweep_report import write
     t0 = time.perf_counter()
-    rows = run_rows(sweep, out, executor, workers, overwrite, progress)
+    rows = run_rows(sweep, out, executor, workers, overwrite, progress, extend)
     return write(sweep, rows, Path(out), time.perf_counter() - t0)
 
 
 def run_rows(sweep: Sweep, out: Path, executor: Executor, workers: int,
-             overwrite: bool = False, progress: Callable[[str], None] = log.info) -> list[dict]:
-    """Claim ``out``, prepare the beds, run (or reuse) every run; one row per run (the point's
-    values, seed, simulate_run's result, reused, folder), in the order of the points."""
+             overwrite: bool = False, progress: Callable[[str], None] = log.info,
+             extend: bool = False) -> list[dict]:
+    """Claim ``out`` (``claim``), prepare the beds, run (or reuse) every run; one row per run
+    (the point's values, seed, simulate_run's result, reused, folder), in the order of the
+    points."""
     out = Path(out)
-    if claim(out, sweep, overwrite):
+    if claim(out, sweep, overwrite, extend):
         progress(f"continuing the sweep in {out}/: finished runs are reused")
     results.write_text(out / SWEEP_FILE, json.dumps(sweep.record(), indent=1))
     beds = prepare_beds(sweep, progress, executor)
     todo = tasks(sweep, beds)
+    gone = prune_runs(out, todo)
+    if gone:
+        progress(f"removed {len(gone)} runs this sweep does not have: {', '.join(gone)}")
     outcomes = run_tasks(todo, out.resolve(), executor=executor, workers=workers, progress=progress,
                          label="sweep runs")
     points = {slug(sweep.shown(p)): p for p in sweep.points()}

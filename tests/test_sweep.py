@@ -14,6 +14,7 @@
 import csv
 import json
 import os
+import shutil
 import subprocess
 import sys
 
@@ -103,6 +104,29 @@ def test_rerun_redoes_nothing_and_foreign_folder_refused(swept):
     refused = hybrid("sweep", "sweep.toml", "--out", "foreign", cwd=root)
     assert refused.returncode == 2 and "not a hybrid results folder" in refused.stderr
     assert os.listdir(root / "foreign") == ["notes.txt"]
+
+
+def test_extend_reuses_the_runs_the_new_sweep_shares_and_drops_the_others(swept):
+    """The sweep file changed (model 4 dropped, a third seed added): refused without --extend,
+    naming it; with --extend the two model-1 runs are reused untouched, seed 3 is run, and
+    the model-4 runs, which the new sweep lacks, are removed from the folder."""
+    root, _ = swept
+    shutil.copytree(root / "out", root / "ext")
+    (root / "sweep2.toml").write_text(SWEEP.replace("seeds = [1, 2]", "seeds = [1, 2, 3]")
+                                      .replace("[1, 4]", "[1]"))
+    stamps = {p: p.stat().st_mtime_ns for p in (root / "ext").glob("runs/*1/*/summary.json")}
+    assert len(stamps) == 2
+    refused = hybrid("sweep", "sweep2.toml", "--out", "ext", cwd=root)
+    assert refused.returncode == 2 and "--extend" in refused.stderr, refused.stderr
+    ext = hybrid("sweep", "sweep2.toml", "--workers", 2, "--out", "ext", "--extend", cwd=root)
+    assert ext.returncode == 0, ext.stderr
+    assert "3 in all, 2 finished before (reused), 1 to run" in ext.stderr
+    assert {p: p.stat().st_mtime_ns for p in stamps} == stamps
+    rows = table(root / "ext" / "sweep.csv")
+    assert [(r["run.model"], r["seed"], r["status"]) for r in rows] == [
+        ("1", "1", "settled"), ("1", "2", "settled"), ("1", "3", "settled")]
+    assert sorted(p.relative_to(root / "ext").as_posix()
+                  for p in (root / "ext").glob("runs/*/*")) == [r["folder"] for r in rows]
 
 
 @pytest.mark.parametrize("text,needle", [

@@ -4,9 +4,11 @@ A :class:`Task` names a picklable top-level function and its JSON-able keyword
 arguments.  :func:`run_tasks` gives every task its own folder ``root/<key>/``
 and calls ``fn(out_dir=that folder, **kwargs)`` in a worker; the function
 returns a JSON-able dict (its result).  When it returns, ``task.json`` (the
-arguments, the result and the wall time) is written into the folder; a later
-call with the same arguments finds it and reuses the result without running
-the task again, so an interrupted ensemble continues where it stopped.  A task
+arguments, the digest of the code that ran it, the result and the wall time) is
+written into the folder; a later call with the same arguments and the same code
+finds it and reuses the result without running the task again, so an
+interrupted ensemble continues where it stopped, and a result of code since
+changed (an upgrade, a fix) is run again rather than mixed in.  A task
 whose function raised is reported with status "error" and the exception text,
 never stops the others, and is not cached (it runs again next time).
 
@@ -19,6 +21,7 @@ raised.
 """
 from __future__ import annotations
 
+import hashlib
 import json
 import logging
 import math
@@ -30,6 +33,7 @@ from concurrent.futures import Executor, Future, ProcessPoolExecutor, as_complet
 from concurrent.futures.process import BrokenProcessPool
 from contextlib import contextmanager
 from dataclasses import dataclass, field
+from functools import lru_cache
 from pathlib import Path
 from typing import Any, Callable
 
@@ -98,21 +102,43 @@ def process_pool(workers: int) -> ProcessPoolExecutor:
     return pool
 
 
+#: the packages whose source decides a task's result
+CODE_PACKAGES = ("dem", "fluid_ref", "hybrid")
+
+
+@lru_cache(maxsize=1)
+def code_digest() -> str:
+    """sha256 of the source files (.py) of CODE_PACKAGES, in path order: the code of a result."""
+    h = hashlib.sha256()
+    root = Path(__file__).resolve().parent.parent
+    for package in CODE_PACKAGES:
+        for path in sorted((root / package).rglob("*.py")):
+            h.update(path.relative_to(root).as_posix().encode())
+            h.update(path.read_bytes())
+    return h.hexdigest()
+
+
 def _jsonable(spec: dict) -> Any:
     """The task's arguments as JSON would give them back (tuples become lists, ...)."""
     return json.loads(json.dumps(spec))
 
 
 def cached_outcome(task: Task, root: Path) -> Outcome | None:
-    """The finished result of ``task`` in root/key/task.json, if it ran with the same arguments."""
-    path = Path(root) / task.key / TASK_FILE
-    try:
-        record = json.loads(path.read_text())
-    except (OSError, ValueError):
-        return None
-    if record.get("kwargs") != _jsonable(task.kwargs):
+    """The finished result of ``task`` in root/key/task.json, if it ran with the same arguments
+    and the same code (code_digest)."""
+    record = _record(task, root)
+    if record is None or record.get("code") != code_digest():
         return None
     return Outcome(task, record["result"], record["wall_seconds"], True)
+
+
+def _record(task: Task, root: Path) -> dict | None:
+    """root/key/task.json if it holds a result of ``task``'s arguments (of any code)."""
+    try:
+        record = json.loads((Path(root) / task.key / TASK_FILE).read_text())
+    except (OSError, ValueError):
+        return None
+    return record if record.get("kwargs") == _jsonable(task.kwargs) else None
 
 
 def _call(fn, out_dir: str, kwargs: dict) -> tuple[dict, float]:
@@ -131,7 +157,8 @@ def _store(task: Task, root: Path, result: dict, wall: float) -> None:
     folder.mkdir(parents=True, exist_ok=True)
     tmp = folder / (TASK_FILE + ".tmp")
     tmp.write_text(json.dumps({"key": task.key, "group": task.group,
-                               "kwargs": _jsonable(task.kwargs), "result": result,
+                               "kwargs": _jsonable(task.kwargs), "code": code_digest(),
+                               "result": result,
                                "wall_seconds": wall}, indent=1))
     os.replace(tmp, folder / TASK_FILE)
 
@@ -188,8 +215,10 @@ def run_tasks(tasks: list[Task], root: Path, executor: Executor | None = None,
             outcomes[t.key] = hit
             eta.add(t.group, hit.wall_seconds)
     todo = [t for t in tasks if t.key not in outcomes]
+    stale = sum(_record(t, root) is not None for t in todo)
     progress(f"{label}: {len(tasks)} in all, {len(outcomes)} finished before (reused), "
-             f"{len(todo)} to run on {workers} workers")
+             f"{len(todo)} to run on {workers} workers"
+             + (f" ({stale} finished before by other code: run again)" if stale else ""))
     if not todo:
         return [outcomes[k] for k in keys]
     own = executor is None

@@ -52,3 +52,38 @@ def test_process_pool_workers_run_one_numba_thread_each():
         assert [pool.submit(_numba_threads).result() for _ in range(4)] == [1] * 4
     finally:
         pool.shutdown()
+
+
+def test_a_result_of_other_code_is_run_again(tmp_path):
+    """task.json records the digest of the code that ran the task: a result of other code
+    (here the digest of a source tree one byte longer) is not reused, and the progress line
+    says why; the digest follows the source files."""
+    task = ensemble.Task("t4", "sq", _square, {"x": 4})
+    lines = []
+    with ThreadPoolExecutor(1) as pool:
+        ensemble.run_tasks([task], tmp_path, executor=pool, progress=lines.append)
+        path = tmp_path / "t4" / "task.json"
+        record = json.loads(path.read_text())
+        assert record["code"] == ensemble.code_digest()
+        path.write_text(json.dumps({**record, "code": "0" * 64}))
+        CALLS.clear()
+        rerun = ensemble.run_tasks([task], tmp_path, executor=pool, progress=lines.append)
+    assert CALLS == [4] and not rerun[0].cached
+    assert "1 finished before by other code: run again" in lines[-2]
+    assert json.loads(path.read_text())["code"] == ensemble.code_digest()
+
+
+def test_code_digest_follows_the_source(tmp_path, monkeypatch):
+    pkg = tmp_path / "pkg"
+    pkg.mkdir()
+    (pkg / "law.py").write_text("K = 1\n")
+    (tmp_path / "hybrid").mkdir()
+    monkeypatch.setattr(ensemble, "__file__", str(tmp_path / "hybrid" / "ensemble.py"))
+    monkeypatch.setattr(ensemble, "CODE_PACKAGES", ("pkg",))
+    digests = []
+    for text in ("K = 1\n", "K = 2\n", "K = 1\n"):
+        (pkg / "law.py").write_text(text)
+        ensemble.code_digest.cache_clear()
+        digests.append(ensemble.code_digest())
+    ensemble.code_digest.cache_clear()
+    assert digests[0] != digests[1] and digests[0] == digests[2]

@@ -21,11 +21,12 @@ from typing import Any, Callable
 
 from dem.material import CONTACT_LAWS, RESTITUTION_MODELS
 from dem.material import Material as _HERTZ
+from hybrid import discharge
 from hybrid.forces.added_mass import ADDED_MASS_LAWS
 from hybrid.forces.disturbance import EVALUATIONS, KERNELS, SOLVES, WALLS, ZONE_SETTINGS
 from hybrid.forces.disturbance import StokesletDisturbance as _STOKESLET
 from hybrid.forces.drag import BETA_LOGS, CD_FORMS, DRAG_LAWS, REYNOLDS_VELOCITIES
-from hybrid.forces.model import PRESETS, numbers_text
+from hybrid.forces.model import PRESETS, numbers_text, presets_with
 from hybrid.forces.solid_fraction import SELF_TERMS, WINDOWS
 from hybrid.forces.solid_fraction import SolidFraction as _PHI
 from hybrid.forces.source import FLUID_VELOCITY_SOURCES
@@ -175,6 +176,22 @@ SCHEMA: dict[str, dict[str, Field]] = {
         "grain_depth": _f(1.0e-3, help="out-of-plane depth over which a grain's force spreads "
                                        "in the 2D fluid (m); one grain diameter"),
     },
+    # a continuous discharge (hybrid.discharge; docs/discharge.md)
+    "source": {
+        "rate": _f(0.0, _non_negative, "zero or positive", "mass rate of the discharge (kg/s of "
+                   "the grains' sphere mass; in 2D also kg/s per d of depth); 0: no source, the "
+                   "prepared bed is released"),
+        "duration": _f(1.0, help="time the source delivers for, from t = 0 (s)"),
+        "x": _f(0.0, None, "a number", "x of the opening's centre (m)"),
+        "z": _f(0.0, None, "a number", "z of the opening's centre in 3D (m)"),
+        "height": _f(0.1, help="height of the opening above the base's top (m)"),
+        "width": _f(0.01, help="width of the opening (m; in 3D the diameter of a round pipe)"),
+        "exit_speed": _f(0.0, _non_negative, "zero or positive", "downward speed of a grain "
+                         "entering (m/s); 0: the lone grain's terminal speed under the run's "
+                         "force model"),
+        "seed": Field(1, int, _non_negative, "a whole number, zero or more",
+                      "seed of the grains' positions in the opening"),
+    },
     # defaults: those of StokesletDisturbance (one home)
     "disturbance": {
         "kernel": _c(_STOKESLET.kernel, KERNELS, "'oseen' (eq. 14) or Rotne-Prager-Yamakawa"),
@@ -270,6 +287,10 @@ def validate(raw: dict[str, Any]) -> dict[str, dict[str, Any]]:
                 raise CaseError(f"unknown key '{key}' in [{section}].{hint} Known keys: "
                                 + ", ".join(fields) + ".")
             case[section][key] = _coerce(section, key, value, fields[key])
+    if discharge.active(case) and "count" in raw.get("grains", {}):
+        raise CaseError(f"[grains] count = {raw['grains']['count']} is given with a [source]: the "
+                        f"source sets the run's grains (rate x duration / grain mass). Remove "
+                        f"count, or the [source] section.")
     _check_consistency(case)
     return case
 
@@ -305,7 +326,43 @@ def _check_consistency(case: dict[str, dict[str, Any]]) -> None:
                         f"steps per output interval (the run would never report or stop on "
                         f"Ctrl-C). Use the paper's dt = {SCHEMA['run']['dt'].default} s or "
                         f"shorten [run] output_interval.")
-    _check_pour_fits(g, p)
+    if discharge.active(case):           # no bed is prepared: the source's grains enter
+        _check_source(case)
+    else:
+        _check_pour_fits(g, p)
+
+
+def _check_source(case: dict) -> None:
+    """A [source]'s opening inside the scene, a model it supports; the run's grain count is
+    the source's (set here: [grains] count is not given with a source)."""
+    src, g, r = case["source"], case["grains"], case["run"]
+    d = g["diameter"]
+    if src["width"] < d:
+        raise CaseError(f"[source] width = {src['width']} m is narrower than a grain (d = {d} m); "
+                        f"widen the opening.")
+    if src["height"] < d:
+        raise CaseError(f"[source] height = {src['height']} m puts the opening within a grain of "
+                        f"the base (d = {d} m); raise it.")
+    half = 0.5 * case["scene"]["base_width"]
+    if abs(src["x"]) + 0.5 * src["width"] > half:
+        raise CaseError(f"[source] x = {src['x']} m and width = {src['width']} m put the opening "
+                        f"beyond the base (|x| up to {half} m); move it in or raise [scene] "
+                        f"base_width.")
+    count = discharge.grain_count(case)
+    if count < 1:
+        raise CaseError(f"[source] rate = {src['rate']} kg/s for duration = {src['duration']} s "
+                        f"delivers {src['rate'] * src['duration']:.3g} kg, less than one grain "
+                        f"({discharge.grain_mass(case):.3g} kg); raise the rate or the duration.")
+    fm = case["force_model"]["disturbance"]
+    disturbance = PRESETS[r["model"]].disturbance if fm == "preset" else fm
+    if disturbance != "none":
+        quiet = numbers_text(presets_with(disturbed=False))
+        raise CaseError(f"[source] with a neighbour disturbance ([run] model = {r['model']}, "
+                        f"disturbance \"{disturbance}\"): the disturbance's sources are "
+                        f"assembled for a fixed set of grains, and a discharge adds grains. Set "
+                        f"[run] model to one of {quiet} (or [force_model] disturbance = "
+                        f"\"none\").")
+    g["count"] = count
 
 
 def _check_pour_fits(g: dict, p: dict) -> None:

@@ -94,6 +94,7 @@ class Recorder:
     _y_low: np.ndarray = None
     max_rebound: float = 0.0
     correlations: list = field(default_factory=list)   # (time, r)
+    waiting: int = 0       # grains a discharge has still to deliver: T2 cannot start before
 
     def __post_init__(self):
         self._touched = np.zeros(self.n, bool)
@@ -107,7 +108,9 @@ class Recorder:
         if self.t1 is None and any_fixed:
             self.t1 = sim.time
         self.max_rebound = max(self.max_rebound, rebound)
-        if self.t1 is None or self.t2 is not None:
+        if self.waiting:
+            self._settled_since = None
+        if self.t1 is None or self.t2 is not None or self.waiting:
             return self.t2 is not None
         if settled_now(sim.grains.vel[:n], sim.n_contacts[:n], self.settle_speed):
             if self._settled_since is None:
@@ -118,6 +121,13 @@ class Recorder:
         else:
             self._settled_since = None
         return False
+
+    def enter(self, n: int, waiting: int) -> None:
+        """Grains 0..n-1 are mobile now (a discharge adds them); ``waiting`` more are to come."""
+        grow = n - len(self._touched)
+        self._touched = np.concatenate([self._touched, np.zeros(grow, bool)])
+        self._y_low = np.concatenate([self._y_low, np.full(grow, np.inf)])
+        self.n, self.waiting = n, waiting
 
     def mark(self) -> dict:
         """The event state that ``observe`` changes (not the series: see SceneRun._run_steps)."""

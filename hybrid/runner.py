@@ -18,7 +18,8 @@ from pathlib import Path
 import numpy as np
 
 from dem import Simulation
-from hybrid import paper, results, stability
+from hybrid import discharge, paper, results, stability
+from hybrid.case import CaseError
 from hybrid.forces import DisturbanceDiverged, HoldRejected
 from hybrid.metrics import SERIES_COLUMNS, Recorder
 from hybrid.reference import FluidDomainError, write_fluid_history
@@ -88,15 +89,18 @@ class Progress:
         self(sim, recorder, force=True, final=True)
 
 
-def _snapshot(sim, forces, n, phi) -> dict:
+def _snapshot(sim, forces, active, n, phi) -> dict:
+    """The state of the ``active`` mobile grains and of the base (the rows from ``n`` on);
+    a discharge's parked grains, between them, are left out."""
     g = sim.grains
     st = forces.state
-    return {"time": sim.time, "pos": g.pos[:n].copy(), "vel": g.vel[:n].copy(),
-            "omega": g.omega[:n].copy(), "radius": g.radius[:n].copy(),
+    k = active
+    return {"time": sim.time, "pos": g.pos[:k].copy(), "vel": g.vel[:k].copy(),
+            "omega": g.omega[:k].copy(), "radius": g.radius[:k].copy(),
             "solid_fraction": np.array(phi, copy=True),
             "fluid_velocity": None if st is None else st.fluid_velocity.copy(),
             "drag": None if st is None else forces.drag_force(sim),
-            "contacts": sim.n_contacts[:n].copy(),
+            "contacts": sim.n_contacts[:k].copy(),
             "base_pos": g.pos[n:].copy(), "base_radius": g.radius[n:].copy()}
 
 
@@ -111,11 +115,15 @@ SPEED_LIMIT_FACTOR = 3.0
 class _Health:
     """Checks at every output sample that the state is still meaningful."""
 
-    def __init__(self, sim, n, case):
+    def __init__(self, sim, n, case, top: float | None = None):
+        """top (m): the height above the base the grains start from (default: the released
+        bed's top, release_height + its height)."""
         g = sim.grains
         rho_f = case["fluid"]["density"]
         fluid_mass = rho_f * 4.0 / 3.0 * np.pi * g.radius[:n] ** 3
-        drop = case["scene"]["release_height"] + float(np.ptp(g.pos[:n, 1])) + 0.01
+        if top is None:
+            top = case["scene"]["release_height"] + float(np.ptp(g.pos[:n, 1]))
+        drop = top + 0.01
         self.energy_limit = 10.0 * float(np.sum((g.mass[:n] - fluid_mass) * sim.gravity[1] * -1.0)) * drop
         self.free_fall = float(np.sqrt(2.0 * np.linalg.norm(sim.gravity) * drop))
         self.speed_limit = SPEED_LIMIT_FACTOR * self.free_fall
@@ -178,18 +186,34 @@ class SceneRun:
         self.preflight = (stability.check(case, bed_pos, self.model)
                           if check_stability and fluid == "model" else None)
         self.forces = fluid_forces(case, self.model, fluid, cell_size)
-        self.sim = Simulation(release(case, bed_pos), material(case), r["dt"],
+        grains = release(case, bed_pos)
+        self.source = None
+        if discharge.active(case):
+            if fluid != "model":
+                raise CaseError(f"[source] with --fluid {fluid}: the resolved fluid couples a "
+                                f"fixed set of grains; run the discharge with --fluid model")
+            self.source = discharge.Discharge.from_case(case, self.forces)
+            self.source.enter(grains, 0.0, r["dt"])
+        self.sim = Simulation(grains, material(case), r["dt"],
                               gravity=(0.0, -case["scene"]["gravity"]), provider=self.forces,
                               coupling_steps=r["coupling_steps"], density=case["grains"]["density"])
-        self.recorder = Recorder(n, case["grains"]["diameter"], r["settle_speed"], r["settle_hold"])
-        self.health = _Health(self.sim, n, case)
+        self.recorder = Recorder(self.active, case["grains"]["diameter"], r["settle_speed"],
+                                 r["settle_hold"])
+        self.health = _Health(self.sim, n, case, None if self.source is None else
+                              self.source.height + self.source.exit_speed ** 2
+                              / (2.0 * case["scene"]["gravity"]))
+        if self.source is not None:
+            self.recorder.waiting = self.source.waiting
+            self.health.n = self.active
         chunk = r["coupling_steps"]
         self.per_output = max(chunk, int(round(r["output_interval"] / r["dt"] / chunk)) * chunk)
         self.frame_every = max(1, int(round(r["frame_interval"] / (self.per_output * r["dt"]))))
         self.n_end = int(round(self.t_end / r["dt"]))
         phi = self._phi()
         self.recorder.sample(self.sim, phi)
-        self.last_good = _snapshot(self.sim, self.forces, n, phi)
+        if self.source is not None:
+            self.source.sample(self.sim)
+        self.last_good = _snapshot(self.sim, self.forces, self.active, n, phi)
         self.samples = 0
         self.frames = 0
         self._mark = None
@@ -197,6 +221,26 @@ class SceneRun:
         self.message = f"reached t_end = {self.t_end:g} s before the pile settled"
         self.wall = 0.0
         self.setup_seconds = time.perf_counter() - t_setup
+
+    @property
+    def active(self) -> int:
+        """Mobile grains now: all n, or those a discharge has let in."""
+        return self.n if self.source is None else self.source.entered
+
+    def _take_up(self) -> None:
+        """The grains the source has let in since the last call, into the pair list (a
+        rebuild), the force model's selection, the metrics and the health checks.  Each
+        entered clear of every grain, so its force is its weight (its fluid force follows at
+        the coupling refresh); set here, since recomputing every force would advance the
+        contacts' tangential history a second time."""
+        sim, k = self.sim, self.active
+        new = slice(self.health.n, k)
+        sim.rebuild()
+        sim.force[new] = sim.grains.mass[new, None] * sim.gravity[None, :]
+        sim.torque[new] = 0.0
+        self.forces.select_mobile(sim.grains)
+        self.recorder.enter(k, self.source.waiting)
+        self.health.n = k
 
     def _phi(self):
         st = self.forces.state
@@ -233,7 +277,9 @@ class SceneRun:
                 self.health.check(sim)
                 phi = self._phi()
                 rec.sample(sim, phi)
-                self.last_good = _snapshot(sim, self.forces, self.n, phi)
+                if self.source is not None:
+                    self.source.sample(sim)
+                self.last_good = _snapshot(sim, self.forces, self.active, self.n, phi)
                 self.samples += 1
                 if out_dir is not None and self.samples % self.frame_every == 0:
                     self._write_frame(out_dir)
@@ -294,7 +340,11 @@ class SceneRun:
                 sim.refresh_coupling()            # as the interrupted run did at this point
 
     def _observe(self, sim) -> bool:
-        """After every coupling interval: events; the redo mark after an accepted update."""
+        """After every coupling interval: the source's grains due; events; the redo mark
+        after an accepted update."""
+        if (self.source is not None and self.source.waiting
+                and self.source.enter(sim.grains, sim.time, sim.dt)):
+            self._take_up()
         settled = self.recorder.observe(sim)
         if self.forces.mark_due:
             self._mark = (sim.snapshot(), self.forces.mark(), self.recorder.mark())
@@ -340,7 +390,8 @@ class SceneRun:
                 "preflight": _jsonable(self.preflight),
                 "traceback": getattr(self, "traceback", None),
                 "sim": self.sim.snapshot(), "forces": self.forces.to_state(),
-                "recorder": self.recorder.to_state(), "last_good": self.last_good, "mark": mark}
+                "recorder": self.recorder.to_state(), "last_good": self.last_good, "mark": mark,
+                "source": None if self.source is None else self.source.to_state()}
 
     @classmethod
     def from_state(cls, state: dict) -> "SceneRun":
@@ -350,8 +401,14 @@ class SceneRun:
                   check_stability=False)
         run.preflight = state["preflight"]
         run.sim.restore(state["sim"])
+        if run.source is not None:
+            run.source.from_state(state["source"])
+            run.forces.select_mobile(run.sim.grains)
         run.forces.from_state(state["forces"])
         run.recorder.from_state(state["recorder"])
+        if run.source is not None:
+            run.recorder.enter(run.active, run.source.waiting)
+            run.health.n = run.active
         run.last_good = state["last_good"]
         mark = state["mark"]
         run._mark = None if mark is None else (mark["sim"], mark["forces"], mark["recorder"])
@@ -408,8 +465,12 @@ class SceneRun:
         summary = _summary(self.case, self.case_name, self.model, self.forces, self.recorder,
                            self.last_good, series, self.status, self.message, self.wall,
                            self.setup_seconds, self.sim, getattr(self, "preflight", None))
+        if self.source is not None:
+            summary["source"] = self.source.report()
         if out_dir is not None:
             write_outputs(Path(out_dir), self.case, summary, series, self.last_good, self.status)
+            if self.source is not None:
+                self.source.write(Path(out_dir), results.write_text)
             solver = getattr(self.forces.model.disturbance, "solver", None)
             if solver is not None:
                 write_fluid_history(Path(out_dir), solver)

@@ -12,7 +12,7 @@ from dem.bed import PourError, PourProtocol, prepare_bed
 from dem.grains import Grains
 from dem.material import CONTACT_LAWS, Material
 from dem.timestep import check_time_step
-from hybrid import results
+from hybrid import discharge, results
 from hybrid.case import CaseError
 from hybrid.forces import (DRAG_LAWS, FLUID_VELOCITY_SOURCES, PRESETS, AddedMass, FluidForces,
                            ForceModel, numbers_text)
@@ -136,7 +136,12 @@ def load_or_prepare_bed(case, case_dir: Path, regenerate: bool = False,
                         progress: Callable[[str], None] = lambda s: None,
                         stop: Callable[[], bool] = lambda: False) -> np.ndarray:
     """The cached bed of this case, prepared (and cached, atomically) if missing, damaged
-    (said through ``progress``) or if ``regenerate``; ``stop``: see dem.bed.prepare_bed."""
+    (said through ``progress``) or if ``regenerate``; ``stop``: see dem.bed.prepare_bed.
+    A case with a [source] has no bed: its grains' parking places (hybrid.discharge)."""
+    if discharge.active(case):
+        src = case["source"]
+        return discharge.parking(case["grains"]["count"], case["grains"]["diameter"],
+                                 src["height"], src["x"], src["z"])
     path = bed_path(case, case_dir)
     if path.exists() and not regenerate:
         try:
@@ -189,11 +194,15 @@ def release(case, bed_pos: np.ndarray) -> Grains:
     """Bed grains at rest (container frame, so x = 0 is the release axis), the lowest grain's
     bottom release_height above y = 0; then the base grains.
 
-    Mobile grains come first (indices 0..count-1).
+    Mobile grains come first (indices 0..count-1).  With a [source] the "bed" is the
+    source's grains, parked (fixed) where they are until they enter (hybrid.discharge).
     """
     g = case["grains"]
     r = 0.5 * g["diameter"]
     pos = np.array(bed_pos, dtype=np.float64)
+    if discharge.active(case):
+        bed = Grains.create(pos, r, g["density"], fixed=np.ones(len(pos)))
+        return Grains.concatenate([bed, base_grains(case)])
     pos[:, 1] += case["scene"]["release_height"] + r - pos[:, 1].min()
     bed = Grains.create(pos, r, g["density"])
     return Grains.concatenate([bed, base_grains(case)])

@@ -145,6 +145,21 @@ class FluidForces:
             self._c = np.zeros(len(d))
         return self._sel
 
+    def select_mobile(self, grains) -> None:
+        """Take up grains that turned mobile (a discharge, hybrid.discharge): the selection
+        and its per-grain arrays anew; the fluid state keeps its rows (the old mobile rows lead
+        the new ones), phi and u zero on the new; eq. 3 evaluated again at the next refresh."""
+        old = self.state
+        self._sel = self._buoyancy = self._phi_at = None
+        self._next_phi = 0.0
+        self._selection(grains)
+        n = len(self._d)
+        if old is not None:
+            k = len(old.solid_fraction)
+            self.state = FluidState(np.zeros(n), np.zeros((n, old.fluid_velocity.shape[1])))
+            self.state.solid_fraction[:k] = old.solid_fraction
+            self.state.fluid_velocity[:k] = old.fluid_velocity
+
     def update(self, sim, coupling: Coupling) -> None:
         g = sim.grains
         m = self._selection(g)

@@ -170,13 +170,14 @@ class Discharge:
         return out
 
     def enter(self, grains, time: float, dt: float) -> int:
-        """Make mobile, in the opening, every grain due by ``time`` (s; within dt/2) that can
+        """Make mobile, in the opening, every grain due by ``time`` (s; within 1e-9 dt, for
+        the rounding of step x dt) that can
         be placed there without overlapping a mobile grain; the first that cannot waits (with
         those behind it).  Returns the number entered now.  The caller rebuilds the pair
         list and sets the new grains' forces (SceneRun._take_up)."""
         start = self.entered
         dim = grains.pos.shape[1]
-        while self.entered < self.count and self.due[self.entered] <= time + 0.5 * dt:
+        while self.entered < self.count and self.due[self.entered] <= time + 1e-9 * dt:
             k = self.entered
             reach = grains.radius[:k] + 0.5 * self.diameter
             close = np.abs(grains.pos[:k, 1] - self.height) < reach
@@ -248,8 +249,8 @@ class Discharge:
 
     # -- files ----------------------------------------------------------------
     def write(self, out_dir: Path, write_text) -> list[Path]:
-        """discharge.csv and discharge.png (pile height and radii, mass delivered against the
-        set rate, in time) in out_dir; write_text(path, text) writes a file atomically."""
+        """discharge.csv and discharge.png (pile height and radii, the plume's widths, mass
+        delivered against the set rate, in time) in out_dir; write_text(path, text) writes a file atomically."""
         s = self.series()
         text = io.StringIO()
         np.savetxt(text, s, delimiter=",", header=",".join(COLUMNS), comments="", fmt="%.9g")
@@ -262,7 +263,7 @@ class Discharge:
         matplotlib.use("Agg")
         import matplotlib.pyplot as plt
         col = {c: s[:, i] for i, c in enumerate(COLUMNS)}
-        fig, (a, b) = plt.subplots(1, 2, figsize=(10, 4))
+        fig, (a, p, b) = plt.subplots(1, 3, figsize=(15, 4))
         t = col["time"]
         a.plot(t, 1e3 * col["pile_height"], label="pile height")
         a.plot(t, 1e3 * col["pile_radius_all"], label="pile radius (all)")
@@ -271,6 +272,13 @@ class Discharge:
         a.set_ylabel("mm")
         a.legend()
         a.set_title("the pile's growth")
+        for f in PLUME_LEVELS:
+            name = f"plume_width_{int(round(100 * f))}"
+            p.plot(t, 1e3 * col[name], ".", ms=2, label=f"at {100 * f:.0f} % of the opening's height")
+        p.set_xlabel("t (s)")
+        p.set_ylabel("mm")
+        p.legend()
+        p.set_title("the plume's width")
         b.plot(t, 1e3 * col["mass_delivered"], label="delivered")
         b.plot(t, 1e3 * col["mass_set"], "--", label="set rate x t")
         b.set_xlabel("t (s)")

@@ -1,0 +1,200 @@
+"""A continuous discharge, [source] (issue 10 item 3; hybrid.discharge, docs/discharge.md).
+
+The numbers the source is held to are computed here: each grain's mass rho pi d^3 / 6, its
+due time k m / rate, the opening's extent, Stokes' terminal speed (rho - rho_f) g d^2 / (18 mu)
+and relaxation time m / (3 pi mu d); overlaps are measured on the grains' positions.
+"""
+import json
+import math
+import signal
+import subprocess
+import sys
+import time
+import tomllib
+
+import numpy as np
+import pytest
+
+from hybrid import case as casefile
+from hybrid import results
+from hybrid.cli import EXIT_INTERRUPTED, EXIT_USER_ERROR
+from hybrid.runner import SceneRun
+from hybrid.scene import load_or_prepare_bed
+from subprocesses import wait_for
+
+RHO, D, RHO_F, MU, G = 2400.0, 1.0e-3, 1030.0, 1.08e-3, 9.81
+M = RHO * math.pi * D ** 3 / 6.0              # grain mass (kg)
+V_STOKES = (RHO - RHO_F) * G * D ** 2 / (18.0 * MU)     # ~0.69 m/s
+TAU_STOKES = M / (3.0 * math.pi * MU * D)               # ~0.12 s
+#: a soft material and a long step (the scenes of tests/scenes.py); model 5 by default
+SCENE = """
+[grains]
+youngs_modulus = 3.0e5
+[scene]
+base_width = 0.04
+[run]
+model = {model}
+dt = 5.0e-5
+t_end = {t_end}
+output_interval = 4.0e-3
+frame_interval = 2.0e-2
+[source]
+"""
+TIMEOUT = 120.0
+
+
+def scene_run(tmp_path, source: str, model: int = 5, t_end: float = 0.1) -> SceneRun:
+    case = casefile.validate(tomllib.loads(SCENE.format(model=model, t_end=t_end) + source))
+    return SceneRun(case, load_or_prepare_bed(case, tmp_path), check_stability=False)
+
+
+def hybrid(*args, **kw):
+    return subprocess.Popen([sys.executable, "-m", "hybrid.cli", *map(str, args)],
+                            stderr=subprocess.PIPE, stdout=subprocess.DEVNULL, text=True, **kw)
+
+
+@pytest.mark.parametrize("rate,width", [(1.0e-3, 0.01), (6.0e-3, 0.003)])
+def test_every_grain_enters_once_on_time_in_the_opening_clear_of_the_others(tmp_path, rate, width):
+    """Stepped one coupling interval at a time: the grains that entered in it are mobile,
+    at the opening's height, wholly inside it and clear of every mobile grain; no grain
+    enters twice or leaves; each enters at the first boundary after k m / rate (the slow
+    source) or later (the fast one, whose opening is too narrow: grains wait, the summary
+    says so).  The mass delivered at each boundary t is within one grain's mass of rate t
+    (the slow source; the fast one stays below rate t + m)."""
+    x0, height, duration = 0.002, 0.012, 0.04
+    run = scene_run(tmp_path, f"rate = {rate}\nduration = {duration}\nx = {x0}\n"
+                              f"height = {height}\nwidth = {width}\n")
+    sim, n = run.sim, run.n
+    assert n == round(rate * duration / M)
+    chunk = sim.coupling_steps * sim.dt
+    entered_at = np.full(n, np.nan)
+    entered_at[0] = 0.0
+    while sim.time < duration + 2 * chunk:
+        before = sim.grains.fixed[:n].copy()
+        run.advance(until_step=sim.step + sim.coupling_steps)
+        fixed = sim.grains.fixed[:n]
+        assert np.all(before[fixed == 0] >= fixed[fixed == 0])      # mobile stays mobile
+        new = np.flatnonzero((before == 1) & (fixed == 0))
+        k = run.source.entered
+        assert np.all(fixed[:k] == 0) and np.all(fixed[k:] == 1)    # in index order
+        assert np.all(np.isnan(entered_at[new]))
+        entered_at[new] = sim.time
+        pos = sim.grains.pos
+        assert np.all(pos[new, 1] == height)
+        assert np.all(np.abs(pos[new, 0] - x0) <= 0.5 * (width - D) + 1e-15)
+        for i in new:
+            others = np.delete(np.arange(k), i)
+            gap = np.sqrt(np.sum((pos[others] - pos[i]) ** 2, axis=1))
+            assert gap.min(initial=np.inf) >= D * (1 - 1e-12)
+        if sim.time <= duration:
+            excess = k * M - rate * sim.time
+            assert excess <= M * (1 + 1e-9)
+            if rate == 1.0e-3:
+                assert excess > -1e-9 * M
+    due = np.arange(n) * M / rate
+    summary = run.result().summary["source"]
+    if rate == 1.0e-3:
+        assert run.source.entered == n and summary["waits"] == 0
+        assert np.all((entered_at >= due - 1e-9 * sim.dt) & (entered_at < due + chunk))
+    else:
+        late = entered_at[~np.isnan(entered_at)] - due[:run.source.entered]
+        assert summary["waits"] > 0 and late.max() > chunk
+        assert summary["rate_delivered"] < 0.95 * rate
+        assert summary["late_max"] == pytest.approx(late.max())
+
+
+@pytest.mark.parametrize("exit_speed", [0.0, 0.2])
+def test_a_lone_grain_falls_at_stokes_speed_and_lands_below_the_opening(tmp_path, exit_speed):
+    """One grain (rate x duration = its mass) from an opening one grain wide: with the default
+    exit speed it leaves at Stokes' terminal speed and keeps it; leaving at 0.2 m/s it relaxes
+    as v_t + (v_0 - v_t) exp(-t / tau).  It lands at the opening's x (over a base grain's top
+    or a dip between two: the symmetric base pushes it only down)."""
+    height = 0.02
+    run = scene_run(tmp_path, f"rate = {M / 0.01!r}\nduration = 0.01\nx = 0.004\n"
+                              f"height = {height}\nwidth = {D}\nexit_speed = {exit_speed}\n",
+                    t_end=0.25)
+    assert run.n == 1
+    run.advance()
+    result = run.result()
+    s = result.series
+    t, vy, y = s[:, 0], s[:, 3], s[:, 4]
+    landed = np.argmax(y < 0.5 * D + 0.005)           # the first sample near the base
+    falling = (np.arange(len(t)) < landed) & (t > 0)
+    assert falling.sum() > 3
+    v0 = V_STOKES if exit_speed == 0.0 else exit_speed
+    expected = V_STOKES + (v0 - V_STOKES) * np.exp(-t[falling] / TAU_STOKES)
+    assert np.allclose(-vy[falling], expected, rtol=1e-6, atol=0)
+    final = result.final["pos"]
+    assert final.shape == (1, 2)
+    assert final[0, 0] == pytest.approx(0.004, abs=1e-12)
+    assert final[0, 1] < 0.5 * D + 1e-3                  # down on the base
+
+
+@pytest.mark.parametrize("source,args,words", [
+    ("rate = -1.0\n", (), ["[source] rate = -1.0", "zero or positive"]),
+    ("rate = 1e-3\nrat = 2\n", (), ["unknown key 'rat' in [source]", "Did you mean 'rate'"]),
+    ("rate = 1e-3\nwidth = 5e-4\n", (), ["[source] width = 0.0005", "widen"]),
+    ("rate = 1e-3\nx = 0.019\nwidth = 0.004\n", (), ["[source] x = 0.019", "base_width"]),
+    ("rate = 1e-3\nduration = 1e-4\n", (), ["[source] rate = 0.001", "less than one grain"]),
+    ("rate = 1e-3\n", ("--model", "4"), ["--model 4", "[source]", "one of 1, 2, 3, 5"]),
+    ("rate = 1e-3\n", ("--fluid", "reference"), ["[source] with --fluid reference"]),
+    ("rate = 1e-3\n", ("--count",), ["[grains] count = 10 is given with a [source]"]),
+])
+def test_source_key_errors_exit_2_naming_the_field(tmp_path, source, args, words):
+    """A real hybrid run: exit 2, the field (or option) and the fix named, no traceback."""
+    path = tmp_path / "bad.toml"
+    text = SCENE.format(model=5, t_end=0.1) + source
+    if args == ("--count",):                   # not an option: [grains] count in the file
+        text, args = text.replace("[grains]\n", "[grains]\ncount = 10\n"), ()
+    path.write_text(text)
+    proc = hybrid("run", path, "--out", tmp_path / "out", "--quiet", *args)
+    _, err = proc.communicate(timeout=TIMEOUT)
+    assert proc.returncode == EXIT_USER_ERROR, err
+    assert "Traceback" not in err
+    for w in words:
+        assert w in err, (w, err)
+
+
+#: a source of 80 grains over 0.8 s (85 000 steps of 1e-5 s; ~3 s of wall time on an idle
+#: machine): a signal after the first periodic checkpoint (0.2 s of wall time into the run)
+#: lands mid-discharge
+RESUME_SOURCE = "rate = 1.2566370614359173e-4\nduration = 0.8\nheight = 0.015\nwidth = 0.006\n"
+
+
+def same_files(a, b) -> None:
+    for name in ("series.csv", "discharge.csv"):
+        assert (a / name).read_bytes() == (b / name).read_bytes(), name
+    with np.load(a / "final_state.npz") as za, np.load(b / "final_state.npz") as zb:
+        assert set(za.files) == set(zb.files)
+        for k in za.files:
+            assert np.array_equal(za[k], zb[k]), k
+
+
+def test_sigint_mid_discharge_resumes_bit_for_bit(tmp_path):
+    """A real SIGINT while grains are still entering: exit 130 at an output boundary before
+    the source's end; hybrid run --resume then ends with the same final state, series and
+    discharge.csv as an uninterrupted run (the source's state travels in the checkpoint)."""
+    path = tmp_path / "discharge.toml"
+    path.write_text(SCENE.format(model=5, t_end=0.85).replace("base_width = 0.04", "base_width = 0.3")
+                    .replace("dt = 5.0e-5", "dt = 1.0e-5") + RESUME_SOURCE)
+    whole = hybrid("run", path, "--quiet", "--out", tmp_path / "whole")
+    _, err = whole.communicate(timeout=TIMEOUT)
+    assert whole.returncode == 0, err
+    out = tmp_path / "run"
+    proc = hybrid("run", path, "--out", out, "--checkpoint-interval", "0.2")
+    head = wait_for(proc.stderr, "t = ")
+    deadline = time.monotonic() + TIMEOUT
+    while not (out / results.CHECKPOINT).is_file() and proc.poll() is None:
+        assert time.monotonic() < deadline
+        time.sleep(0.01)
+    proc.send_signal(signal.SIGINT)
+    _, err = proc.communicate(timeout=TIMEOUT)
+    assert proc.returncode == EXIT_INTERRUPTED, head + err
+    summary = json.loads((out / "summary.json").read_text())
+    assert summary["status"] == "interrupted"
+    assert 0 < summary["simulated_time"] < 0.8                  # mid-discharge ...
+    assert 1 < summary["source"]["entered"] < summary["source"]["grains"]   # ... truly
+    resumed = hybrid("run", "--resume", out, "--quiet")
+    _, err = resumed.communicate(timeout=TIMEOUT)
+    assert resumed.returncode == 0 and "Traceback" not in err, err
+    same_files(tmp_path / "whole", out)

@@ -26,7 +26,7 @@ from hybrid.forces.added_mass import ADDED_MASS_LAWS
 from hybrid.forces.disturbance import EVALUATIONS, KERNELS, SOLVES, WALLS, ZONE_SETTINGS
 from hybrid.forces.disturbance import StokesletDisturbance as _STOKESLET
 from hybrid.forces.drag import BETA_LOGS, CD_FORMS, DRAG_LAWS, REYNOLDS_VELOCITIES
-from hybrid.forces.model import PRESETS, numbers_text, presets_with
+from hybrid.forces.model import PRESETS, numbers_text
 from hybrid.forces.solid_fraction import SELF_TERMS, WINDOWS
 from hybrid.forces.solid_fraction import SolidFraction as _PHI
 from hybrid.forces.source import FLUID_VELOCITY_SOURCES
@@ -356,12 +356,7 @@ def _check_source(case: dict) -> None:
     fm = case["force_model"]["disturbance"]
     disturbance = PRESETS[r["model"]].disturbance if fm == "preset" else fm
     if disturbance != "none":
-        quiet = numbers_text(presets_with(disturbed=False))
-        raise CaseError(f"[source] with a neighbour disturbance ([run] model = {r['model']}, "
-                        f"disturbance \"{disturbance}\"): the disturbance's sources are "
-                        f"assembled for a fixed set of grains, and a discharge adds grains. Set "
-                        f"[run] model to one of {quiet} (or [force_model] disturbance = "
-                        f"\"none\").")
+        raise CaseError(discharge.disturbance_refusal(r["model"], disturbance))
     g["count"] = count
 
 

@@ -66,6 +66,17 @@ def active(case) -> bool:
     return case.get("source", {}).get("rate", 0.0) > 0
 
 
+def disturbance_refusal(model: int, disturbance: str) -> str:
+    """Why a source refuses a force model with a neighbour disturbance (the case's and the
+    run's check say it alike), and the fix."""
+    from hybrid.forces.model import numbers_text, presets_with
+    return (f"[source] with a neighbour disturbance (model {model}, disturbance "
+            f"\"{disturbance}\"): the disturbance's sources are assembled for a fixed set of "
+            f"grains, and a discharge adds grains. Set [run] model to one of "
+            f"{numbers_text(presets_with(disturbed=False))} (or [force_model] disturbance = "
+            f"\"none\").")
+
+
 def grain_mass(case) -> float:
     """Mass (kg) of one grain of the case, the sphere rho pi d^3 / 6."""
     g = case["grains"]
@@ -128,7 +139,8 @@ class Discharge:
         self.rate, self.duration = float(rate), float(duration)
         self.centre = np.atleast_1d(np.asarray(centre, dtype=np.float64))
         self.height, self.width = float(height), float(width)
-        self.exit_speed, self.seed, self.pile_speed = float(exit_speed), int(seed), float(pile_speed)
+        self.exit_speed, self.seed = float(exit_speed), int(seed)
+        self.pile_speed = float(pile_speed)
         self.due = np.arange(self.count) * self.mass / self.rate    # t_k (s)
         self.entered = 0
         self.attempt = 0                 # failed placements of grain ``entered`` so far
@@ -250,7 +262,8 @@ class Discharge:
     # -- files ----------------------------------------------------------------
     def write(self, out_dir: Path, write_text) -> list[Path]:
         """discharge.csv and discharge.png (pile height and radii, the plume's widths, mass
-        delivered against the set rate, in time) in out_dir; write_text(path, text) writes a file atomically."""
+        delivered against the set rate, in time) in out_dir; write_text(path, text) writes a
+        file atomically."""
         s = self.series()
         text = io.StringIO()
         np.savetxt(text, s, delimiter=",", header=",".join(COLUMNS), comments="", fmt="%.9g")
@@ -274,7 +287,8 @@ class Discharge:
         a.set_title("the pile's growth")
         for f in PLUME_LEVELS:
             name = f"plume_width_{int(round(100 * f))}"
-            p.plot(t, 1e3 * col[name], ".", ms=2, label=f"at {100 * f:.0f} % of the opening's height")
+            p.plot(t, 1e3 * col[name], ".", ms=2,
+                   label=f"at {100 * f:.0f} % of the opening's height")
         p.set_xlabel("t (s)")
         p.set_ylabel("mm")
         p.legend()

@@ -192,7 +192,10 @@ class SceneRun:
             if fluid != "model":
                 raise CaseError(f"[source] with --fluid {fluid}: the resolved fluid couples a "
                                 f"fixed set of grains; run the discharge with --fluid model")
-            self.source = discharge.Discharge.from_case(case, self.forces)
+            dist = self.forces.model.disturbance
+            if dist is not None:            # the case checks its [run] model; a study runs others
+                raise CaseError(discharge.disturbance_refusal(self.model, dist.describe()))
+            self.source = discharge.Discharge.from_case(case, self.forces, grains.pos.shape[1])
             self.source.enter(grains, 0.0, r["dt"])
         self.sim = Simulation(grains, material(case), r["dt"],
                               gravity=(0.0, -case["scene"]["gravity"]), provider=self.forces,

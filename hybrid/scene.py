@@ -141,7 +141,8 @@ def load_or_prepare_bed(case, case_dir: Path, regenerate: bool = False,
     if discharge.active(case):
         src = case["source"]
         return discharge.parking(case["grains"]["count"], case["grains"]["diameter"],
-                                 src["height"], src["x"], src["z"])
+                                 src["height"], src["x"], src["z"],
+                                 case["scene"].get("dimension", 2))
     path = bed_path(case, case_dir)
     if path.exists() and not regenerate:
         try:

@@ -175,8 +175,8 @@ def test_sigint_mid_discharge_resumes_bit_for_bit(tmp_path):
     the source's end; hybrid run --resume then ends with the same final state, series and
     discharge.csv as an uninterrupted run (the source's state travels in the checkpoint)."""
     path = tmp_path / "discharge.toml"
-    path.write_text(SCENE.format(model=5, t_end=0.85).replace("base_width = 0.04", "base_width = 0.3")
-                    .replace("dt = 5.0e-5", "dt = 1.0e-5") + RESUME_SOURCE)
+    scene = SCENE.format(model=5, t_end=0.85).replace("base_width = 0.04", "base_width = 0.3")
+    path.write_text(scene.replace("dt = 5.0e-5", "dt = 1.0e-5") + RESUME_SOURCE)
     whole = hybrid("run", path, "--quiet", "--out", tmp_path / "whole")
     _, err = whole.communicate(timeout=TIMEOUT)
     assert whole.returncode == 0, err

@@ -237,18 +237,28 @@ class Discharge:
     def series(self) -> np.ndarray:
         return np.array(self.rows, dtype=np.float64).reshape(-1, len(COLUMNS))
 
-    def report(self) -> dict:
-        """summary.json "source": what was set and what was delivered."""
+    def report(self, time: float) -> dict:
+        """summary.json "source" at ``time`` (s): what was set and what was delivered;
+        rate_delivered: the mass entered before min(time, duration), over that time."""
         entered = self.entry_time[:self.entered]
         late = entered - self.due[:self.entered]
-        in_time = int(np.sum(entered < self.duration))
+        span = min(time, self.duration)
+        in_time = int(np.sum(entered < span))
         return {"rate_set": self.rate, "duration": self.duration, "grains": self.count,
                 "grain_mass": self.mass, "entered": self.entered,
                 "mass_delivered": self.entered * self.mass,
-                "rate_delivered": in_time * self.mass / self.duration,
+                "rate_delivered": in_time * self.mass / span if span > 0 else None,
                 "exit_speed": self.exit_speed, "waits": self.waits,
                 "late_max": float(late.max()) if len(late) else 0.0,
                 "last_entry": float(entered.max()) if len(entered) else None}
+
+    @staticmethod
+    def shortfall(report: dict) -> str:
+        """What a report() with waits says: the rate was lower than set, and the fix."""
+        return (f"the source's opening was full {report['waits']} times: grains entered up to "
+                f"{1e3 * report['late_max']:.3g} ms late, {report['rate_delivered']:.3g} kg/s "
+                f"delivered of the {report['rate_set']:.3g} kg/s set; widen [source] width or "
+                f"raise exit_speed")
 
     def to_state(self) -> dict:
         return {"entered": self.entered, "attempt": self.attempt, "waits": self.waits,

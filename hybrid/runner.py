@@ -469,7 +469,9 @@ class SceneRun:
                            self.last_good, series, self.status, self.message, self.wall,
                            self.setup_seconds, self.sim, getattr(self, "preflight", None))
         if self.source is not None:
-            summary["source"] = self.source.report()
+            summary["source"] = report = self.source.report(self.sim.time)
+            if report["waits"]:
+                log.warning(self.source.shortfall(report))
         if out_dir is not None:
             write_outputs(Path(out_dir), self.case, summary, series, self.last_good, self.status)
             if self.source is not None:

@@ -54,12 +54,13 @@ def hybrid(*args, **kw):
 
 
 @pytest.mark.parametrize("rate,width", [(1.0e-3, 0.01), (6.0e-3, 0.003)])
-def test_every_grain_enters_once_on_time_in_the_opening_clear_of_the_others(tmp_path, rate, width):
+def test_every_grain_enters_once_on_time_in_the_opening_clear_of_the_others(tmp_path, caplog,
+                                                                           rate, width):
     """Stepped one coupling interval at a time: the grains that entered in it are mobile,
     at the opening's height, wholly inside it and clear of every mobile grain; no grain
     enters twice or leaves; each enters at the first boundary after k m / rate (the slow
     source) or later (the fast one, whose opening is too narrow: grains wait, the summary
-    says so).  The mass delivered at each boundary t is within one grain's mass of rate t
+    says so, and warns).  The mass delivered at each boundary t is within one grain's mass of rate t
     (the slow source; the fast one stays below rate t + m)."""
     x0, height, duration = 0.002, 0.012, 0.04
     run = scene_run(tmp_path, f"rate = {rate}\nduration = {duration}\nx = {x0}\n"
@@ -95,12 +96,14 @@ def test_every_grain_enters_once_on_time_in_the_opening_clear_of_the_others(tmp_
     summary = run.result().summary["source"]
     if rate == 1.0e-3:
         assert run.source.entered == n and summary["waits"] == 0
+        assert "opening was full" not in caplog.text
         assert np.all((entered_at >= due - 1e-9 * sim.dt) & (entered_at < due + chunk))
     else:
         late = entered_at[~np.isnan(entered_at)] - due[:run.source.entered]
         assert summary["waits"] > 0 and late.max() > chunk
         assert summary["rate_delivered"] < 0.95 * rate
         assert summary["late_max"] == pytest.approx(late.max())
+        assert "opening was full" in caplog.text and "widen [source] width" in caplog.text
 
 
 @pytest.mark.parametrize("exit_speed", [0.0, 0.2])

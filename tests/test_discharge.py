@@ -14,6 +14,7 @@ import tomllib
 
 import numpy as np
 import pytest
+from scipy.optimize import brentq
 
 from hybrid import case as casefile
 from hybrid import results
@@ -21,6 +22,7 @@ from hybrid.cli import EXIT_INTERRUPTED, EXIT_USER_ERROR
 from hybrid.runner import SceneRun
 from hybrid.scene import load_or_prepare_bed
 from subprocesses import wait_for
+from test_single_grain import M_F, hydrodynamic_drag_force
 
 RHO, D, RHO_F, MU, G = 2400.0, 1.0e-3, 1030.0, 1.08e-3, 9.81
 M = RHO * math.pi * D ** 3 / 6.0              # grain mass (kg)
@@ -106,31 +108,51 @@ def test_every_grain_enters_once_on_time_in_the_opening_clear_of_the_others(tmp_
         assert "opening was full" in caplog.text and "widen [source] width" in caplog.text
 
 
-@pytest.mark.parametrize("exit_speed", [0.0, 0.2])
-def test_a_lone_grain_falls_at_stokes_speed_and_lands_below_the_opening(tmp_path, exit_speed):
-    """One grain (rate x duration = its mass) from an opening one grain wide: with the default
-    exit speed it leaves at Stokes' terminal speed and keeps it; leaving at 0.2 m/s it relaxes
-    as v_t + (v_0 - v_t) exp(-t / tau).  It lands at the opening's x (over a base grain's top
-    or a dip between two: the symmetric base pushes it only down)."""
-    height = 0.02
-    run = scene_run(tmp_path, f"rate = {M / 0.01!r}\nduration = 0.01\nx = 0.004\n"
+def hydrodynamic_terminal_speed() -> float:
+    """Model 1's terminal speed of a lone grain (eqs. 6-9 at phi = pi/400, written out in
+    test_single_grain), ~0.126 m/s."""
+    return brentq(lambda v: hydrodynamic_drag_force(v, False, True) - (M - M_F) * G, 1e-4, 10.0,
+                  xtol=1e-14)
+
+
+@pytest.mark.parametrize("model,exit_speed", [(5, 0.0), (5, 0.2), (1, 0.0)])
+def test_a_lone_grain_falls_at_terminal_speed_and_lands_below_the_opening(tmp_path, model,
+                                                                          exit_speed):
+    """Two grains (rate x duration = twice a grain's mass), 0.1 s apart, from an opening one
+    grain wide, each falling alone (the second enters while the first rests on the base, more
+    than eq. 3's half window below): with the default exit speed each leaves at its terminal
+    speed (model 5: Stokes'; model 1: the paper's drag balanced against its weight) and keeps
+    it, so its weight, drag and buoyancy act from its entry on; leaving at 0.2 m/s (model 5)
+    each relaxes as v_t + (v_0 - v_t) exp(-(t - t_entry) / tau).  Both land at the opening's x
+    (the first over a base grain's top or a dip between two, the second on the first: the
+    symmetric support pushes them only down)."""
+    height, gap = 0.04, 0.1
+    run = scene_run(tmp_path, f"rate = {M / gap!r}\nduration = {2 * gap}\nx = 0.004\n"
                               f"height = {height}\nwidth = {D}\nexit_speed = {exit_speed}\n",
-                    t_end=0.25)
-    assert run.n == 1
-    run.advance()
-    result = run.result()
-    s = result.series
-    t, vy, y = s[:, 0], s[:, 3], s[:, 4]
-    landed = np.argmax(y < 0.5 * D + 0.005)           # the first sample near the base
-    falling = (np.arange(len(t)) < landed) & (t > 0)
-    assert falling.sum() > 3
-    v0 = V_STOKES if exit_speed == 0.0 else exit_speed
-    expected = V_STOKES + (v0 - V_STOKES) * np.exp(-t[falling] / TAU_STOKES)
-    assert np.allclose(-vy[falling], expected, rtol=1e-6, atol=0)
-    final = result.final["pos"]
-    assert final.shape == (1, 2)
-    assert final[0, 0] == pytest.approx(0.004, abs=1e-12)
-    assert final[0, 1] < 0.5 * D + 1e-3                  # down on the base
+                    model=model, t_end=0.6)
+    assert run.n == 2
+    sim = run.sim
+    seen = []                  # (t, grain, y, v_y) while a grain falls, before it first lands
+    landed = np.zeros(2, bool)
+    while not run.done:
+        run.advance(until_step=sim.step + run.per_output)
+        y = sim.grains.pos[:run.source.entered, 1]
+        landed[:len(y)] |= y < 0.5 * D + 0.006
+        for i in np.flatnonzero(~landed[:len(y)]):
+            clear = np.all(np.abs(np.delete(y, i) - y[i]) > 6 * D)    # out of eq. 3's window
+            if clear and sim.time > run.source.entry_time[i]:
+                seen.append((sim.time, i, y[i], sim.grains.vel[i, 1]))
+    t, grain, _, vy = np.array(seen).T
+    assert run.source.entry_time[1] == pytest.approx(gap, abs=1e-12)
+    assert np.sum(grain == 0) > 3 and np.sum(grain == 1) > 3
+    v_t = V_STOKES if model == 5 else hydrodynamic_terminal_speed()
+    v0 = v_t if exit_speed == 0.0 else exit_speed
+    expected = v_t + (v0 - v_t) * np.exp(-(t - gap * grain) / TAU_STOKES)
+    assert np.allclose(-vy, expected, rtol=1e-6, atol=0)
+    assert landed.all()
+    final = run.result().final["pos"]
+    assert final.shape == (2, 2)
+    assert np.allclose(final[:, 0], 0.004, rtol=0, atol=1e-12)
 
 
 @pytest.mark.parametrize("source,args,words", [

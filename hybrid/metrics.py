@@ -108,8 +108,6 @@ class Recorder:
         if self.t1 is None and any_fixed:
             self.t1 = sim.time
         self.max_rebound = max(self.max_rebound, rebound)
-        if self.waiting:
-            self._settled_since = None
         if self.t1 is None or self.t2 is not None or self.waiting:
             return self.t2 is not None
         if settled_now(sim.grains.vel[:n], sim.n_contacts[:n], self.settle_speed):

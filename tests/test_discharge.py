@@ -118,18 +118,19 @@ def hydrodynamic_terminal_speed() -> float:
 @pytest.mark.parametrize("model,exit_speed", [(5, 0.0), (5, 0.2), (1, 0.0)])
 def test_a_lone_grain_falls_at_terminal_speed_and_lands_below_the_opening(tmp_path, model,
                                                                           exit_speed):
-    """Two grains (rate x duration = twice a grain's mass), 0.1 s apart, from an opening one
+    """Two grains (rate x duration = twice a grain's mass), 0.4 s apart, from an opening one
     grain wide, each falling alone (the second enters while the first rests on the base, more
     than eq. 3's half window below): with the default exit speed each leaves at its terminal
     speed (model 5: Stokes'; model 1: the paper's drag balanced against its weight) and keeps
     it, so its weight, drag and buoyancy act from its entry on; leaving at 0.2 m/s (model 5)
     each relaxes as v_t + (v_0 - v_t) exp(-(t - t_entry) / tau).  Both land at the opening's x
     (the first over a base grain's top or a dip between two, the second on the first: the
-    symmetric support pushes them only down)."""
-    height, gap = 0.04, 0.1
+    symmetric support pushes them only down).  The first has settled (alone, at ~0.26 s with
+    model 5, ~0.37 s with model 1) before the second enters: T2 waits for the source."""
+    height, gap = 0.04, 0.4
     run = scene_run(tmp_path, f"rate = {M / gap!r}\nduration = {2 * gap}\nx = 0.004\n"
                               f"height = {height}\nwidth = {D}\nexit_speed = {exit_speed}\n",
-                    model=model, t_end=0.6)
+                    model=model, t_end=1.0)
     assert run.n == 2
     sim = run.sim
     seen = []                  # (t, grain, y, v_y) while a grain falls, before it first lands
@@ -150,6 +151,7 @@ def test_a_lone_grain_falls_at_terminal_speed_and_lands_below_the_opening(tmp_pa
     expected = v_t + (v0 - v_t) * np.exp(-(t - gap * grain) / TAU_STOKES)
     assert np.allclose(-vy, expected, rtol=1e-6, atol=0)
     assert landed.all()
+    assert run.recorder.t2 is None or run.recorder.t2 > gap      # not settled before the last
     final = run.result().final["pos"]
     assert final.shape == (2, 2)
     assert np.allclose(final[:, 0], 0.004, rtol=0, atol=1e-12)

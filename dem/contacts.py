@@ -1,21 +1,29 @@
 """Contact forces of a contact law composed of sub-models (dem.submodels): the compiled loops
-over the pair list and the walls, built once per composition by :func:`contact_kernel`.
+over the pair list and the walls, built once per composition and dimension by
+:func:`contact_kernel`.
 
-Sign conventions (2D): n points from j to i, t = z x n.  The tangential history xi (m) is a
-scalar along t; the tangential force on i is F_t t and the torque on both grains is -r F_t.
+Sign conventions: n points from j to i; the relative velocity at the contact is
+v_rel = v_i - v_j - (r_i w_i + r_j w_j) x n and v_t its part in the tangent plane; the
+tangential force on i is F_t (on j -F_t), the torque on both grains -r n x F_t; the rolling
+pseudo-force F_r gives the torque R_eff n x F_r to i and its opposite to j.  In 2D (D = 2:
+pos (N, 2), omega and torque (N,) about z) t = z x n, v_t = v_rel . t - (r_i w_i + r_j w_j)
+and the tangential history xi (m) are scalars along t, F_t = F_t t and the torque on both
+grains is -r F_t: the scalar slider (dem.submodels.slider).  In 3D (pos (N, 3), omega and
+torque (N, 3)) xi and xi_r are 3-vectors kept in the tangent plane
+(dem.submodels.slider3).  The dimension is D = pos.shape[1], a constant of the compiled loops.
 
 Each contact (a listed pair, or a grain and a wall) keeps HIST history entries, all zero
-while the two are apart, one slot per kind of sub-model that keeps one
-(dem.submodels.HISTORY_SLOTS: HT the tangential displacement, HR the rolling displacement,
-HV the damping's entry).  Pair k's are hist[HIST k + HT ..] of a flat (HIST M,) array, grain
-i's with wall w wall_hist[i, HIST w + HT ..] of an (N, HIST W) one (flat rather than a
-(M, HIST) array: the stepping loop of dem.integrate ran 1.6 times slower with the 2-D one).
+while the two are apart (dem.submodels.history_layout(D): at HT the tangential displacement,
+at HR the rolling displacement, at HV the damping's entry).  Pair k's are hist[HIST k + HT ..]
+of a flat (HIST M,) array, grain i's with wall w wall_hist[i, HIST w + HT ..] of an
+(N, HIST W) one (flat rather than a (M, HIST) array: the stepping loop of dem.integrate ran
+1.6 times slower with the 2-D one).
 
 The loops never see a name: :func:`contact_kernel` captures the sub-models' compiled
-functions (and whether the law has a rolling model, whether each keeps history) as
-constants of closures, which numba inlines and caches on disk per composition
-(dem.kernel_cache).  The law's coefficients are the ``law`` argument, the tuple of the four
-sub-models' coefficient vectors (dem.submodels.ContactModel.coefficients).
+functions (and whether the law has a rolling model, whether each keeps history, the
+dimension) as constants of closures, which numba inlines and caches on disk per composition
+and dimension (dem.kernel_cache).  The law's coefficients are the ``law`` argument, the tuple
+of the four sub-models' coefficient vectors (dem.submodels.ContactModel.coefficients).
 """
 from __future__ import annotations
 
@@ -27,16 +35,13 @@ import numpy as np
 from numba import njit
 
 from dem.kernel_cache import composed
-from dem.submodels import HIST, HISTORY_SLOTS
+from dem.submodels import history_layout, slider, slider3
 
 #: columns of the per-pair coefficient table of ``pair_coefficients``: R_eff (m), m_eff (kg),
 #: the normal and tangential stiffness (the normal and tangential models' ``stiffness``) and
 #: dashpots (the damping model's ``coefficient`` of each)
 REFF, MEFF, KN, KT, GN, GT = range(6)
 PAIR_COLUMNS = 6
-
-#: entries of a contact's history row
-HT, HR, HV = HISTORY_SLOTS["tangential"], HISTORY_SLOTS["rolling"], HISTORY_SLOTS["damping"]
 
 
 class ContactKernel(NamedTuple):
@@ -48,6 +53,8 @@ class ContactKernel(NamedTuple):
     add_contact_forces(pos, vel, omega, radius, mass, fixed, pair_i, pair_j, pair_coef, hist,
     wall_point, wall_normal, wall_hist, dt, law, force, torque, n_contacts, n_fixed_contacts):
     add every contact's force (N) and torque (N m) and count it (see compute_forces).
+    reset_grain(i, mass, fixed, gravity, ext_force, force, torque, n_contacts,
+    n_fixed_contacts): start grain i's force from its body forces, zero its torque and counts.
     normal_forces(pos, vel, radius, pair_i, pair_j, pair_coef, hist, law) -> (touching (M,)
     bool, F_n (M,) N): which listed pairs touch now and the normal force of each (zero where
     apart), the force along n (from j to i) that add_contact_forces applies: positive pushes
@@ -62,42 +69,56 @@ class ContactKernel(NamedTuple):
     add_contact_forces: Callable
     normal_forces: Callable
     compute_forces: Callable
+    reset_grain: Callable
 
 
 @njit(cache=True, inline="always")
-def reset_grain(i, mass, fixed, gravity, ext_force, force, torque, n_contacts, n_fixed_contacts):
-    """Start grain i's force (N) from gravity + external force (none on a fixed grain), zero
-    its torque and contact counts."""
-    n_contacts[i] = 0
-    n_fixed_contacts[i] = 0
+def _zero_torque_2d(torque, i):
     torque[i] = 0.0
-    if fixed[i] != 0:
-        force[i, 0] = 0.0
-        force[i, 1] = 0.0
-    else:
-        force[i, 0] = mass[i] * gravity[0] + ext_force[i, 0]
-        force[i, 1] = mass[i] * gravity[1] + ext_force[i, 1]
 
 
 @njit(cache=True, inline="always")
-def _no_torque(vr, xi, k, g, dt, fn, c):
-    return 0.0, xi
+def _zero_torque_3d(torque, i):
+    torque[i, 0] = 0.0
+    torque[i, 1] = 0.0
+    torque[i, 2] = 0.0
+
+
+@njit(cache=True, inline="always")
+def _no_cap(fn, c):
+    return 0.0
 
 
 @lru_cache(maxsize=None)
-def contact_kernel(composition: tuple) -> ContactKernel:
+def contact_kernel(composition: tuple, dimension: int = 2) -> ContactKernel:
     """The compiled loops of the law of ``composition``, the classes of its normal, damping,
-    tangential and rolling model (None: no rolling resistance), built once per process and
-    cached on disk by numba."""
+    tangential and rolling model (None: no rolling resistance), for positions (N, dimension),
+    built once per process and cached on disk by numba."""
     normal, damping, tangential, rolling = composition
     normal_stiffness, normal_force = normal.stiffness, normal.force
     damping_coefficient, damping_normal = damping.coefficient, damping.normal
-    tangential_stiffness, tangential_force = tangential.stiffness, tangential.force
+    tangential_stiffness, tangential_cap = tangential.stiffness, tangential.cap
     rolls = rolling is not None
-    rolling_torque = rolling.torque if rolls else _no_torque
+    rolling_cap = rolling.cap if rolls else _no_cap
     keeps_t = tangential.history > 0
     keeps_r = rolls and rolling.history > 0
     keeps_d = damping.history > 0
+    HT, HR, HV, HIST = history_layout(dimension)
+    D = int(dimension)
+    zero_torque = _zero_torque_3d if D == 3 else _zero_torque_2d
+
+    @composed(inline=True)
+    def reset_grain(i, mass, fixed, gravity, ext_force, force, torque, n_contacts,
+                    n_fixed_contacts):
+        n_contacts[i] = 0
+        n_fixed_contacts[i] = 0
+        zero_torque(torque, i)
+        if fixed[i] != 0:
+            for c in range(D):
+                force[i, c] = 0.0
+        else:
+            for c in range(D):
+                force[i, c] = mass[i] * gravity[c] + ext_force[i, c]
 
     @composed(inline=True)
     def coefficients(r_eff, m_eff, law):
@@ -129,11 +150,104 @@ def contact_kernel(composition: tuple) -> ContactKernel:
     def clear(hist, h):
         """The history of a contact whose bodies are apart: zero in the slots in use."""
         if keeps_t:
-            hist[h + HT] = 0.0
+            for c in range(HR - HT):
+                hist[h + HT + c] = 0.0
         if keeps_r:
-            hist[h + HR] = 0.0
+            for c in range(HV - HR):
+                hist[h + HR + c] = 0.0
         if keeps_d:
             hist[h + HV] = 0.0
+
+    @composed(inline=True)
+    def friction_2d(hist, h, omega, i, j, ri, rj, r_eff, nx, ny, nz, rvx, rvy, rvz, vn, k_t,
+                    g_t, dt, fn, ct, cr, torque):
+        """The tangential force (eq. 2) and the rolling torque of a 2D contact of grain i with
+        grain j (j < 0: a wall, ri, r_eff the grain's radius, rj 0): adds the torques, returns
+        the tangential force on i (x, y, 0)."""
+        s = ri * omega[i]
+        wr = omega[i]
+        if j >= 0:
+            s = s + rj * omega[j]
+            wr = wr - omega[j]
+        vt = -rvx * ny + rvy * nx - s
+        ft, xi = slider(vt, hist[h + HT], k_t, g_t, dt, tangential_cap(fn, ct))
+        if keeps_t:
+            hist[h + HT] = xi
+        torque[i] -= ri * ft
+        if j >= 0:
+            torque[j] -= rj * ft
+        if rolls:
+            fr, xr = slider(r_eff * wr, hist[h + HR], k_t, g_t, dt, rolling_cap(fn, cr))
+            if keeps_r:
+                hist[h + HR] = xr
+            torque[i] += r_eff * fr
+            if j >= 0:
+                torque[j] -= r_eff * fr
+        return -ft * ny, ft * nx, 0.0
+
+    @composed(inline=True)
+    def friction_3d(hist, h, omega, i, j, ri, rj, r_eff, nx, ny, nz, rvx, rvy, rvz, vn, k_t,
+                    g_t, dt, fn, ct, cr, torque):
+        """As friction_2d in 3D: v_t = v_rel - v_n n - (r_i w_i + r_j w_j) x n, the
+        tangential and rolling displacements 3-vectors (dem.submodels.slider3); returns the
+        tangential force on i (x, y, z)."""
+        sx = ri * omega[i, 0]
+        sy = ri * omega[i, 1]
+        sz = ri * omega[i, 2]
+        wx = omega[i, 0]
+        wy = omega[i, 1]
+        wz = omega[i, 2]
+        if j >= 0:
+            sx += rj * omega[j, 0]
+            sy += rj * omega[j, 1]
+            sz += rj * omega[j, 2]
+            wx -= omega[j, 0]
+            wy -= omega[j, 1]
+            wz -= omega[j, 2]
+        vtx = rvx - vn * nx - (sy * nz - sz * ny)
+        vty = rvy - vn * ny - (sz * nx - sx * nz)
+        vtz = rvz - vn * nz - (sx * ny - sy * nx)
+        xx, xy, xz = 0.0, 0.0, 0.0
+        if keeps_t:
+            xx, xy, xz = hist[h + HT], hist[h + HT + 1], hist[h + HT + 2]
+        fx, fy, fz, xx, xy, xz = slider3(vtx, vty, vtz, xx, xy, xz, nx, ny, nz, k_t, g_t, dt,
+                                         tangential_cap(fn, ct))
+        if keeps_t:
+            hist[h + HT], hist[h + HT + 1], hist[h + HT + 2] = xx, xy, xz
+        tx = ny * fz - nz * fy           # n x F_t
+        ty = nz * fx - nx * fz
+        tz = nx * fy - ny * fx
+        torque[i, 0] -= ri * tx
+        torque[i, 1] -= ri * ty
+        torque[i, 2] -= ri * tz
+        if j >= 0:
+            torque[j, 0] -= rj * tx
+            torque[j, 1] -= rj * ty
+            torque[j, 2] -= rj * tz
+        if rolls:
+            vrx = r_eff * (wy * nz - wz * ny)          # R_eff (w_i - w_j) x n
+            vry = r_eff * (wz * nx - wx * nz)
+            vrz = r_eff * (wx * ny - wy * nx)
+            rx, ry, rz = 0.0, 0.0, 0.0
+            if keeps_r:
+                rx, ry, rz = hist[h + HR], hist[h + HR + 1], hist[h + HR + 2]
+            gx, gy, gz, rx, ry, rz = slider3(vrx, vry, vrz, rx, ry, rz, nx, ny, nz, k_t, g_t,
+                                             dt, rolling_cap(fn, cr))
+            if keeps_r:
+                hist[h + HR], hist[h + HR + 1], hist[h + HR + 2] = rx, ry, rz
+            qx = r_eff * (ny * gz - nz * gy)           # R_eff n x F_r
+            qy = r_eff * (nz * gx - nx * gz)
+            qz = r_eff * (nx * gy - ny * gx)
+            torque[i, 0] += qx
+            torque[i, 1] += qy
+            torque[i, 2] += qz
+            if j >= 0:
+                torque[j, 0] -= qx
+                torque[j, 1] -= qy
+                torque[j, 2] -= qz
+        return fx, fy, fz
+
+    friction = friction_3d if D == 3 else friction_2d
 
     @composed
     def add_contact_forces(pos, vel, omega, radius, mass, fixed, pair_i, pair_j, pair_coef,
@@ -146,8 +260,12 @@ def contact_kernel(composition: tuple) -> ContactKernel:
             j = pair_j[k]
             dx = pos[i, 0] - pos[j, 0]
             dy = pos[i, 1] - pos[j, 1]
+            dz = 0.0
             rs = radius[i] + radius[j]
             r2 = dx * dx + dy * dy
+            if D == 3:
+                dz = pos[i, 2] - pos[j, 2]
+                r2 += dz * dz
             h = HIST * k
             if r2 >= rs * rs:
                 clear(hist, h)
@@ -155,37 +273,34 @@ def contact_kernel(composition: tuple) -> ContactKernel:
             r = math.sqrt(r2)
             nx = dx / r
             ny = dy / r
+            nz = dz / r
             rvx = vel[i, 0] - vel[j, 0]
             rvy = vel[i, 1] - vel[j, 1]
+            rvz = 0.0
             vn = rvx * nx + rvy * ny
-            vt = -rvx * ny + rvy * nx - (radius[i] * omega[i] + radius[j] * omega[j])
+            if D == 3:
+                rvz = vel[i, 2] - vel[j, 2]
+                vn += rvz * nz
             fe, sk, sg = normal_force(rs - r, pair_coef[k, KN], cn)
             gn, hv = damping_normal(vn, hist[h + HV], pair_coef[k, GN], pair_coef[k, REFF],
                                     pair_coef[k, MEFF], pair_coef[k, KN], cd)
             if keeps_d:
                 hist[h + HV] = hv
             fn = fe - gn * sg * vn                                           # eq. 1
-            k_t = pair_coef[k, KT] * sk
-            g_t = pair_coef[k, GT] * sg
-            ft, xi = tangential_force(vt, hist[h + HT], k_t, g_t, dt, fn, ct)   # eq. 2
-            if keeps_t:
-                hist[h + HT] = xi
-            fx = fn * nx - ft * ny
-            fy = fn * ny + ft * nx
+            ftx, fty, ftz = friction(hist, h, omega, i, j, radius[i], radius[j],
+                                     pair_coef[k, REFF], nx, ny, nz, rvx, rvy, rvz, vn,
+                                     pair_coef[k, KT] * sk, pair_coef[k, GT] * sg, dt, fn, ct,
+                                     cr, torque)                             # eq. 2
+            fx = fn * nx + ftx
+            fy = fn * ny + fty
             force[i, 0] += fx
             force[i, 1] += fy
             force[j, 0] -= fx
             force[j, 1] -= fy
-            torque[i] -= radius[i] * ft
-            torque[j] -= radius[j] * ft
-            if rolls:
-                r_eff = pair_coef[k, REFF]
-                fr, xr = rolling_torque(r_eff * (omega[i] - omega[j]), hist[h + HR], k_t, g_t,
-                                        dt, fn, cr)
-                if keeps_r:
-                    hist[h + HR] = xr
-                torque[i] += r_eff * fr
-                torque[j] -= r_eff * fr
+            if D == 3:
+                fz = fn * nz + ftz
+                force[i, 2] += fz
+                force[j, 2] -= fz
             n_contacts[i] += 1
             n_contacts[j] += 1
             if fixed[j] != 0:
@@ -201,7 +316,11 @@ def contact_kernel(composition: tuple) -> ContactKernel:
             for w in range(wall_point.shape[0]):
                 nx = wall_normal[w, 0]
                 ny = wall_normal[w, 1]
+                nz = 0.0
                 dist = (pos[i, 0] - wall_point[w, 0]) * nx + (pos[i, 1] - wall_point[w, 1]) * ny
+                if D == 3:
+                    nz = wall_normal[w, 2]
+                    dist += (pos[i, 2] - wall_point[w, 2]) * nz
                 delta = radius[i] - dist
                 h = HIST * w
                 row = wall_hist[i]
@@ -209,7 +328,10 @@ def contact_kernel(composition: tuple) -> ContactKernel:
                     clear(row, h)
                     continue
                 vn = vel[i, 0] * nx + vel[i, 1] * ny
-                vt = -vel[i, 0] * ny + vel[i, 1] * nx - radius[i] * omega[i]
+                rvz = 0.0
+                if D == 3:
+                    rvz = vel[i, 2]
+                    vn += rvz * nz
                 # a wall is a plane of infinite mass: R_eff = r, m_eff = m
                 kn, kt, gn, gt = coefficients(radius[i], mass[i], law)
                 fe, sk, sg = normal_force(delta, kn, cn)
@@ -217,20 +339,13 @@ def contact_kernel(composition: tuple) -> ContactKernel:
                 if keeps_d:
                     row[h + HV] = hv
                 fn = fe - gn * sg * vn
-                k_t = kt * sk
-                g_t = gt * sg
-                ft, xi = tangential_force(vt, row[h + HT], k_t, g_t, dt, fn, ct)
-                if keeps_t:
-                    row[h + HT] = xi
-                force[i, 0] += fn * nx - ft * ny
-                force[i, 1] += fn * ny + ft * nx
-                torque[i] -= radius[i] * ft
-                if rolls:
-                    fr, xr = rolling_torque(radius[i] * omega[i], row[h + HR], k_t, g_t, dt, fn,
-                                            cr)
-                    if keeps_r:
-                        row[h + HR] = xr
-                    torque[i] += radius[i] * fr
+                ftx, fty, ftz = friction(row, h, omega, i, -1, radius[i], 0.0, radius[i], nx,
+                                         ny, nz, vel[i, 0], vel[i, 1], rvz, vn, kt * sk,
+                                         gt * sg, dt, fn, ct, cr, torque)
+                force[i, 0] += fn * nx + ftx
+                force[i, 1] += fn * ny + fty
+                if D == 3:
+                    force[i, 2] += fn * nz + ftz
                 n_contacts[i] += 1
                 n_fixed_contacts[i] += 1
 
@@ -242,14 +357,17 @@ def contact_kernel(composition: tuple) -> ContactKernel:
         for k in range(m):
             i = pair_i[k]
             j = pair_j[k]
-            dx = pos[i, 0] - pos[j, 0]
-            dy = pos[i, 1] - pos[j, 1]
+            r2 = 0.0
+            for c in range(D):
+                d = pos[i, c] - pos[j, c]
+                r2 += d * d
             rs = radius[i] + radius[j]
-            r2 = dx * dx + dy * dy
             if r2 >= rs * rs:
                 continue
             r = math.sqrt(r2)
-            vn = (vel[i, 0] - vel[j, 0]) * (dx / r) + (vel[i, 1] - vel[j, 1]) * (dy / r)
+            vn = 0.0
+            for c in range(D):
+                vn += (vel[i, c] - vel[j, c]) * ((pos[i, c] - pos[j, c]) / r)
             gn = damping_normal(vn, hist[HIST * k + HV], pair_coef[k, GN], pair_coef[k, REFF],
                                 pair_coef[k, MEFF], pair_coef[k, KN], law[1])[0]
             fe, sk, sg = normal_force(rs - r, pair_coef[k, KN], law[0])
@@ -268,4 +386,5 @@ def contact_kernel(composition: tuple) -> ContactKernel:
                            hist, wall_point, wall_normal, wall_hist, dt, law, force, torque,
                            n_contacts, n_fixed_contacts)
 
-    return ContactKernel(pair_coefficients, add_contact_forces, normal_forces, compute_forces)
+    return ContactKernel(pair_coefficients, add_contact_forces, normal_forces, compute_forces,
+                         reset_grain)

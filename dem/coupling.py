@@ -20,15 +20,15 @@ import numpy as np
 
 @dataclass
 class Coupling:
-    """force (N,2) N, resistance (N,) kg/s, ref_velocity (N,2) m/s, added_mass (N,) kg."""
+    """force (N, D) N, resistance (N,) kg/s, ref_velocity (N, D) m/s, added_mass (N,) kg."""
     force: np.ndarray
     resistance: np.ndarray
     ref_velocity: np.ndarray
     added_mass: np.ndarray
 
     @classmethod
-    def zeros(cls, n: int) -> "Coupling":
-        return cls(np.zeros((n, 2)), np.zeros(n), np.zeros((n, 2)), np.zeros(n))
+    def zeros(cls, n: int, dimension: int = 2) -> "Coupling":
+        return cls(np.zeros((n, dimension)), np.zeros(n), np.zeros((n, dimension)), np.zeros(n))
 
 
 class CouplingProvider(Protocol):

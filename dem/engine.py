@@ -10,7 +10,7 @@ from dem.coupling import Coupling, CouplingProvider
 from dem.grains import Grains
 from dem.integrate import integrator
 from dem.material import Material
-from dem.submodels import HIST
+from dem.submodels import history_layout
 from dem.timestep import check_time_step
 from dem.walls import Walls
 
@@ -26,7 +26,8 @@ class Simulation:
 
     grains: the state (modified in place); material: contact law (a law of
     dem.material.CONTACT_LAWS: its ``contact_model()`` gives the sub-models); dt (s);
-    gravity (m/s^2, 2-vector); walls: flat walls; skin (m): pair-list skin,
+    gravity (m/s^2, a D-vector: (0, -g) in 2D, (0, -g, 0) in 3D); walls: flat walls (of
+    the grains' dimension D); skin (m): pair-list skin,
     default SKIN_RADII x the smallest mobile radius; provider: sets the coupling arrays
     every ``coupling_steps`` steps (None: no coupling).
     """
@@ -44,12 +45,18 @@ class Simulation:
             i = int(np.argmin(np.where(mobile, grains.radius, np.inf)))
             density = grains.mass[i] / (4.0 / 3.0 * np.pi * grains.radius[i] ** 3)
         check_time_step(self.dt, material, r_min, density)
+        dim = grains.dimension
         self.gravity = np.asarray(gravity, dtype=np.float64)
-        self.walls = walls if walls is not None else Walls()
+        self.walls = walls if walls is not None else Walls(np.zeros((0, dim)), np.zeros((0, dim)))
+        for name, shape in (("gravity", self.gravity.shape), ("walls", self.walls.point.shape[1:]),
+                            ("walls' normals", self.walls.normal.shape[1:])):
+            if shape != (dim,):
+                raise ValueError(f"the {name} of a {dim}D scene must be {dim}-vectors, not of "
+                                 f"shape {shape}")
         self.skin = SKIN_RADII * r_min if skin is None else float(skin)
         self.provider = provider
         self.coupling_steps = int(coupling_steps)
-        self.coupling = Coupling.zeros(grains.count)
+        self.coupling = Coupling.zeros(grains.count, dim)
         self.time = 0.0
         self.step = 0
         self.rebuilds = 0
@@ -57,16 +64,18 @@ class Simulation:
         model = material.contact_model()
         #: the sub-models' coefficient vectors, the ``law`` argument of the compiled loops
         self._law = model.coefficients()
-        self._kernel = contact_kernel(model.composition())
-        self._integrator = integrator(self._kernel)
-        self.force = np.zeros((n, 2))
+        self._kernel = contact_kernel(model.composition(), dim)
+        self._integrator = integrator(self._kernel, dim)
+        #: entries of a contact's history row (dem.submodels.history_layout)
+        self._hist_width = history_layout(dim)[3]
+        self.force = np.zeros((n, dim))
         #: impulse (N s) the coupling's resistance has given each grain since the last reset
-        self.resistance_impulse = np.zeros((n, 2))
-        self._old_ext = np.zeros((n, 2))
-        self.torque = np.zeros(n)
+        self.resistance_impulse = np.zeros((n, dim))
+        self._old_ext = np.zeros((n, dim))
+        self.torque = np.zeros(grains.omega.shape)
         self.n_contacts = np.zeros(n, np.int64)
         self.n_fixed_contacts = np.zeros(n, np.int64)
-        self.wall_hist = np.zeros((n, HIST * self.walls.count))
+        self.wall_hist = np.zeros((n, self._hist_width * self.walls.count))
         self.pair_i = np.zeros(0, np.int64)
         self.pair_j = np.zeros(0, np.int64)
         self._keys = np.zeros(0, np.int64)
@@ -91,7 +100,7 @@ class Simulation:
 
     def set_walls(self, walls: Walls) -> None:
         self.walls = walls
-        self.wall_hist = np.zeros((self.grains.count, HIST * walls.count))
+        self.wall_hist = np.zeros((self.grains.count, self._hist_width * walls.count))
         self.recompute_forces()
 
     def recompute_forces(self) -> None:
@@ -116,7 +125,7 @@ class Simulation:
 
     def set_provider(self, provider: CouplingProvider | None) -> None:
         self.provider = provider
-        self.coupling = Coupling.zeros(self.grains.count)
+        self.coupling = Coupling.zeros(self.grains.count, self.grains.dimension)
         self.refresh_coupling()
         self.recompute_forces()
 
@@ -154,10 +163,11 @@ class Simulation:
                 np.copyto(current, value)
             else:
                 setattr(obj, name, value.copy())
-        if (self.hist.shape != (HIST * self.pair_i.shape[0],)
-                or self.wall_hist.shape != (self.grains.count, HIST * self.walls.count)):
+        width = self._hist_width
+        if (self.hist.shape != (width * self.pair_i.shape[0],)
+                or self.wall_hist.shape != (self.grains.count, width * self.walls.count)):
             raise ValueError(f"the snapshot's contact history (pairs {self.hist.shape}, walls "
-                             f"{self.wall_hist.shape}) does not hold {HIST} entries per contact: "
+                             f"{self.wall_hist.shape}) does not hold {width} entries per contact: "
                              f"it is the snapshot of another version of the engine")
 
     # -- stepping ----------------------------------------------------------

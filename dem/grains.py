@@ -15,7 +15,8 @@ def sphere_mass(radius: np.ndarray, density: float) -> np.ndarray:
 class Grains:
     """Positions and velocities of every grain, mobile and fixed.
 
-    pos (N, 2) m, vel (N, 2) m/s, omega (N,) rad/s about z, radius (N,) m,
+    pos (N, D) m, vel (N, D) m/s in a scene of dimension D = 2 or 3 (x, y in 2D; x, y, z
+    in 3D, y up in both), omega rad/s (N,) about z in 2D and (N, 3) in 3D, radius (N,) m,
     mass (N,) kg, inertia (N,) kg m^2 (sphere, 2/5 m r^2), fixed (N,) uint8.
     Fixed grains are never pushed: they move with their prescribed ``vel``
     (zero for the bumpy base, downwards for the compression wall).
@@ -30,14 +31,21 @@ class Grains:
 
     @classmethod
     def create(cls, pos, radius, density: float, fixed=None, vel=None) -> "Grains":
-        pos = np.ascontiguousarray(pos, dtype=np.float64).reshape(-1, 2)
-        n = len(pos)
+        """Grains at rest (or moving at ``vel``) at ``pos`` (N, D) m, D = 2 or 3 (a flat
+        sequence: 2D points)."""
+        pos = np.ascontiguousarray(pos, dtype=np.float64)
+        pos = pos if pos.ndim == 2 else pos.reshape(-1, 2)
+        n, dim = pos.shape
+        if dim not in (2, 3):
+            raise ValueError(f"grain positions of shape {pos.shape}: each needs 2 or 3 "
+                             f"coordinates")
         radius = np.broadcast_to(np.asarray(radius, dtype=np.float64), (n,)).copy()
         mass = sphere_mass(radius, density)
         return cls(
             pos=pos.copy(),
-            vel=np.zeros((n, 2)) if vel is None else np.array(vel, dtype=np.float64).reshape(n, 2),
-            omega=np.zeros(n),
+            vel=(np.zeros((n, dim)) if vel is None
+                 else np.array(vel, dtype=np.float64).reshape(n, dim)),
+            omega=np.zeros(n) if dim == 2 else np.zeros((n, 3)),
             radius=radius,
             mass=mass,
             inertia=0.4 * mass * radius ** 2,
@@ -47,6 +55,11 @@ class Grains:
     @property
     def count(self) -> int:
         return len(self.radius)
+
+    @property
+    def dimension(self) -> int:
+        """D, 2 or 3: the number of coordinates of a position."""
+        return self.pos.shape[1]
 
     @property
     def mobile(self) -> np.ndarray:
@@ -66,5 +79,8 @@ class Grains:
     def kinetic_energy(self) -> float:
         """Translational plus rotational kinetic energy of the mobile grains (J)."""
         m = self.mobile
+        spin2 = self.omega[m] ** 2
+        if spin2.ndim == 2:             # 3D: |omega|^2
+            spin2 = np.sum(spin2, axis=1)
         return float(0.5 * np.sum(self.mass[m] * np.sum(self.vel[m] ** 2, axis=1))
-                     + 0.5 * np.sum(self.inertia[m] * self.omega[m] ** 2))
+                     + 0.5 * np.sum(self.inertia[m] * spin2))

@@ -10,7 +10,9 @@ u = ref_velocity from :class:`dem.coupling.Coupling`:
 
 The two half-kicks of the resistance together are the trapezoidal rule:
 second order and stable for any c dt / m*.  Rotation is plain velocity
-Verlet with the sphere's moment of inertia (no fluid torque).
+Verlet with the sphere's moment of inertia, I dw/dt = T (no fluid torque; a sphere's
+inertia is scalar, so in 3D there is no gyroscopic term either).  Every loop runs over the
+D = pos.shape[1] components (2 or 3), a constant of the compiled loops.
 
 Each step makes two passes over the grains and one over the pair list: the
 first half-kick, the drift, the largest displacement since the pair list was
@@ -27,10 +29,25 @@ from typing import Callable, NamedTuple
 
 import numpy as np
 
-from dem.contacts import ContactKernel, reset_grain
+from numba import njit
+
+from dem.contacts import ContactKernel
 from dem.kernel_cache import composed
 from dem.neighbours import build_pairs, carry_history
-from dem.submodels import HIST
+from dem.submodels import history_layout
+
+
+@njit(cache=True, inline="always")
+def _spin_2d(omega, torque, inertia, i, h):
+    """Half a kick of the spin about z: w += h T / I."""
+    omega[i] += h * torque[i] / inertia[i]
+
+
+@njit(cache=True, inline="always")
+def _spin_3d(omega, torque, inertia, i, h):
+    """Half a kick of the spin vector: w += h T / I."""
+    for c in range(3):
+        omega[i, c] += h * torque[i, c] / inertia[i]
 
 
 class Integrator(NamedTuple):
@@ -40,9 +57,9 @@ class Integrator(NamedTuple):
 
 
 @lru_cache(maxsize=None)
-def integrator(kernel: ContactKernel) -> Integrator:
-    """The stepping loops built on the contact loops of ``kernel`` (dem.contacts.contact_kernel),
-    once per process, cached on disk by numba:
+def integrator(kernel: ContactKernel, dimension: int = 2) -> Integrator:
+    """The stepping loops built on the contact loops of ``kernel`` (dem.contacts.contact_kernel,
+    of the same ``dimension``), once per process, cached on disk by numba:
 
     refresh_pairs(pos, radius, mass, fixed, skin, law, old_keys, old_hist) -> (pair_i,
     pair_j, keys, pair_coef, hist): a new pair list at ``pos`` with the contact history
@@ -52,6 +69,10 @@ def integrator(kernel: ContactKernel) -> Integrator:
     """
     pair_coefficients = kernel.pair_coefficients
     add_contact_forces = kernel.add_contact_forces
+    reset_grain = kernel.reset_grain
+    D = int(dimension)
+    HIST = history_layout(D)[3]
+    spin = _spin_3d if D == 3 else _spin_2d
 
     @composed
     def refresh_pairs(pos, radius, mass, fixed, skin, law, old_keys, old_hist):
@@ -90,16 +111,17 @@ def integrator(kernel: ContactKernel) -> Integrator:
                 if fixed[i] == 0:
                     m = mass[i] + added_mass[i]
                     c = resistance[i]
-                    for k in range(2):
+                    for k in range(D):
                         f_res = -c * (vel[i, k] - ref_velocity[i, k])
                         resistance_impulse[i, k] += h * f_res
                         vel[i, k] += h * (force[i, k] + f_res) / m
-                    omega[i] += h * torque[i] / inertia[i]
-                pos[i, 0] += dt * vel[i, 0]
-                pos[i, 1] += dt * vel[i, 1]
-                dx = pos[i, 0] - pos_at_build[i, 0]
-                dy = pos[i, 1] - pos_at_build[i, 1]
-                d2max = max(d2max, dx * dx + dy * dy)
+                    spin(omega, torque, inertia, i, h)
+                d2 = 0.0
+                for k in range(D):
+                    pos[i, k] += dt * vel[i, k]
+                    d = pos[i, k] - pos_at_build[i, k]
+                    d2 += d * d
+                d2max = max(d2max, d2)
                 reset_grain(i, mass, fixed, gravity, ext_force, force, torque, n_contacts,
                             n_fixed_contacts)
             if d2max > limit:
@@ -117,11 +139,11 @@ def integrator(kernel: ContactKernel) -> Integrator:
                     continue
                 m = mass[i] + added_mass[i]
                 c = resistance[i]
-                for k in range(2):
+                for k in range(D):
                     vel[i, k] = ((vel[i, k] + h * (force[i, k] + c * ref_velocity[i, k]) / m)
                                  / den[i])
                     resistance_impulse[i, k] -= h * c * (vel[i, k] - ref_velocity[i, k])
-                omega[i] += h * torque[i] / inertia[i]
+                spin(omega, torque, inertia, i, h)
         return rebuilds, pair_i, pair_j, keys, pair_coef, hist
 
     return Integrator(refresh_pairs, advance)

@@ -1,6 +1,7 @@
 """Verlet pair list with a skin, built from a sort-based cell list (numba).
 
-Cells have the size of the largest interaction distance (2 r_max + skin).
+Cells (squares in 2D, cubes in 3D) have the size of the largest interaction distance
+(2 r_max + skin).
 Grains are binned by cell key and sorted, so empty space costs nothing: a
 grain that flies far from the rest does not blow up a grid.  Pairs of two
 fixed grains are never listed.  The list is kept sorted by the key
@@ -14,36 +15,74 @@ from numba import njit
 
 
 @njit(cache=True)
-def bin_cells(pos, cell):
-    """Sort points into square cells of side ``cell`` (m).
+def cell_grid(pos, cell):
+    """Sort points (N, D), D = 2 or 3, into square (cubic) cells of side ``cell`` (m).
 
-    Returns (cell_key, order, sorted_keys, ny): point i lies in cell
-    cell_key[i]; the neighbouring cell offset by (dcx, dcy) has key
-    cell_key[i] + dcx * ny + dcy; ``order`` lists the points by cell and
-    ``sorted_keys`` = cell_key[order] for binary search.
+    Returns (cell_key, order, sorted_keys, stride): point i lies in cell cell_key[i]; the
+    cell offset by (dc_0, .., dc_{D-1}) has key cell_key[i] + sum_k dc_k stride[k] (stride
+    (n_y, 1) in 2D, (n_y n_z, n_z, 1) in 3D: cells of one column of the last axis have
+    consecutive keys); ``order`` lists the points by cell and ``sorted_keys`` =
+    cell_key[order] for binary search.  Every cell index has a margin of one empty cell on
+    either side, so the neighbours of an occupied cell never wrap.
     """
     n = pos.shape[0]
-    x0 = pos[:, 0].min()
-    y0 = pos[:, 1].min()
-    ny = int((pos[:, 1].max() - y0) / cell) + 3
-    cell_key = np.empty(n, np.int64)
+    dim = pos.shape[1]
+    lo = np.empty(dim)
+    stride = np.ones(dim, np.int64)
+    for k in range(dim):
+        lo[k] = pos[:, k].min()
+    for k in range(dim - 1, 0, -1):
+        stride[k - 1] = stride[k] * (int((pos[:, k].max() - lo[k]) / cell) + 3)
+    cell_key = np.zeros(n, np.int64)
     for i in range(n):
-        cx = int((pos[i, 0] - x0) / cell) + 1
-        cy = int((pos[i, 1] - y0) / cell) + 1
-        cell_key[i] = cx * ny + cy
+        for k in range(dim):
+            cell_key[i] += (int((pos[i, k] - lo[k]) / cell) + 1) * stride[k]
     order = np.argsort(cell_key)
-    return cell_key, order, cell_key[order], ny
+    return cell_key, order, cell_key[order], stride
+
+
+@njit(cache=True)
+def bin_cells(pos, cell):
+    """Sort points (N, 2) into square cells of side ``cell`` (m) (:func:`cell_grid` in 2D).
+
+    Returns (cell_key, order, sorted_keys, ny): the neighbouring cell offset by (dcx, dcy)
+    has key cell_key[i] + dcx * ny + dcy.
+    """
+    cell_key, order, sorted_keys, stride = cell_grid(pos, cell)
+    return cell_key, order, sorted_keys, stride[0]
+
+
+@njit(cache=True)
+def half_stencil(stride):
+    """The half stencil of a cell as ranges of keys, (R, 2) offsets (first, last) from its key:
+    the cell itself and the next of its column first (the grains after a grain's own), then
+    the rest of the cells that follow it in key order among its 3^D - 1 neighbours, each run of
+    consecutive keys (three cells of a column) one range: 1 + 1 ranges in 2D (4 of the 8
+    neighbours), 1 + 1 + 3 in 3D (13 of the 26)."""
+    if stride.shape[0] == 2:
+        out = np.empty((2, 2), np.int64)
+        out[1, 0] = stride[0] - 1
+    else:
+        out = np.empty((5, 2), np.int64)
+        out[1, 0] = stride[1] - 1
+        for r in range(3):
+            out[2 + r, 0] = stride[0] + (r - 1) * stride[1] - 1
+    out[0, 0] = 0
+    for r in range(out.shape[0]):
+        out[r, 1] = out[r, 0] + 2
+    out[0, 1] = 1
+    return out
 
 
 @njit(cache=True)
 def build_pairs(pos, radius, fixed, skin):
-    """All pairs (i < j, not both fixed) closer than r_i + r_j + skin.
+    """All pairs (i < j, not both fixed) closer than r_i + r_j + skin, positions (N, D).
 
     Returns (pair_i, pair_j, keys) with keys = i * N + j ascending.  The
     grains are visited in cell order with their data gathered into that
-    order; each is tested only against those after it in its own stencil
-    column (cells cy .. cy + 1 of column cx) and in the next column (cells
-    cy - 1 .. cy + 1 of cx + 1), which hold consecutive keys and so are
+    order; each is tested only against those after it in its own cell and the
+    next of its column, and against the cells of the half stencil
+    (:func:`half_stencil`) that follow it, which hold consecutive keys and so are
     ranges of the sorted grains, found by pointers that only move forward.
     The output arrays grow before a grain's candidates, never inside their
     loop (a reallocation there keeps the loop from being optimised: 4x
@@ -51,47 +90,52 @@ def build_pairs(pos, radius, fixed, skin):
     within each i (insertion, a few partners per grain).
     """
     n = radius.shape[0]
-    cell_key, order, sorted_keys, ny = bin_cells(pos, 2.0 * radius.max() + skin)
-    xs = np.empty(n)
-    ys = np.empty(n)
+    dim = pos.shape[1]
+    cell_key, order, sorted_keys, stride = cell_grid(pos, 2.0 * radius.max() + skin)
+    stencil = half_stencil(stride)
+    ranges = stencil.shape[0]
+    xs = np.empty((n, dim))
     rs = np.empty(n)
     fs = np.empty(n, np.uint8)
     for s in range(n):
-        xs[s] = pos[order[s], 0]
-        ys[s] = pos[order[s], 1]
+        for c in range(dim):
+            xs[s, c] = pos[order[s], c]
         rs[s] = radius[order[s]]
         fs[s] = fixed[order[s]]
 
-    cap = 8 * n + 16
+    cap = 8 * n + 16 if dim == 2 else 16 * n + 16
     pa = np.empty(cap, np.int64)
     pb = np.empty(cap, np.int64)
     m = 0
-    own_end = 0         # end of the cells cy .. cy + 1 of column cx
-    next_lo = 0         # start of the cells cy - 1 .. cy + 1 of column cx + 1
-    next_end = 0        # and their end
+    first = np.zeros(ranges, np.int64)     # start of each range of the stencil
+    end = np.zeros(ranges, np.int64)       # and its end
     for si in range(n):
         k = sorted_keys[si]
-        while own_end < n and sorted_keys[own_end] <= k + 1:
-            own_end += 1
-        while next_lo < n and sorted_keys[next_lo] < k + ny - 1:
-            next_lo += 1
-        next_end = max(next_end, next_lo)
-        while next_end < n and sorted_keys[next_end] <= k + ny + 1:
-            next_end += 1
-        if m + (own_end - si - 1) + (next_end - next_lo) > cap:
-            cap = 2 * cap + (own_end - si - 1) + (next_end - next_lo)
+        count = 0
+        for r in range(ranges):
+            if r == 0:
+                first[0] = si + 1          # own cell: only the grains after this one
+            while first[r] < n and sorted_keys[first[r]] < k + stencil[r, 0]:
+                first[r] += 1
+            end[r] = max(end[r], first[r])
+            while end[r] < n and sorted_keys[end[r]] <= k + stencil[r, 1]:
+                end[r] += 1
+            count += end[r] - first[r]
+        if m + count > cap:
+            cap = 2 * cap + count
             pa2 = np.empty(cap, np.int64)
             pb2 = np.empty(cap, np.int64)
             pa2[:m] = pa[:m]
             pb2[:m] = pb[:m]
             pa, pb = pa2, pb2
-        for part in range(2):
-            lo, hi = (si + 1, own_end) if part == 0 else (next_lo, next_end)
-            for s in range(lo, hi):
-                dx = xs[si] - xs[s]
-                dy = ys[si] - ys[s]
+        for r in range(ranges):
+            for s in range(first[r], end[r]):
+                d2 = 0.0
+                for c in range(dim):
+                    d = xs[si, c] - xs[s, c]
+                    d2 += d * d
                 cut = rs[si] + rs[s] + skin
-                if dx * dx + dy * dy < cut * cut and (fs[si] == 0 or fs[s] == 0):
+                if d2 < cut * cut and (fs[si] == 0 or fs[s] == 0):
                     pa[m] = min(order[si], order[s])
                     pb[m] = max(order[si], order[s])
                     m += 1

@@ -1,10 +1,12 @@
 """Rolling resistance models (dem.submodels, kind "rolling"; none: no rolling resistance).
 
-"sds" is LAMMPS ``granular`` ``rolling sds`` (Luding 2008) in 2D: the relative rolling
-velocity v_r = R_eff (omega_i - omega_j) (m/s, along t) is a scalar, so the rolling
-displacement xi_r = int v_r dt needs no frame correction; the pseudo-force F_r = -k_r xi_r -
-gamma_r v_r, capped at mu_r |F_n| (xi_r rescaled to the cap), gives the torque R_eff F_r to i
-and -R_eff F_r to j and no force.  k_r and gamma_r are the contact's tangential spring and
+"sds" is LAMMPS ``granular`` ``rolling sds`` (Luding 2008): the relative rolling velocity
+v_r = R_eff (omega_i - omega_j) x n (m/s); the rolling displacement xi_r = int v_r dt; the
+pseudo-force F_r = -k_r xi_r - gamma_r v_r, capped at mu_r |F_n| (xi_r rescaled to the cap),
+gives the torque R_eff n x F_r to i and its opposite to j, and no force (dem.contacts applies
+the slider).  In 2D v_r = R_eff (omega_i - omega_j) along t is a scalar, so xi_r needs no
+frame correction and the torque is R_eff F_r about z; in 3D xi_r is a vector kept in the
+tangent plane as the tangential one is (dem.submodels.slider3).  k_r and gamma_r are the contact's tangential spring and
 dashpot (with Hertz k_t delta^{1/2} and gamma_t delta^{1/4}; our choice, LAMMPS leaves them to
 the user): the rolling mode is then no stiffer than the sliding one, so the time step of the
 law is stable for it too.
@@ -16,13 +18,13 @@ from dataclasses import dataclass
 import numpy as np
 from numba import njit
 
-from dem.submodels import SubModel, register, slider
+from dem.submodels import SubModel, register
 
 
 @njit(cache=True, inline="always")
-def sds_torque(vr, xi, k, g, dt, fn, c):
-    """F_r = -k xi_r - g v_r, capped at mu_r |F_n|."""
-    return slider(vr, xi, k, g, dt, c[0] * abs(fn))
+def sds_cap(fn, c):
+    """The cap mu_r |F_n| (N) of F_r = -k xi_r - g v_r."""
+    return c[0] * abs(fn)
 
 
 @register("rolling", "sds")
@@ -31,7 +33,7 @@ class SDSRolling(SubModel):
     """Spring-dashpot-slider rolling resistance; friction: mu_r (-, > 0)."""
     friction: float
     history = 1
-    torque = staticmethod(sds_torque)
+    cap = staticmethod(sds_cap)
 
     def __post_init__(self):
         if not self.friction > 0:

@@ -15,17 +15,20 @@ model's own coefficient vector, :meth:`SubModel.coefficients`; SI units):
   spring, once per pair; ``normal(v_n, h, gamma_n, r_eff, m_eff, k_n, c) -> (gamma_n, h)``:
   the normal dashpot of this contact now, from that of the pair and the model's history
   entry h.  The normal force is F_n = F_e - gamma_n s_g v_n (v_n > 0: separating).
-- ``tangential``: ``stiffness(r_eff, c) -> k_t`` once per pair; ``force(v_t, xi, k, g, dt,
-  F_n, c) -> (F_t, xi)``: the tangential force (N) of a contact whose spring is k (N/m) and
-  dashpot g (N s/m) now, from its history xi (m) and the tangential velocity v_t (m/s).
-- ``rolling`` (optional): ``torque(v_r, xi_r, k, g, dt, F_n, c) -> (F_r, xi_r)``: the rolling
-  pseudo-force (N; the torque is R_eff F_r) of the relative rolling velocity v_r (m/s), given
-  the contact's tangential spring k and dashpot g.
+- ``tangential``: ``stiffness(r_eff, c) -> k_t`` once per pair; ``cap(F_n, c) -> F_max``:
+  the largest tangential force (N) at normal force F_n (N), e.g. Coulomb's mu |F_n|.
+  dem.contacts applies the spring-dashpot-slider (:func:`slider` in 2D, where the force is a
+  scalar along t; :func:`slider3` in 3D, a vector in the tangent plane): F_t = -k xi - g v_t
+  of the contact's spring k (N/m) and dashpot g (N s/m) now, capped at F_max.
+- ``rolling`` (optional): ``cap(F_n, c) -> F_max``: the cap of the rolling pseudo-force F_r
+  (N; the torque is R_eff n x F_r), the slider of the relative rolling velocity v_r (m/s)
+  with the contact's tangential spring k and dashpot g.
 
 Each model names and checks its own coefficients where it is built (a dataclass's
 ``__post_init__``: "hertz normal model: youngs_modulus ... must be positive") and declares
-how many history entries it keeps per contact (``history``: 0 or 1; a contact's row has one
-slot per kind that keeps history, :data:`HISTORY_SLOTS`).  A model is registered under its
+whether it keeps history per contact (``history``: 0 or 1; a contact's row has one slot
+per kind that keeps history, :func:`history_layout`: one entry each in 2D, a 3-vector for
+the tangential and rolling displacements in 3D).  A model is registered under its
 name in its kind's registry in :data:`SUB_MODELS`, which is all a new model touches besides
 its own class (as LAMMPS's gran_sub_mod_register.cpp); dem.contacts composes the compiled
 loops of a law from the registered classes.
@@ -46,16 +49,27 @@ KINDS = ("normal", "damping", "tangential", "rolling")
 #: the sub-models of each kind by name
 SUB_MODELS: dict[str, Registry] = {kind: Registry(f"{kind} contact model") for kind in KINDS}
 
-#: each contact's history row: the entry of the kinds that keep one (the tangential
-#: displacement xi, m; the rolling displacement xi_r, m; the damping's entry, e.g. the wet
-#: model's approach speed at first touch, m/s), all zero while the two bodies are apart
-HISTORY_SLOTS = {"tangential": 0, "rolling": 1, "damping": 2}
-#: entries per contact (the width of the history row)
-HIST = 3
+#: the kinds that keep a history slot, in the order of a contact's history row: the
+#: tangential displacement xi (m), the rolling displacement xi_r (m), the damping's entry
+#: (e.g. the wet model's approach speed at first touch, m/s); all zero while the two bodies
+#: are apart
+HISTORY_KINDS = ("tangential", "rolling", "damping")
 
-#: the functions a model of each kind provides (see the module docstring)
+
+def history_layout(dimension: int) -> tuple[int, int, int, int]:
+    """(HT, HR, HV, HIST) of a scene of ``dimension`` 2 or 3: the offsets in a contact's history
+    row of the tangential displacement, the rolling displacement and the damping's entry, and
+    the row's width.  The displacements are scalars along t in 2D (1 + 1 + 1 entries) and
+    3-vectors in the tangent plane in 3D (3 + 3 + 1)."""
+    if dimension not in (2, 3):
+        raise ValueError(f"dimension {dimension!r} must be 2 or 3")
+    w = 1 if dimension == 2 else 3
+    return 0, w, 2 * w, 2 * w + 1
+
+
+#: the functions a model#: the functions a model of each kind provides (see the module docstring)
 KERNELS = {"normal": ("stiffness", "force"), "damping": ("coefficient", "normal"),
-           "tangential": ("stiffness", "force"), "rolling": ("torque",)}
+           "tangential": ("stiffness", "cap"), "rolling": ("cap",)}
 
 
 class SubModel:
@@ -85,7 +99,7 @@ def register(kind: str, name: str) -> Callable[[type], type]:
         if missing:
             raise TypeError(f"{kind} contact model {name!r} ({cls.__name__}) lacks its compiled "
                             f"{', '.join(missing)} (dem.submodels: what a {kind} model provides)")
-        slots = 1 if kind in HISTORY_SLOTS else 0
+        slots = 1 if kind in HISTORY_KINDS else 0
         if not 0 <= cls.history <= slots:
             raise TypeError(f"{kind} contact model {name!r} keeps {cls.history} history entries "
                             f"per contact; a {kind} model has {slots}")
@@ -123,3 +137,40 @@ def slider(v, xi, k, g, dt, cap):
         f = math.copysign(cap, f)
         xi = -(f + g * v) / k
     return f, xi
+
+
+@njit(cache=True, inline="always")
+def slider3(vx, vy, vz, xx, xy, xz, nx, ny, nz, k, g, dt, cap):
+    """The 3D spring-dashpot-slider of a contact of normal n: the displacement xi (m), a
+    3-vector, first turned into the tangent plane (its normal part projected out and the rest
+    rescaled to its old length, as LAMMPS granular), then advanced by v dt; the force
+    -k xi - g v capped at ``cap`` in magnitude (xi then rescaled so that the spring gives the
+    capped force).  Returns (F_x, F_y, F_z, xi_x, xi_y, xi_z)."""
+    xn = xx * nx + xy * ny + xz * nz
+    if xn != 0.0:
+        old = math.sqrt(xx * xx + xy * xy + xz * xz)
+        xx -= xn * nx
+        xy -= xn * ny
+        xz -= xn * nz
+        new = math.sqrt(xx * xx + xy * xy + xz * xz)
+        if new > 0.0:
+            s = old / new
+            xx *= s
+            xy *= s
+            xz *= s
+    xx += vx * dt
+    xy += vy * dt
+    xz += vz * dt
+    fx = -k * xx - g * vx
+    fy = -k * xy - g * vy
+    fz = -k * xz - g * vz
+    f = math.sqrt(fx * fx + fy * fy + fz * fz)
+    if f > cap:
+        s = cap / f
+        fx *= s
+        fy *= s
+        fz *= s
+        xx = -(fx + g * vx) / k
+        xy = -(fy + g * vy) / k
+        xz = -(fz + g * vz) / k
+    return fx, fy, fz, xx, xy, xz

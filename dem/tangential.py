@@ -7,7 +7,7 @@ from dataclasses import dataclass
 import numpy as np
 from numba import njit
 
-from dem.submodels import SubModel, register, slider
+from dem.submodels import SubModel, register
 
 
 @njit(cache=True, inline="always")
@@ -17,9 +17,9 @@ def mindlin_stiffness(r_eff, c):
 
 
 @njit(cache=True, inline="always")
-def mindlin_force(vt, xi, k, g, dt, fn, c):
-    """F_t = -k xi - g v_t, capped at mu |F_n| (eq. 2)."""
-    return slider(vt, xi, k, g, dt, c[1] * abs(fn))
+def coulomb_cap(fn, c):
+    """Coulomb's cap mu |F_n| (N) of F_t = -k xi - g v_t (eq. 2)."""
+    return c[1] * abs(fn)
 
 
 @register("tangential", "mindlin")
@@ -33,7 +33,7 @@ class MindlinTangential(SubModel):
     friction: float
     history = 1
     stiffness = staticmethod(mindlin_stiffness)
-    force = staticmethod(mindlin_force)
+    cap = staticmethod(coulomb_cap)
 
     def __post_init__(self):
         if not self.g_eff > 0:

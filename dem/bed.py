@@ -1,10 +1,13 @@
 """Bed preparation, the protocol of paper Fig. 4: pour, settle, compress with a grain wall, resettle.
 
 Dry (no fluid): a viscous damper towards rest speeds settling up; it acts
-through the ordinary coupling interface and is removed afterwards.
+through the ordinary coupling interface and is removed afterwards.  In 3D the container is
+square, container_width in x and z (dem.walls.Walls.square), and the compression wall a
+square grid of wall_grain_count x wall_grain_count fixed grains covering it.
 """
 from __future__ import annotations
 
+import itertools
 from dataclasses import dataclass
 from typing import Callable
 
@@ -25,8 +28,11 @@ class PourError(ValueError):
 class PourProtocol:
     """Parameters of Fig. 4 (SI units).
 
-    container_width, container_height: the container the grains are poured in (m);
-    wall_grain_count, wall_grain_diameter: the rigid compression wall (-, m);
+    container_width, container_height: the container the grains are poured in (m; in 3D
+    container_width in x and in z);
+    wall_grain_count, wall_grain_diameter: the rigid compression wall (-, m): a row of
+    wall_grain_count grains across the container (2D), a square grid of wall_grain_count^2
+    (3D);
     compression_force: total contact force on the wall that ends compression (N);
     wall_speed: descent speed of the wall (m/s); settle_speed: a stage ends when
     every grain is slower than this (m/s); max_settle_time: longest stage (s);
@@ -44,10 +50,18 @@ class PourProtocol:
 
 
 def random_pour(n: int, diameter: float, width: float, height: float,
-                rng: np.random.Generator, max_tries: int = 200000) -> np.ndarray:
-    """Random non-overlapping centres (n, 2) in [-width/2, width/2] x [0, height] (m)."""
+                rng: np.random.Generator, max_tries: int = 200000,
+                dimension: int = 2) -> np.ndarray:
+    """Random non-overlapping centres (n, D) in [-width/2, width/2] x [0, height] (m), and
+    [-width/2, width/2] in z in 3D (D = ``dimension``): random sequential addition, each try
+    checked against the grains already placed in the 3^D cells of side ``diameter`` around it
+    (O(n) in all)."""
     r = 0.5 * diameter
-    pos = np.empty((n, 2))
+    low = [-0.5 * width + r, r, -0.5 * width + r][:dimension]
+    high = [0.5 * width - r, height - r, 0.5 * width - r][:dimension]
+    pos = np.empty((n, dimension))
+    cells: dict[tuple, list[int]] = {}
+    around = list(itertools.product((-1, 0, 1), repeat=dimension))
     placed = 0
     tries = 0
     while placed < n:
@@ -55,10 +69,13 @@ def random_pour(n: int, diameter: float, width: float, height: float,
         if tries > max_tries:
             raise PourError(f"cannot pour {n} grains of {diameter} m into a {width} x {height} m "
                              f"container without overlap: make the container taller")
-        p = rng.uniform([-0.5 * width + r, r], [0.5 * width - r, height - r])
-        if placed and np.min(np.sum((pos[:placed] - p) ** 2, axis=1)) < diameter ** 2:
+        p = rng.uniform(low, high)
+        cell = tuple(int(c) for c in np.floor(p / diameter))
+        near = [k for off in around for k in cells.get(tuple(map(sum, zip(cell, off))), ())]
+        if near and np.min(np.sum((pos[near] - p) ** 2, axis=1)) < diameter ** 2:
             continue
         pos[placed] = p
+        cells.setdefault(cell, []).append(placed)
         placed += 1
     return pos
 
@@ -89,8 +106,9 @@ def _settle(sim: Simulation, speed: float, max_time: float, check_steps: int,
 def prepare_bed(n: int, diameter: float, density: float, material: Material, dt: float,
                 gravity: float, protocol: PourProtocol, seed: int,
                 progress: Callable[[str], None] = lambda s: None,
-                stop: Callable[[], bool] = lambda: False) -> Grains:
-    """Prepare a lightly compacted bed; returns the grains at rest (container frame, floor y = 0).
+                stop: Callable[[], bool] = lambda: False, dimension: int = 2) -> Grains:
+    """Prepare a lightly compacted bed of ``dimension`` 2 or 3; returns the grains at rest
+    (container frame, floor y = 0, centred on x = 0, and z = 0 in 3D).
 
     ``stop()`` is asked before every 2 ms of the pour: True ends it with PreparationStopped
     (a KeyboardInterrupt), so that a caller's signal handler can only note a signal and the
@@ -98,11 +116,13 @@ def prepare_bed(n: int, diameter: float, density: float, material: Material, dt:
     signal itself can land inside numba's compiler, which does not always let it out)."""
     p = protocol
     rng = np.random.default_rng(seed)
-    bed = Grains.create(random_pour(n, diameter, p.container_width, p.container_height, rng),
-                        0.5 * diameter, density)
-    walls = Walls.box(-0.5 * p.container_width, 0.5 * p.container_width, 0.0)
+    bed = Grains.create(random_pour(n, diameter, p.container_width, p.container_height, rng,
+                                    dimension=dimension), 0.5 * diameter, density)
+    walls = Walls.square(p.container_width, dimension)
+    down = np.zeros(dimension)
+    down[1] = -1.0
     check = max(1, int(round(2e-3 / dt)))
-    sim = Simulation(bed, material, dt, gravity=(0.0, -gravity), walls=walls,
+    sim = Simulation(bed, material, dt, gravity=gravity * down, walls=walls,
                      provider=ViscousDamper(p.damping_time), coupling_steps=check)
     progress("pour: settling")
     settled = _settle(sim, p.settle_speed, p.max_settle_time, check, stop)
@@ -114,10 +134,12 @@ def prepare_bed(n: int, diameter: float, density: float, material: Material, dt:
     rw = 0.5 * p.wall_grain_diameter
     xs = -0.5 * p.container_width + rw + np.arange(p.wall_grain_count) * (
         (p.container_width - 2 * rw) / max(p.wall_grain_count - 1, 1))
-    wall = Grains.create(np.column_stack([xs, np.full_like(xs, top + rw + 1e-5)]), rw, density,
-                         fixed=np.ones(len(xs)), vel=np.tile([0.0, -p.wall_speed], (len(xs), 1)))
+    lid = np.array([c + (top + rw + 1e-5,) + z for c in itertools.product(xs)
+                    for z in itertools.product(xs, repeat=dimension - 2)])
+    wall = Grains.create(lid, rw, density, fixed=np.ones(len(lid)),
+                         vel=np.tile(p.wall_speed * down, (len(lid), 1)))
     grains = Grains.concatenate([bed, wall])
-    sim = Simulation(grains, material, dt, gravity=(0.0, -gravity), walls=walls,
+    sim = Simulation(grains, material, dt, gravity=gravity * down, walls=walls,
                      provider=ViscousDamper(p.damping_time), coupling_steps=check)
     is_wall = grains.fixed != 0
     t_stop = sim.time + p.max_settle_time

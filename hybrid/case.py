@@ -111,11 +111,15 @@ SCHEMA: dict[str, dict[str, Field]] = {
         "viscosity": _f(1.08e-3, help="dynamic viscosity mu (Pa s)"),
     },
     "scene": {
+        "dimension": Field(2, int, lambda v: v in (2, 3), "2 or 3",
+                           "2: grains move in the x-y plane (the paper's scene); 3: in x, y, z "
+                           "(y up), poured into a square container, on a square base"),
         "gravity": _f(9.81, help="gravitational acceleration g (m/s^2), acting along -y"),
         "release_height": _f(0.1, _non_negative, "zero or positive",
                              "gap between the bed's lowest grain and the top of the base (m)"),
         "base_grain_diameter": _f(2.0e-3, help="diameter of the fixed base grains (m)"),
-        "base_width": _f(0.8, help="width of the bumpy base, centred on the release axis (m)"),
+        "base_width": _f(0.8, help="width of the bumpy base, centred on the release axis (m; "
+                         "in 3D the side of a square base)"),
     },
     "preparation": {
         "method": _c("pour", ("pour", "lattice"),
@@ -124,10 +128,12 @@ SCHEMA: dict[str, dict[str, Field]] = {
         "lattice_spacing": _f(1.0, lambda v: v >= 1.0, "at least 1 (touching grains)",
                               "centre distance of the 'lattice' bed in grain diameters; above 1 "
                               "a dilute cloud"),
-        "container_width": _f(0.01, help="width of the preparation container (m)"),
+        "container_width": _f(0.01, help="width of the preparation container (m; in 3D its "
+                              "width in x and in z)"),
         "container_height": _f(0.1, help="height of the container the grains are poured into (m)"),
         "wall_grain_count": Field(5, int, _positive, "a positive whole number",
-                                  "grains in the rigid compression wall"),
+                                  "grains across the rigid compression wall (in 3D a square "
+                                  "grid of this many per side)"),
         "wall_grain_diameter": _f(2.0e-3, help="diameter of the wall grains (m)"),
         "compression_force": _f(0.05, help="force on the wall that ends compression (N)"),
         "wall_speed": _f(0.02, help="speed of the descending compression wall (m/s)"),
@@ -215,6 +221,9 @@ MAX_STEPS = 2**62
 #: the area fraction at which a random pour of equal disks jams (random sequential addition,
 #: 0.547: Feder, J. Theor. Biol. 87, 1980); no pour into the container can hold more grains
 POUR_JAMMING_FRACTION = 0.547
+#: the volume fraction at which a random pour of equal spheres jams (random sequential
+#: addition, 0.384: Torquato, Uche & Stillinger, Phys. Rev. E 74, 2006): the 3D pour's limit
+POUR_JAMMING_FRACTION_3D = 0.384
 
 
 def _type_name(kind: type) -> str:
@@ -305,22 +314,30 @@ def _check_consistency(case: dict[str, dict[str, Any]]) -> None:
                         f"steps per output interval (the run would never report or stop on "
                         f"Ctrl-C). Use the paper's dt = {SCHEMA['run']['dt'].default} s or "
                         f"shorten [run] output_interval.")
-    _check_pour_fits(g, p)
+    _check_pour_fits(g, p, case["scene"]["dimension"])
 
 
-def _check_pour_fits(g: dict, p: dict) -> None:
-    """Refuse a pour of more grains than the container can hold (POUR_JAMMING_FRACTION)."""
+def _check_pour_fits(g: dict, p: dict, dimension: int) -> None:
+    """Refuse a pour of more grains than the container can hold (POUR_JAMMING_FRACTION, in 3D
+    POUR_JAMMING_FRACTION_3D)."""
     if p["method"] != "pour":
         return
-    area = p["container_width"] * p["container_height"]
-    fraction = g["count"] * math.pi / 4.0 * g["diameter"] ** 2 / area
-    if fraction > POUR_JAMMING_FRACTION:
-        need = p["container_height"] * fraction / POUR_JAMMING_FRACTION
+    w, h = p["container_width"], p["container_height"]
+    if dimension == 2:
+        fraction = g["count"] * math.pi / 4.0 * g["diameter"] ** 2 / (w * h)
+        jam, box, what = POUR_JAMMING_FRACTION, f"{w} x {h} m", "area"
+        packing = "disks"
+    else:
+        fraction = g["count"] * math.pi / 6.0 * g["diameter"] ** 3 / (w * w * h)
+        jam, box, what = POUR_JAMMING_FRACTION_3D, f"{w} x {w} x {h} m", "volume"
+        packing = "spheres"
+    if fraction > jam:
+        need = h * fraction / jam
         raise CaseError(f"[grains] count = {g['count']} grains of diameter {g['diameter']} m "
-                        f"would cover {fraction:.3g} times the area of the "
-                        f"{p['container_width']} x {p['container_height']} m container; a random "
-                        f"pour jams at {POUR_JAMMING_FRACTION} of it (random sequential packing "
-                        f"of disks). Lower "
+                        f"would cover {fraction:.3g} times the {what} of the "
+                        f"{box} container; a random "
+                        f"pour jams at {jam} of it (random sequential packing "
+                        f"of {packing}). Lower "
                         f"the count, or raise [preparation] container_height to at least "
                         f"{need:.3g} m (or container_width).")
 

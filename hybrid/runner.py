@@ -22,7 +22,7 @@ from hybrid import paper, results, stability
 from hybrid.forces import DisturbanceDiverged, HoldRejected
 from hybrid.metrics import SERIES_COLUMNS, Recorder
 from hybrid.reference import FluidDomainError, write_fluid_history
-from hybrid.scene import fluid_forces, material, release
+from hybrid.scene import fluid_forces, gravity_vector, material, release
 
 log = logging.getLogger(__name__)
 #: the progress of long commands: the run's status line, the model compare and study are at.
@@ -179,7 +179,7 @@ class SceneRun:
                           if check_stability and fluid == "model" else None)
         self.forces = fluid_forces(case, self.model, fluid, cell_size)
         self.sim = Simulation(release(case, bed_pos), material(case), r["dt"],
-                              gravity=(0.0, -case["scene"]["gravity"]), provider=self.forces,
+                              gravity=gravity_vector(case), provider=self.forces,
                               coupling_steps=r["coupling_steps"], density=case["grains"]["density"])
         self.recorder = Recorder(n, case["grains"]["diameter"], r["settle_speed"], r["settle_hold"])
         self.health = _Health(self.sim, n, case)

@@ -27,6 +27,13 @@ def check_time_step_of(case) -> None:
     check_time_step(case["run"]["dt"], material(case), 0.5 * g["diameter"], g["density"])
 
 
+def gravity_vector(case) -> np.ndarray:
+    """The gravity of the [scene] (m/s^2): g along -y, a vector of the [scene] dimension."""
+    g = np.zeros(case["scene"]["dimension"])
+    g[1] = -case["scene"]["gravity"]
+    return g
+
+
 def material(case) -> Material:
     """The [grains] contact_law, built from the [grains] coefficients it names; the wet
     restitution's viscosity is the [fluid] viscosity."""
@@ -90,8 +97,11 @@ def _bed_recipe(case) -> dict:
             del grains[key]
     if case["grains"]["restitution_model"] == "wet":     # the law reads the fluid's viscosity
         grains["restitution_viscosity"] = case["fluid"]["viscosity"]
-    return {"format": BED_FORMAT, "grains": grains, "preparation": prep,
-            "gravity": case["scene"]["gravity"], "dt": case["run"]["dt"]}
+    recipe = {"format": BED_FORMAT, "grains": grains, "preparation": prep,
+              "gravity": case["scene"]["gravity"], "dt": case["run"]["dt"]}
+    if case["scene"]["dimension"] != 2:                  # 2D beds keep their hash
+        recipe["dimension"] = case["scene"]["dimension"]
+    return recipe
 
 
 def bed_path(case, case_dir: Path) -> Path:
@@ -100,32 +110,44 @@ def bed_path(case, case_dir: Path) -> Path:
     return Path(case_dir) / "beds" / f"bed-{key}.npz"
 
 
-def lattice_bed(n: int, diameter: float, columns: int, spacing: float = 1.0) -> np.ndarray:
-    """Hex column of n grains, ``columns`` wide, centres ``spacing`` diameters apart (1:
-    touching), centred on x = 0, bottom at y = d/2."""
-    rows = np.arange(n) // columns
-    cols = np.arange(n) % columns
+def lattice_bed(n: int, diameter: float, columns: int, spacing: float = 1.0,
+                dimension: int = 2) -> np.ndarray:
+    """Centres (n, dimension) of a packed column, ``columns`` wide, ``spacing`` diameters apart
+    (1: touching), centred on the release axis, bottom at y = d/2: in 2D a hex column; in 3D
+    layers of columns x columns on a square grid, each layer shifted by half a pitch in x and
+    z over the one below (a face-centred cubic stacking, layers pitch / sqrt 2 apart)."""
     pitch = spacing * diameter
-    x = (cols + 0.5 * (rows % 2) - 0.5 * (columns - 1)) * pitch
-    y = 0.5 * diameter + rows * pitch * np.sqrt(3.0) / 2.0
-    return np.column_stack([x, y])
+    if dimension == 2:
+        rows = np.arange(n) // columns
+        cols = np.arange(n) % columns
+        x = (cols + 0.5 * (rows % 2) - 0.5 * (columns - 1)) * pitch
+        y = 0.5 * diameter + rows * pitch * np.sqrt(3.0) / 2.0
+        return np.column_stack([x, y])
+    layer, k = np.divmod(np.arange(n), columns * columns)
+    shift = 0.5 * (layer % 2) - 0.5 * (columns - 1) - 0.25
+    x = (k % columns + shift) * pitch
+    z = (k // columns + shift) * pitch
+    y = 0.5 * diameter + layer * pitch / np.sqrt(2.0)
+    return np.column_stack([x, y, z])
 
 
 def make_bed(case, progress: Callable[[str], None] = lambda s: None,
              stop: Callable[[], bool] = lambda: False) -> np.ndarray:
-    """Grain centres (n, 2) of a freshly prepared bed (container frame, floor at y = 0);
-    ``stop``: see dem.bed.prepare_bed."""
+    """Grain centres (n, D) of a freshly prepared bed of the [scene] dimension D (container
+    frame, floor at y = 0); ``stop``: see dem.bed.prepare_bed."""
     g, p = case["grains"], case["preparation"]
+    dim = case["scene"]["dimension"]
     if p["method"] == "lattice":
         spacing = p["lattice_spacing"]
         columns = max(1, int(p["container_width"] / (spacing * g["diameter"])))
-        return lattice_bed(g["count"], g["diameter"], min(columns, g["count"]), spacing)
+        return lattice_bed(g["count"], g["diameter"], min(columns, g["count"]), spacing, dim)
     protocol = PourProtocol(p["container_width"], p["container_height"], p["wall_grain_count"],
                             p["wall_grain_diameter"], p["compression_force"], p["wall_speed"],
                             p["settle_speed"], p["max_settle_time"])
     try:
         bed = prepare_bed(g["count"], g["diameter"], g["density"], material(case),
-                          case["run"]["dt"], case["scene"]["gravity"], protocol, p["seed"], progress, stop)
+                          case["run"]["dt"], case["scene"]["gravity"], protocol, p["seed"], progress, stop,
+                          dimension=dim)
     except PourError as exc:
         raise CaseError(f"[grains] count = {g['count']}: {exc} ([preparation] container_height "
                         f"= {p['container_height']} m), or lower the count") from None
@@ -140,7 +162,7 @@ def load_or_prepare_bed(case, case_dir: Path, regenerate: bool = False,
     path = bed_path(case, case_dir)
     if path.exists() and not regenerate:
         try:
-            return _cached_bed(path, case["grains"]["count"])
+            return _cached_bed(path, case["grains"]["count"], case["scene"]["dimension"])
         except results.DataFileError as exc:
             progress(f"{exc} Preparing the bed anew.")
     pos = make_bed(case, progress, stop)
@@ -154,40 +176,50 @@ def load_or_prepare_bed(case, case_dir: Path, regenerate: bool = False,
     return pos
 
 
-def _cached_bed(path: Path, count: int) -> np.ndarray:
-    """Grain centres (count, 2) m of a cached bed; DataFileError if it is unreadable or does
-    not hold ``count`` finite positions (beds cached before format 1, with no metadata, pass)."""
+def _cached_bed(path: Path, count: int, dimension: int = 2) -> np.ndarray:
+    """Grain centres (count, dimension) m of a cached bed; DataFileError if it is unreadable or
+    does not hold ``count`` finite positions (beds cached before format 1, with no metadata,
+    pass)."""
     fix = "It is only a cache of the prepared bed (hybrid prepare CASE writes it anew)."
     arrays, _meta = results.load_npz(path, results.BED_FORMAT, "cached bed", fix,
                                      require_meta=False)
     pos = arrays.get("pos")
-    if pos is None or pos.shape != (count, 2) or not np.all(np.isfinite(pos)):
+    if pos is None or pos.shape != (count, dimension) or not np.all(np.isfinite(pos)):
         shape = None if pos is None else pos.shape
         raise results.DataFileError(f"{path} is not a readable cached bed: it should hold "
-                                    f"'pos' of shape ({count}, 2), finite, and holds {shape}. {fix}")
+                                    f"'pos' of shape ({count}, {dimension}), finite, and holds "
+                                    f"{shape}. {fix}")
     return np.asarray(pos, dtype=np.float64)
 
 
 # -- the release scene -------------------------------------------------------
 def base_grain_count(case) -> int:
-    """Number of fixed base grains: base_width spanned by grains of base_grain_diameter."""
+    """Number of fixed base grains: base_width spanned by grains of base_grain_diameter (in
+    3D that many per side of the square base, squared)."""
     s = case["scene"]
-    return int(np.ceil(s["base_width"] / s["base_grain_diameter"])) + 1
+    per_side = int(np.ceil(s["base_width"] / s["base_grain_diameter"])) + 1
+    return per_side ** (s["dimension"] - 1)
 
 
 def base_grains(case) -> Grains:
-    """Row of fixed base grains, tops at y = 0 (the mirror plane), spanning base_width."""
+    """Fixed base grains, tops at y = 0 (the mirror plane), spanning base_width centred on the
+    release axis: a row in 2D; in 3D a square patch, base_width a side, on a square lattice
+    of pitch base_grain_diameter."""
     s = case["scene"]
     db = s["base_grain_diameter"]
-    count = base_grain_count(case)
-    x = (np.arange(count) - 0.5 * (count - 1)) * db
-    return Grains.create(np.column_stack([x, np.full(count, -0.5 * db)]), 0.5 * db,
-                         case["grains"]["density"], fixed=np.ones(count))
+    per_side = int(np.ceil(s["base_width"] / db)) + 1
+    x = (np.arange(per_side) - 0.5 * (per_side - 1)) * db
+    if s["dimension"] == 2:
+        pos = np.column_stack([x, np.full(per_side, -0.5 * db)])
+    else:
+        gx, gz = np.meshgrid(x, x, indexing="ij")
+        pos = np.column_stack([gx.ravel(), np.full(gx.size, -0.5 * db), gz.ravel()])
+    return Grains.create(pos, 0.5 * db, case["grains"]["density"], fixed=np.ones(len(pos)))
 
 
 def release(case, bed_pos: np.ndarray) -> Grains:
-    """Bed grains at rest (container frame, so x = 0 is the release axis), the lowest grain's
-    bottom release_height above y = 0; then the base grains.
+    """Bed grains at rest (container frame, so x = 0, and z = 0 in 3D, is the release axis),
+    the lowest grain's bottom release_height above y = 0; then the base grains.
 
     Mobile grains come first (indices 0..count-1).
     """

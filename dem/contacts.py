@@ -73,18 +73,6 @@ class ContactKernel(NamedTuple):
 
 
 @njit(cache=True, inline="always")
-def _zero_torque_2d(torque, i):
-    torque[i] = 0.0
-
-
-@njit(cache=True, inline="always")
-def _zero_torque_3d(torque, i):
-    torque[i, 0] = 0.0
-    torque[i, 1] = 0.0
-    torque[i, 2] = 0.0
-
-
-@njit(cache=True, inline="always")
 def _no_cap(fn, c):
     return 0.0
 
@@ -105,20 +93,28 @@ def contact_kernel(composition: tuple, dimension: int = 2) -> ContactKernel:
     keeps_d = damping.history > 0
     HT, HR, HV, HIST = history_layout(dimension)
     D = int(dimension)
-    zero_torque = _zero_torque_3d if D == 3 else _zero_torque_2d
 
     @composed(inline=True)
     def reset_grain(i, mass, fixed, gravity, ext_force, force, torque, n_contacts,
                     n_fixed_contacts):
         n_contacts[i] = 0
         n_fixed_contacts[i] = 0
-        zero_torque(torque, i)
-        if fixed[i] != 0:
-            for c in range(D):
-                force[i, c] = 0.0
+        if D == 3:                      # a branch on a constant: numba compiles only one
+            torque[i, 0] = 0.0
+            torque[i, 1] = 0.0
+            torque[i, 2] = 0.0
         else:
-            for c in range(D):
-                force[i, c] = mass[i] * gravity[c] + ext_force[i, c]
+            torque[i] = 0.0
+        if fixed[i] != 0:
+            force[i, 0] = 0.0
+            force[i, 1] = 0.0
+            if D == 3:
+                force[i, 2] = 0.0
+        else:
+            force[i, 0] = mass[i] * gravity[0] + ext_force[i, 0]
+            force[i, 1] = mass[i] * gravity[1] + ext_force[i, 1]
+            if D == 3:
+                force[i, 2] = mass[i] * gravity[2] + ext_force[i, 2]
 
     @composed(inline=True)
     def coefficients(r_eff, m_eff, law):
@@ -159,95 +155,42 @@ def contact_kernel(composition: tuple, dimension: int = 2) -> ContactKernel:
             hist[h + HV] = 0.0
 
     @composed(inline=True)
-    def friction_2d(hist, h, omega, i, j, ri, rj, r_eff, nx, ny, nz, rvx, rvy, rvz, vn, k_t,
-                    g_t, dt, fn, ct, cr, torque):
-        """The tangential force (eq. 2) and the rolling torque of a 2D contact of grain i with
-        grain j (j < 0: a wall, ri, r_eff the grain's radius, rj 0): adds the torques, returns
-        the tangential force on i (x, y, 0)."""
-        s = ri * omega[i]
-        wr = omega[i]
-        if j >= 0:
-            s = s + rj * omega[j]
-            wr = wr - omega[j]
-        vt = -rvx * ny + rvy * nx - s
-        ft, xi = slider(vt, hist[h + HT], k_t, g_t, dt, tangential_cap(fn, ct))
-        if keeps_t:
-            hist[h + HT] = xi
-        torque[i] -= ri * ft
-        if j >= 0:
-            torque[j] -= rj * ft
-        if rolls:
-            fr, xr = slider(r_eff * wr, hist[h + HR], k_t, g_t, dt, rolling_cap(fn, cr))
-            if keeps_r:
-                hist[h + HR] = xr
-            torque[i] += r_eff * fr
-            if j >= 0:
-                torque[j] -= r_eff * fr
-        return -ft * ny, ft * nx, 0.0
-
-    @composed(inline=True)
-    def friction_3d(hist, h, omega, i, j, ri, rj, r_eff, nx, ny, nz, rvx, rvy, rvz, vn, k_t,
-                    g_t, dt, fn, ct, cr, torque):
-        """As friction_2d in 3D: v_t = v_rel - v_n n - (r_i w_i + r_j w_j) x n, the
-        tangential and rolling displacements 3-vectors (dem.submodels.slider3); returns the
-        tangential force on i (x, y, z)."""
-        sx = ri * omega[i, 0]
-        sy = ri * omega[i, 1]
-        sz = ri * omega[i, 2]
-        wx = omega[i, 0]
-        wy = omega[i, 1]
-        wz = omega[i, 2]
-        if j >= 0:
-            sx += rj * omega[j, 0]
-            sy += rj * omega[j, 1]
-            sz += rj * omega[j, 2]
-            wx -= omega[j, 0]
-            wy -= omega[j, 1]
-            wz -= omega[j, 2]
+    def friction_3d(sx, sy, sz, wx, wy, wz, xx, xy, xz, rx, ry, rz, nx, ny, nz, rvx, rvy, rvz,
+                    vn, k_t, g_t, dt, fn, ct, cr, r_eff):
+        """The tangential force (eq. 2) and the rolling torque of a 3D contact of normal n,
+        relative velocity rv (v_n = rv . n), s = r_i w_i + r_j w_j, w = w_i - w_j, tangential
+        and rolling displacements x and r: v_t = rv - v_n n - s x n, v_r = R_eff w x n, each
+        through dem.submodels.slider3.  Returns (F_t (3), n x F_t (3), the rolling torque on i
+        R_eff n x F_r (3; zero without rolling), the new x (3) and r (3)).  Scalars only: a
+        compiled helper that takes the arrays made the loops 3 times slower (measured)."""
         vtx = rvx - vn * nx - (sy * nz - sz * ny)
         vty = rvy - vn * ny - (sz * nx - sx * nz)
         vtz = rvz - vn * nz - (sx * ny - sy * nx)
-        xx, xy, xz = 0.0, 0.0, 0.0
-        if keeps_t:
-            xx, xy, xz = hist[h + HT], hist[h + HT + 1], hist[h + HT + 2]
         fx, fy, fz, xx, xy, xz = slider3(vtx, vty, vtz, xx, xy, xz, nx, ny, nz, k_t, g_t, dt,
                                          tangential_cap(fn, ct))
-        if keeps_t:
-            hist[h + HT], hist[h + HT + 1], hist[h + HT + 2] = xx, xy, xz
-        tx = ny * fz - nz * fy           # n x F_t
-        ty = nz * fx - nx * fz
-        tz = nx * fy - ny * fx
-        torque[i, 0] -= ri * tx
-        torque[i, 1] -= ri * ty
-        torque[i, 2] -= ri * tz
-        if j >= 0:
-            torque[j, 0] -= rj * tx
-            torque[j, 1] -= rj * ty
-            torque[j, 2] -= rj * tz
+        qx, qy, qz = 0.0, 0.0, 0.0
         if rolls:
-            vrx = r_eff * (wy * nz - wz * ny)          # R_eff (w_i - w_j) x n
-            vry = r_eff * (wz * nx - wx * nz)
-            vrz = r_eff * (wx * ny - wy * nx)
-            rx, ry, rz = 0.0, 0.0, 0.0
-            if keeps_r:
-                rx, ry, rz = hist[h + HR], hist[h + HR + 1], hist[h + HR + 2]
-            gx, gy, gz, rx, ry, rz = slider3(vrx, vry, vrz, rx, ry, rz, nx, ny, nz, k_t, g_t,
-                                             dt, rolling_cap(fn, cr))
-            if keeps_r:
-                hist[h + HR], hist[h + HR + 1], hist[h + HR + 2] = rx, ry, rz
-            qx = r_eff * (ny * gz - nz * gy)           # R_eff n x F_r
+            gx, gy, gz, rx, ry, rz = slider3(r_eff * (wy * nz - wz * ny),
+                                             r_eff * (wz * nx - wx * nz),
+                                             r_eff * (wx * ny - wy * nx), rx, ry, rz, nx, ny, nz,
+                                             k_t, g_t, dt, rolling_cap(fn, cr))
+            qx = r_eff * (ny * gz - nz * gy)
             qy = r_eff * (nz * gx - nx * gz)
             qz = r_eff * (nx * gy - ny * gx)
-            torque[i, 0] += qx
-            torque[i, 1] += qy
-            torque[i, 2] += qz
-            if j >= 0:
-                torque[j, 0] -= qx
-                torque[j, 1] -= qy
-                torque[j, 2] -= qz
-        return fx, fy, fz
+        return (fx, fy, fz, ny * fz - nz * fy, nz * fx - nx * fz, nx * fy - ny * fx, qx, qy, qz,
+                xx, xy, xz, rx, ry, rz)
 
-    friction = friction_3d if D == 3 else friction_2d
+    @composed(inline=True)
+    def keep(hist, h, xx, xy, xz, rx, ry, rz):
+        """Store a 3D contact's new tangential and rolling displacements (the slots in use)."""
+        if keeps_t:
+            hist[h + HT] = xx
+            hist[h + HT + 1] = xy
+            hist[h + HT + 2] = xz
+        if keeps_r:
+            hist[h + HR] = rx
+            hist[h + HR + 1] = ry
+            hist[h + HR + 2] = rz
 
     @composed
     def add_contact_forces(pos, vel, omega, radius, mass, fixed, pair_i, pair_j, pair_coef,
@@ -273,12 +216,13 @@ def contact_kernel(composition: tuple, dimension: int = 2) -> ContactKernel:
             r = math.sqrt(r2)
             nx = dx / r
             ny = dy / r
-            nz = dz / r
+            nz = 0.0
             rvx = vel[i, 0] - vel[j, 0]
             rvy = vel[i, 1] - vel[j, 1]
             rvz = 0.0
             vn = rvx * nx + rvy * ny
             if D == 3:
+                nz = dz / r
                 rvz = vel[i, 2] - vel[j, 2]
                 vn += rvz * nz
             fe, sk, sg = normal_force(rs - r, pair_coef[k, KN], cn)
@@ -287,20 +231,55 @@ def contact_kernel(composition: tuple, dimension: int = 2) -> ContactKernel:
             if keeps_d:
                 hist[h + HV] = hv
             fn = fe - gn * sg * vn                                           # eq. 1
-            ftx, fty, ftz = friction(hist, h, omega, i, j, radius[i], radius[j],
-                                     pair_coef[k, REFF], nx, ny, nz, rvx, rvy, rvz, vn,
-                                     pair_coef[k, KT] * sk, pair_coef[k, GT] * sg, dt, fn, ct,
-                                     cr, torque)                             # eq. 2
-            fx = fn * nx + ftx
-            fy = fn * ny + fty
-            force[i, 0] += fx
-            force[i, 1] += fy
-            force[j, 0] -= fx
-            force[j, 1] -= fy
-            if D == 3:
+            k_t = pair_coef[k, KT] * sk
+            g_t = pair_coef[k, GT] * sg
+            if D == 3:              # a branch on a constant: numba compiles only one
+                ri = radius[i]
+                rj = radius[j]
+                (ftx, fty, ftz, tx, ty, tz, qx, qy, qz, xx, xy, xz, rx, ry, rz) = friction_3d(
+                    ri * omega[i, 0] + rj * omega[j, 0], ri * omega[i, 1] + rj * omega[j, 1],
+                    ri * omega[i, 2] + rj * omega[j, 2], omega[i, 0] - omega[j, 0],
+                    omega[i, 1] - omega[j, 1], omega[i, 2] - omega[j, 2], hist[h + HT],
+                    hist[h + HT + 1], hist[h + HT + 2], hist[h + HR], hist[h + HR + 1],
+                    hist[h + HR + 2], nx, ny, nz, rvx, rvy, rvz, vn, k_t, g_t, dt, fn, ct, cr,
+                    pair_coef[k, REFF])                                      # eq. 2
+                keep(hist, h, xx, xy, xz, rx, ry, rz)
+                fx = fn * nx + ftx
+                fy = fn * ny + fty
                 fz = fn * nz + ftz
+                force[i, 0] += fx
+                force[i, 1] += fy
                 force[i, 2] += fz
+                force[j, 0] -= fx
+                force[j, 1] -= fy
                 force[j, 2] -= fz
+                torque[i, 0] += qx - ri * tx
+                torque[i, 1] += qy - ri * ty
+                torque[i, 2] += qz - ri * tz
+                torque[j, 0] -= qx + rj * tx
+                torque[j, 1] -= qy + rj * ty
+                torque[j, 2] -= qz + rj * tz
+            else:
+                vt = -rvx * ny + rvy * nx - (radius[i] * omega[i] + radius[j] * omega[j])
+                ft, xi = slider(vt, hist[h + HT], k_t, g_t, dt, tangential_cap(fn, ct))  # eq. 2
+                if keeps_t:
+                    hist[h + HT] = xi
+                fx = fn * nx - ft * ny
+                fy = fn * ny + ft * nx
+                force[i, 0] += fx
+                force[i, 1] += fy
+                force[j, 0] -= fx
+                force[j, 1] -= fy
+                torque[i] -= radius[i] * ft
+                torque[j] -= radius[j] * ft
+                if rolls:
+                    r_eff = pair_coef[k, REFF]
+                    fr, xr = slider(r_eff * (omega[i] - omega[j]), hist[h + HR], k_t, g_t, dt,
+                                    rolling_cap(fn, cr))
+                    if keeps_r:
+                        hist[h + HR] = xr
+                    torque[i] += r_eff * fr
+                    torque[j] -= r_eff * fr
             n_contacts[i] += 1
             n_contacts[j] += 1
             if fixed[j] != 0:
@@ -339,13 +318,36 @@ def contact_kernel(composition: tuple, dimension: int = 2) -> ContactKernel:
                 if keeps_d:
                     row[h + HV] = hv
                 fn = fe - gn * sg * vn
-                ftx, fty, ftz = friction(row, h, omega, i, -1, radius[i], 0.0, radius[i], nx,
-                                         ny, nz, vel[i, 0], vel[i, 1], rvz, vn, kt * sk,
-                                         gt * sg, dt, fn, ct, cr, torque)
-                force[i, 0] += fn * nx + ftx
-                force[i, 1] += fn * ny + fty
+                k_t = kt * sk
+                g_t = gt * sg
+                ri = radius[i]
                 if D == 3:
+                    (ftx, fty, ftz, tx, ty, tz, qx, qy, qz, xx, xy, xz, rx, ry, rz) = friction_3d(
+                        ri * omega[i, 0], ri * omega[i, 1], ri * omega[i, 2], omega[i, 0],
+                        omega[i, 1], omega[i, 2], row[h + HT], row[h + HT + 1], row[h + HT + 2],
+                        row[h + HR], row[h + HR + 1], row[h + HR + 2], nx, ny, nz, vel[i, 0],
+                        vel[i, 1], rvz, vn, k_t, g_t, dt, fn, ct, cr, ri)
+                    keep(row, h, xx, xy, xz, rx, ry, rz)
+                    force[i, 0] += fn * nx + ftx
+                    force[i, 1] += fn * ny + fty
                     force[i, 2] += fn * nz + ftz
+                    torque[i, 0] += qx - ri * tx
+                    torque[i, 1] += qy - ri * ty
+                    torque[i, 2] += qz - ri * tz
+                else:
+                    vt = -vel[i, 0] * ny + vel[i, 1] * nx - ri * omega[i]
+                    ft, xi = slider(vt, row[h + HT], k_t, g_t, dt, tangential_cap(fn, ct))
+                    if keeps_t:
+                        row[h + HT] = xi
+                    force[i, 0] += fn * nx - ft * ny
+                    force[i, 1] += fn * ny + ft * nx
+                    torque[i] -= ri * ft
+                    if rolls:
+                        fr, xr = slider(ri * omega[i], row[h + HR], k_t, g_t, dt,
+                                        rolling_cap(fn, cr))
+                        if keeps_r:
+                            row[h + HR] = xr
+                        torque[i] += ri * fr
                 n_contacts[i] += 1
                 n_fixed_contacts[i] += 1
 

@@ -325,3 +325,43 @@ def test_the_case_checks_the_dimension(tmp_path):
     assert proc.returncode == 2
     assert "[scene] dimension = 4 is out of range: it must be 2 or 3" in proc.stderr
     assert "Traceback" not in proc.stderr
+
+
+def test_the_3d_release_scene_lands_on_its_square_base():
+    """[scene] dimension = 3 with a lattice bed: the base is a square patch of
+    (ceil(base_width / d_b) + 1)^2 fixed grains on a square lattice of pitch d_b, tops at y = 0,
+    centred on x = z = 0; the bed (fcc layers, touching: nearest centres d apart) starts with
+    its lowest bottom release_height above y = 0 on the release axis, and dropped (DEM only,
+    no fluid) it comes to rest on the base: every grain in contact, none off the base, none
+    lower than a grain nested in a hole of the base, whose centre is at
+    -d_b/2 + sqrt((d + d_b)^2 / 4 - d_b^2 / 2) (touching four base grains; -0.5 mm here), to
+    the Hertz overlap (1 % of d)."""
+    from hybrid import case as case_file
+    from hybrid.scene import base_grains, gravity_vector, make_bed, material, release
+    case = case_file.validate({
+        "grains": {"count": 32}, "scene": {"dimension": 3, "release_height": 0.003,
+                                           "base_width": 0.03},
+        "preparation": {"method": "lattice", "container_width": 0.004}})
+    d, db = case["grains"]["diameter"], case["scene"]["base_grain_diameter"]
+    base = base_grains(case)
+    assert base.count == 16 ** 2 and np.all(base.fixed == 1)
+    np.testing.assert_allclose(base.pos[:, 1] + base.radius, 0.0, atol=1e-15)
+    np.testing.assert_allclose(np.unique(np.round(base.pos[:, 0] / db, 9)), np.arange(16) - 7.5)
+    np.testing.assert_allclose(base.pos[:, [0, 2]].mean(axis=0), 0.0, atol=1e-15)
+    bed = make_bed(case)
+    assert bed.shape == (32, 3)
+    near = cKDTree(bed).query(bed, k=2)[0][:, 1]
+    np.testing.assert_allclose(near, d, rtol=1e-12)                   # touching
+    grains = release(case, bed)
+    mobile = grains.fixed == 0
+    low = grains.pos[mobile, 1] - grains.radius[mobile]
+    assert low.min() == pytest.approx(case["scene"]["release_height"], rel=1e-12)
+    np.testing.assert_allclose(grains.pos[mobile][:, [0, 2]].mean(axis=0), 0.0, atol=0.3 * d)
+    sim = Simulation(grains, material(case), 5e-6, gravity=gravity_vector(case),
+                     coupling_steps=200)
+    sim.run(40000)                                                    # 0.2 s: fall ~27 ms
+    nested = -0.5 * db + math.sqrt((d + db) ** 2 / 4 - db ** 2 / 2)
+    assert np.all(grains.pos[mobile, 1] > nested - 0.01 * d)
+    assert np.all(np.abs(grains.pos[mobile][:, [0, 2]]) < 0.015)
+    assert np.all(sim.n_contacts[mobile] > 0)
+    assert np.all(grains.pos[mobile, 1] < 0.5 * case["scene"]["release_height"])

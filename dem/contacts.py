@@ -1,21 +1,29 @@
 """Contact forces of a contact law composed of sub-models (dem.submodels): the compiled loops
-over the pair list and the walls, built once per composition by :func:`contact_kernel`.
+over the pair list and the walls, built once per composition and dimension by
+:func:`contact_kernel`.
 
-Sign conventions (2D): n points from j to i, t = z x n.  The tangential history xi (m) is a
-scalar along t; the tangential force on i is F_t t and the torque on both grains is -r F_t.
+Sign conventions: n points from j to i; the relative velocity at the contact is
+v_rel = v_i - v_j - (r_i w_i + r_j w_j) x n and v_t its part in the tangent plane; the
+tangential force on i is F_t (on j -F_t), the torque on both grains -r n x F_t; the rolling
+pseudo-force F_r gives the torque R_eff n x F_r to i and its opposite to j.  In 2D (D = 2:
+pos (N, 2), omega and torque (N,) about z) t = z x n, v_t = v_rel . t - (r_i w_i + r_j w_j)
+and the tangential history xi (m) are scalars along t, F_t = F_t t and the torque on both
+grains is -r F_t: the scalar slider (dem.submodels.slider).  In 3D (pos (N, 3), omega and
+torque (N, 3)) xi and xi_r are 3-vectors kept in the tangent plane
+(dem.submodels.slider3).  The dimension is D = pos.shape[1], a constant of the compiled loops.
 
 Each contact (a listed pair, or a grain and a wall) keeps HIST history entries, all zero
-while the two are apart, one slot per kind of sub-model that keeps one
-(dem.submodels.HISTORY_SLOTS: HT the tangential displacement, HR the rolling displacement,
-HV the damping's entry).  Pair k's are hist[HIST k + HT ..] of a flat (HIST M,) array, grain
-i's with wall w wall_hist[i, HIST w + HT ..] of an (N, HIST W) one (flat rather than a
-(M, HIST) array: the stepping loop of dem.integrate ran 1.6 times slower with the 2-D one).
+while the two are apart (dem.submodels.history_layout(D): at HT the tangential displacement,
+at HR the rolling displacement, at HV the damping's entry).  Pair k's are hist[HIST k + HT ..]
+of a flat (HIST M,) array, grain i's with wall w wall_hist[i, HIST w + HT ..] of an
+(N, HIST W) one (flat rather than a (M, HIST) array: the stepping loop of dem.integrate ran
+1.6 times slower with the 2-D one).
 
 The loops never see a name: :func:`contact_kernel` captures the sub-models' compiled
-functions (and whether the law has a rolling model, whether each keeps history) as
-constants of closures, which numba inlines and caches on disk per composition
-(dem.kernel_cache).  The law's coefficients are the ``law`` argument, the tuple of the four
-sub-models' coefficient vectors (dem.submodels.ContactModel.coefficients).
+functions (and whether the law has a rolling model, whether each keeps history, the
+dimension) as constants of closures, which numba inlines and caches on disk per composition
+and dimension (dem.kernel_cache).  The law's coefficients are the ``law`` argument, the tuple
+of the four sub-models' coefficient vectors (dem.submodels.ContactModel.coefficients).
 """
 from __future__ import annotations
 
@@ -27,16 +35,13 @@ import numpy as np
 from numba import njit
 
 from dem.kernel_cache import composed
-from dem.submodels import HIST, HISTORY_SLOTS
+from dem.submodels import history_layout, slider, slider3
 
 #: columns of the per-pair coefficient table of ``pair_coefficients``: R_eff (m), m_eff (kg),
 #: the normal and tangential stiffness (the normal and tangential models' ``stiffness``) and
 #: dashpots (the damping model's ``coefficient`` of each)
 REFF, MEFF, KN, KT, GN, GT = range(6)
 PAIR_COLUMNS = 6
-
-#: entries of a contact's history row
-HT, HR, HV = HISTORY_SLOTS["tangential"], HISTORY_SLOTS["rolling"], HISTORY_SLOTS["damping"]
 
 
 class ContactKernel(NamedTuple):
@@ -48,6 +53,8 @@ class ContactKernel(NamedTuple):
     add_contact_forces(pos, vel, omega, radius, mass, fixed, pair_i, pair_j, pair_coef, hist,
     wall_point, wall_normal, wall_hist, dt, law, force, torque, n_contacts, n_fixed_contacts):
     add every contact's force (N) and torque (N m) and count it (see compute_forces).
+    reset_grain(i, mass, fixed, gravity, ext_force, force, torque, n_contacts,
+    n_fixed_contacts): start grain i's force from its body forces, zero its torque and counts.
     normal_forces(pos, vel, radius, pair_i, pair_j, pair_coef, hist, law) -> (touching (M,)
     bool, F_n (M,) N): which listed pairs touch now and the normal force of each (zero where
     apart), the force along n (from j to i) that add_contact_forces applies: positive pushes
@@ -62,42 +69,52 @@ class ContactKernel(NamedTuple):
     add_contact_forces: Callable
     normal_forces: Callable
     compute_forces: Callable
+    reset_grain: Callable
 
 
 @njit(cache=True, inline="always")
-def reset_grain(i, mass, fixed, gravity, ext_force, force, torque, n_contacts, n_fixed_contacts):
-    """Start grain i's force (N) from gravity + external force (none on a fixed grain), zero
-    its torque and contact counts."""
-    n_contacts[i] = 0
-    n_fixed_contacts[i] = 0
-    torque[i] = 0.0
-    if fixed[i] != 0:
-        force[i, 0] = 0.0
-        force[i, 1] = 0.0
-    else:
-        force[i, 0] = mass[i] * gravity[0] + ext_force[i, 0]
-        force[i, 1] = mass[i] * gravity[1] + ext_force[i, 1]
-
-
-@njit(cache=True, inline="always")
-def _no_torque(vr, xi, k, g, dt, fn, c):
-    return 0.0, xi
+def _no_cap(fn, c):
+    return 0.0
 
 
 @lru_cache(maxsize=None)
-def contact_kernel(composition: tuple) -> ContactKernel:
+def contact_kernel(composition: tuple, dimension: int = 2) -> ContactKernel:
     """The compiled loops of the law of ``composition``, the classes of its normal, damping,
-    tangential and rolling model (None: no rolling resistance), built once per process and
-    cached on disk by numba."""
+    tangential and rolling model (None: no rolling resistance), for positions (N, dimension),
+    built once per process and cached on disk by numba."""
     normal, damping, tangential, rolling = composition
     normal_stiffness, normal_force = normal.stiffness, normal.force
     damping_coefficient, damping_normal = damping.coefficient, damping.normal
-    tangential_stiffness, tangential_force = tangential.stiffness, tangential.force
+    tangential_stiffness, tangential_cap = tangential.stiffness, tangential.cap
     rolls = rolling is not None
-    rolling_torque = rolling.torque if rolls else _no_torque
+    rolling_cap = rolling.cap if rolls else _no_cap
     keeps_t = tangential.history > 0
     keeps_r = rolls and rolling.history > 0
     keeps_d = damping.history > 0
+    HT, HR, HV, HIST = history_layout(dimension)
+    D = int(dimension)
+
+    @composed(inline=True)
+    def reset_grain(i, mass, fixed, gravity, ext_force, force, torque, n_contacts,
+                    n_fixed_contacts):
+        n_contacts[i] = 0
+        n_fixed_contacts[i] = 0
+        if D == 3:                      # a branch on a constant: numba compiles only one
+            torque[i, 0] = 0.0
+            torque[i, 1] = 0.0
+            torque[i, 2] = 0.0
+        else:
+            torque[i] = 0.0
+        if fixed[i] != 0:
+            force[i, 0] = 0.0
+            force[i, 1] = 0.0
+            if D == 3:
+                force[i, 2] = 0.0
+        else:
+            force[i, 0] = mass[i] * gravity[0] + ext_force[i, 0]
+            force[i, 1] = mass[i] * gravity[1] + ext_force[i, 1]
+            if D == 3:
+                force[i, 2] = mass[i] * gravity[2] + ext_force[i, 2]
 
     @composed(inline=True)
     def coefficients(r_eff, m_eff, law):
@@ -129,11 +146,51 @@ def contact_kernel(composition: tuple) -> ContactKernel:
     def clear(hist, h):
         """The history of a contact whose bodies are apart: zero in the slots in use."""
         if keeps_t:
-            hist[h + HT] = 0.0
+            for c in range(HR - HT):
+                hist[h + HT + c] = 0.0
         if keeps_r:
-            hist[h + HR] = 0.0
+            for c in range(HV - HR):
+                hist[h + HR + c] = 0.0
         if keeps_d:
             hist[h + HV] = 0.0
+
+    @composed(inline=True)
+    def friction_3d(sx, sy, sz, wx, wy, wz, xx, xy, xz, rx, ry, rz, nx, ny, nz, rvx, rvy, rvz,
+                    vn, k_t, g_t, dt, fn, ct, cr, r_eff):
+        """The tangential force (eq. 2) and the rolling torque of a 3D contact of normal n,
+        relative velocity rv (v_n = rv . n), s = r_i w_i + r_j w_j, w = w_i - w_j, tangential
+        and rolling displacements x and r: v_t = rv - v_n n - s x n, v_r = R_eff w x n, each
+        through dem.submodels.slider3.  Returns (F_t (3), n x F_t (3), the rolling torque on i
+        R_eff n x F_r (3; zero without rolling), the new x (3) and r (3)).  Scalars only: a
+        compiled helper that takes the arrays made the loops 3 times slower (measured)."""
+        vtx = rvx - vn * nx - (sy * nz - sz * ny)
+        vty = rvy - vn * ny - (sz * nx - sx * nz)
+        vtz = rvz - vn * nz - (sx * ny - sy * nx)
+        fx, fy, fz, xx, xy, xz = slider3(vtx, vty, vtz, xx, xy, xz, nx, ny, nz, k_t, g_t, dt,
+                                         tangential_cap(fn, ct))
+        qx, qy, qz = 0.0, 0.0, 0.0
+        if rolls:
+            gx, gy, gz, rx, ry, rz = slider3(r_eff * (wy * nz - wz * ny),
+                                             r_eff * (wz * nx - wx * nz),
+                                             r_eff * (wx * ny - wy * nx), rx, ry, rz, nx, ny, nz,
+                                             k_t, g_t, dt, rolling_cap(fn, cr))
+            qx = r_eff * (ny * gz - nz * gy)
+            qy = r_eff * (nz * gx - nx * gz)
+            qz = r_eff * (nx * gy - ny * gx)
+        return (fx, fy, fz, ny * fz - nz * fy, nz * fx - nx * fz, nx * fy - ny * fx, qx, qy, qz,
+                xx, xy, xz, rx, ry, rz)
+
+    @composed(inline=True)
+    def keep(hist, h, xx, xy, xz, rx, ry, rz):
+        """Store a 3D contact's new tangential and rolling displacements (the slots in use)."""
+        if keeps_t:
+            hist[h + HT] = xx
+            hist[h + HT + 1] = xy
+            hist[h + HT + 2] = xz
+        if keeps_r:
+            hist[h + HR] = rx
+            hist[h + HR + 1] = ry
+            hist[h + HR + 2] = rz
 
     @composed
     def add_contact_forces(pos, vel, omega, radius, mass, fixed, pair_i, pair_j, pair_coef,
@@ -146,8 +203,12 @@ def contact_kernel(composition: tuple) -> ContactKernel:
             j = pair_j[k]
             dx = pos[i, 0] - pos[j, 0]
             dy = pos[i, 1] - pos[j, 1]
+            dz = 0.0
             rs = radius[i] + radius[j]
             r2 = dx * dx + dy * dy
+            if D == 3:
+                dz = pos[i, 2] - pos[j, 2]
+                r2 += dz * dz
             h = HIST * k
             if r2 >= rs * rs:
                 clear(hist, h)
@@ -155,10 +216,15 @@ def contact_kernel(composition: tuple) -> ContactKernel:
             r = math.sqrt(r2)
             nx = dx / r
             ny = dy / r
+            nz = 0.0
             rvx = vel[i, 0] - vel[j, 0]
             rvy = vel[i, 1] - vel[j, 1]
+            rvz = 0.0
             vn = rvx * nx + rvy * ny
-            vt = -rvx * ny + rvy * nx - (radius[i] * omega[i] + radius[j] * omega[j])
+            if D == 3:
+                nz = dz / r
+                rvz = vel[i, 2] - vel[j, 2]
+                vn += rvz * nz
             fe, sk, sg = normal_force(rs - r, pair_coef[k, KN], cn)
             gn, hv = damping_normal(vn, hist[h + HV], pair_coef[k, GN], pair_coef[k, REFF],
                                     pair_coef[k, MEFF], pair_coef[k, KN], cd)
@@ -167,25 +233,53 @@ def contact_kernel(composition: tuple) -> ContactKernel:
             fn = fe - gn * sg * vn                                           # eq. 1
             k_t = pair_coef[k, KT] * sk
             g_t = pair_coef[k, GT] * sg
-            ft, xi = tangential_force(vt, hist[h + HT], k_t, g_t, dt, fn, ct)   # eq. 2
-            if keeps_t:
-                hist[h + HT] = xi
-            fx = fn * nx - ft * ny
-            fy = fn * ny + ft * nx
-            force[i, 0] += fx
-            force[i, 1] += fy
-            force[j, 0] -= fx
-            force[j, 1] -= fy
-            torque[i] -= radius[i] * ft
-            torque[j] -= radius[j] * ft
-            if rolls:
-                r_eff = pair_coef[k, REFF]
-                fr, xr = rolling_torque(r_eff * (omega[i] - omega[j]), hist[h + HR], k_t, g_t,
-                                        dt, fn, cr)
-                if keeps_r:
-                    hist[h + HR] = xr
-                torque[i] += r_eff * fr
-                torque[j] -= r_eff * fr
+            if D == 3:              # a branch on a constant: numba compiles only one
+                ri = radius[i]
+                rj = radius[j]
+                (ftx, fty, ftz, tx, ty, tz, qx, qy, qz, xx, xy, xz, rx, ry, rz) = friction_3d(
+                    ri * omega[i, 0] + rj * omega[j, 0], ri * omega[i, 1] + rj * omega[j, 1],
+                    ri * omega[i, 2] + rj * omega[j, 2], omega[i, 0] - omega[j, 0],
+                    omega[i, 1] - omega[j, 1], omega[i, 2] - omega[j, 2], hist[h + HT],
+                    hist[h + HT + 1], hist[h + HT + 2], hist[h + HR], hist[h + HR + 1],
+                    hist[h + HR + 2], nx, ny, nz, rvx, rvy, rvz, vn, k_t, g_t, dt, fn, ct, cr,
+                    pair_coef[k, REFF])                                      # eq. 2
+                keep(hist, h, xx, xy, xz, rx, ry, rz)
+                fx = fn * nx + ftx
+                fy = fn * ny + fty
+                fz = fn * nz + ftz
+                force[i, 0] += fx
+                force[i, 1] += fy
+                force[i, 2] += fz
+                force[j, 0] -= fx
+                force[j, 1] -= fy
+                force[j, 2] -= fz
+                torque[i, 0] += qx - ri * tx
+                torque[i, 1] += qy - ri * ty
+                torque[i, 2] += qz - ri * tz
+                torque[j, 0] -= qx + rj * tx
+                torque[j, 1] -= qy + rj * ty
+                torque[j, 2] -= qz + rj * tz
+            else:
+                vt = -rvx * ny + rvy * nx - (radius[i] * omega[i] + radius[j] * omega[j])
+                ft, xi = slider(vt, hist[h + HT], k_t, g_t, dt, tangential_cap(fn, ct))  # eq. 2
+                if keeps_t:
+                    hist[h + HT] = xi
+                fx = fn * nx - ft * ny
+                fy = fn * ny + ft * nx
+                force[i, 0] += fx
+                force[i, 1] += fy
+                force[j, 0] -= fx
+                force[j, 1] -= fy
+                torque[i] -= radius[i] * ft
+                torque[j] -= radius[j] * ft
+                if rolls:
+                    r_eff = pair_coef[k, REFF]
+                    fr, xr = slider(r_eff * (omega[i] - omega[j]), hist[h + HR], k_t, g_t, dt,
+                                    rolling_cap(fn, cr))
+                    if keeps_r:
+                        hist[h + HR] = xr
+                    torque[i] += r_eff * fr
+                    torque[j] -= r_eff * fr
             n_contacts[i] += 1
             n_contacts[j] += 1
             if fixed[j] != 0:
@@ -201,7 +295,11 @@ def contact_kernel(composition: tuple) -> ContactKernel:
             for w in range(wall_point.shape[0]):
                 nx = wall_normal[w, 0]
                 ny = wall_normal[w, 1]
+                nz = 0.0
                 dist = (pos[i, 0] - wall_point[w, 0]) * nx + (pos[i, 1] - wall_point[w, 1]) * ny
+                if D == 3:
+                    nz = wall_normal[w, 2]
+                    dist += (pos[i, 2] - wall_point[w, 2]) * nz
                 delta = radius[i] - dist
                 h = HIST * w
                 row = wall_hist[i]
@@ -209,7 +307,10 @@ def contact_kernel(composition: tuple) -> ContactKernel:
                     clear(row, h)
                     continue
                 vn = vel[i, 0] * nx + vel[i, 1] * ny
-                vt = -vel[i, 0] * ny + vel[i, 1] * nx - radius[i] * omega[i]
+                rvz = 0.0
+                if D == 3:
+                    rvz = vel[i, 2]
+                    vn += rvz * nz
                 # a wall is a plane of infinite mass: R_eff = r, m_eff = m
                 kn, kt, gn, gt = coefficients(radius[i], mass[i], law)
                 fe, sk, sg = normal_force(delta, kn, cn)
@@ -219,18 +320,34 @@ def contact_kernel(composition: tuple) -> ContactKernel:
                 fn = fe - gn * sg * vn
                 k_t = kt * sk
                 g_t = gt * sg
-                ft, xi = tangential_force(vt, row[h + HT], k_t, g_t, dt, fn, ct)
-                if keeps_t:
-                    row[h + HT] = xi
-                force[i, 0] += fn * nx - ft * ny
-                force[i, 1] += fn * ny + ft * nx
-                torque[i] -= radius[i] * ft
-                if rolls:
-                    fr, xr = rolling_torque(radius[i] * omega[i], row[h + HR], k_t, g_t, dt, fn,
-                                            cr)
-                    if keeps_r:
-                        row[h + HR] = xr
-                    torque[i] += radius[i] * fr
+                ri = radius[i]
+                if D == 3:
+                    (ftx, fty, ftz, tx, ty, tz, qx, qy, qz, xx, xy, xz, rx, ry, rz) = friction_3d(
+                        ri * omega[i, 0], ri * omega[i, 1], ri * omega[i, 2], omega[i, 0],
+                        omega[i, 1], omega[i, 2], row[h + HT], row[h + HT + 1], row[h + HT + 2],
+                        row[h + HR], row[h + HR + 1], row[h + HR + 2], nx, ny, nz, vel[i, 0],
+                        vel[i, 1], rvz, vn, k_t, g_t, dt, fn, ct, cr, ri)
+                    keep(row, h, xx, xy, xz, rx, ry, rz)
+                    force[i, 0] += fn * nx + ftx
+                    force[i, 1] += fn * ny + fty
+                    force[i, 2] += fn * nz + ftz
+                    torque[i, 0] += qx - ri * tx
+                    torque[i, 1] += qy - ri * ty
+                    torque[i, 2] += qz - ri * tz
+                else:
+                    vt = -vel[i, 0] * ny + vel[i, 1] * nx - ri * omega[i]
+                    ft, xi = slider(vt, row[h + HT], k_t, g_t, dt, tangential_cap(fn, ct))
+                    if keeps_t:
+                        row[h + HT] = xi
+                    force[i, 0] += fn * nx - ft * ny
+                    force[i, 1] += fn * ny + ft * nx
+                    torque[i] -= ri * ft
+                    if rolls:
+                        fr, xr = slider(ri * omega[i], row[h + HR], k_t, g_t, dt,
+                                        rolling_cap(fn, cr))
+                        if keeps_r:
+                            row[h + HR] = xr
+                        torque[i] += ri * fr
                 n_contacts[i] += 1
                 n_fixed_contacts[i] += 1
 
@@ -242,14 +359,17 @@ def contact_kernel(composition: tuple) -> ContactKernel:
         for k in range(m):
             i = pair_i[k]
             j = pair_j[k]
-            dx = pos[i, 0] - pos[j, 0]
-            dy = pos[i, 1] - pos[j, 1]
+            r2 = 0.0
+            for c in range(D):
+                d = pos[i, c] - pos[j, c]
+                r2 += d * d
             rs = radius[i] + radius[j]
-            r2 = dx * dx + dy * dy
             if r2 >= rs * rs:
                 continue
             r = math.sqrt(r2)
-            vn = (vel[i, 0] - vel[j, 0]) * (dx / r) + (vel[i, 1] - vel[j, 1]) * (dy / r)
+            vn = 0.0
+            for c in range(D):
+                vn += (vel[i, c] - vel[j, c]) * ((pos[i, c] - pos[j, c]) / r)
             gn = damping_normal(vn, hist[HIST * k + HV], pair_coef[k, GN], pair_coef[k, REFF],
                                 pair_coef[k, MEFF], pair_coef[k, KN], law[1])[0]
             fe, sk, sg = normal_force(rs - r, pair_coef[k, KN], law[0])
@@ -268,4 +388,5 @@ def contact_kernel(composition: tuple) -> ContactKernel:
                            hist, wall_point, wall_normal, wall_hist, dt, law, force, torque,
                            n_contacts, n_fixed_contacts)
 
-    return ContactKernel(pair_coefficients, add_contact_forces, normal_forces, compute_forces)
+    return ContactKernel(pair_coefficients, add_contact_forces, normal_forces, compute_forces,
+                         reset_grain)

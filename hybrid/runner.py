@@ -23,7 +23,7 @@ from hybrid.case import CaseError
 from hybrid.forces import DisturbanceDiverged, HoldRejected
 from hybrid.metrics import SERIES_COLUMNS, Recorder
 from hybrid.reference import FluidDomainError, write_fluid_history
-from hybrid.scene import fluid_forces, material, release
+from hybrid.scene import fluid_forces, gravity_vector, material, release
 
 log = logging.getLogger(__name__)
 #: the progress of long commands: the run's status line, the model compare and study are at.
@@ -198,7 +198,7 @@ class SceneRun:
             self.source = discharge.Discharge.from_case(case, self.forces, grains.pos.shape[1])
             self.source.enter(grains, 0.0, r["dt"])
         self.sim = Simulation(grains, material(case), r["dt"],
-                              gravity=(0.0, -case["scene"]["gravity"]), provider=self.forces,
+                              gravity=gravity_vector(case), provider=self.forces,
                               coupling_steps=r["coupling_steps"], density=case["grains"]["density"])
         self.recorder = Recorder(self.active, case["grains"]["diameter"], r["settle_speed"],
                                  r["settle_hold"])

@@ -3,7 +3,11 @@
 * :func:`fig5`: xrange, mean y and mean v_y against time, one line per run (paper Fig. 5).
 * :func:`fig6`: max y (thick) and min y (thin) against time, one panel per run (Fig. 6).
 * :func:`snapshots`: grains coloured by v_y at three times, beside v_y and the local solid
-  fraction against x (Figs. 7-8), from the frames/ a run writes.
+  fraction against x (Figs. 7-8), from the frames/ a run writes.  A 3D run's grains are
+  drawn in side view (x-y, all grains projected along z), and v_y and the solid fraction
+  against the horizontal distance sqrt(x^2 + z^2) from the release axis.
+* :func:`top_view` (3D runs): the final pile seen from above (x-z), with the two circles
+  of the summary's radii about the pile's centroid (the experiment's Fig. 3).
 * :func:`run_figures`: all of them for one results folder.
 
 Every figure is a :class:`matplotlib.figure.Figure` drawn on its own Agg canvas and then
@@ -22,14 +26,21 @@ from matplotlib.colors import Normalize
 from matplotlib.figure import Figure
 
 from hybrid import results
-from hybrid.metrics import SERIES_COLUMNS
+from hybrid.frames import side_view
+from hybrid.metrics import SERIES_COLUMNS, SPREAD_COLUMN, pile_radii, series_columns
+from hybrid.metrics import top_view_distance
 
 DPI = 110
-COL = {name: i for i, name in enumerate(SERIES_COLUMNS)}
+COL = {name: i for i, name in enumerate(series_columns(3))}
 FRACTIONS = (1 / 6, 1 / 2, 5 / 6)      # default snapshot times, as fractions of the run
 _PANEL6 = (3.8, 2.9)                   # inches per Fig. 6 panel
 _SNAP_ROW = (12.0, 3.4)                # inches per snapshot row
 _VIEW_ASPECT = 2.0                     # width / height of the grain view (data units)
+_TOP_VIEW = (6.4, 5.6)                 # inches of the top view
+#: colours of the top view's circles (all grains, 90 %), pure so a test can find them
+CIRCLE_COLOURS = {"radius_all": "#ff0000", "radius_90": "#0000ff"}
+#: the final state a top view is drawn from, in order of preference
+FINAL_STATES = ("final_state.npz", "last_good_state.npz")
 
 
 # -- sizes --------------------------------------------------------------------
@@ -39,9 +50,12 @@ def _fig6_grid(n: int) -> tuple[int, int]:
 
 
 def figure_inches(kind: str, n: int = 1) -> tuple[float, float]:
-    """Size in inches of figure ``kind`` ("fig5", "fig6", "snapshots") for n runs / rows."""
+    """Size in inches of figure ``kind`` ("fig5", "fig6", "snapshots", "top_view") for n
+    runs / rows."""
     if kind == "fig5":
         return (8.0, 8.0)
+    if kind == "top_view":
+        return _TOP_VIEW
     if kind == "fig6":
         rows, cols = _fig6_grid(n)
         return (max(6.0, _PANEL6[0] * cols), max(4.0, _PANEL6[1] * rows + 0.6))
@@ -97,7 +111,9 @@ def _line(ax, t, y, label=None, **kw):
 
 def fig5(runs, path) -> Path:
     """Paper Fig. 5: xrange (mm), mean y (mm) and mean v_y (m/s) against time, stacked panels
-    sharing the time axis, one line per run.  runs: list of (label, series ndarray)."""
+    sharing the time axis, one line per run.  runs: list of (label, series ndarray).  A 3D
+    run's series (with the spread_radius column) adds its top-view spread radius, dashed, to
+    the first panel."""
     runs = _checked(runs)
     fig = _new("fig5")
     axes = fig.subplots(3, 1, sharex=True)
@@ -109,6 +125,13 @@ def fig5(runs, path) -> Path:
         for (label, s), c in zip(runs, colours):
             _line(ax, s[:, COL["time"]], s[:, COL[col]] * scale, label=label, color=c, lw=1.6)
         ax.set_ylabel(ylabel)
+    spread = [(label, s, c) for (label, s), c in zip(runs, colours)
+              if s.shape[1] > COL[SPREAD_COLUMN]]
+    for label, s, c in spread:
+        _line(axes[0], s[:, COL["time"]], s[:, COL[SPREAD_COLUMN]] * 1e3, color=c, lw=1.2,
+              ls="--")
+    if spread:
+        axes[0].set_ylabel("xrange (mm), solid;\ntop-view radius from the axis (mm), dashed")
         ax.grid(True, alpha=0.3)
     axes[2].axhline(0.0, color="0.5", lw=0.8)
     axes[2].set_xlabel("time t (s)")
@@ -213,7 +236,9 @@ def snapshots(results_dir, times=None, path=None) -> Path:
     """Paper Figs. 7-8 for one results folder: a row per chosen time (default 1/6, 1/2 and
     5/6 of the run's frames), the frame nearest it: left, the grains as circles of their true
     radius coloured by v_y (base grains grey), axes in mm at equal aspect; right, each grain's
-    v_y and local solid fraction against x.  Raises FileNotFoundError without frames."""
+    v_y and local solid fraction against x.  A 3D run: left the side view (x-y, all grains
+    projected along z, nearer ones on top), right against the horizontal distance from the
+    release axis.  Raises FileNotFoundError without frames."""
     results_dir = Path(results_dir)
     files = frame_files(results_dir)
     if not files:
@@ -239,6 +264,10 @@ def snapshots(results_dir, times=None, path=None) -> Path:
     if base_file.exists():
         b = _load_frame(base_file)
         base_pos, base_radius = b.get("base_pos"), b.get("base_radius")
+        if base_pos is not None:
+            base_pos, order = side_view(base_pos)
+            base_pos = base_pos[order]
+            base_radius = np.broadcast_to(base_radius, (len(order),))[order]
     vy_all = np.concatenate([fr["vel"][:, 1] for fr in frames])
     lo, hi = float(vy_all.min()), float(vy_all.max())
     if hi - lo < 1e-9:
@@ -249,8 +278,10 @@ def snapshots(results_dir, times=None, path=None) -> Path:
     grid = fig.add_gridspec(len(frames), 2, width_ratios=(1.35, 1.0))
     coll = None
     left_axes = []
+    three_d = frames[0]["pos"].shape[1] == 3
     for row, fr in enumerate(frames):
-        pos, vel, rad = fr["pos"], fr["vel"], fr["radius"]
+        xy, order = side_view(fr["pos"])
+        pos, vel, rad = xy[order], fr["vel"][order], fr["radius"][order]
         ax = fig.add_subplot(grid[row, 0])
         left_axes.append(ax)
         (x0, x1), (y0, y1) = _view(pos, rad, base_pos, base_radius)
@@ -264,13 +295,16 @@ def snapshots(results_dir, times=None, path=None) -> Path:
         ax.set_ylim(y0 * 1e3, y1 * 1e3)
         ax.set_aspect("equal", adjustable="box")
         ax.set_ylabel("y (mm)")
-        ax.set_title(f"t = {float(fr['time']):.3f} s: grains coloured by v_y", fontsize="medium")
+        view = "side view, " if three_d else ""
+        ax.set_title(f"t = {float(fr['time']):.3f} s: {view}grains coloured by v_y",
+                     fontsize="medium")
         if row == len(frames) - 1:
             ax.set_xlabel("x (mm)")
 
         bx = fig.add_subplot(grid[row, 1])
-        x_mm = pos[:, 0] * 1e3
-        bx.scatter(x_mm, vel[:, 1], s=9, color="tab:blue")
+        x_mm = (top_view_distance(fr["pos"]) if three_d else fr["pos"][:, 0]) * 1e3
+        x_label = "horizontal distance from the axis (mm)" if three_d else "x (mm)"
+        bx.scatter(x_mm, fr["vel"][:, 1], s=9, color="tab:blue")
         bx.set_ylabel("v_y (m/s), blue dots", color="tab:blue")
         bx.tick_params(axis="y", colors="tab:blue")
         bx.axhline(0.0, color="0.6", lw=0.7)
@@ -282,10 +316,11 @@ def snapshots(results_dir, times=None, path=None) -> Path:
             cx.set_ylabel("solid fraction phi, orange triangles", color="tab:orange")
             cx.tick_params(axis="y", colors="tab:orange")
             cx.set_ylim(0.0, max(0.05, 1.1 * float(np.max(phi))))
-        bx.set_title(f"t = {float(fr['time']):.3f} s: v_y and solid fraction against x",
+        against = "distance from the axis" if three_d else "x"
+        bx.set_title(f"t = {float(fr['time']):.3f} s: v_y and solid fraction against {against}",
                      fontsize="medium")
         if row == len(frames) - 1:
-            bx.set_xlabel("x (mm)")
+            bx.set_xlabel(x_label)
     cb = fig.colorbar(coll, ax=left_axes, location="right", shrink=0.9, pad=0.01,
                       aspect=40)
     cb.set_label("grain v_y (m/s)")
@@ -293,11 +328,83 @@ def snapshots(results_dir, times=None, path=None) -> Path:
     return _save(fig, path if path is not None else results_dir / "snapshots.png")
 
 
+# -- top view of a 3D pile ------------------------------------------------------------
+def top_view_figure(pos, radius, title: str = "") -> Figure:
+    """The settled 3D pile of grains at pos (n, 3) (m) with radius (n,) (m) seen from above:
+    circles of their true radius in x-z (mm, equal aspect) coloured by their height y, the
+    release axis (+), the pile's centroid (x) and the two circles of metrics.pile_radii
+    about it (all grains red, 90 % blue, CIRCLE_COLOURS), each labelled with its radius."""
+    from matplotlib.patches import Circle
+
+    pos = np.asarray(pos, dtype=float)
+    if pos.ndim != 2 or pos.shape[1] != 3 or not len(pos):
+        raise ValueError(f"a top view needs the grains of a 3D scene, (n, 3) positions; got "
+                         f"shape {pos.shape}")
+    pile = pile_radii(pos)
+    cx, cz = pile["pile_centre"]
+    fig = _new("top_view")
+    ax = fig.add_subplot()
+    order = np.argsort(pos[:, 1], kind="stable")           # the highest grains on top
+    top = np.column_stack([pos[order, 0], pos[order, 2]])
+    coll = _circles(ax, top, np.broadcast_to(np.asarray(radius, float), (len(pos),))[order],
+                    cmap="viridis", edgecolors="k", linewidths=0.2)
+    coll.set_array(pos[order, 1] * 1e3)
+    fig.colorbar(coll, ax=ax, shrink=0.85, pad=0.01).set_label("grain height y (mm)")
+    for key, label in (("radius_all", "all grains"), ("radius_90", "90 % of the grains")):
+        ax.add_patch(Circle((cx * 1e3, cz * 1e3), pile[key] * 1e3, fill=False, lw=1.6,
+                            color=CIRCLE_COLOURS[key], gid=key,
+                            label=f"{label}: radius {pile[key] * 1e3:.3g} mm"))
+    ax.plot([0.0], [0.0], "+", color="k", ms=12, mew=1.5, label="release axis x = z = 0")
+    ax.plot([cx * 1e3], [cz * 1e3], "x", color="k", ms=9, mew=1.5,
+            label=f"pile centroid ({cx * 1e3:.3g}, {cz * 1e3:.3g}) mm")
+    reach = 1.15 * max(pile["radius_all"], float(np.max(radius))) * 1e3
+    ax.set_xlim(cx * 1e3 - reach, cx * 1e3 + reach)
+    ax.set_ylim(cz * 1e3 - reach, cz * 1e3 + reach)
+    ax.set_aspect("equal", adjustable="box")
+    ax.set_xlabel("x (mm)")
+    ax.set_ylabel("z (mm)")
+    ax.legend(loc="upper right", fontsize="x-small")
+    ax.set_title(title or "Top view of the settled pile (the experiment's Fig. 3)",
+                 fontsize="medium")
+    return fig
+
+
+def load_final_state(results_dir) -> tuple[Path, dict] | None:
+    """(path, arrays) of the results folder's final (else last good) state, None without one."""
+    for name in FINAL_STATES:
+        path = Path(results_dir) / name
+        if path.is_file():
+            arrays, _meta = results.load_npz(path, results.STATE_FORMAT, "hybrid state file",
+                                             "Run the case again to write it anew.",
+                                             require_meta=False)
+            return path, arrays
+    return None
+
+
+def top_view(results_dir, path=None, state=None) -> Path:
+    """top_view.png of a 3D run's results folder, from its final (or last good) state
+    (``state``: load_final_state's, if already read).  Raises FileNotFoundError without a
+    state file, ValueError for a 2D run's."""
+    results_dir = Path(results_dir)
+    state = state or load_final_state(results_dir)
+    if state is None:
+        raise FileNotFoundError(f"{results_dir} holds no {' or '.join(FINAL_STATES)}; no top "
+                                f"view to draw")
+    name, st = state
+    fig = top_view_figure(st["pos"], st["radius"],
+                          f"{results_dir.name}: top view of the pile ({name.name}, t = "
+                          f"{float(st['time']):.3f} s)")
+    return _save(fig, path if path is not None else results_dir / "top_view.png")
+
+
 # -- one results folder -------------------------------------------------------------
 def load_series(path) -> np.ndarray:
-    """series.csv (header line, then rows) as an (n, 8) array; (0, 8) if it has no rows."""
+    """series.csv (header line, then rows) as an (n, columns) array, 8 columns in 2D, 9 in
+    3D (metrics.series_columns, as the header names them); (0, columns) without rows."""
+    with open(path) as fh:
+        width = len(fh.readline().strip().split(","))
     s = np.loadtxt(path, delimiter=",", skiprows=1, ndmin=2)
-    return s.reshape(-1, len(SERIES_COLUMNS)) if s.size else np.zeros((0, len(SERIES_COLUMNS)))
+    return s.reshape(-1, width) if s.size else np.zeros((0, width))
 
 
 def run_label(results_dir) -> str:
@@ -314,8 +421,9 @@ def run_label(results_dir) -> str:
 
 
 def run_figures(results_dir) -> list[Path]:
-    """fig5.png, fig6.png (this run) and snapshots.png (if frames/ exists) in results_dir.
-    Returns the paths written; a figure without data (no series rows, no frames) is skipped."""
+    """fig5.png, fig6.png (this run), snapshots.png (if frames/ exists) and, for a 3D run,
+    top_view.png in results_dir.  Returns the paths written; a figure without data (no
+    series rows, no frames, no final state) is skipped."""
     results_dir = Path(results_dir)
     written = []
     series_file = results_dir / "series.csv"
@@ -327,4 +435,7 @@ def run_figures(results_dir) -> list[Path]:
             written.append(fig6(runs, results_dir / "fig6.png"))
     if frame_files(results_dir):
         written.append(snapshots(results_dir, path=results_dir / "snapshots.png"))
+    state = load_final_state(results_dir)
+    if state is not None and np.shape(state[1].get("pos"))[1:] == (3,):
+        written.append(top_view(results_dir, path=results_dir / "top_view.png", state=state))
     return written

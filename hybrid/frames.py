@@ -1,9 +1,10 @@
 """Reading the frames of a results folder (RESULTS/frames/, written by hybrid.runner).
 
-* ``base.npz``: base_pos (m, 2) m, base_radius (m,) m, the fixed base grains;
-* ``grains_XXXXXX.npz``: time (s), pos (n, 2) m, vel (n, 2) m/s, omega (n,) rad/s,
-  radius (n,) m, solid_fraction (n,), fluid_velocity (n, 2) m/s, drag (n, 2) N (the force on
-  each grain by the fluid), contacts (n,) (contacts per grain, walls included), and the
+* ``base.npz``: base_pos (m, D) m, base_radius (m,) m, the fixed base grains;
+* ``grains_XXXXXX.npz``: time (s), pos (n, D) m, vel (n, D) m/s, omega rad/s ((n,) about z
+  in 2D, (n, 3) in 3D), radius (n,) m, solid_fraction (n,), fluid_velocity (n, D) m/s, drag
+  (n, D) N (the force on each grain by the fluid), contacts (n,) (contacts per grain, walls
+  included), and the
   contact network: contact_pairs (k, 2) grain ids (0..n-1 the mobile grains, n..n+m-1 the
   base grains in the order of base.npz), contact_normal_force (k,) N (eq. 1, positive pushes
   the two grains apart);
@@ -11,6 +12,7 @@
   y_range, shape (nx, ny), u (nx+1, ny), v (nx, ny+1), p (nx, ny) on the MAC grid of
   ``fluid_ref.grid``.
 
+D = pos.shape[1] is the scene's dimension, 2 or 3 (the frame stores nothing else of it).
 Optional arrays (fluid_velocity and drag without a fluid model; omega and the contact
 network in frames written before they were added) are left out of what the loaders
 return.  Every reader checks shapes and raises ValueError naming the file.
@@ -28,8 +30,20 @@ from hybrid.results import load_npz as load_data_file
 FRAME_RE = re.compile(r"^(grains|fluid)_(\d{6})\.npz$")
 GRAIN_VECTORS = ("vel", "fluid_velocity", "drag")
 GRAIN_SCALARS = ("omega", "radius", "solid_fraction", "contacts")
+#: the dimensions a scene may have (D = pos.shape[1])
+DIMENSIONS = (2, 3)
 #: the arrays of a frame's contact network (both or neither)
 CONTACT_KEYS = ("contact_pairs", "contact_normal_force")
+
+
+def side_view(pos: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """(x-y positions (k, 2), drawing order) of points pos (k, D) seen from the side: a 2D
+    scene as it is, in stored order; a 3D one projected along z, drawn from far (low z) to
+    near (high z), so that the grains nearer a viewer on the +z side cover those behind."""
+    pos = np.asarray(pos, dtype=float)
+    if pos.shape[1] == 2:
+        return pos, np.arange(len(pos))
+    return pos[:, :2], np.argsort(pos[:, 2], kind="stable")
 
 
 def find_frames(results_dir) -> tuple[Path, dict[int, Path], dict[int, Path]]:
@@ -62,15 +76,26 @@ def load_npz(path: Path) -> dict:
     return arrays
 
 
+def points(a, path: Path, key: str) -> np.ndarray:
+    """``a`` as float points (k, D), D in DIMENSIONS; ValueError naming ``path`` and ``key``."""
+    a = np.asarray(a, dtype=float)
+    if a.ndim == 1 and a.size == 0:
+        return a.reshape(0, 2)
+    if a.ndim != 2 or a.shape[1] not in DIMENSIONS:
+        raise ValueError(f"{path}: '{key}' has shape {a.shape}, expected (k, 2) or (k, 3) "
+                         f"points")
+    return a
+
+
 def load_base(frames: Path) -> tuple[np.ndarray, np.ndarray] | None:
-    """(base_pos (m, 2) m, base_radius (m,) m) of frames/base.npz, or None without it."""
+    """(base_pos (m, D) m, base_radius (m,) m) of frames/base.npz, or None without it."""
     path = Path(frames) / "base.npz"
     if not path.exists():
         return None
     b = load_npz(path)
     if "base_pos" not in b or "base_radius" not in b:
         raise ValueError(f"{path} lacks base_pos or base_radius")
-    pos = np.asarray(b["base_pos"], dtype=float).reshape(-1, 2)
+    pos = points(b["base_pos"], path, "base_pos")
     radius = np.asarray(b["base_radius"], dtype=float).reshape(-1)
     if radius.shape != (len(pos),):
         raise ValueError(f"{path}: base_radius has shape {radius.shape}, expected "
@@ -84,22 +109,23 @@ def load_grains(path: Path) -> dict:
     for key in ("time", "pos", "radius"):
         if key not in d:
             raise ValueError(f"grain frame {path} lacks '{key}'")
-    pos = np.asarray(d["pos"], dtype=float).reshape(-1, 2)
-    n = len(pos)
+    pos = points(d["pos"], f"grain frame {path}", "pos")
+    n, dim = pos.shape
     out = {"time": float(d["time"]), "pos": pos}
     for key in GRAIN_VECTORS:
         if key in d:
             a = np.asarray(d[key], dtype=float)
-            if a.shape != (n, 2):
+            if a.shape != (n, dim):
                 raise ValueError(f"grain frame {path}: '{key}' has shape {a.shape}, "
-                                 f"expected ({n}, 2) like pos")
+                                 f"expected ({n}, {dim}) like pos")
             out[key] = a
     for key in GRAIN_SCALARS:
         if key in d:
             a = np.asarray(d[key])
-            if a.shape != (n,):
+            want = (n, 3) if key == "omega" and dim == 3 else (n,)
+            if a.shape != want:
                 raise ValueError(f"grain frame {path}: '{key}' has shape {a.shape}, "
-                                 f"expected ({n},) like pos")
+                                 f"expected {want} like pos ({n}, {dim})")
             out[key] = a.astype(np.int64 if key == "contacts" else float)
     present = [key for key in CONTACT_KEYS if key in d]
     if present and len(present) != len(CONTACT_KEYS):

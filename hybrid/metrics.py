@@ -1,16 +1,29 @@
 """What a run measures (paper Figs. 5-6, Tables 3-5), with stated criteria.
 
+The dimension D = pos.shape[1] (2 or 3) decides the few things that differ; y (index 1)
+is the height in both, x (index 0) and, in 3D, z (index 2) are horizontal, and the
+release axis is x = z = 0.
+
 Time series (every output interval): xrange = max x - min x, mean y, mean v_y,
-max y, min y of the mobile grains' centres (m, m/s).
+max y, min y of the mobile grains' centres (m, m/s), their kinetic energy (J) and
+largest speed (m/s).  In 3D xrange stays the x-extent (the side view that the paper's
+Fig. 5a and a camera beside the tank see), and one column more, spread_radius, is the
+largest top-view distance sqrt(x^2 + z^2) of a grain centre from the release axis (m).
 
 Events (checked every coupling interval):
 * T1: first time any grain touches a fixed base grain (s).
 * T2: start of the first stretch, at least ``settle_hold`` long and after T1,
   in which every grain is slower than ``settle_speed`` and touches something (s).
 
-Settled-pile radii: the paper's circles in a top view become, in 2D, the
-smallest x-interval holding all grains' centres (radius = half its length)
-and the smallest holding 90 % of them (m).
+Settled-pile radii (m), :func:`pile_radii`: the experiment's circles in a top view
+(paper Fig. 3) become, in 2D, the smallest x-interval holding all grains' centres
+(radius = half its length) and the smallest holding 90 % of them; in 3D they are those
+circles: about the pile's centre in top view, the centroid (x, z) of the settled grains'
+centres, the smallest holding all centres and ceil(0.9 n) of them.  The centroid and
+not the release axis: the experimenters drew the circles on the pile seen from above,
+concentric with it; a pile that drifts off the axis (an asymmetric bed, a sideways
+bounce) would otherwise gain its drift as radius.  The summary gives the centroid's
+offset (pile_centre) too, so a drift is seen.
 
 Features of Table 4, each decided by a number:
 * bouncing: after a grain first touches the base it flies free (touching
@@ -33,6 +46,17 @@ from numba import njit
 
 SERIES_COLUMNS = ("time", "xrange", "mean_y", "mean_vy", "max_y", "min_y", "kinetic_energy",
                   "max_speed")
+#: the series' column of a 3D run after SERIES_COLUMNS: top-view spread from the axis (m)
+SPREAD_COLUMN = "spread_radius"
+#: the horizontal axes (indices into pos) of a D-dimensional scene; y (1) is the height
+HORIZONTAL = {2: (0,), 3: (0, 2)}
+#: what the radii of summary.json are, per dimension (summary key radii_measure)
+RADII_MEASURE = {
+    2: "x half-width: half the shortest x-interval holding all / 90 % of the grain centres "
+       "(the paper's 2D radii, its Table 5); the experiment's circles are of a 3D pile",
+    3: "top-view circle: radius about the pile's centroid in x-z holding all / 90 % of the "
+       "grain centres (the experiment's measure, paper Fig. 3 and Table 5)",
+}
 CONCENTRATION_THRESHOLD = 0.3
 WALL_EFFECT_RATIO = 2.0
 WALL_EFFECT_ZONE = 10.0        # grain diameters above the base
@@ -46,6 +70,40 @@ def enclosing_radius(x: np.ndarray, fraction: float) -> float:
     if k >= len(xs):
         return 0.5 * float(xs[-1] - xs[0])
     return 0.5 * float(np.min(xs[k - 1:] - xs[:len(xs) - k + 1]))
+
+
+def series_columns(dimension: int) -> tuple[str, ...]:
+    """The columns of the time series (series.csv) of a ``dimension``-D run (2 or 3)."""
+    return SERIES_COLUMNS + ((SPREAD_COLUMN,) if dimension == 3 else ())
+
+
+def top_view_distance(pos: np.ndarray, centre=(0.0, 0.0)) -> np.ndarray:
+    """Horizontal distance sqrt((x - cx)^2 + (z - cz)^2) (m) of each 3D point pos (n, 3) (m)
+    from the vertical line through ``centre`` = (cx, cz) (m; default the release axis)."""
+    pos = np.asarray(pos, dtype=float)
+    return np.hypot(pos[:, 0] - centre[0], pos[:, 2] - centre[1])
+
+
+def circle_radius(distance: np.ndarray, fraction: float) -> float:
+    """Radius (m) of the smallest circle about the centre holding ceil(fraction * n) of the
+    points at ``distance`` (m) from it (the count as in enclosing_radius)."""
+    ds = np.sort(np.asarray(distance, dtype=float))
+    k = max(1, int(np.ceil(fraction * len(ds) - 1e-9)))
+    return float(ds[min(k, len(ds)) - 1])
+
+
+def pile_radii(pos: np.ndarray) -> dict:
+    """The summary's entries for the settled pile of grain centres pos (n, D) (m), see the
+    module docstring: radius_all, radius_90 (m), radii_measure (which quantity they are),
+    and in 3D pile_centre, the centroid [x, z] (m) the circles are drawn about."""
+    pos = np.asarray(pos, dtype=float)
+    if pos.shape[1] == 2:
+        return {"radius_all": enclosing_radius(pos[:, 0], 1.0),
+                "radius_90": enclosing_radius(pos[:, 0], 0.9), "radii_measure": RADII_MEASURE[2]}
+    centre = (float(pos[:, 0].mean()), float(pos[:, 2].mean()))
+    dist = top_view_distance(pos, centre)
+    return {"radius_all": circle_radius(dist, 1.0), "radius_90": circle_radius(dist, 0.9),
+            "radii_measure": RADII_MEASURE[3], "pile_centre": list(centre)}
 
 
 @njit(cache=True)
@@ -70,12 +128,16 @@ def track_touches(y, n_contacts, n_fixed_contacts, touched, y_low):
 
 @njit(cache=True)
 def settled_now(vel, n_contacts, settle_speed):
-    """True if every grain touches something and none is faster than settle_speed (m/s)."""
+    """True if every grain touches something and none is faster than settle_speed (m/s);
+    vel (n, D) m/s, D = 2 or 3."""
     v2max = 0.0
     for i in range(vel.shape[0]):
         if n_contacts[i] == 0:
             return False
-        v2max = max(v2max, vel[i, 0] * vel[i, 0] + vel[i, 1] * vel[i, 1])
+        v2 = vel[i, 0] * vel[i, 0] + vel[i, 1] * vel[i, 1]
+        for k in range(2, vel.shape[1]):
+            v2 += vel[i, k] * vel[i, k]
+        v2max = max(v2max, v2)
     return math.sqrt(v2max) < settle_speed
 
 
@@ -143,20 +205,27 @@ class Recorder:
         self.restore(state)
 
     def sample(self, sim, phi: np.ndarray | None) -> None:
-        """One row of the time series; phi (n,) feeds the concentration criterion."""
+        """One row of the time series (series_columns of the grains' dimension); phi (n,)
+        feeds the concentration criterion."""
         g = sim.grains
         n = self.n
         x, y = g.pos[:n, 0], g.pos[:n, 1]
         v2 = np.sum(g.vel[:n] ** 2, axis=1)
-        self.rows.append((sim.time, float(x.max() - x.min()), float(y.mean()),
-                          float(g.vel[:n, 1].mean()), float(y.max()), float(y.min()),
-                          float(0.5 * np.sum(g.mass[:n] * v2)), float(np.sqrt(v2.max()))))
+        row = (sim.time, float(x.max() - x.min()), float(y.mean()),
+               float(g.vel[:n, 1].mean()), float(y.max()), float(y.min()),
+               float(0.5 * np.sum(g.mass[:n] * v2)), float(np.sqrt(v2.max())))
+        if g.pos.shape[1] == 3:
+            row += (float(top_view_distance(g.pos[:n]).max()),)
+        self.rows.append(row)
         if phi is not None and self.t1 is None and np.std(phi) > 0 and np.std(g.vel[:n, 1]) > 0:
             r = np.corrcoef(phi, -g.vel[:n, 1])[0, 1]
             self.correlations.append((sim.time, float(r)))
 
     def series(self) -> np.ndarray:
-        return np.array(self.rows, dtype=np.float64).reshape(-1, len(SERIES_COLUMNS))
+        """The rows so far, (samples, len(series_columns(D))); (0, 8) before the first."""
+        if not self.rows:
+            return np.zeros((0, len(SERIES_COLUMNS)))
+        return np.array(self.rows, dtype=np.float64)
 
     # -- scalars ------------------------------------------------------------
     def features(self) -> dict:
@@ -195,7 +264,3 @@ class Recorder:
         res["growth_near"] = float(grow_near)
         res["yes"] = bool(ratio >= WALL_EFFECT_RATIO and grow_near >= 0.5 * self.diameter)
         return res
-
-    def radii(self, x_final: np.ndarray) -> dict:
-        """Radii (m) of the settled pile holding all grains and 90 % of them."""
-        return {"all": enclosing_radius(x_final, 1.0), "90": enclosing_radius(x_final, 0.9)}

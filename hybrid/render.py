@@ -1,6 +1,7 @@
 """PNG of chosen frames of a results folder (``hybrid render RESULTS_DIR``).
 
 Grains are drawn as disks of their true radius, coloured by one field, base grains in grey,
+a 3D scene in side view (x-y, every grain projected along z, the nearer ones on top),
 one panel per frame side by side with a common colour scale, a labelled colour bar and
 axes in mm at equal aspect.  Drawn with matplotlib (Agg): it needs no OpenGL, so it works
 on headless machines; it reads the frames' npz directly and does not need the VTK export.
@@ -11,18 +12,18 @@ from pathlib import Path
 
 import numpy as np
 
-from hybrid.frames import find_frames, load_base, load_grains
+from hybrid.frames import find_frames, load_base, load_grains, side_view
 from hybrid.results import write_atomic
 
 FIELDS = {
     # name: (label of the colour bar, function of a grains frame, colour map)
     "speed": ("grain speed |v| (m/s)",
-              lambda f: np.hypot(f["vel"][:, 0], f["vel"][:, 1]), "viridis"),
+              lambda f: np.hypot.reduce(f["vel"], axis=1), "viridis"),
     "vel_y": ("grain vertical velocity v_y (m/s)", lambda f: f["vel"][:, 1], "RdBu_r"),
     "solid_fraction": ("local solid fraction (-)", lambda f: f["solid_fraction"], "cividis"),
     "contacts": ("contacts per grain", lambda f: f["contacts"], "plasma"),
     "fluid_speed": ("fluid speed seen by the grain |u_f| (m/s)",
-                    lambda f: np.hypot(f["fluid_velocity"][:, 0], f["fluid_velocity"][:, 1]),
+                    lambda f: np.hypot.reduce(f["fluid_velocity"], axis=1),
                     "magma"),
 }
 _NEEDS = {"speed": "vel", "vel_y": "vel", "solid_fraction": "solid_fraction",
@@ -78,13 +79,19 @@ def render(results_dir, frames, field: str = "speed", out_png=None,
     values = [np.asarray(fn(d), dtype=float) for d in data]
 
     base = load_base(frames_dir)
-    base_pos, base_r = (None, None) if base is None else (base[0] * 1e3, base[1] * 1e3)
+    base_pos, base_r = (None, None)
+    if base is not None:
+        xy, order = side_view(base[0])
+        base_pos, base_r = xy[order] * 1e3, base[1][order] * 1e3
+    views = [side_view(d["pos"]) for d in data]
+    three_d = data[0]["pos"].shape[1] == 3
 
     # common extent (mm) of all panels: every moving grain of every chosen frame, down to
     # the base under them (a wide base would otherwise shrink the grains to dots); the
     # panels' equal aspect then widens whichever range is short
-    boxes = [np.column_stack([d["pos"] * 1e3 - d["radius"][:, None] * 1e3,
-                              d["pos"] * 1e3 + d["radius"][:, None] * 1e3]) for d in data]
+    boxes = [np.column_stack([xy * 1e3 - d["radius"][:, None] * 1e3,
+                              xy * 1e3 + d["radius"][:, None] * 1e3])
+             for d, (xy, _) in zip(data, views)]
     boxes = [b for b in boxes if len(b)]
     if boxes:
         allb = np.concatenate(boxes)
@@ -120,13 +127,13 @@ def render(results_dir, frames, field: str = "speed", out_png=None,
                              layout="constrained")
     axes = axes[0]
     coll = None
-    for ax, k, d, val in zip(axes, ks, data, values):
+    for ax, k, d, val, (xy, order) in zip(axes, ks, data, values, views):
         if base_pos is not None and len(base_pos):
             ax.add_collection(EllipseCollection(
                 2 * base_r, 2 * base_r, np.zeros(len(base_r)), units="xy",
                 offsets=base_pos, offset_transform=ax.transData,
                 facecolors="0.65", edgecolors="0.35", linewidths=0.3), autolim=False)
-        pos_mm, r_mm = d["pos"] * 1e3, d["radius"] * 1e3
+        pos_mm, r_mm, val = xy[order] * 1e3, d["radius"][order] * 1e3, val[order]
         coll = EllipseCollection(2 * r_mm, 2 * r_mm, np.zeros(len(r_mm)), units="xy",
                                  offsets=pos_mm, offset_transform=ax.transData,
                                  cmap=cmap, norm=norm, edgecolors="k", linewidths=0.2)
@@ -147,7 +154,8 @@ def render(results_dir, frames, field: str = "speed", out_png=None,
     cb.set_label(label, fontsize=11)
     if field == "contacts":
         cb.set_ticks(np.arange(0, int(norm.boundaries[-1] + 0.5)))
-    fig.suptitle(f"{results.name}: grains coloured by {field}", fontsize=13)
+    view = " (3D scene, side view: x-y, projected along z)" if three_d else ""
+    fig.suptitle(f"{results.name}: grains coloured by {field}{view}", fontsize=13)
     out_png = Path(out_png) if out_png else results / f"render_{field}.png"
     try:                                   # closed also when the PNG cannot be written
         out_png.parent.mkdir(parents=True, exist_ok=True)

@@ -1,4 +1,10 @@
-"""Plain-text summary table of one run, beside the paper's values."""
+"""Plain-text summary table of one run, beside the paper's values.
+
+The paper's simulated values are of its 2D scene; the experiment's are of a 3D release
+(radii: top-view circles, paper Fig. 3).  The table says which quantity this run's radii
+are (summary key radii_measure, hybrid.metrics): a 2D run's x half-widths sit beside the
+paper's Table 5, a 3D run's top-view circles beside the experiment's 38-42 / 32-36 mm.
+"""
 from __future__ import annotations
 
 
@@ -37,6 +43,13 @@ def summary_table(s: dict) -> str:
            "", line(head), line(tuple("-" * x for x in w))] + [line(r) for r in rows]
     if not s["radii_final"]:
         out.append("(radii are of the last state, not of a settled pile)")
+    if s.get("radii_measure"):
+        out.append(f"radii: {s['radii_measure']}")
+    if s.get("pile_centre"):
+        cx, cz = s["pile_centre"]
+        out.append(f"pile centre (x, z) = ({cx * 1e3:.3g}, {cz * 1e3:.3g}) mm from the release "
+                   f"axis; the paper's simulated values are of its 2D scene, the experiment's "
+                   f"are this 3D run's comparison")
     out.append("")
     out.append(f"wall time {s['wall_seconds']:.1f} s for {s['simulated_time']:.3f} s simulated "
                f"({s['steps']} steps, {s['particle_steps_per_second'] or 0:.3g} particle-steps/s)")

@@ -20,7 +20,7 @@ import numpy as np
 from dem import Simulation
 from hybrid import paper, results, stability
 from hybrid.forces import DisturbanceDiverged, HoldRejected
-from hybrid.metrics import SERIES_COLUMNS, Recorder
+from hybrid.metrics import Recorder, pile_radii, series_columns
 from hybrid.reference import FluidDomainError, write_fluid_history
 from hybrid.scene import fluid_forces, material, release
 
@@ -459,7 +459,6 @@ def _summary(case, case_name, model, forces, rec, final, series, status, message
     n = case["grains"]["count"]
     d = case["grains"]["diameter"]
     rho_f, mu = case["fluid"]["density"], case["fluid"]["viscosity"]
-    radii = rec.radii(final["pos"][:, 0])
     steps = sim.step
     fm = forces.model
     out = {
@@ -467,7 +466,7 @@ def _summary(case, case_name, model, forces, rec, final, series, status, message
         "message": message, "grains": n, "simulated_time": sim.time, "steps": steps,
         "T1": rec.t1, "T2": rec.t2,
         "T2-T1": None if rec.t1 is None or rec.t2 is None else rec.t2 - rec.t1,
-        "radius_all": radii["all"], "radius_90": radii["90"],
+        **pile_radii(final["pos"]),
         "radii_final": status == "settled",
         "features": rec.features(),
         "wall_seconds": wall, "setup_seconds": setup_seconds,
@@ -514,7 +513,7 @@ def write_outputs(out_dir: Path, case, summary, series, state, status) -> None:
     written atomically (results.ResultsWriteError if one cannot be)."""
     results.open_folder(out_dir)
     text = io.StringIO()
-    np.savetxt(text, series, delimiter=",", header=",".join(SERIES_COLUMNS), comments="",
+    np.savetxt(text, series, delimiter=",", header=",".join(series_columns(state["pos"].shape[1])), comments="",
                fmt="%.9g")
     results.write_text(out_dir / "series.csv", text.getvalue())
     results.write_text(out_dir / "summary.json", json.dumps(_jsonable(summary), indent=2))

@@ -5,13 +5,15 @@ Reads RESULTS/frames/ (hybrid.frames lists their arrays) and writes RESULTS/vtk/
 * ``grains_XXXXXX.vtu``: the granular scene of one frame, an UnstructuredGrid written by
   meshio (so ``meshio.read`` reads it back as well as ParaView and pyvista do):
 
-  - points (z = 0): the n mobile grains, then the m fixed base grains of base.npz;
+  - points: the n mobile grains, then the m fixed base grains of base.npz; a 3D scene's
+    (x, y, z) as they are, a 2D scene's at z = 0 (the frames' D = pos.shape[1]);
   - cells: one ``vertex`` per grain (n + m), then one ``line`` per contact, grain centre to
     grain centre (a base grain's for a contact with the base): the contact network, whose
     cell array normal_force (N) shows the force chains;
   - point arrays: id (the grain's index, the same in every frame: ParaView's tracks),
-    base (1 for a base grain), radius, diameter (m), velocity (m/s, 3-vector, z = 0),
-    speed (m/s), omega (rad/s, about z), solid_fraction (-), fluid_velocity (m/s, the fluid
+    base (1 for a base grain), radius, diameter (m), velocity (m/s, 3-vector; z = 0 in 2D),
+    speed (m/s), omega (rad/s: about z in 2D, a 3-vector in 3D), solid_fraction (-),
+    fluid_velocity (m/s, 3-vector, the fluid
     velocity the grain sees), fluid_speed (m/s), drag (N, 3-vector: the force ON the grain
     BY the fluid, -c (v - u)), contacts (per grain; a base grain's from the network);
     base grains are at rest and feel no fluid force (velocity, omega, drag 0), and have no
@@ -64,9 +66,10 @@ ACTIVE = {"PointData": {"Scalars": "speed", "Vectors": "velocity"},
 STALE = ("grains_*.vtu", "grains_*.vtp", "fluid_*.vtr", "base.vtp")
 
 
-def _xyz(a2: np.ndarray) -> np.ndarray:
-    a2 = np.asarray(a2, dtype=float).reshape(-1, 2)
-    return np.column_stack([a2, np.zeros(len(a2))])
+def _xyz(a: np.ndarray) -> np.ndarray:
+    """Points or vectors (k, D), D = 2 or 3, as (k, 3): a 2D one gets z = 0."""
+    a = np.asarray(a, dtype=float)
+    return a if a.shape[1] == 3 else np.column_stack([a, np.zeros(len(a))])
 
 
 def _time_field(mesh, time: float) -> None:
@@ -78,8 +81,11 @@ def scene_mesh(fr: dict, base: tuple[np.ndarray, np.ndarray] | None, source: Pat
     grains ``base`` (load_base; None: none); see the module docstring.  ValueError naming
     ``source`` when a contact names a grain the frame does not hold."""
     import meshio
-    n = len(fr["pos"])
-    base_pos, base_r = base if base is not None else (np.zeros((0, 2)), np.zeros(0))
+    n, dim = fr["pos"].shape
+    base_pos, base_r = base if base is not None else (np.zeros((0, dim)), np.zeros(0))
+    if base_pos.shape[1] != dim:
+        raise ValueError(f"grain frame {source} holds {dim}D grains but base.npz "
+                         f"{base_pos.shape[1]}D base grains: the frames are of two runs")
     m = len(base_pos)
     total = n + m
     rest, undefined = np.zeros(m), np.full(m, np.nan)
@@ -90,12 +96,13 @@ def scene_mesh(fr: dict, base: tuple[np.ndarray, np.ndarray] | None, source: Pat
     for key, name, absent in (("vel", "velocity", rest), ("fluid_velocity", "fluid_velocity",
                                                           undefined), ("drag", "drag", rest)):
         if key in fr:
-            pd[name] = _xyz(np.concatenate([fr[key], np.column_stack([absent, absent])]))
+            pd[name] = _xyz(np.concatenate([fr[key], np.column_stack([absent] * dim)]))
             pd[name][n:, 2] = absent
     if "vel" in fr:
         pd["speed"] = np.linalg.norm(pd["velocity"], axis=1)
     if "omega" in fr:
-        pd["omega"] = np.concatenate([fr["omega"], rest])
+        omega = fr["omega"]
+        pd["omega"] = np.concatenate([omega, np.zeros((m,) + omega.shape[1:])])
     if "solid_fraction" in fr:
         pd["solid_fraction"] = np.concatenate([fr["solid_fraction"], undefined])
     if "fluid_velocity" in fr:

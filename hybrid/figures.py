@@ -131,7 +131,7 @@ def fig5(runs, path) -> Path:
         _line(axes[0], s[:, COL["time"]], s[:, COL[SPREAD_COLUMN]] * 1e3, color=c, lw=1.2,
               ls="--")
     if spread:
-        axes[0].set_ylabel("xrange (mm), solid;\ntop-view radius from the axis (mm), dashed")
+        axes[0].set_ylabel("xrange, solid;\nradius from axis, dashed (mm)")
         ax.grid(True, alpha=0.3)
     axes[2].axhline(0.0, color="0.5", lw=0.8)
     axes[2].set_xlabel("time t (s)")

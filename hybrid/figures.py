@@ -125,14 +125,13 @@ def fig5(runs, path) -> Path:
         for (label, s), c in zip(runs, colours):
             _line(ax, s[:, COL["time"]], s[:, COL[col]] * scale, label=label, color=c, lw=1.6)
         ax.set_ylabel(ylabel)
-    spread = [(label, s, c) for (label, s), c in zip(runs, colours)
-              if s.shape[1] > COL[SPREAD_COLUMN]]
-    for label, s, c in spread:
+        ax.grid(True, alpha=0.3)
+    spread = [(s, c) for (_label, s), c in zip(runs, colours) if s.shape[1] > COL[SPREAD_COLUMN]]
+    for s, c in spread:
         _line(axes[0], s[:, COL["time"]], s[:, COL[SPREAD_COLUMN]] * 1e3, color=c, lw=1.2,
               ls="--")
     if spread:
         axes[0].set_ylabel("xrange, solid;\nradius from axis, dashed (mm)")
-        ax.grid(True, alpha=0.3)
     axes[2].axhline(0.0, color="0.5", lw=0.8)
     axes[2].set_xlabel("time t (s)")
     axes[0].set_title("Spread, mean height and mean vertical velocity of the grains (paper Fig. 5)")

@@ -164,7 +164,7 @@ def load_or_prepare_bed(case, case_dir: Path, regenerate: bool = False,
         src = case["source"]
         return discharge.parking(case["grains"]["count"], case["grains"]["diameter"],
                                  src["height"], src["x"], src["z"],
-                                 case["scene"].get("dimension", 2))
+                                 case["scene"]["dimension"])
     path = bed_path(case, case_dir)
     if path.exists() and not regenerate:
         try:

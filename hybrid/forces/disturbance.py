@@ -138,12 +138,20 @@ class DisturbanceDiverged(RuntimeError):
 
 @njit(cache=True, fastmath=True, inline="always")
 def _pair_coefficients(dx, dy, d, use_rpy):
-    """K = a I + b r r^T (r = (dx, dy), m) of a source of diameter d (m), as (a, b) with b in 1/m^2.
+    """K = a I + b r r^T (r = (dx, dy), m) of a source of diameter d (m), as (a, b) with b in
+    1/m^2 (_kernel_coefficients of r^2)."""
+    return _kernel_coefficients(dx * dx + dy * dy, d, use_rpy)
+
+
+@njit(cache=True, fastmath=True, inline="always")
+def _kernel_coefficients(r2, d, use_rpy):
+    """K = a I + b r r^T of a source of diameter d (m) at squared distance r2 (m^2) from the
+    receiver, in the plane (r = (dx, dy)) or in space (r = (dx, dy, dz)): the kernels are
+    the 3D tensors either way.  As (a, b) with b in 1/m^2.
 
     Branch-free (selects only), so that the loops calling it vectorise; a source at
     the receiver itself (r = 0) gives (0, 0).
     """
-    r2 = dx * dx + dy * dy
     live = r2 > 0.0
     r2 = r2 if live else 1.0
     inv_r = 1.0 / math.sqrt(r2)
@@ -208,9 +216,66 @@ def _wall_image_block(dx, h_recv, h_src, d, use_rpy, min_height):
     return f * (kxx + fxx), f * (kxy + fxy), f * (kyx - fxy), f * (kyy + fyy)
 
 
-@njit(parallel=True, fastmath=True, cache=True)
+@njit(cache=True, fastmath=True, inline="always")
+def _wall_transverse(s, h_recv, h_src, d, use_rpy, min_height):
+    """The component of Blake's image (as _wall_image_block: acting on -q, heights floored
+    at min_height radii) along the horizontal direction normal to the horizontal separation
+    s (m) of receiver and source: velocity per unit strength there (-).  With
+    rho^2 = s^2 + Y^2, Y = h_recv + h_src (derived with sympy from Blake's formula and the
+    Faxen terms, docs/forces3d.md):
+        -(1/rho + 2 h_src h_recv/rho^3) - 2 a^2/(3 rho^7) (rho^4 - 3 Y^2 rho^2 - a^2 rho^2 + 5 Y^2 a^2).
+    """
+    a = 0.5 * d
+    hi = max(h_recv, min_height * a)
+    hj = max(h_src, min_height * a)
+    y2 = (hi + hj) ** 2
+    rho2 = s * s + y2
+    inv = 1.0 / math.sqrt(rho2)
+    inv3 = inv * inv * inv
+    a2 = use_rpy * a * a
+    faxen = 2.0 * a2 / 3.0 * inv3 * inv3 * inv * (rho2 * rho2 - 3.0 * y2 * rho2 - a2 * rho2
+                                                  + 5.0 * y2 * a2)
+    return -0.375 * d * (-(inv + 2.0 * hj * hi * inv3) - faxen)
+
+
+@njit(cache=True, fastmath=True, inline="always")
+def _space_wall_image_block(dx, dz, h_recv, h_src, d, use_rpy, min_height, k):
+    """Blake's image block in 3D (wall normal y): k (3, 3) gets k[m, l], the velocity m per
+    unit strength l (-), acting on -q as _wall_image_block's.  The image system is
+    axisymmetric about the wall normal through the source: with s = (dx, dz) the horizontal
+    separation (m) and e = s/|s|, the in-plane block of _wall_image_block at |s| gives the
+    e-e, e-y, y-e and y-y parts, _wall_transverse the part normal to e (at s = 0 both
+    horizontal parts are equal)."""
+    s = math.sqrt(dx * dx + dz * dz)
+    kee, key, kye, kyy = _wall_image_block(s, h_recv, h_src, d, use_rpy, min_height)
+    ktt = _wall_transverse(s, h_recv, h_src, d, use_rpy, min_height)
+    live = s > 0.0
+    inv = 1.0 / s if live else 0.0
+    ex = dx * inv
+    ez = dz * inv
+    diff = kee - ktt
+    k[0, 0] = ktt + diff * ex * ex
+    k[0, 2] = diff * ex * ez
+    k[2, 0] = k[0, 2]
+    k[2, 2] = ktt + diff * ez * ez
+    k[0, 1] = key * ex
+    k[2, 1] = key * ez
+    k[1, 0] = kye * ex
+    k[1, 2] = kye * ez
+    k[1, 1] = kyy
+
+
 def stokeslet_sum(recv_pos, src_pos, src_strength, src_d, rpy, out, first_image=-1, wall_y=0.0,
                   min_height=1.0):
+    """out_i = sum_s K(x_i - x_s) q_s (m/s) for receivers and sources (N, D) m, strengths (S, D)
+    m/s, D = 2 (_plane_stokeslet_sum) or 3 (_space_stokeslet_sum), the arguments as there."""
+    kernel = _plane_stokeslet_sum if recv_pos.shape[1] == 2 else _space_stokeslet_sum
+    kernel(recv_pos, src_pos, src_strength, src_d, rpy, out, first_image, wall_y, min_height)
+
+
+@njit(parallel=True, fastmath=True, cache=True)
+def _plane_stokeslet_sum(recv_pos, src_pos, src_strength, src_d, rpy, out, first_image, wall_y,
+                         min_height):
     """out_i = sum_s K(x_i - x_s) q_s (m/s); a source at the receiver's own position is skipped (j != i).
 
     Sources from first_image on (none if -1) are Blake images about y = wall_y (m) with the
@@ -249,9 +314,18 @@ def stokeslet_sum(recv_pos, src_pos, src_strength, src_d, rpy, out, first_image=
         out[i, 1] = uy
 
 
-@njit(parallel=True, fastmath=True, cache=True)
 def stokeslet_matrix(recv_pos, src_pos, src_d, src_grain, src_sign, rpy, out, first_image=-1,
                      wall_y=0.0, min_height=1.0):
+    """The dense W (DN x DN) of receivers (N, D), D = 2 (_plane_stokeslet_matrix) or 3
+    (_space_stokeslet_matrix), the arguments as there."""
+    kernel = _plane_stokeslet_matrix if recv_pos.shape[1] == 2 else _space_stokeslet_matrix
+    kernel(recv_pos, src_pos, src_d, src_grain, src_sign, rpy, out, first_image, wall_y,
+           min_height)
+
+
+@njit(parallel=True, fastmath=True, cache=True)
+def _plane_stokeslet_matrix(recv_pos, src_pos, src_d, src_grain, src_sign, rpy, out, first_image,
+                            wall_y, min_height):
     """The dense W (2N x 2N): out[2i+k, 2j+l] = sum over the sources s of grain j of
     src_sign[s] K_kl(x_i - x_s), so that u = W q for grain strengths q (N,2) flattened;
     sources from first_image on (none if -1) are Blake images about y = wall_y (m)
@@ -299,6 +373,91 @@ def stokeslet_matrix(recv_pos, src_pos, src_d, src_grain, src_sign, rpy, out, fi
             row_x[j + 1] += kxy[s]
             row_y[j] += kyx[s]
             row_y[j + 1] += kyy[s]
+
+
+@njit(parallel=True, fastmath=True, cache=True)
+def _space_stokeslet_sum(recv_pos, src_pos, src_strength, src_d, rpy, out, first_image, wall_y,
+                         min_height):
+    """_plane_stokeslet_sum in 3D: receivers and sources (., 3) m, strengths (S, 3) m/s; the
+    images from first_image on are Blake's about the plane y = wall_y (_space_wall_image_block)."""
+    use_rpy = 1.0 if rpy else 0.0
+    n_src = src_pos.shape[0]
+    n_plain = n_src if first_image < 0 else first_image
+    sx = src_pos[:, 0].copy()
+    sy = src_pos[:, 1].copy()
+    sz = src_pos[:, 2].copy()
+    qxs = src_strength[:, 0].copy()
+    qys = src_strength[:, 1].copy()
+    qzs = src_strength[:, 2].copy()
+    for i in prange(recv_pos.shape[0]):
+        xi = recv_pos[i, 0]
+        yi = recv_pos[i, 1]
+        zi = recv_pos[i, 2]
+        ux = 0.0
+        uy = 0.0
+        uz = 0.0
+        for s in range(n_plain):
+            dx = xi - sx[s]
+            dy = yi - sy[s]
+            dz = zi - sz[s]
+            a, b = _kernel_coefficients(dx * dx + dy * dy + dz * dz, src_d[s], use_rpy)
+            qx = qxs[s]
+            qy = qys[s]
+            qz = qzs[s]
+            proj = b * (dx * qx + dy * qy + dz * qz)
+            ux += a * qx + proj * dx
+            uy += a * qy + proj * dy
+            uz += a * qz + proj * dz
+        k = np.empty((3, 3))
+        for s in range(n_plain, n_src):
+            _space_wall_image_block(xi - sx[s], zi - sz[s], yi - wall_y, wall_y - sy[s],
+                                    src_d[s], use_rpy, min_height, k)
+            qx = qxs[s]
+            qy = qys[s]
+            qz = qzs[s]
+            ux += k[0, 0] * qx + k[0, 1] * qy + k[0, 2] * qz
+            uy += k[1, 0] * qx + k[1, 1] * qy + k[1, 2] * qz
+            uz += k[2, 0] * qx + k[2, 1] * qy + k[2, 2] * qz
+        out[i, 0] = ux
+        out[i, 1] = uy
+        out[i, 2] = uz
+
+
+@njit(parallel=True, fastmath=True, cache=True)
+def _space_stokeslet_matrix(recv_pos, src_pos, src_d, src_grain, src_sign, rpy, out, first_image,
+                            wall_y, min_height):
+    """_plane_stokeslet_matrix in 3D: out (3N x 3N), out[3i+m, 3j+l] = sum over the sources s
+    of grain j of src_sign[s] K_ml(x_i - x_s); 3 x 3 blocks, Blake's images from first_image on."""
+    use_rpy = 1.0 if rpy else 0.0
+    n_src = src_pos.shape[0]
+    n_plain = n_src if first_image < 0 else first_image
+    for i in prange(recv_pos.shape[0]):
+        xi = recv_pos[i, 0]
+        yi = recv_pos[i, 1]
+        zi = recv_pos[i, 2]
+        rows = out[3 * i:3 * i + 3]
+        rows[:, :] = 0.0
+        k = np.empty((3, 3))
+        r = np.empty(3)
+        for s in range(n_src):
+            j = 3 * src_grain[s]
+            sign = src_sign[s]
+            if s < n_plain:
+                r[0] = xi - src_pos[s, 0]
+                r[1] = yi - src_pos[s, 1]
+                r[2] = zi - src_pos[s, 2]
+                a, b = _kernel_coefficients(r[0] * r[0] + r[1] * r[1] + r[2] * r[2], src_d[s],
+                                            use_rpy)
+                for m in range(3):
+                    for l in range(3):
+                        k[m, l] = b * r[m] * r[l]
+                    k[m, m] += a
+            else:
+                _space_wall_image_block(xi - src_pos[s, 0], zi - src_pos[s, 2], yi - wall_y,
+                                        wall_y - src_pos[s, 1], src_d[s], use_rpy, min_height, k)
+            for m in range(3):
+                for l in range(3):
+                    rows[m, j + l] += sign * k[m, l]
 
 
 @njit(parallel=True, fastmath=True, cache=True)
@@ -371,7 +530,7 @@ def smallest_eigenvalue(factors: Factors, seed: int = 0) -> float:
 class SourceSet:
     """The real and mirror sources of one configuration; applies W to strengths.
 
-    pos (N,2) m, diameter (N,) m of the receiving (= mobile) grains.  With
+    pos (N,D) m (D = 2 or 3), diameter (N,) m of the receiving (= mobile) grains.  With
     ``dense`` W is assembled once as a 2N x 2N matrix (``single``: stored in single
     precision, products still summed in double) and every product is a
     matrix-vector product (dense_products); otherwise each product re-evaluates the kernel
@@ -423,11 +582,11 @@ class SourceSet:
         return np.array_equal(real, self.real) and np.array_equal(mirror, self.mirror)
 
     def apply(self, strength: np.ndarray) -> np.ndarray:
-        """W q: disturbance (N,2) m/s at every grain for strengths q = v - u (N,2) m/s."""
+        """W q: disturbance (N,D) m/s at every grain for strengths q = v - u (N,D) m/s."""
         return self.apply_many(strength[None])[0]
 
     def apply_many(self, strengths: np.ndarray) -> np.ndarray:
-        """W q for k strengths at once, (k,N,2) m/s -> (k,N,2) m/s (dense: one pass over W)."""
+        """W q for k strengths at once, (k,N,D) m/s -> (k,N,D) m/s (dense: one pass over W)."""
         k = len(strengths)
         self.matvecs += k
         if len(self.src_d) == 0:
@@ -583,7 +742,7 @@ class StokesletDisturbance:
                                             and grains >= FMM_MIN_GRAINS)
 
     def fluid_velocity(self, pos, vel, diameter, u_prev, resistance=None, impulse=None):
-        """New disturbance u (N,2) m/s at the grains from their state and the held u_prev.
+        """New disturbance u (N,D) m/s at the grains from their state and the held u_prev.
 
         (``resistance`` and ``impulse``, the grains' drag coefficients and the drag
         impulse since the last call, are part of the fluid-velocity-source
@@ -697,7 +856,7 @@ class StokesletDisturbance:
         if not np.any(rhs):
             return np.zeros(pos.shape)
         u = guess.ravel().copy()
-        scale = self._residual_scale(rhs)
+        scale = self._residual_scale(rhs, pos.shape[1])
         if dense:
             u, res, converged = self._refine(sources, rhs, u, rhs - u - products[1].ravel(),
                                              self._preconditioner(sources), scale)
@@ -713,12 +872,12 @@ class StokesletDisturbance:
         self.residuals.append(res)
         return u.reshape(pos.shape)
 
-    def _residual_scale(self, rhs) -> float:
+    def _residual_scale(self, rhs, dim: int) -> float:
         """What a residual of the solve with right-hand side ``rhs`` (flat, m/s) is relative
-        to: |rhs|, or speed_floor sqrt(N) when that is larger -- the hold error's scale
+        to: |rhs|, or speed_floor sqrt(N) when that is larger (N = rhs.size / dim grains) -- the hold error's scale
         (UpdateClock.hold_error), so that a pile at rest, whose W v is noise, is not solved
         to a relative residual of that noise."""
-        return max(float(np.linalg.norm(rhs)), self.speed_floor * math.sqrt(rhs.size // 2))
+        return max(float(np.linalg.norm(rhs)), self.speed_floor * math.sqrt(rhs.size // dim))
 
     @staticmethod
     def _system(sources, u):

@@ -10,7 +10,7 @@ else: a class decorated ``@DRAG_LAWS.register("name")`` with
 
 * ``name`` (its registered name) and ``uses_solid_fraction`` (whether it reads phi),
 * ``resistance(vel, fluid_vel, phi, diameter, rho_f, mu, out)``: c_i (kg/s) into ``out``,
-* ``force(vel, fluid_vel, phi, diameter, rho_f, mu)``: F_drag (N, 2) in N,
+* ``force(vel, fluid_vel, phi, diameter, rho_f, mu)``: F_drag (N, D) in N (vel (N, D) m/s),
 * ``from_case(case)`` (classmethod): the law of a validated case,
 
 checking its own options where it is constructed; the case schema's choices,
@@ -56,13 +56,18 @@ def hydrodynamic_resistance(vel, fluid_vel, phi, diameter, rho_f, mu, squared, l
     """c_i = 1/2 C_d rho_f (pi d^2/4) eps^-beta |v - u|  (eq. 8), eps = 1 - phi.
 
     Re = rho_f d |v| / mu (eq. 7; |v - u| if re_from_relative), floored at re_min
-    so that Re -> 0 gives a finite drag; eps is floored at min_voidage.
+    so that Re -> 0 gives a finite drag; eps is floored at min_voidage.  vel, fluid_vel
+    (N, D) m/s with D = 2 or 3 components.
     """
     for i in range(vel.shape[0]):
-        wx = vel[i, 0] - fluid_vel[i, 0]
-        wy = vel[i, 1] - fluid_vel[i, 1]
-        w = math.sqrt(wx * wx + wy * wy)
-        speed = w if re_from_relative else math.sqrt(vel[i, 0] ** 2 + vel[i, 1] ** 2)
+        w2 = 0.0
+        v2 = 0.0
+        for k in range(vel.shape[1]):
+            wk = vel[i, k] - fluid_vel[i, k]
+            w2 += wk * wk
+            v2 += vel[i, k] ** 2
+        w = math.sqrt(w2)
+        speed = w if re_from_relative else math.sqrt(v2)
         re = max(rho_f * diameter[i] * speed / mu, re_min)
         eps = max(1.0 - phi[i], min_voidage)
         cd = drag_coefficient(re, squared)
@@ -111,7 +116,7 @@ class HydrodynamicDrag:
                                 self.min_voidage, out)
 
     def force(self, vel, fluid_vel, phi, diameter, rho_f, mu):
-        """Drag force (N,2) in N, for reports and tests."""
+        """Drag force (N,D) in N, for reports and tests."""
         c = np.empty(len(diameter))
         self.resistance(vel, fluid_vel, phi, diameter, rho_f, mu, c)
         return -c[:, None] * (vel - fluid_vel)
@@ -146,7 +151,9 @@ def terminal_resistance(drag, phi, diameter, weight, rho_f, mu, drag_weight=1.0)
     """Resistance c (kg/s) of each grain at its hindered terminal relative velocity w, where
     drag_weight c w = weight (N, the buoyant weight), for a drag law ``drag`` at solid
     fraction phi (-); diameter (m), rho_f (kg/m^3), mu (Pa s).  Bisection in log w (for a
-    law whose c does not depend on w, as Stokes drag, every step finds the same c)."""
+    law whose c does not depend on w, as Stokes drag, every step finds the same c).  The laws
+    read the speed |v - u| only, so w is passed as a velocity (0, -w) in the plane in 2D and
+    3D alike."""
     n = len(phi)
     c = np.empty(n)
     rest = np.zeros((n, 2))

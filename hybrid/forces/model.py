@@ -5,7 +5,8 @@ for the mobile grains, the local solid fraction (eq. 3), the disturbed fluid
 velocity u (on its own clock, from a fluid-velocity source: the Stokeslet
 superposition of eq. 13, or the resolved reference fluid of fluid_ref), the drag resistance (eqs. 8 or 16,
 times the drag weight of sect. 5.2), the added mass C_m m_f (eq. 11) and the
-buoyancy -m_f g (eqs. 5, 12, 15, 17 with g the gravity vector).
+buoyancy -m_f g (eqs. 5, 12, 15, 17 with g the gravity vector).  Positions, velocities and
+forces are (N, D), D = pos.shape[1] = 2 or 3 ([scene] dimension; docs/forces3d.md).
 """
 from __future__ import annotations
 
@@ -126,7 +127,7 @@ class FluidForces:
         self._next_phi = 0.0
         self._phi_at: np.ndarray | None = None      # positions (m) eq. 3 was last evaluated at
         self._sel = None
-        self._buoyancy: np.ndarray | None = None     # (N, 2) N, the mobile grains' buoyancy
+        self._buoyancy: np.ndarray | None = None     # (N, D) N, the mobile grains' buoyancy
         self.state: FluidState | None = None
         #: True after an accepted disturbance update: the driver should mark the state
         self.mark_due = False
@@ -168,7 +169,7 @@ class FluidForces:
         model = self.model
         st = self.state
         if st is None:
-            st = self.state = FluidState(np.zeros(n), np.zeros((n, 2)))
+            st = self.state = FluidState(np.zeros(n), np.zeros(pos.shape))
         half = 0.5 * sim.dt
         needs_phi = model.drag.uses_solid_fraction or model.added_mass.uses_solid_fraction
         if needs_phi and sim.time >= self._next_phi - half:
@@ -300,7 +301,7 @@ class FluidForces:
             self.model.disturbance.from_state(state["source"])
 
     def drag_force(self, sim) -> np.ndarray:
-        """Drag force (n,2) in N on the mobile grains at the last refresh."""
+        """Drag force (n,D) in N on the mobile grains at the last refresh."""
         st = self.state
         m = self._selection(sim.grains)
         return -self._c[:, None] * (sim.grains.vel[m] - st.fluid_velocity)

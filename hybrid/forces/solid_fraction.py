@@ -86,9 +86,92 @@ def disc_fraction_in_window(dx, dy, h, r):
     return area / (math.pi * r * r)
 
 
+#: Gauss-Legendre nodes and weights on (0, 1) for the slices of a sphere across a cube's edge
+#: or corner (sphere_fraction_in_window): each smooth piece between the kinks of the slice's
+#: area gets this many (measured: within 3e-6 of the fraction with 64 nodes over 2000 random
+#: spheres across edges and corners; 6 nodes: 2.5e-5; one sphere is 5e-4 of the cube's phi)
+_LEGENDRE = np.polynomial.legendre.leggauss(8)
+SLICE_NODES = 0.5 * (_LEGENDRE[0] + 1.0)
+SLICE_WEIGHTS = 0.5 * _LEGENDRE[1]
+
+
+@njit(cache=True, inline="always")
+def _cap_fraction(t, r):
+    """Fraction (-) of a sphere of radius r (m) on the inner side of a plane its centre is t (m)
+    inside of (|t| < r): one less the cap of height r - t, pi (r - t)^2 (2r + t)/3."""
+    return 1.0 - (r - t) ** 2 * (2.0 * r + t) / (4.0 * r ** 3)
+
+
 @njit(cache=True)
+def sphere_fraction_in_window(dx, dy, dz, h, r, nodes, weights):
+    """Fraction (-) of a sphere of radius r (m) whose centre is (dx, dy, dz) (m) from the centre
+    of the cube of half-side h (m) that lies inside the cube.  A sphere across one face only is
+    a cap (_cap_fraction); across two or three, the sum of its slices normal to the axis whose
+    face is farthest: disc_fraction_in_window of each slice times its area, integrated by
+    Gauss-Legendre (``nodes``, ``weights`` on (0, 1)) on each piece between the heights where a
+    slice's disc meets an edge line or a corner of the others (the kinks of its area), with a
+    smoothstep map that removes the (kink - z)^(3/2) behaviour at the pieces' ends."""
+    t0 = h - abs(dx)
+    t1 = h - abs(dy)
+    t2 = h - abs(dz)
+    if min(t0, min(t1, t2)) <= -r:
+        return 0.0
+    crossing = (abs(t0) < r) + (abs(t1) < r) + (abs(t2) < r)
+    if crossing == 0:
+        return 1.0
+    if crossing == 1:
+        return _cap_fraction(min(t0, min(t1, t2)), r)
+    # slices normal to the axis of the largest t (the farthest face): the others are (a, b)
+    if t0 >= t1 and t0 >= t2:
+        a, b, c = dy, dz, dx
+        ta, tb = t1, t2
+    elif t1 >= t2:
+        a, b, c = dx, dz, dy
+        ta, tb = t0, t2
+    else:
+        a, b, c = dx, dy, dz
+        ta, tb = t0, t1
+    lo = max(-r, -h - c)
+    hi = min(r, h - c)
+    # kinks: slice radii equal to |ta|, |tb| and the corner distance, at heights +-sqrt(r^2 - rho^2)
+    cuts = np.empty(8)
+    cuts[0] = lo
+    m = 1
+    for rho in (abs(ta), abs(tb), math.sqrt(ta * ta + tb * tb)):
+        if rho < r:
+            z = math.sqrt(r * r - rho * rho)
+            for zc in (-z, z):
+                if lo < zc < hi:
+                    cuts[m] = zc
+                    m += 1
+    cuts[m] = hi
+    m += 1
+    cuts[:m].sort()
+    volume = 0.0
+    for k in range(m - 1):
+        za = cuts[k]
+        length = cuts[k + 1] - za
+        for g in range(nodes.shape[0]):
+            s = nodes[g]
+            z = za + length * s * s * (3.0 - 2.0 * s)
+            rho2 = r * r - z * z
+            if rho2 > 0.0:
+                area = math.pi * rho2 * disc_fraction_in_window(a, b, h, math.sqrt(rho2))
+                volume += weights[g] * length * 6.0 * s * (1.0 - s) * area
+    return volume / (4.0 / 3.0 * math.pi * r ** 3)
+
+
 def local_solid_fraction(pos, diameter, counted, window=WINDOW_DIAMETERS, include_self=True,
                          smooth=False):
+    """phi (N,), dimensionless, of grains at pos (N, D) in m, D = 2 (area fraction in a
+    square window, _plane_solid_fraction) or 3 (volume fraction in a cube,
+    _space_solid_fraction), with diameter (N,) in m; the options as there."""
+    kernel = _plane_solid_fraction if pos.shape[1] == 2 else _space_solid_fraction
+    return kernel(pos, diameter, counted, window, include_self, smooth)
+
+
+@njit(cache=True)
+def _plane_solid_fraction(pos, diameter, counted, window, include_self, smooth):
     """phi (N,), dimensionless, of grains at pos (N, 2) in m with diameter (N,) in m.
 
     Only grains with counted[j] != 0 fill windows; ``window`` is the window's side in
@@ -154,6 +237,94 @@ def local_solid_fraction(pos, diameter, counted, window=WINDOW_DIAMETERS, includ
     return phi
 
 
+@njit(cache=True)
+def _bin_space_cells(pos, cell):
+    """Sort points (N, 3) into cubic cells of side ``cell`` (m), as dem.neighbours.bin_cells
+    does in the plane: returns (order, sorted_keys, ny, nz); the cell offset by
+    (dcx, dcy, dcz) has the key + (dcx ny + dcy) nz + dcz."""
+    n = pos.shape[0]
+    x0 = pos[:, 0].min()
+    y0 = pos[:, 1].min()
+    z0 = pos[:, 2].min()
+    ny = int((pos[:, 1].max() - y0) / cell) + 3
+    nz = int((pos[:, 2].max() - z0) / cell) + 3
+    key = np.empty(n, np.int64)
+    for i in range(n):
+        cx = int((pos[i, 0] - x0) / cell) + 1
+        cy = int((pos[i, 1] - y0) / cell) + 1
+        cz = int((pos[i, 2] - z0) / cell) + 1
+        key[i] = (cx * ny + cy) * nz + cz
+    order = np.argsort(key)
+    return order, key[order], ny, nz
+
+
+@njit(cache=True)
+def _space_solid_fraction(pos, diameter, counted, window, include_self, smooth):
+    """phi (N,), dimensionless: eq. 3 in 3D, the volume fraction of the cube of side
+    window x d_i about grain i, of grains at pos (N, 3) in m with diameter (N,) in m.
+
+    As _plane_solid_fraction with one more axis: a grain j counts its volume pi d_j^3/6
+    (zero if not counted[j]) when its centre is strictly inside the cube (box), or that
+    volume times the fraction of its sphere inside (smooth: sphere_fraction_in_window); the
+    grains are binned into cubic cells of side window * max(d) / 2 ((window + 1) max(d) / 2
+    with ``smooth``), so a window lies in the 3 x 3 x 3 cells about its centre's: 9 columns
+    of 3 cells with consecutive keys, each a range of the cell-sorted grains found by
+    pointers that only move forward.  O(N) for a bounded density.
+    """
+    n = pos.shape[0]
+    reach = window + 1.0 if smooth else window
+    order, sorted_keys, ny, nz = _bin_space_cells(pos, 0.5 * reach * diameter.max())
+    xs = np.empty(n)
+    ys = np.empty(n)
+    zs = np.empty(n)
+    rs = np.empty(n)
+    volume_of = np.empty(n)
+    for s in range(n):
+        j = order[s]
+        xs[s] = pos[j, 0]
+        ys[s] = pos[j, 1]
+        zs[s] = pos[j, 2]
+        rs[s] = 0.5 * diameter[j]
+        volume_of[s] = np.pi / 6.0 * diameter[j] ** 3 if counted[j] != 0 else 0.0
+    columns = STENCIL_COLUMNS * STENCIL_COLUMNS
+    lo = np.zeros(columns, np.int64)
+    hi = np.zeros(columns, np.int64)
+    phi = np.empty(n)
+    for si in range(n):
+        i = order[si]
+        h = 0.5 * window * diameter[i]
+        x = xs[si]
+        y = ys[si]
+        z = zs[si]
+        volume = 0.0
+        for c in range(columns):
+            cx = c // STENCIL_COLUMNS - STENCIL_COLUMNS // 2
+            cy = c % STENCIL_COLUMNS - STENCIL_COLUMNS // 2
+            middle = sorted_keys[si] + (cx * ny + cy) * nz
+            while lo[c] < n and sorted_keys[lo[c]] < middle - 1:
+                lo[c] += 1
+            hi[c] = max(hi[c], lo[c])
+            while hi[c] < n and sorted_keys[hi[c]] <= middle + 1:
+                hi[c] += 1
+            for s in range(lo[c], hi[c]):
+                inside = (abs(xs[s] - x) < h) & (abs(ys[s] - y) < h) & (abs(zs[s] - z) < h)
+                volume += volume_of[s] * inside
+            if smooth:
+                for s in range(lo[c], hi[c]):
+                    dx = xs[s] - x
+                    dy = ys[s] - y
+                    dz = zs[s] - z
+                    r = rs[s]
+                    if (abs(h - abs(dx)) < r) | (abs(h - abs(dy)) < r) | (abs(h - abs(dz)) < r):
+                        inside = (abs(dx) < h) & (abs(dy) < h) & (abs(dz) < h)
+                        volume += volume_of[s] * (sphere_fraction_in_window(
+                            dx, dy, dz, h, r, SLICE_NODES, SLICE_WEIGHTS) - inside)
+        if not include_self:
+            volume = max(volume - volume_of[si], 0.0)
+        phi[i] = volume / (window * diameter[i]) ** 3
+    return phi
+
+
 @dataclass(frozen=True)
 class SolidFraction:
     """Eq. 3 with the definitions the paper leaves open: self_term (SELF_TERMS) and window
@@ -171,6 +342,6 @@ class SolidFraction:
         return cls(fm["solid_fraction_self"], fm["solid_fraction_window"])
 
     def of(self, pos, diameter, counted) -> np.ndarray:
-        """phi (N,) of grains at pos (N, 2) m with diameter (N,) m (see local_solid_fraction)."""
+        """phi (N,) of grains at pos (N, D) m with diameter (N,) m (see local_solid_fraction)."""
         return local_solid_fraction(pos, diameter, counted, WINDOW_DIAMETERS,
                                     self.self_term == "include", self.window == "smooth")

@@ -14,10 +14,11 @@ into what the FMM libraries of Greengard, Gimbutas et al. (FMM3D) compute in O(S
 * pairs closer than d (overlapping grains, a receiver within d of an image) follow RPY's
   near form (1 - 9r/(16d)) I + (3r/(16d)) r_hat r_hat instead: the difference from the two
   far terms is a sparse correction, its pairs found once per source set (scipy cKDTree)
-  and its 2 x 2 blocks kept.
+  and its D x D blocks kept.
 
-The grains lie in the plane z = 0 (the 2D scene): the FMM's octree is then a quadtree in
-effect, and the velocity stays in the plane.  A source at a receiver's own position is
+In the 2D scene the grains lie in the plane z = 0: the FMM's octree is then a quadtree in
+effect, and the velocity stays in the plane; in 3D ([scene] dimension = 3) the positions go
+to FMM3D as they are and all three velocity components come back (near blocks 3 x 3).  A source at a receiver's own position is
 skipped (FMM3D drops coincident target-source pairs), as in the direct sum.  The paper's
 mirror images (appendix A) are ordinary sources of strength -q; Blake's image system
 (wall = "blake") is not a sum of free-space Stokeslets and dipoles at fixed strengths that
@@ -50,16 +51,19 @@ DIPOLE_PER_DIAMETER_CUBED = math.pi / 4.0
 
 
 @njit(cache=True)
-def _near_blocks(dx, dy, d):
-    """For pairs at separation (dx, dy) (m), 0 < r < d (m): the 2 x 2 blocks (n, 3) as
-    (a, b, c) of [[a, b], [b, c]], RPY's near form less the Oseen and dipole far terms (-)."""
-    n = dx.shape[0]
-    out = np.empty((n, 3))
+def _near_blocks(sep, d):
+    """For pairs at separation sep (n, D) (m), 0 < r < d (m): the D x D blocks (n, D, D),
+    RPY's near form less the Oseen and dipole far terms (-)."""
+    n, dim = sep.shape
+    out = np.empty((n, dim, dim))
+    e = np.empty(dim)
     for k in range(n):
-        r2 = dx[k] * dx[k] + dy[k] * dy[k]
+        r2 = 0.0
+        for m in range(dim):
+            r2 += sep[k, m] * sep[k, m]
         r = math.sqrt(r2)
-        ex = dx[k] / r
-        ey = dy[k] / r
+        for m in range(dim):
+            e[m] = sep[k, m] / r
         dk = d[k]
         f = 0.375 * dk / r
         dd = dk * dk / r2
@@ -69,9 +73,11 @@ def _near_blocks(dx, dy, d):
         b_near = 0.1875 * r / dk
         da = a_near - a_far
         db = b_near - b_far
-        out[k, 0] = da + db * ex * ex
-        out[k, 1] = db * ex * ey
-        out[k, 2] = da + db * ey * ey
+        for m in range(dim):
+            out[k, m, m] = da + db * e[m] * e[m]
+            for l in range(m + 1, dim):
+                out[k, m, l] = db * e[m] * e[l]
+                out[k, l, m] = out[k, m, l]
     return out
 
 
@@ -119,15 +125,15 @@ class FmmSum:
 
 
 class BoundFmm:
-    """The FMM sum of one configuration: receivers (N,2) m, sources (S,2) m of diameters (S,) m."""
+    """The FMM sum of one configuration: receivers (N,D) m, sources (S,D) m of diameters (S,) m."""
 
     def __init__(self, owner: FmmSum, recv_pos, src_pos, src_d, rpy: bool):
         self.owner, self.rpy = owner, rpy
         self.recv_pos = np.ascontiguousarray(recv_pos, dtype=np.float64)
         self.src_pos = np.ascontiguousarray(src_pos, dtype=np.float64)
         self.src_d = np.asarray(src_d, dtype=np.float64)
-        self._targets = _plane(self.recv_pos)
-        self._sources = _plane(self.src_pos)
+        self._targets = _space(self.recv_pos)
+        self._sources = _space(self.src_pos)
         n = len(self.recv_pos)
         self.sample = np.unique(np.linspace(0, n - 1, min(n, SAMPLE_RECEIVERS)).astype(np.int64))
         self._near_i = self._near_s = self._near = None
@@ -136,33 +142,36 @@ class BoundFmm:
                 cKDTree(self.src_pos), float(self.src_d.max()), output_type="ndarray")
             i, s = pairs["i"].astype(np.int64), pairs["j"].astype(np.int64)
             sep = self.recv_pos[i] - self.src_pos[s]
-            r = np.hypot(sep[:, 0], sep[:, 1])
+            r = np.hypot.reduce(sep, axis=1)
             keep = (r > 0.0) & (r < self.src_d[s])
             self._near_i, self._near_s = i[keep], s[keep]
-            self._near = _near_blocks(sep[keep, 0], sep[keep, 1], self.src_d[s[keep]])
+            self._near = _near_blocks(np.ascontiguousarray(sep[keep]), self.src_d[s[keep]])
 
     def apply(self, strengths: np.ndarray) -> np.ndarray:
-        """K q for k source strengths (k,S,2) m/s at once: (k,N,2) m/s."""
+        """K q for k source strengths (k,S,D) m/s at once: (k,N,D) m/s."""
         t0 = time.perf_counter()
-        k, n_src = strengths.shape[0], strengths.shape[1]
+        k, n_src, dim = strengths.shape
         eps = self.owner.precision
         q3 = np.zeros((k, 3, n_src))
-        q3[:, :2, :] = np.transpose(strengths, (0, 2, 1))
+        q3[:, :dim, :] = np.transpose(strengths, (0, 2, 1))
         if k == 1:
             q3 = q3[0]                  # fmm3dpy takes (3, S) for one density, (nd, 3, S) else
         out = fmm3dpy.stfmm3d(eps=eps, sources=self._sources, targets=self._targets,
                               stoklet=q3 * (STOKESLET_PER_DIAMETER * self.src_d), ifppregtarg=1,
-                              nd=k).pottarg.reshape(k, 3, -1)[:, :2, :]
+                              nd=k).pottarg.reshape(k, 3, -1)[:, :dim, :]
         if self.rpy:
             out = out + fmm3dpy.lfmm3d(eps=eps, sources=self._sources, targets=self._targets,
                                        dipvec=q3 * (DIPOLE_PER_DIAMETER_CUBED * self.src_d ** 3),
-                                       pgt=2, nd=k).gradtarg.reshape(k, 3, -1)[:, :2, :]
+                                       pgt=2, nd=k).gradtarg.reshape(k, 3, -1)[:, :dim, :]
         u = np.ascontiguousarray(np.transpose(out, (0, 2, 1)))
         if self._near is not None and len(self._near):
             q = strengths[:, self._near_s, :]
             blk = self._near
-            np.add.at(u, (slice(None), self._near_i, 0), blk[:, 0] * q[..., 0] + blk[:, 1] * q[..., 1])
-            np.add.at(u, (slice(None), self._near_i, 1), blk[:, 1] * q[..., 0] + blk[:, 2] * q[..., 1])
+            for m in range(dim):
+                row = blk[:, m, 0] * q[..., 0]
+                for l in range(1, dim):
+                    row = row + blk[:, m, l] * q[..., l]
+                np.add.at(u, (slice(None), self._near_i, m), row)
         self._check(strengths, u)
         self.owner.products += k
         self.owner.seconds += time.perf_counter() - t0
@@ -170,7 +179,7 @@ class BoundFmm:
 
     def _check(self, strengths, u) -> None:
         """The relative error of u on the sampled receivers against the direct sum."""
-        exact = np.empty((len(self.sample), 2))
+        exact = np.empty((len(self.sample), self.recv_pos.shape[1]))
         for q, got in zip(strengths, u):
             self.owner.direct(self.recv_pos[self.sample], self.src_pos, np.ascontiguousarray(q),
                           self.src_d, self.rpy, exact)
@@ -179,8 +188,8 @@ class BoundFmm:
                 self.owner.errors.append(float(np.linalg.norm(got[self.sample] - exact)) / norm)
 
 
-def _plane(pos: np.ndarray) -> np.ndarray:
-    """(3, n) coordinates for FMM3D of points (n, 2) in the plane z = 0."""
+def _space(pos: np.ndarray) -> np.ndarray:
+    """(3, n) coordinates for FMM3D of points (n, D): in 3D as they are, in 2D in the plane z = 0."""
     out = np.zeros((3, len(pos)))
-    out[:2] = pos.T
+    out[:pos.shape[1]] = pos.T
     return out

@@ -136,8 +136,8 @@ class UpdateClock:
 
     def hold_error(self, u_new: np.ndarray, u_held: np.ndarray, vel: np.ndarray,
                    response: np.ndarray) -> float:
-        """Error (-) that holding u_held instead of u_new (N,2) m/s put into the grains'
-        velocities vel (N,2) m/s, relative to their speeds; response (N,): the fraction
+        """Error (-) that holding u_held instead of u_new (N,D) m/s put into the grains'
+        velocities vel (N,D) m/s, relative to their speeds; response (N,): the fraction
         1 - exp(-D/tau_i) of a fluid-velocity error that grain i took up over the interval."""
         scale = max(float(np.linalg.norm(vel)), float(np.linalg.norm(u_new)),
                     self.speed_floor * math.sqrt(len(u_new)))

@@ -36,6 +36,14 @@ Two formulations of the coupling between the u_j:
 
 When u is updated (it is held in between) is the update clock's business
 (update_clock.py); the design and its measurements: docs/stokeslet.md.
+
+In 3D ([scene] dimension = 3: positions, velocities and u (N, 3), the base the plane
+y = wall_y) the same kernels act as 3 x 3 blocks (they are the 3D Oseen and RPY tensors in
+either case), the mirror reflects y, Blake's image is its exact 3D form (its horizontal part
+turned to the horizontal separation: _space_wall_image_block), W is 3N x 3N, and the FMM
+takes the real z.  stokeslet_sum and stokeslet_matrix pick the plane's or space's kernel by
+pos.shape[1], so the 2D results are those of the plane's kernels, bit for bit
+(docs/forces3d.md).
 """
 from __future__ import annotations
 
@@ -531,7 +539,7 @@ class SourceSet:
     """The real and mirror sources of one configuration; applies W to strengths.
 
     pos (N,D) m (D = 2 or 3), diameter (N,) m of the receiving (= mobile) grains.  With
-    ``dense`` W is assembled once as a 2N x 2N matrix (``single``: stored in single
+    ``dense`` W is assembled once as a DN x DN matrix (``single``: stored in single
     precision, products still summed in double) and every product is a
     matrix-vector product (dense_products); otherwise each product re-evaluates the kernel
     over all pairs (no O(N^2) memory).  wall: the images are the paper's mirror or Blake's

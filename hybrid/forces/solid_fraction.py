@@ -22,6 +22,15 @@ pi d^2/4: its volume fraction is phi_3D = (2/3) phi.  The tool keeps the area fr
 option): eq. 3 is written with it, and the 2D scene stands for a plane section through a
 3D cloud, whose area fraction equals its volume fraction (Delesse's principle), the
 fraction Di Felice's voidage means (docs/decisions.md).
+
+In 3D ([scene] dimension = 3, positions (N, 3)) eq. 3's window is the cube of side 10 d_i
+about the grain and phi the **volume** fraction: phi_i = sum_j (pi d_j^3/6) / (10 d_i)^3 over
+the grains whose centres are strictly inside ("box"), or each grain's volume times the
+fraction of its sphere inside the cube ("smooth", sphere_fraction_in_window: a cap across one
+face, slices integrated across an edge or a corner); the self term means the same.  A lone
+grain has phi = pi/6000 with itself; simple cubic packing gives pi/6 in the smooth window.
+local_solid_fraction picks the kernel by pos.shape[1]; both are O(N) with a cell list
+(docs/forces3d.md).
 """
 from __future__ import annotations
 

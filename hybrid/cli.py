@@ -144,6 +144,12 @@ def _fits(case, models=(), disturbed: bool = False, reference: bool = False,
     the Stokeslet disturbance needs W), ``disturbed``: it runs one whatever the models."""
     from hybrid.memory import check_fits
     from hybrid.scene import force_model
+    if reference and case["scene"]["dimension"] != 2:
+        raise casefile.CaseError(
+            f"[scene] dimension = {case['scene']['dimension']}: the resolved reference fluid "
+            f"(fluid_ref) is a 2D Stokes/Brinkman grid, so --fluid reference, hybrid compare "
+            f"and --model auto need a 2D scene; run the 3D scene with a force model "
+            f"(--model 1-6)")
     disturbed = disturbed or any(force_model(case, m).disturbance is not None for m in models)
     check_fits(case, disturbed, reference, processes)
 

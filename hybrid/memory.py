@@ -118,7 +118,8 @@ def estimate(case, disturbed: bool = False, reference: bool = False,
         from hybrid.forces.disturbance import StokesletDisturbance
         free = n > DENSE_MAX_GRAINS
         fmm = free and StokesletDisturbance.from_case(case).uses_fmm(n)
-        parts["the disturbance"] = (W_COPIES * 8.0 * (2 * dense) ** 2
+        dim = case["scene"]["dimension"]                    # W is (D n) x (D n)
+        parts["the disturbance"] = (W_COPIES * 8.0 * (dim * dense) ** 2
                                     + (MATRIX_FREE_GRAIN_BYTES * n if free else 0)
                                     + (FMM_GRAIN_BYTES * n if fmm else 0))
     if reference:

@@ -1,0 +1,133 @@
+"""The 3D scene through real ``hybrid run`` processes, as a user runs it (issue 10 item 1).
+
+* a lone sphere released in 3D with model 5 follows the closed-form Stokes fall
+  y(t) = y0 - v_t (t - tau (1 - exp(-t / tau))), v_t = (m - m_f) g / (3 pi mu d), tau = m / (3 pi mu d),
+  until it nears the base;
+* a 40-grain 3D bed with the fullest model (4: Di Felice drag, added mass, Stokeslets with
+  their mirror images) settles on the square base: the files hold (n, 3) states, every grain
+  rests on the base patch, and the summary's radii are the top-view circles about the pile's
+  centroid, recomputed here from final_state.npz;
+* a real SIGINT mid-run and ``--resume`` end bit for bit as the uninterrupted run;
+* the resolved reference fluid, which is 2D, is refused for a 3D scene (exit 2, no traceback).
+"""
+import json
+import math
+import random
+import signal
+import subprocess
+import sys
+import time
+
+import numpy as np
+import pytest
+
+from hybrid.cli import EXIT_INTERRUPTED, EXIT_USER_ERROR
+from subprocesses import wait_for
+
+RHO, D, RHO_F, MU, G = 2400.0, 1.0e-3, 1030.0, 1.08e-3, 9.81
+#: 40 grains on an fcc lattice in a 5 mm square container (no pour: one bed for every seed),
+#: 1 cm above a 20 mm square base patch of 2 mm grains (11 x 11)
+BED_3D = """
+[grains]
+count = {count}
+youngs_modulus = 3.0e5
+[scene]
+dimension = 3
+release_height = {release}
+base_width = 0.02
+[preparation]
+method = "lattice"
+container_width = 0.005
+[run]
+model = {model}
+dt = 5.0e-5
+t_end = {t_end}
+output_interval = 4.0e-3
+frame_interval = 2.0e-2
+"""
+#: generous (s): the machine may be loaded (3D kernels compile on the first run)
+TIMEOUT = 600
+
+
+def hybrid(*args, cwd):
+    return subprocess.run([sys.executable, "-m", "hybrid.cli", *map(str, args)], cwd=cwd,
+                          capture_output=True, text=True, timeout=TIMEOUT)
+
+
+def test_lone_sphere_falls_as_stokes_in_3d(tmp_path):
+    (tmp_path / "one.toml").write_text(BED_3D.format(count=1, release=0.05, model=5, t_end=0.12))
+    run = hybrid("run", "one.toml", "--quiet", "--out", "out", cwd=tmp_path)
+    assert run.returncode == 0, run.stderr
+    s = np.genfromtxt(tmp_path / "out" / "series.csv", delimiter=",", names=True)
+    m, m_f, c = (RHO * math.pi * D ** 3 / 6, RHO_F * math.pi * D ** 3 / 6, 3 * math.pi * MU * D)
+    v_t, tau = (m - m_f) * G / c, m / c
+    t = s["time"]
+    fall = v_t * (t - tau * (1 - np.exp(-t / tau)))
+    y0 = s["mean_y"][0]
+    free = y0 - fall > 5 * D                              # well above the base
+    assert free.sum() > 20
+    assert np.allclose(s["mean_y"][free], y0 - fall[free], rtol=0, atol=2e-3 * fall[free].max())
+    assert np.allclose(-s["mean_vy"][free][1:], v_t * (1 - np.exp(-t[free][1:] / tau)),
+                       rtol=2e-3)
+
+
+@pytest.fixture(scope="module")
+def pile(tmp_path_factory):
+    """An uninterrupted model-4 run of the 40-grain 3D bed to t_end."""
+    root = tmp_path_factory.mktemp("run3d")
+    (root / "bed.toml").write_text(BED_3D.format(count=40, release=0.01, model=4, t_end=0.5))
+    run = hybrid("run", "bed.toml", "--quiet", "--out", "whole", cwd=root)
+    return root, run
+
+
+def test_3d_pile_rests_on_the_base_and_its_radii_are_top_view_circles(pile):
+    root, run = pile
+    assert run.returncode == 0, run.stderr
+    summary = json.loads((root / "whole" / "summary.json").read_text())
+    with np.load(root / "whole" / "final_state.npz") as z:
+        pos, vel, omega, base = z["pos"], z["vel"], z["omega"], z["base_pos"]
+    assert pos.shape == (40, 3) and vel.shape == (40, 3) and omega.shape == (40, 3)
+    assert base.shape == (121, 3) and np.allclose(base[:, 1], -D)   # tops at y = 0
+    assert summary["status"] == "settled", summary["message"]
+    # no lower than in a hole of the square base lattice: a grain touching four base grains
+    # (centres 2 mm apart, 1 mm below y = 0) has its centre sqrt(1.5^2 - 2) - 1 = -0.5 mm,
+    # less its Hertz overlap (~1 % of d for this soft material)
+    assert np.all(pos[:, 1] > -0.5 * D - 0.02 * D) and np.all(pos[:, 1] < 10 * D)
+    assert np.all(np.abs(pos[:, [0, 2]]) < 0.01)                            # on the patch
+    centre = pos[:, [0, 2]].mean(axis=0)
+    dist = np.sort(np.hypot(*(pos[:, [0, 2]] - centre).T))
+    assert summary["pile_centre"] == pytest.approx(centre.tolist(), abs=1e-12)
+    assert summary["radius_all"] == pytest.approx(dist[-1], rel=1e-12)
+    assert summary["radius_90"] == pytest.approx(dist[math.ceil(0.9 * 40) - 1], rel=1e-12)
+    assert "top-view" in summary["radii_measure"]
+    assert (root / "whole" / "top_view.png").stat().st_size > 0
+    assert summary["T1"] > 0
+
+
+def test_3d_run_resumes_bit_for_bit_after_a_real_sigint(pile):
+    root, _ = pile
+    proc = subprocess.Popen([sys.executable, "-m", "hybrid.cli", "run", "bed.toml", "--out",
+                             "cut"], cwd=root, stderr=subprocess.PIPE,
+                            stdout=subprocess.DEVNULL, text=True)
+    head = wait_for(proc.stderr, "t = ")
+    time.sleep(random.Random(7).uniform(0.0, 0.3))
+    proc.send_signal(signal.SIGINT)
+    _, err = proc.communicate(timeout=TIMEOUT)
+    assert proc.returncode == EXIT_INTERRUPTED, head + err
+    assert "Traceback" not in err
+    resumed = hybrid("run", "--resume", "cut", "--quiet", cwd=root)
+    assert resumed.returncode == 0, resumed.stderr
+    a, b = root / "whole", root / "cut"
+    assert (a / "series.csv").read_bytes() == (b / "series.csv").read_bytes()
+    with np.load(a / "final_state.npz") as za, np.load(b / "final_state.npz") as zb:
+        assert set(za.files) == set(zb.files)
+        for k in za.files:
+            assert np.array_equal(za[k], zb[k]), k
+
+
+def test_reference_fluid_is_refused_for_a_3d_scene(tmp_path):
+    (tmp_path / "bed.toml").write_text(BED_3D.format(count=40, release=0.01, model=4, t_end=0.5))
+    run = hybrid("run", "bed.toml", "--fluid", "reference", "--out", "ref", cwd=tmp_path)
+    assert run.returncode == EXIT_USER_ERROR and "Traceback" not in run.stderr
+    assert "[scene] dimension = 3" in run.stderr and "2D" in run.stderr
+    assert not (tmp_path / "ref").exists()

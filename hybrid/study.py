@@ -25,8 +25,9 @@ from pathlib import Path
 import numpy as np
 
 from hybrid import paper, results
-from hybrid.forces import PRESETS, numbers_text
 from hybrid.figures import fig5, fig6, frame_files, run_figures
+from hybrid.forces import PRESETS, numbers_text
+from hybrid.metrics import RADII_MEASURE
 from hybrid.runner import PROGRESS
 
 TIMES = ("T1", "T2", "T2-T1")
@@ -156,6 +157,7 @@ def run_study(case: dict, bed: np.ndarray, out_dir, models=tuple(PRESETS),
 
     report = {
         "case": case_name, "grains": case["grains"]["count"], "models": models,
+        "dimension": case["scene"]["dimension"],
         "t_end": case["run"]["t_end"] if t_end is None else t_end,
         "interrupted": interrupted, "figures": figures,
         "runs": {str(r["model"]): {
@@ -270,7 +272,7 @@ def markdown(r: dict) -> str:
 
     t5 = r["table5"]
     L += ["", "## Table 5: radii of the settled pile (mm)", "",
-          "2D: half the shortest x-interval holding all grains' centres, or 90 % of them. "
+          f"Ours: {RADII_MEASURE[r.get('dimension', 2)]}. "
           "'outside experiment': how far ours lies beyond the experiment's range (0 inside). "
           "A * marks radii of a run that did not settle (its last state).", "",
           "| radius | model | ours | paper | experiment | ours - paper | outside experiment |",

@@ -2,8 +2,9 @@
 
 For each N and model, one ``hybrid run`` in its own process on a hex-packed bed of N of the
 paper's grains, four times as wide as high (the wide release's shape, [preparation] method
-= "lattice": the pour's own cost is measured apart, ``--pour``), released 0.1 m above a base
-wide enough for it, for max(``--steps``, ``--particle-steps`` / N) steps of dt = 5 us, at most MAX_STEPS
+= "lattice": the pour's own cost is measured apart, ``--pour``), or with ``--dimension 3`` an
+fcc-layered bed as wide as high in a square container (`[scene] dimension = 3`), released
+0.1 m above a base wide enough for it, for max(``--steps``, ``--particle-steps`` / N) steps of dt = 5 us, at most MAX_STEPS
 (0.1 s: the packed bed's free fall before it lands at T1 ~ 0.2 s:
 contacts, pair list, drag, solid fraction and, for models 4 and 6, the disturbance at its
 first updates, the densest the bed gets).  Prints, per run: wall and CPU seconds of the run
@@ -16,6 +17,8 @@ peak memory against N.
         --chart docs/scale/scaling.png
     nice -n 10 python benchmarks/bench_scale.py --counts 450,2000,10000 --models 4 --steps 200 --particle-steps 0
     nice -n 10 python benchmarks/bench_scale.py --pour 450,2000,10000    # the bed preparation
+    nice -n 10 python benchmarks/bench_scale.py --dimension 3 --counts 450,2000,10000 --models 1,5 \
+        --chart docs/scale/scaling3d.png --merge docs/scale/scaling.json
 
 The cost of a full run is the per-simulated-second figure times 1.5 s; what a short run
 does not hold (T1, the pile's spreading, the adaptive clock's later intervals) is said
@@ -38,13 +41,15 @@ DT = 5e-6
 #: a short run's fixed costs (first pair list, frames, outputs) are ~0.3 s: a run needs
 #: ~1e7 particle-steps before its rate means anything; at most 0.1 s simulated
 MAX_STEPS = 20000
-#: base grains are 2 mm; the base spans the bed and a margin each side (m)
-BASE_MARGIN = 0.2
+#: base grains are 2 mm; the base spans the bed and a margin each side (m), by dimension (a
+#: 3D base is a square patch: 0.2 m a side would be 40 000 grains more)
+BASE_MARGIN = {2: 0.2, 3: 0.03}
 
 CASE = """
 [grains]
 count = {n}
 [scene]
+dimension = {dimension}
 base_width = {base_width}
 [preparation]
 method = "{method}"
@@ -61,20 +66,26 @@ frame_interval = {frame}
 """
 
 
-def bed_width(n: int, d: float = 1e-3) -> float:
-    """Width (m) of a hex-packed bed of n grains four times as wide as high."""
+def bed_width(n: int, d: float = 1e-3, dimension: int = 2) -> float:
+    """Width (m) of a hex-packed bed of n grains four times as wide as high (2D), or of a
+    cube of n grains at the fcc layers' fraction ~0.6 (3D)."""
+    if dimension == 3:
+        return (n * math.pi / 6.0 * d ** 3 / 0.6) ** (1.0 / 3.0)
     return math.sqrt(4.0 * n * d * d * math.sqrt(3.0) / 2.0)
 
 
-def write_case(folder: Path, n: int, model: int, steps: int, method: str = "lattice") -> Path:
-    width = round(bed_width(n), 4)
+def write_case(folder: Path, n: int, model: int, steps: int, method: str = "lattice",
+               dimension: int = 2) -> Path:
+    width = round(bed_width(n, dimension=dimension), 4)
     t_end = steps * DT
-    text = CASE.format(n=n, base_width=round(width + 2 * BASE_MARGIN, 3), method=method,
-                       width=width, height=round(3 * width / 4 + 0.02, 4),
+    height = 3 * width / 4 + 0.02 if dimension == 2 else 2 * width + 0.02
+    text = CASE.format(n=n, dimension=dimension,
+                       base_width=round(width + 2 * BASE_MARGIN[dimension], 3), method=method,
+                       width=width, height=round(height, 4),
                        wall_grains=max(2, int(width / 2e-3)),
                        force=round(0.05 * n / 450, 4), model=model, dt=DT, t_end=t_end,
                        output=t_end / 4, frame=t_end)
-    path = folder / f"n{n}-m{model}-{method}.toml"
+    path = folder / f"n{n}-m{model}-{method}-{dimension}d.toml"
     path.write_text(text)
     return path
 
@@ -114,7 +125,7 @@ def run_one(path: Path, out: Path, command: str = "run") -> dict:
     return json.loads(proc.stdout.strip().splitlines()[-1])
 
 
-def releases(counts, models, steps, particle_steps, chart, merge=()) -> None:
+def releases(counts, models, steps, particle_steps, chart, merge=(), dimension: int = 2) -> None:
     rows = []
     print(f"{'N':>7} {'model':>5} {'steps':>6} {'run s':>8} {'CPU s':>8} {'p-steps/s':>9} {'/CPU s':>8} "
           f"{'s/sim s':>9} {'updates':>7} {'products':>8} {'evaluation':>10} {'peak MiB':>8}")
@@ -122,11 +133,12 @@ def releases(counts, models, steps, particle_steps, chart, merge=()) -> None:
         tmp = Path(tmp)
         for n in counts:
             for model in models:
-                path = write_case(tmp, n, model, min(MAX_STEPS, max(steps, math.ceil(particle_steps / n))))
+                path = write_case(tmp, n, model, min(MAX_STEPS, max(steps, math.ceil(particle_steps / n))),
+                                  dimension=dimension)
                 res = run_one(path, tmp / f"out-{n}-{model}")
                 s = res["summary"]
                 dist = s.get("disturbance") or {}
-                row = {"n": n, "model": model, "steps": s["steps"], "wall": res["wall"],
+                row = {"n": n, "model": model, "dimension": dimension, "steps": s["steps"], "wall": res["wall"],
                        "cpu": res["cpu"], "rate": n * s["steps"] / res["wall"],
                        "cpu_rate": n * s["steps"] / res["cpu"],
                        "per_sim_s": res["wall"] / s["simulated_time"],
@@ -168,17 +180,18 @@ def _chart(rows, path) -> None:
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
     fig, (ax1, ax2) = plt.subplots(1, 2, figsize=(10, 4))
-    for model in sorted({r["model"] for r in rows}):
-        mine = [r for r in rows if r["model"] == model]
+    for model, dim in sorted({(r["model"], r.get("dimension", 2)) for r in rows}):
+        mine = [r for r in rows if r["model"] == model and r.get("dimension", 2) == dim]
         mine = sorted(mine, key=lambda r: r["n"])
         n = [r["n"] for r in mine]
-        c = f"C{model - 1}"
-        ax1.loglog(n, [1e6 / r["cpu_rate"] for r in mine], "o-", color=c, label=f"model {model}")
-        ax1.loglog(n, [1e6 / r["rate"] for r in mine], "o:", color=c, alpha=0.4)
-        ax2.loglog(n, [r["peak_mib"] for r in mine], "o-", color=c, label=f"model {model}")
+        c, mark = f"C{model - 1}", "o" if dim == 2 else "s"
+        label = f"model {model}, {dim}D"
+        ax1.loglog(n, [1e6 / r["cpu_rate"] for r in mine], f"{mark}-", color=c, label=label)
+        ax1.loglog(n, [1e6 / r["rate"] for r in mine], f"{mark}:", color=c, alpha=0.4)
+        ax2.loglog(n, [r["peak_mib"] for r in mine], f"{mark}-", color=c, label=label)
     ax1.set_xlabel("grains N")
     ax1.set_ylabel("us per particle-step (CPU solid, wall dotted)")
-    ax1.set_title("cost per particle-step (2D, packed bed)")
+    ax1.set_title("cost per particle-step (packed bed; 2D circles, 3D squares)")
     ax2.axhline(4096, color="k", ls=":", label="4 GiB")
     ax2.set_xlabel("grains N")
     ax2.set_ylabel("peak resident memory (MiB)")
@@ -202,13 +215,15 @@ def main() -> None:
     ap.add_argument("--chart", help="PNG of the cost and memory against N (its rows: .json beside)")
     ap.add_argument("--merge", nargs="*", default=(), help="rows (.json) of earlier runs to chart too")
     ap.add_argument("--pour", help="grain counts: time the bed preparation instead")
+    ap.add_argument("--dimension", type=int, choices=(2, 3), default=2,
+                    help="2: the plane (default); 3: grains in space ([scene] dimension = 3)")
     args = ap.parse_args()
     if args.pour:
         pours([int(float(x)) for x in args.pour.split(",")])
         return
     releases([int(float(x)) for x in args.counts.split(",")],
              [int(x) for x in args.models.split(",")], args.steps, args.particle_steps, args.chart,
-             args.merge)
+             args.merge, args.dimension)
 
 
 if __name__ == "__main__":

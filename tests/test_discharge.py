@@ -21,6 +21,7 @@ from hybrid import results
 from hybrid.cli import EXIT_INTERRUPTED, EXIT_USER_ERROR
 from hybrid.runner import SceneRun
 from hybrid.scene import load_or_prepare_bed
+from scenes import SOFT_RUN
 from subprocesses import wait_for
 from test_single_grain import M_F, hydrodynamic_drag_force
 
@@ -34,12 +35,7 @@ SCENE = """
 youngs_modulus = 3.0e5
 [scene]
 base_width = 0.04
-[run]
-model = {model}
-dt = 5.0e-5
-t_end = {t_end}
-output_interval = 4.0e-3
-frame_interval = 2.0e-2
+""" + SOFT_RUN + """
 [source]
 """
 TIMEOUT = 120.0

@@ -27,7 +27,7 @@ from hybrid.cli import EXIT_RUN_FAILED, main
 from hybrid.forces import AddedMass, FluidForces, ForceModel, HydrodynamicDrag
 from hybrid.runner import SceneRun, continue_run
 from hybrid.scene import make_bed
-from scenes import LATTICE_40
+from scenes import LATTICE_40, SOFT_RUN
 
 RHO, D, RHO_F, G = 2400.0, 1.0e-3, 1030.0, 9.81
 #: buoyant weight (m - m_f) g of one grain (N): what the drag balances at terminal velocity
@@ -51,14 +51,7 @@ frame_interval = 0.05
 
 #: the fault corpus's 40-grain lattice (tests/test_faults.py), falling 1 cm with model 1:
 #: it settles (T2 ~ 0.47 s) in ~0.3 s of wall time
-LATTICE = LATTICE_40 + """
-[run]
-model = {model}
-dt = 5.0e-5
-t_end = {t_end}
-output_interval = 4.0e-3
-frame_interval = 2.0e-2
-"""
+LATTICE = LATTICE_40 + SOFT_RUN
 
 
 def write_case(tmp_path, text, name="case.toml"):

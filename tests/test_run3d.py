@@ -22,6 +22,7 @@ import numpy as np
 import pytest
 
 from hybrid.cli import EXIT_INTERRUPTED, EXIT_USER_ERROR
+from scenes import SOFT_RUN
 from subprocesses import wait_for
 
 RHO, D, RHO_F, MU, G = 2400.0, 1.0e-3, 1030.0, 1.08e-3, 9.81
@@ -38,13 +39,7 @@ base_width = 0.02
 [preparation]
 method = "lattice"
 container_width = 0.005
-[run]
-model = {model}
-dt = 5.0e-5
-t_end = {t_end}
-output_interval = 4.0e-3
-frame_interval = 2.0e-2
-"""
+""" + SOFT_RUN
 #: generous (s): the machine may be loaded (3D kernels compile on the first run)
 TIMEOUT = 600
 

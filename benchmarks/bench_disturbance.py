@@ -76,7 +76,7 @@ def scaling(counts, precisions, chart: str | None) -> None:
         diam = np.full(n, d)
         q = rng.standard_normal((n, 2))
         direct = SourceSet(pos, diam, 0.0, "i", True)
-        fmm = {p: SourceSet(pos, diam, 0.0, "i", True, fmm=FmmSum(p, stokeslet_sum)) for p in precisions}
+        fmm = {p: SourceSet(pos, diam, 0.0, "i", True, approximate=FmmSum(p, stokeslet_sum)) for p in precisions}
         repeats = max(1, min(5, int(3e4 // n)))
         t_dir, c_dir, t_fmm, c_fmm, err = [], [], {p: [] for p in precisions}, {p: [] for p in precisions}, {}
         for _ in range(repeats):            # interleaved, so that the load hits both alike

@@ -219,9 +219,10 @@ SCHEMA: dict[str, dict[str, Field]] = {
                         "budget (3e-3 x hold_tolerance with the adaptive clock, 1e-5 with the "
                         "fixed one)"),
         "evaluation": _c(_STOKESLET.evaluation, EVALUATIONS, "how the sum over all grains is "
-                         "made without a dense W: 'direct' (all pairs), 'fmm' (fast multipole, "
-                         "wall = 'mirror' only), 'auto' (FMM from the measured crossover on; "
-                         "docs/scale.md)"),
+                         "made without a dense W: 'direct' (all pairs), 'single' (all pairs in "
+                         "single precision), 'fmm' (fast multipole); 'single' and 'fmm' with "
+                         "wall = 'mirror' only; 'auto' (FMM from the measured crossover on, "
+                         "single precision below it where the tolerance allows; docs/scale.md)"),
         "fmm_precision": _f(_STOKESLET.fmm_precision, lambda v: 0 <= v < 1, "in [0, 1)",
                             "relative precision requested of the FMM; 0: a tenth of the solve "
                             "tolerance"),
@@ -318,8 +319,8 @@ def _check_consistency(case: dict[str, dict[str, Any]]) -> None:
         raise CaseError(f"[disturbance] hold_tolerance = {ds['hold_tolerance']} is set, but clock = "
                         f"\"fixed\" updates every interval = {ds['interval']} s whatever the error; "
                         f"remove hold_tolerance or set clock = \"adaptive\".")
-    if ds["evaluation"] == "fmm" and ds["wall"] != "mirror":
-        raise CaseError(f"[disturbance] evaluation = \"fmm\" sums the mirror wall's images, and "
+    if ds["evaluation"] in ("single", "fmm") and ds["wall"] != "mirror":
+        raise CaseError(f"[disturbance] evaluation = \"{ds['evaluation']}\" sums the mirror wall's images, and "
                         f"wall = \"{ds['wall']}\" is set: Blake's image system keeps the direct "
                         f"sum. Set evaluation = \"auto\" (or \"direct\"), or wall = \"mirror\".")
     if r["output_interval"] < r["dt"]:

@@ -117,7 +117,7 @@ def estimate(case, disturbed: bool = False, reference: bool = False,
         dense = min(n, max(DENSE_MAX_GRAINS, SPECTRUM_MAX_GRAINS))
         from hybrid.forces.disturbance import StokesletDisturbance
         free = n > DENSE_MAX_GRAINS
-        fmm = free and StokesletDisturbance.from_case(case).uses_fmm(n)
+        fmm = free and StokesletDisturbance.from_case(case).evaluation_for(n) == "fmm"
         dim = case["scene"]["dimension"]                    # W is (D n) x (D n)
         parts["the disturbance"] = (W_COPIES * 8.0 * (dim * dense) ** 2
                                     + (MATRIX_FREE_GRAIN_BYTES * n if free else 0)

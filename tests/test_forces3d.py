@@ -395,7 +395,7 @@ def test_fmm_against_the_direct_sum_in_3d(precision):
     d = rng.uniform(0.8 * D, 1.2 * D, n)
     q = rng.normal(0.0, 0.01, (n, 3))
     fmm = FmmSum(precision, stokeslet_sum)
-    got = SourceSet(pos, d, 0.0, "v", True, fmm=fmm).apply(q)
+    got = SourceSet(pos, d, 0.0, "v", True, approximate=fmm).apply(q)
     exact = SourceSet(pos, d, 0.0, "v", True).apply(q)
     assert np.abs(got[:, 2]).max() > 0.1 * np.abs(got).max()        # z really used
     assert np.linalg.norm(got - exact) / np.linalg.norm(exact) < precision

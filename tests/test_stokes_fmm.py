@@ -20,7 +20,7 @@ D = 1e-3
 
 def fmm_set(pos, rpy, precision=1e-10, zones="v"):
     return SourceSet(np.asarray(pos, float), np.full(len(pos), D), 0.0, zones, rpy,
-                     fmm=FmmSum(precision, stokeslet_sum))
+                     approximate=FmmSum(precision, stokeslet_sum))
 
 
 @pytest.mark.parametrize("r", [0.6 * D, 0.95 * D, 1.5 * D, 7.0 * D])
@@ -68,7 +68,7 @@ def test_fmm_matches_the_direct_sum_with_images(rpy, precision):
     q = rng.standard_normal((2, len(pos), 2))
     direct = SourceSet(pos, d, 0.0, "i", rpy)
     fmm = FmmSum(precision, stokeslet_sum)
-    fast = SourceSet(pos, d, 0.0, "i", rpy, fmm=fmm)
+    fast = SourceSet(pos, d, 0.0, "i", rpy, approximate=fmm)
     assert 0 < len(direct.mirror) < len(direct.real) < len(pos)
     exact, got = direct.apply_many(q), fast.apply_many(q)
     error = np.linalg.norm(got - exact) / np.linalg.norm(exact)
@@ -99,16 +99,22 @@ def test_solve_through_the_fmm_matches_the_dense_solve():
 
 
 def test_auto_chooses_the_fmm_above_the_crossover_with_the_mirror_wall():
+    """Above FMM_MIN_GRAINS the FMM; below it (matrix-free) the single-precision sum at the
+    default (adaptive) tolerance 9e-5, the double sum at the fixed clock's 1e-5, whose tenth
+    is below the single sum's error; Blake's wall always the double sum."""
     auto = StokesletDisturbance()
     assert auto.evaluation == "auto"
-    assert not auto.uses_fmm(FMM_MIN_GRAINS - 1) and auto.uses_fmm(FMM_MIN_GRAINS)
-    assert not StokesletDisturbance(wall="blake").uses_fmm(10 * FMM_MIN_GRAINS)
-    assert not StokesletDisturbance(evaluation="direct").uses_fmm(10 * FMM_MIN_GRAINS)
-    assert StokesletDisturbance(evaluation="fmm").uses_fmm(2)
+    assert auto.evaluation_for(FMM_MIN_GRAINS) == "fmm"
+    assert auto.evaluation_for(FMM_MIN_GRAINS - 1) == "single"
+    assert StokesletDisturbance(clock="fixed").evaluation_for(5000) == "direct"
+    assert StokesletDisturbance(wall="blake").evaluation_for(10 * FMM_MIN_GRAINS) == "direct"
+    assert StokesletDisturbance(evaluation="direct").evaluation_for(10 * FMM_MIN_GRAINS) == "direct"
+    assert StokesletDisturbance(evaluation="fmm").evaluation_for(2) == "fmm"
     with pytest.raises(ValueError, match="evaluation"):
         StokesletDisturbance(evaluation="multipole")
-    with pytest.raises(ValueError, match="blake"):
-        StokesletDisturbance(evaluation="fmm", wall="blake")
+    for evaluation in ("fmm", "single"):
+        with pytest.raises(ValueError, match="blake"):
+            StokesletDisturbance(evaluation=evaluation, wall="blake")
 
 
 CASE = LATTICE_40.format(base_width=0.04) + """

@@ -59,6 +59,8 @@ from threadpoolctl import ThreadpoolController
 
 from dem.registry import check_choice
 from hybrid.forces.source import FLUID_VELOCITY_SOURCES
+from hybrid.forces.checked_sum import CheckedSum
+from hybrid.forces.single_sum import SingleSum
 from hybrid.forces.stokes_fmm import FmmSum
 from hybrid.forces.update_clock import UpdateClock
 
@@ -67,10 +69,12 @@ KERNELS = ("oseen", "rpy")
 WALLS = ("mirror", "blake")
 SOLVES = ("lagged", "self-consistent")
 OPERATORS = ("auto", "dense", "matrix-free")
-#: how the matrix-free sum is evaluated: all pairs ("direct", stokeslet_sum), by the fast
-#: multipole method ("fmm", stokes_fmm: the mirror wall only), or "auto": the FMM from
-#: FMM_MIN_GRAINS grains on, with the mirror wall
-EVALUATIONS = ("auto", "direct", "fmm")
+#: how the matrix-free sum is evaluated: all pairs in double precision ("direct",
+#: stokeslet_sum), all pairs in single precision ("single", single_sum: the mirror wall
+#: only), by the fast multipole method ("fmm", stokes_fmm: the mirror wall only), or "auto"
+#: (with the mirror wall: the FMM from FMM_MIN_GRAINS grains on, below it the single-precision
+#: sum where the solve's tolerance allows it, SINGLE_SUM_ERROR; "direct" otherwise)
+EVALUATIONS = ("auto", "direct", "single", "fmm")
 #: "auto" evaluates the matrix-free sum by FMM from this many grains on: the measured
 #: crossover with the direct sum at the FMM's default precision (a tenth of the default
 #: solve's 3e-5).  CPU seconds of one product on packed beds with their mirror images
@@ -81,6 +85,12 @@ FMM_MIN_GRAINS = 60000
 #: the FMM's requested precision when [disturbance] fmm_precision = 0: this share of the
 #: solve's relative residual, so that the FMM's error moves the true residual by <= 10 %
 FMM_SHARE = 0.1
+#: relative error of the single-precision sum (single_sum) that "auto" allows for: the largest
+#: measured component error (2.4e-6 on a 2D bed of 10^4 grains, 1.5e-6 on the 3D experiment's
+#: 4620; in norm 5e-7).  "auto" sums in single precision when this is at most FMM_SHARE x the
+#: solve's tolerance (tolerances from 3e-5 on: the adaptive clock's default 9e-5 is; the fixed
+#: clock's 1e-5 is not)
+SINGLE_SUM_ERROR = 3e-6
 #: "auto" assembles W densely (with the LU preconditioner) up to this many grains.  Measured
 #: per update of model 4 on the loaded 2-core machine: 450 grains, dense 7 ms against
 #: matrix-free 18 ms; 1800 grains (lattice bed), dense 0.35 s (its LU: (2N)^3) against
@@ -542,13 +552,15 @@ class SourceSet:
     ``dense`` W is assembled once as a DN x DN matrix (``single``: stored in single
     precision, products still summed in double) and every product is a
     matrix-vector product (dense_products); otherwise each product re-evaluates the kernel
-    over all pairs (no O(N^2) memory).  wall: the images are the paper's mirror or Blake's
+    over all pairs (no O(N^2) memory), in double precision (stokeslet_sum) or by
+    ``approximate`` (a CheckedSum: the FMM or the single-precision sum).  wall: the images are the paper's mirror or Blake's
     (WALLS).  Every receiver sees the images of all mirrored grains, its own included: that
     is the wall's correction to its own mobility (docs/stokeslet.md).
     """
 
     def __init__(self, pos, diameter, wall_y, zones, rpy, dense: bool = False,
-                 single: bool = False, wall: str = "mirror", fmm: FmmSum | None = None):
+                 single: bool = False, wall: str = "mirror",
+                 approximate: CheckedSum | None = None):
         self.zones, self.wall_y, self.wall = zones, wall_y, wall
         self.real, self.mirror = self._zone_members(pos, diameter)
         img = pos[self.mirror].copy()
@@ -560,7 +572,8 @@ class SourceSet:
         self.matvecs = 0
         self.matrix = None
         self._assembled_at = np.array(pos, copy=True)
-        self._fmm = None if dense or fmm is None else fmm.bind(pos, self.src_pos, self.src_d, rpy)
+        self._approximate = (None if dense or approximate is None
+                             else approximate.bind(pos, self.src_pos, self.src_d, rpy))
         if dense:
             grain = np.concatenate([self.real, self.mirror]).astype(np.int64)
             sign = np.concatenate([np.ones(len(self.real)), -np.ones(len(self.mirror))])
@@ -603,8 +616,8 @@ class SourceSet:
             out = np.empty((k, self.pos.size))
             dense_products(self.matrix, np.ascontiguousarray(strengths.reshape(k, -1)), out)
             return out.reshape((k,) + self.pos.shape)
-        if self._fmm is not None:
-            return self._fmm.apply(np.stack([np.concatenate([q[self.real], -q[self.mirror]])
+        if self._approximate is not None:
+            return self._approximate.apply(np.stack([np.concatenate([q[self.real], -q[self.mirror]])
                                              for q in strengths]))
         out = np.empty((k,) + self.pos.shape)
         for q, o in zip(strengths, out):
@@ -630,7 +643,7 @@ class SourceSet:
         self.real, self.mirror = state["real"], state["mirror"]
         self.src_pos, self.src_d = state["src_pos"], state["src_d"]
         self._assembled_at = state["assembled_at"]
-        self._fmm = None
+        self._approximate = None
         self.pos = self._assembled_at.copy()
         self.matrix = state["matrix"]
         self.matvecs = state["matvecs"]
@@ -667,10 +680,11 @@ class StokesletDisturbance:
     speed_floor (m/s): see :class:`UpdateClock`.  operator:
     "dense" (W assembled once per update, BLAS products: fast for N up to a few
     thousand), "matrix-free" (the kernel re-evaluated in every product), or
-    "auto" (dense up to DENSE_MAX_GRAINS grains, unless evaluation = "fmm").  evaluation:
-    how the matrix-free sum is made, "direct" (all pairs), "fmm" (fast multipole,
-    stokes_fmm; mirror wall only; matrix-free whatever the number of grains) or
-    "auto" (FMM from FMM_MIN_GRAINS grains on with the mirror wall); fmm_precision: the
+    "auto" (dense up to DENSE_MAX_GRAINS grains, unless evaluation = "single" or "fmm").
+    evaluation: how the matrix-free sum is made, "direct" (all pairs, double precision),
+    "single" (all pairs, single precision: single_sum), "fmm" (fast multipole, stokes_fmm);
+    "single" and "fmm" sum the mirror wall's images only and are matrix-free whatever the
+    number of grains; "auto": evaluation_for.  fmm_precision: the
     FMM's requested relative precision, 0 for FMM_SHARE x the solve tolerance.
     divergence_factor: the
     lagged update is declared diverged when max |u| > divergence_factor *
@@ -698,6 +712,7 @@ class StokesletDisturbance:
     _factors: Factors | None = field(default=None, init=False, repr=False)
     _sources: SourceSet | None = field(default=None, init=False, repr=False)
     _fmm: FmmSum | None = field(default=None, init=False, repr=False)
+    _single: SingleSum | None = field(default=None, init=False, repr=False)
     _excess_products: int = field(default=0, init=False, repr=False)
     _last_change: float = field(default=0.0, init=False, repr=False)
     _growths: int = field(default=0, init=False, repr=False)
@@ -723,13 +738,14 @@ class StokesletDisturbance:
         if not 0 <= self.fmm_precision < 1:
             raise ValueError(f"Stokeslet disturbance: fmm_precision = {self.fmm_precision} must "
                              f"be in [0, 1)")
-        if self.evaluation == "fmm" and (self.wall != "mirror" or self.operator == "dense"):
-            raise ValueError(f"Stokeslet disturbance: evaluation = \"fmm\" sums the mirror "
-                             f"wall's images without a dense W; it cannot serve "
+        if self.evaluation in ("single", "fmm") and (self.wall != "mirror" or self.operator == "dense"):
+            raise ValueError(f"Stokeslet disturbance: evaluation = \"{self.evaluation}\" sums the "
+                             f"mirror wall's images without a dense W; it cannot serve "
                              f"{'wall = ' + repr(self.wall) if self.wall != 'mirror' else 'operator = dense'}:"
                              f" use evaluation = \"direct\" (or \"auto\")")
         self.schedule = UpdateClock(self.clock, self.interval, self.hold_tolerance, self.speed_floor)
         self._fmm = FmmSum(self.fmm_precision or FMM_SHARE * self.solve_tolerance, stokeslet_sum)
+        self._single = SingleSum(stokeslet_sum)
 
     @classmethod
     def from_case(cls, case):
@@ -744,10 +760,18 @@ class StokesletDisturbance:
             return self.tolerance
         return SOLVE_SHARE * self.hold_tolerance if self.schedule.adaptive else FIXED_CLOCK_TOLERANCE
 
-    def uses_fmm(self, grains: int) -> bool:
-        """Whether the matrix-free sum over ``grains`` grains is made by FMM."""
-        return self.evaluation == "fmm" or (self.evaluation == "auto" and self.wall == "mirror"
-                                            and grains >= FMM_MIN_GRAINS)
+    def evaluation_for(self, grains: int) -> str:
+        """How the matrix-free sum over ``grains`` grains is made: "direct", "single" or
+        "fmm".  "auto" with the mirror wall: the FMM from FMM_MIN_GRAINS grains on; below,
+        single precision where its error (SINGLE_SUM_ERROR) is at most FMM_SHARE x the
+        solve's tolerance, as the FMM's is; Blake's wall: "direct"."""
+        if self.evaluation != "auto":
+            return self.evaluation
+        if self.wall != "mirror":
+            return "direct"
+        if grains >= FMM_MIN_GRAINS:
+            return "fmm"
+        return "single" if SINGLE_SUM_ERROR <= FMM_SHARE * self.solve_tolerance else "direct"
 
     def fluid_velocity(self, pos, vel, diameter, u_prev, resistance=None, impulse=None):
         """New disturbance u (N,D) m/s at the grains from their state and the held u_prev.
@@ -758,17 +782,19 @@ class StokesletDisturbance:
         """
         t0 = time.perf_counter()
         fresh = self._older is None or self._older.shape != u_prev.shape
-        dense = self.operator == "dense" or (self.operator == "auto" and self.evaluation != "fmm"
+        dense = self.operator == "dense" or (self.operator == "auto"
+                                             and self.evaluation in ("auto", "direct")
                                              and len(pos) <= DENSE_MAX_GRAINS)
         with _BLAS.limit(limits=1, user_api="blas"):
             sources = self._sources
             if not (dense and sources is not None
                     and sources.still_holds(pos, diameter, REUSE_DISPLACEMENT * float(diameter.min()))):
                 single = self.solve != "lagged" and self.solve_tolerance >= SINGLE_PRECISION_TOLERANCE
-                fmm = self._fmm if not dense and self.uses_fmm(len(pos)) else None
+                approximate = None if dense else {"direct": None, "single": self._single,
+                                                  "fmm": self._fmm}[self.evaluation_for(len(pos))]
                 sources = self._sources = SourceSet(pos, diameter, self.wall_y, self.zones,
                                                     self.kernel == "rpy", dense, single,
-                                                    self.wall, fmm)
+                                                    self.wall, approximate)
                 self.assemblies += 1
             before = sources.matvecs
             if self.solve == "lagged":
@@ -805,7 +831,7 @@ class StokesletDisturbance:
                    factors=None if self._factors is None else self._factors.to_state(),
                    sources=None if sources is None or sources.matrix is None else sources.to_state(),
                    residuals=np.asarray(self.residuals, dtype=np.float64),
-                   fmm=self._fmm.to_state())
+                   fmm=self._fmm.to_state(), single=self._single.to_state())
         return out
 
     def from_state(self, state: dict) -> None:
@@ -818,8 +844,9 @@ class StokesletDisturbance:
         self._factors = None if state["factors"] is None else Factors.from_state(state["factors"])
         self._sources = None if state["sources"] is None else SourceSet.from_state(state["sources"])
         self.residuals = np.asarray(state["residuals"], dtype=np.float64).tolist()
-        if "fmm" in state:                               # checkpoints from before the FMM
-            self._fmm.from_state(state["fmm"])
+        for name, summed in (("fmm", self._fmm), ("single", self._single)):
+            if name in state:                            # checkpoints from before the option
+                summed.from_state(state[name])
 
     def report(self) -> dict:
         """Cost and error budget of this source for summary.json."""
@@ -830,7 +857,8 @@ class StokesletDisturbance:
                "solve_residual_max": float(res.max()) if len(res) else None,
                "solve_residual_median": float(np.median(res)) if len(res) else None}
         out.update(self.schedule.report())
-        out.update(self._fmm.report() if self._fmm.products else {"evaluation": "direct"})
+        used = [summed for summed in (self._fmm, self._single) if summed.products]
+        out.update(used[0].report() if used else {"evaluation": "direct"})
         return out
 
     def describe(self) -> str:

@@ -26,10 +26,8 @@ this module offers, so it keeps the direct sum (disturbance.py refuses evaluatio
 with it).
 
 ``precision`` is FMM3D's requested relative precision (eps).  Every product is checked
-against the direct sum at SAMPLE_RECEIVERS receivers spread over the grains (their exact sum
-is ~SAMPLE_RECEIVERS x S pair terms: 1-3 % of the FMM's time), and the relative error
-||u_fmm - u_direct|| / ||u_direct|| over them is kept: :meth:`FmmSum.report` gives its
-largest and median value for the run's summary.  Measurements: docs/scale.md.
+against the direct sum on a sample of receivers (checked_sum.CheckedSum): the summary gives
+the largest and median relative error.  Measurements: docs/scale.md.
 """
 from __future__ import annotations
 
@@ -41,8 +39,7 @@ import numpy as np
 from numba import njit
 from scipy.spatial import cKDTree
 
-#: receivers at which every FMM product is checked against the direct sum
-SAMPLE_RECEIVERS = 64
+from hybrid.forces.checked_sum import CheckedSum, sample_receivers
 #: Stokeslet strength per unit q and source diameter: K = 3 pi mu d w (eq. 13) with w the
 #: Oseen tensor (eq. 14) and FMM3D's G = 8 pi mu w, so K q = G (3 pi d q)
 STOKESLET_PER_DIAMETER = 3.0 * math.pi
@@ -81,47 +78,29 @@ def _near_blocks(sep, d):
     return out
 
 
-class FmmSum:
+class FmmSum(CheckedSum):
     """u_i = sum_s K(x_i - x_s) q_s (m/s) for the receivers and sources of a source set, by
-    FMM to relative ``precision`` (-), each product checked on a sample (module docstring).
+    FMM to relative ``precision`` (-), each product checked on a sample (CheckedSum).
 
     One object serves a whole run (its checks accumulate); :meth:`bind` gives the
     evaluator of one configuration (receivers, sources), with its near-field correction.
-    ``direct(recv_pos, src_pos, src_strength, src_d, rpy, out)`` is the exact sum the samples
-    are checked against (disturbance.stokeslet_sum, which passes itself: this module stays
-    below disturbance.py).
+    ``direct`` is the exact sum the samples are checked against (disturbance.stokeslet_sum).
     """
+
+    name = "fmm"
 
     def __init__(self, precision: float, direct):
         if not 0.0 < precision < 1.0:
             raise ValueError(f"FMM precision = {precision} must be in (0, 1)")
+        super().__init__(direct)
         self.precision = float(precision)
-        self.direct = direct
-        self.errors: list[float] = []
-        self.products = 0
-        self.seconds = 0.0
 
     def bind(self, recv_pos, src_pos, src_d, rpy: bool) -> "BoundFmm":
         return BoundFmm(self, recv_pos, src_pos, src_d, rpy)
 
     def report(self) -> dict:
-        """What a run's summary shows of the FMM: precision asked, error measured against the
-        direct sum on the sampled receivers (largest, median), products."""
-        err = np.asarray(self.errors)
-        return {"evaluation": "fmm", "fmm_precision": self.precision, "fmm_products": self.products,
-                "fmm_seconds": self.seconds,
-                "fmm_sample_receivers": SAMPLE_RECEIVERS,
-                "fmm_error_max": float(err.max()) if len(err) else None,
-                "fmm_error_median": float(np.median(err)) if len(err) else None}
-
-    def to_state(self) -> dict:
-        return {"errors": np.asarray(self.errors, dtype=np.float64), "products": self.products,
-                "seconds": self.seconds}
-
-    def from_state(self, state: dict) -> None:
-        self.errors = np.asarray(state["errors"], dtype=np.float64).tolist()
-        self.products = int(state["products"])
-        self.seconds = float(state["seconds"])
+        """CheckedSum's report and the precision asked."""
+        return {**super().report(), "fmm_precision": self.precision}
 
 
 class BoundFmm:
@@ -135,7 +114,7 @@ class BoundFmm:
         self._targets = _space(self.recv_pos)
         self._sources = _space(self.src_pos)
         n = len(self.recv_pos)
-        self.sample = np.unique(np.linspace(0, n - 1, min(n, SAMPLE_RECEIVERS)).astype(np.int64))
+        self.sample = sample_receivers(n)
         self._near_i = self._near_s = self._near = None
         if rpy and len(self.src_d):
             pairs = cKDTree(self.recv_pos).sparse_distance_matrix(
@@ -172,20 +151,11 @@ class BoundFmm:
                 for l in range(1, dim):
                     row = row + blk[:, m, l] * q[..., l]
                 np.add.at(u, (slice(None), self._near_i, m), row)
-        self._check(strengths, u)
+        self.owner.check(self.recv_pos, self.src_pos, self.src_d, self.rpy, self.sample,
+                         strengths, u)
         self.owner.products += k
         self.owner.seconds += time.perf_counter() - t0
         return u
-
-    def _check(self, strengths, u) -> None:
-        """The relative error of u on the sampled receivers against the direct sum."""
-        exact = np.empty((len(self.sample), self.recv_pos.shape[1]))
-        for q, got in zip(strengths, u):
-            self.owner.direct(self.recv_pos[self.sample], self.src_pos, np.ascontiguousarray(q),
-                          self.src_d, self.rpy, exact)
-            norm = float(np.linalg.norm(exact))
-            if norm > 0.0:
-                self.owner.errors.append(float(np.linalg.norm(got[self.sample] - exact)) / norm)
 
 
 def _space(pos: np.ndarray) -> np.ndarray:

@@ -10,8 +10,9 @@ solve as a run makes it).  The peak is the CPU's: cores x clock x 32 double flop
 
 With ``--scaling N1,N2,...`` it measures instead, for hex-packed beds of N grains (4 times
 as wide as high, 0.1 m above the wall, zones i: real and mirror sources), one product W q by
-the direct sum and by the FMM at each ``--precisions``, interleaved, wall and CPU seconds
-(medians), and the FMM's error against the direct sum over all grains; ``--chart PNG``
+the direct sum, by the direct sum in single precision and by the FMM at each
+``--precisions``, interleaved, wall and CPU seconds (medians), and the error of the last two
+against the direct sum over all grains; ``--chart PNG``
 draws time against N.  The crossover it finds is disturbance.FMM_MIN_GRAINS (docs/scale.md):
 
     nice -n 10 python benchmarks/bench_disturbance.py --scaling 1000,3000,10000,30000,100000 \
@@ -59,46 +60,53 @@ def _timed(fn) -> tuple[float, float, object]:
 
 
 def scaling(counts, precisions, chart: str | None) -> None:
-    """Direct against FMM products on packed beds of each count (module docstring)."""
+    """The double direct sum against the single-precision sum and the FMM at each precision:
+    one product on packed beds of each count (module docstring)."""
     from hybrid.forces.disturbance import SourceSet, stokeslet_sum
+    from hybrid.forces.single_sum import SingleSum
     from hybrid.forces.stokes_fmm import FmmSum
     from hybrid.scene import lattice_bed
 
     rng = np.random.default_rng(0)
     d = 1e-3
     rows = []
+    sums = {"single": lambda: SingleSum(stokeslet_sum)}
+    sums.update({f"fmm {p:g}": (lambda p=p: FmmSum(p, stokeslet_sum)) for p in precisions})
     print(f"{'N':>7} {'sources':>7} {'direct s':>9} {'CPU s':>6} "
-          + " ".join(f"{'fmm ' + format(p, 'g') + ' s':>12} {'CPU s':>6} {'error':>8}"
-                     for p in precisions))
+          + " ".join(f"{name + ' s':>12} {'CPU s':>6} {'error':>8}" for name in sums))
     for n in counts:
         pos = lattice_bed(n, d, max(1, int(round(np.sqrt(4 * n)))))
         pos[:, 1] += 0.1
         diam = np.full(n, d)
         q = rng.standard_normal((n, 2))
         direct = SourceSet(pos, diam, 0.0, "i", True)
-        fmm = {p: SourceSet(pos, diam, 0.0, "i", True, approximate=FmmSum(p, stokeslet_sum)) for p in precisions}
+        fast = {name: SourceSet(pos, diam, 0.0, "i", True, approximate=make())
+                for name, make in sums.items()}
         repeats = max(1, min(5, int(3e4 // n)))
-        t_dir, c_dir, t_fmm, c_fmm, err = [], [], {p: [] for p in precisions}, {p: [] for p in precisions}, {}
-        for _ in range(repeats):            # interleaved, so that the load hits both alike
+        t_dir, c_dir = [], []
+        t_fast, c_fast, err = ({name: [] for name in sums} for _ in range(3))
+        for _ in range(repeats):            # interleaved, so that the load hits all alike
             w, c, exact = _timed(lambda: direct.apply(q))
             t_dir.append(w)
             c_dir.append(c)
-            for p in precisions:
-                w, c, got = _timed(lambda: fmm[p].apply(q))
-                t_fmm[p].append(w)
-                c_fmm[p].append(c)
-                err[p] = float(np.linalg.norm(got - exact) / np.linalg.norm(exact))
+            for name, source_set in fast.items():
+                w, c, got = _timed(lambda: source_set.apply(q))
+                t_fast[name].append(w)
+                c_fast[name].append(c)
+                err[name].append(float(np.linalg.norm(got - exact) / np.linalg.norm(exact)))
         row = {"n": n, "sources": len(direct.src_d), "direct": float(np.median(t_dir)),
                "direct_cpu": float(np.median(c_dir))}
-        row.update({f"fmm {p:g}": float(np.median(t_fmm[p])) for p in precisions})
-        row.update({f"fmm_cpu {p:g}": float(np.median(c_fmm[p])) for p in precisions})
-        row.update({f"error {p:g}": err[p] for p in precisions})
+        for name in sums:
+            row.update({name: float(np.median(t_fast[name])),
+                        f"{name} cpu": float(np.median(c_fast[name])),
+                        f"{name} error": max(err[name])})
         rows.append(row)
         print(f"{n:>7} {row['sources']:>7} {row['direct']:>9.4f} {row['direct_cpu']:>6.2f} "
-              + " ".join(f"{row[f'fmm {p:g}']:>12.4f} {row[f'fmm_cpu {p:g}']:>6.2f} "
-                         f"{row[f'error {p:g}']:>8.1e}" for p in precisions), flush=True)
+              + " ".join(f"{row[name]:>12.4f} {row[name + ' cpu']:>6.2f} "
+                         f"{row[name + ' error']:>8.1e}" for name in sums), flush=True)
     print(f"({time.strftime('%Y-%m-%d %H:%M')}, load average {os.getloadavg()[0]:.1f}; "
-          f"{os.cpu_count()} cores; medians of up to 5 interleaved products)")
+          f"{os.cpu_count()} cores; medians of up to 5 interleaved products; error: the largest "
+          f"||u - u_direct|| / ||u_direct|| over all grains)")
     if chart:
         import matplotlib
         matplotlib.use("Agg")
@@ -107,10 +115,11 @@ def scaling(counts, precisions, chart: str | None) -> None:
         fig, ax = plt.subplots(figsize=(6.5, 4.2))
         ax.loglog(n, [r["direct_cpu"] for r in rows], "o-", color="C0", label="direct sum (all pairs)")
         ax.loglog(n, [r["direct"] for r in rows], "o:", color="C0", alpha=0.4)
-        for k, p in enumerate(precisions):
-            ax.loglog(n, [r[f"fmm_cpu {p:g}"] for r in rows], "s-", color=f"C{k + 1}",
-                      label=f"FMM, precision {p:g}")
-            ax.loglog(n, [r[f"fmm {p:g}"] for r in rows], "s:", color=f"C{k + 1}", alpha=0.4)
+        for k, name in enumerate(sums):
+            label = ("direct sum in single precision" if name == "single"
+                     else f"FMM, precision {name.split()[1]}")
+            ax.loglog(n, [r[f"{name} cpu"] for r in rows], "s-", color=f"C{k + 1}", label=label)
+            ax.loglog(n, [r[name] for r in rows], "s:", color=f"C{k + 1}", alpha=0.4)
         ax.set_xlabel("grains N")
         ax.set_ylabel("one product W q: CPU s (solid), wall s (dotted)")
         ax.set_title("Stokeslet/RPY sum with mirror images, packed bed")
@@ -126,7 +135,7 @@ def scaling(counts, precisions, chart: str | None) -> None:
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     ap.add_argument("--repeats", type=int, default=20)
-    ap.add_argument("--scaling", help="grain counts, comma-separated: direct against FMM")
+    ap.add_argument("--scaling", help="grain counts, comma-separated: direct against single precision and FMM")
     ap.add_argument("--precisions", default="1e-3,3e-6", help="FMM precisions for --scaling")
     ap.add_argument("--chart", help="PNG of the --scaling times")
     args = ap.parse_args()

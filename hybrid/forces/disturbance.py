@@ -944,13 +944,25 @@ class StokesletDisturbance:
         (or not), to a residual of solve_tolerance x ``scale`` (m/s); u, its residual relative
         to ``scale`` and whether GMRES converged."""
         n2 = rhs.size
-        op = LinearOperator((n2, n2), matvec=lambda x: self._system(sources, x), dtype=np.float64)
+        last = {}
+
+        def system(x):
+            last["x"], last["ax"] = x.copy(), self._system(sources, x)
+            return last["ax"]
+
+        op = LinearOperator((n2, n2), matvec=system, dtype=np.float64)
         precondition = None if factors is None else LinearOperator((n2, n2), matvec=factors.solve,
                                                                    dtype=np.float64)
         u, info = gmres(op, rhs, x0=guess, rtol=0.0, atol=self.solve_tolerance * scale,
                         restart=GMRES_RESTART, maxiter=max(1, self.max_iterations // GMRES_RESTART),
                         M=precondition)
-        res = float(np.linalg.norm(rhs - self._system(sources, u)) / scale)
+        # GMRES ends on the true residual rhs - A u of the u it returns: a matrix-free solve
+        # reuses that product (one of ~14 an update).  A dense product costs ~0.1 ms, and the
+        # factors' rent-or-buy counts products: the dense path keeps its own, so that its
+        # runs (the paper's 2D scene) stay as they were, bit for bit
+        reuse = sources.matrix is None and "x" in last and np.array_equal(last["x"], u)
+        au = last["ax"] if reuse else self._system(sources, u)
+        res = float(np.linalg.norm(rhs - au) / scale)
         return u, res, info == 0
 
     def _preconditioner(self, sources) -> Factors:

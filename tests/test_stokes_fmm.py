@@ -11,7 +11,8 @@ import sys
 import numpy as np
 import pytest
 
-from hybrid.forces.disturbance import FMM_MIN_GRAINS, SourceSet, StokesletDisturbance, stokeslet_sum
+from hybrid.forces.disturbance import (FMM_MIN_GRAINS, FMM_MIN_GRAINS_SINGLE, SourceSet,
+                                      StokesletDisturbance, stokeslet_sum)
 from hybrid.forces.stokes_fmm import FmmSum
 from scenes import LATTICE_40
 
@@ -99,14 +100,17 @@ def test_solve_through_the_fmm_matches_the_dense_solve():
 
 
 def test_auto_chooses_the_fmm_above_the_crossover_with_the_mirror_wall():
-    """Above FMM_MIN_GRAINS the FMM; below it (matrix-free) the single-precision sum at the
-    default (adaptive) tolerance 9e-5, the double sum at the fixed clock's 1e-5, whose tenth
-    is below the single sum's error; Blake's wall always the double sum."""
+    """At the default (adaptive) tolerance 9e-5 the single-precision sum up to its crossover
+    FMM_MIN_GRAINS_SINGLE, the FMM above; at the fixed clock's 1e-5, whose tenth is below the
+    single sum's error, the double sum up to FMM_MIN_GRAINS; Blake's wall always the double
+    sum."""
     auto = StokesletDisturbance()
     assert auto.evaluation == "auto"
-    assert auto.evaluation_for(FMM_MIN_GRAINS) == "fmm"
-    assert auto.evaluation_for(FMM_MIN_GRAINS - 1) == "single"
-    assert StokesletDisturbance(clock="fixed").evaluation_for(5000) == "direct"
+    assert auto.evaluation_for(FMM_MIN_GRAINS_SINGLE) == "fmm"
+    assert auto.evaluation_for(FMM_MIN_GRAINS_SINGLE - 1) == "single"
+    fixed = StokesletDisturbance(clock="fixed")
+    assert fixed.evaluation_for(FMM_MIN_GRAINS - 1) == "direct"
+    assert fixed.evaluation_for(FMM_MIN_GRAINS) == "fmm"
     assert StokesletDisturbance(wall="blake").evaluation_for(10 * FMM_MIN_GRAINS) == "direct"
     assert StokesletDisturbance(evaluation="direct").evaluation_for(10 * FMM_MIN_GRAINS) == "direct"
     assert StokesletDisturbance(evaluation="fmm").evaluation_for(2) == "fmm"

@@ -73,7 +73,8 @@ OPERATORS = ("auto", "dense", "matrix-free")
 #: stokeslet_sum), all pairs in single precision ("single", single_sum: the mirror wall
 #: only), by the fast multipole method ("fmm", stokes_fmm: the mirror wall only), or "auto"
 #: (with the mirror wall: the FMM from FMM_MIN_GRAINS grains on, below it the single-precision
-#: sum where the solve's tolerance allows it, SINGLE_SUM_ERROR; "direct" otherwise)
+#: sum where the solve's tolerance allows it, SINGLE_SUM_ERROR, with its own crossover
+#: FMM_MIN_GRAINS_SINGLE; "direct" otherwise)
 EVALUATIONS = ("auto", "direct", "single", "fmm")
 #: "auto" evaluates the matrix-free sum by FMM from this many grains on: the measured
 #: crossover with the direct sum at the FMM's default precision (a tenth of the default
@@ -82,6 +83,10 @@ EVALUATIONS = ("auto", "direct", "single", "fmm")
 #: 1e4 grains direct 0.43, FMM 3.3 (precision 1e-3: 1.2); 3e4 grains 3.9 against 8.1 (3.8);
 #: 1e5 grains 45 against 28-29 (14-17): the direct sum grows as N^2, the FMM as N^1.1-1.3
 FMM_MIN_GRAINS = 60000
+#: the same crossover against the single-precision sum, where "auto" uses that below the FMM:
+#: CPU seconds of one product (same benchmark, 2026-12-15, load 4-5): 3e4 grains 1.5 against
+#: 7.9 (FMM at 3e-6); 1e5 grains 22 against 27 (14 at 1e-3): log-extrapolated to ~1.2e5
+FMM_MIN_GRAINS_SINGLE = 120000
 #: the FMM's requested precision when [disturbance] fmm_precision = 0: this share of the
 #: solve's relative residual, so that the FMM's error moves the true residual by <= 10 %
 FMM_SHARE = 0.1
@@ -762,16 +767,18 @@ class StokesletDisturbance:
 
     def evaluation_for(self, grains: int) -> str:
         """How the matrix-free sum over ``grains`` grains is made: "direct", "single" or
-        "fmm".  "auto" with the mirror wall: the FMM from FMM_MIN_GRAINS grains on; below,
-        single precision where its error (SINGLE_SUM_ERROR) is at most FMM_SHARE x the
-        solve's tolerance, as the FMM's is; Blake's wall: "direct"."""
+        "fmm".  "auto" with the mirror wall: single precision where its error
+        (SINGLE_SUM_ERROR) is at most FMM_SHARE x the solve's tolerance, as the FMM's is, up
+        to its crossover with the FMM (FMM_MIN_GRAINS_SINGLE); else the direct sum up to
+        its crossover (FMM_MIN_GRAINS); the FMM above.  Blake's wall: "direct"."""
         if self.evaluation != "auto":
             return self.evaluation
         if self.wall != "mirror":
             return "direct"
-        if grains >= FMM_MIN_GRAINS:
+        single = SINGLE_SUM_ERROR <= FMM_SHARE * self.solve_tolerance
+        if grains >= (FMM_MIN_GRAINS_SINGLE if single else FMM_MIN_GRAINS):
             return "fmm"
-        return "single" if SINGLE_SUM_ERROR <= FMM_SHARE * self.solve_tolerance else "direct"
+        return "single" if single else "direct"
 
     def fluid_velocity(self, pos, vel, diameter, u_prev, resistance=None, impulse=None):
         """New disturbance u (N,D) m/s at the grains from their state and the held u_prev.

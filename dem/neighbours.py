@@ -75,6 +75,37 @@ def half_stencil(stride):
 
 
 @njit(cache=True)
+def _within_reach(pos, fixed, cell):
+    """Indices of the grains a pair can involve: every mobile grain, and the fixed grains
+    inside the mobile grains' bounding box widened by ``cell`` (m, the largest interaction
+    distance).  A fixed grain outside it is farther than that from every mobile grain, and
+    pairs of two fixed grains are never listed, so leaving it out changes no pair; a wide
+    base patch (63 001 fixed grains in cases/experiment3d.toml) then costs nothing where no
+    grain has reached it."""
+    n, dim = pos.shape
+    lo = np.full(dim, np.inf)
+    hi = np.full(dim, -np.inf)
+    for i in range(n):
+        if fixed[i] == 0:
+            for c in range(dim):
+                lo[c] = min(lo[c], pos[i, c])
+                hi[c] = max(hi[c], pos[i, c])
+    out = np.empty(n, np.int64)
+    m = 0
+    for i in range(n):
+        keep = fixed[i] == 0
+        if not keep:
+            keep = True
+            for c in range(dim):
+                if pos[i, c] < lo[c] - cell or pos[i, c] > hi[c] + cell:
+                    keep = False
+        if keep:
+            out[m] = i
+            m += 1
+    return out[:m]
+
+
+@njit(cache=True)
 def build_pairs(pos, radius, fixed, skin):
     """All pairs (i < j, not both fixed) closer than r_i + r_j + skin, positions (N, D).
 
@@ -89,15 +120,22 @@ def build_pairs(pos, radius, fixed, skin):
     slower).  The pairs are then ordered by i (counting sort) and by j
     within each i (insertion, a few partners per grain).
     """
-    n = radius.shape[0]
+    n_all = radius.shape[0]
     dim = pos.shape[1]
-    cell_key, order, sorted_keys, stride = cell_grid(pos, 2.0 * radius.max() + skin)
+    cell = 2.0 * radius.max() + skin
+    taking = _within_reach(pos, fixed, cell)
+    n = taking.shape[0]
+    if n == 0:                             # no mobile grain: no pair
+        empty = np.empty(0, np.int64)
+        return empty, empty.copy(), empty.copy()
+    cell_key, order, sorted_keys, stride = cell_grid(pos[taking], cell)
     stencil = half_stencil(stride)
     ranges = stencil.shape[0]
     xs = np.empty((n, dim))
     rs = np.empty(n)
     fs = np.empty(n, np.uint8)
     for s in range(n):
+        order[s] = taking[order[s]]        # the grain's own index from here on
         for c in range(dim):
             xs[s, c] = pos[order[s], c]
         rs[s] = radius[order[s]]
@@ -140,6 +178,7 @@ def build_pairs(pos, radius, fixed, skin):
                     pb[m] = max(order[si], order[s])
                     m += 1
 
+    n = n_all
     start = np.zeros(n + 1, np.int64)
     for k in range(m):
         start[pa[k] + 1] += 1

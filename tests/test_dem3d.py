@@ -283,6 +283,34 @@ def test_pair_list_equals_brute_force(seed):
     np.testing.assert_array_equal(keys, i * n + j)
 
 
+@pytest.mark.parametrize("dim", [2, 3])
+def test_pair_list_with_a_wide_fixed_base_equals_brute_force(dim):
+    """A cluster of mobile grains over a fixed base patch 30 times wider (the fixed grains
+    far from every mobile one are left out of the search, dem.neighbours._within_reach):
+    the pairs equal the O(N^2) list, among them fixed grains just inside the reach of the
+    cluster's edge; with no mobile grain there is no pair."""
+    rng = np.random.default_rng(7)
+    base = rng.uniform(-0.05, 0.05, (1500, dim))
+    base[:, 1] = rng.uniform(-R, R, 1500)
+    cluster = rng.uniform(-1.5e-3, 1.5e-3, (120, dim))
+    cluster[:, 1] += 2 * R
+    pos = np.concatenate([cluster, base])
+    radius = np.concatenate([np.full(len(cluster), 0.6 * R), np.full(len(base), R)])
+    fixed = np.concatenate([np.zeros(len(cluster), np.uint8), np.ones(len(base), np.uint8)])
+    skin = 0.6 * R
+    pair_i, pair_j, keys = build_pairs(pos, radius, fixed, skin)
+    dist = np.linalg.norm(pos[:, None] - pos[None], axis=2)
+    close = dist < radius[:, None] + radius[None] + skin
+    both_fixed = (fixed[:, None] != 0) & (fixed[None] != 0)
+    i, j = np.nonzero(np.triu(close & ~both_fixed, k=1))
+    assert np.sum(j >= len(cluster)) > 5            # mobile-fixed pairs are among them
+    np.testing.assert_array_equal(pair_i, i)
+    np.testing.assert_array_equal(pair_j, j)
+    np.testing.assert_array_equal(keys, i * len(pos) + j)
+    none = build_pairs(base.copy(), radius[len(cluster):].copy(), fixed[len(cluster):].copy(), skin)
+    assert all(len(a) == 0 for a in none)
+
+
 def volume_fraction(centres, radius, box_lo, box_hi, points=40):
     """Solid volume fraction in the box: the share of a regular grid of points^3 sample points
     lying inside a sphere."""

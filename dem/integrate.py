@@ -14,10 +14,12 @@ Verlet with the sphere's moment of inertia, I dw/dt = T (no fluid torque; a sphe
 inertia is scalar, so in 3D there is no gyroscopic term either).  Every loop runs over the
 D = pos.shape[1] components (2 or 3), a constant of the compiled loops.
 
-Each step makes two passes over the grains and one over the pair list: the
+Each step makes two passes over the grains that move and one over the pair list: the
 first half-kick, the drift, the largest displacement since the pair list was
 built and the reset of F to the body forces in one pass; the contact forces;
-the second half-kick.  When, after the drift, a grain has moved more than
+the second half-kick.  The passes stop at the last grain that moves: the resting fixed
+grains after it (the base patch) are passed by, and only those the pair list holds are
+reset each step.  When, after the drift, a grain has moved more than
 skin/2 since the list was built, the list is rebuilt there and then, at the
 positions the forces are about to be evaluated at, so no contact is ever
 missed, however fast the grains.
@@ -48,6 +50,39 @@ def _spin_3d(omega, torque, inertia, i, h):
     """Half a kick of the spin vector: w += h T / I."""
     for c in range(3):
         omega[i, c] += h * torque[i, c] / inertia[i]
+
+
+@njit(cache=True)
+def _moving_end(fixed, vel):
+    """One past the last grain that moves: a mobile one or a fixed one with a velocity (a lid
+    driven down, dem.bed).  The fixed grains after it are at rest: each keeps its position to
+    the bit (x + dt 0 = x), so the passes over the grains can stop there (the scenes place
+    their base patch after the grains)."""
+    n, dim = vel.shape
+    for i in range(n - 1, -1, -1):
+        moves = fixed[i] == 0
+        for k in range(dim):
+            moves = moves or vel[i, k] != 0.0
+        if moves:
+            return i + 1
+    return 0
+
+
+@njit(cache=True)
+def _touched_beyond(pair_i, pair_j, end):
+    """Indices (ascending) of the grains from ``end`` on that the pair list holds: the resting
+    fixed grains whose force, torque and contact counts a step changes."""
+    n_pairs = pair_i.shape[0]
+    top = end
+    for k in range(n_pairs):
+        top = max(top, pair_j[k] + 1)
+    mark = np.zeros(top - end, np.uint8)
+    for k in range(n_pairs):
+        if pair_i[k] >= end:
+            mark[pair_i[k] - end] = 1
+        if pair_j[k] >= end:
+            mark[pair_j[k] - end] = 1
+    return np.flatnonzero(mark) + end
 
 
 class Integrator(NamedTuple):
@@ -105,9 +140,22 @@ def integrator(kernel: ContactKernel, dimension: int = 2) -> Integrator:
         den = np.empty(n)
         for i in range(n):
             den[i] = 1.0 + h * resistance[i] / (mass[i] + added_mass[i])
+        # the passes stop at the last grain that moves; the resting fixed grains after it (a
+        # base patch) are reset here once (a fixed grain's F^n moves nothing) and every step
+        # only while the pair list holds them: each has the same force, torque and counts at
+        # every step as if reset in the pass, and a base patch of tens of thousands of grains
+        # costs nothing a step
+        end = _moving_end(fixed, vel)
+        for i in range(end, n):
+            reset_grain(i, mass, fixed, gravity, ext_force, force, torque, n_contacts,
+                        n_fixed_contacts)
+        touched = _touched_beyond(pair_i, pair_j, end)
         for step in range(n_steps):
             d2max = 0.0
-            for i in range(n):
+            for i in touched:
+                reset_grain(i, mass, fixed, gravity, ext_force, force, torque, n_contacts,
+                            n_fixed_contacts)
+            for i in range(end):
                 if fixed[i] == 0:
                     m = mass[i] + added_mass[i]
                     c = resistance[i]
@@ -129,12 +177,13 @@ def integrator(kernel: ContactKernel, dimension: int = 2) -> Integrator:
                                                                       skin, law, keys, hist)
                 pos_at_build[:] = pos
                 rebuilds += 1
+                touched = _touched_beyond(pair_i, pair_j, end)
 
             add_contact_forces(pos, vel, omega, radius, mass, fixed, pair_i, pair_j, pair_coef,
                                hist, wall_point, wall_normal, wall_hist, dt, law, force, torque,
                                n_contacts, n_fixed_contacts)
 
-            for i in range(n):
+            for i in range(end):
                 if fixed[i] != 0:
                     continue
                 m = mass[i] + added_mass[i]

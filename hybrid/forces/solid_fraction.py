@@ -38,7 +38,7 @@ import math
 from dataclasses import dataclass
 
 import numpy as np
-from numba import njit
+from numba import njit, prange
 
 from dem.neighbours import bin_cells
 from dem.registry import check_choice
@@ -267,7 +267,12 @@ def _bin_space_cells(pos, cell):
     return order, key[order], ny, nz
 
 
-@njit(cache=True)
+#: blocks of cell-sorted grains the 3D solid fraction splits its grains into, for numba's
+#: threads (each block finds its cell ranges by binary search, then walks them forward)
+SPACE_BLOCKS = 64
+
+
+@njit(parallel=True, cache=True)
 def _space_solid_fraction(pos, diameter, counted, window, include_self, smooth):
     """phi (N,), dimensionless: eq. 3 in 3D, the volume fraction of the cube of side
     window x d_i about grain i, of grains at pos (N, 3) in m with diameter (N,) in m.
@@ -278,7 +283,10 @@ def _space_solid_fraction(pos, diameter, counted, window, include_self, smooth):
     grains are binned into cubic cells of side window * max(d) / 2 ((window + 1) max(d) / 2
     with ``smooth``), so a window lies in the 3 x 3 x 3 cells about its centre's: 9 columns
     of 3 cells with consecutive keys, each a range of the cell-sorted grains found by
-    pointers that only move forward.  O(N) for a bounded density.
+    pointers that only move forward.  O(N) for a bounded density.  The cell-sorted grains
+    are split into SPACE_BLOCKS blocks run in parallel; each block starts its pointers where
+    the walk from the first grain would have them (binary search), so every grain sums the
+    same terms in the same order as one walk over all of them.
     """
     n = pos.shape[0]
     reach = window + 1.0 if smooth else window
@@ -296,10 +304,28 @@ def _space_solid_fraction(pos, diameter, counted, window, include_self, smooth):
         rs[s] = 0.5 * diameter[j]
         volume_of[s] = np.pi / 6.0 * diameter[j] ** 3 if counted[j] != 0 else 0.0
     columns = STENCIL_COLUMNS * STENCIL_COLUMNS
+    phi = np.empty(n)
+    blocks = min(n, SPACE_BLOCKS)
+    for b in prange(blocks):
+        _space_block(b * n // blocks, (b + 1) * n // blocks, order, sorted_keys, ny, nz, xs,
+                     ys, zs, rs, volume_of, diameter, window, include_self, smooth, columns,
+                     phi)
+    return phi
+
+
+@njit(cache=True)
+def _space_block(first, last, order, sorted_keys, ny, nz, xs, ys, zs, rs, volume_of, diameter,
+                 window, include_self, smooth, columns, phi):
+    """phi of the cell-sorted grains first..last-1 (_space_solid_fraction)."""
+    n = xs.shape[0]
     lo = np.zeros(columns, np.int64)
     hi = np.zeros(columns, np.int64)
-    phi = np.empty(n)
-    for si in range(n):
+    for c in range(columns):
+        cx = c // STENCIL_COLUMNS - STENCIL_COLUMNS // 2
+        cy = c % STENCIL_COLUMNS - STENCIL_COLUMNS // 2
+        lo[c] = np.searchsorted(sorted_keys, sorted_keys[first] + (cx * ny + cy) * nz - 1)
+        hi[c] = lo[c]
+    for si in range(first, last):
         i = order[si]
         h = 0.5 * window * diameter[i]
         x = xs[si]
@@ -331,7 +357,6 @@ def _space_solid_fraction(pos, diameter, counted, window, include_self, smooth):
         if not include_self:
             volume = max(volume - volume_of[si], 0.0)
         phi[i] = volume / (window * diameter[i]) ** 3
-    return phi
 
 
 @dataclass(frozen=True)

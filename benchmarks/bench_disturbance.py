@@ -11,7 +11,7 @@ solve as a run makes it).  The peak is the CPU's: cores x clock x 32 double flop
 With ``--scaling N1,N2,...`` it measures instead, for hex-packed beds of N grains (4 times
 as wide as high, 0.1 m above the wall, zones i: real and mirror sources), one product W q by
 the direct sum, by the direct sum in single precision and by the FMM at each
-``--precisions``, interleaved, wall and CPU seconds (medians), and the error of the last two
+``--precisions``, interleaved (``--dimension 3``: fcc-layered beds as wide as high), wall and CPU seconds (medians), and the error of the last two
 against the direct sum over all grains; ``--chart PNG``
 draws time against N.  The crossover it finds is disturbance.FMM_MIN_GRAINS (docs/scale.md):
 
@@ -59,9 +59,9 @@ def _timed(fn) -> tuple[float, float, object]:
     return time.perf_counter() - w0, time.process_time() - c0, out
 
 
-def scaling(counts, precisions, chart: str | None) -> None:
+def scaling(counts, precisions, chart: str | None, dimension: int = 2) -> None:
     """The double direct sum against the single-precision sum and the FMM at each precision:
-    one product on packed beds of each count (module docstring)."""
+    one product on packed beds of each count (module docstring), in the plane or in space."""
     from hybrid.forces.disturbance import SourceSet, stokeslet_sum
     from hybrid.forces.single_sum import SingleSum
     from hybrid.forces.stokes_fmm import FmmSum
@@ -75,10 +75,12 @@ def scaling(counts, precisions, chart: str | None) -> None:
     print(f"{'N':>7} {'sources':>7} {'direct s':>9} {'CPU s':>6} "
           + " ".join(f"{name + ' s':>12} {'CPU s':>6} {'error':>8}" for name in sums))
     for n in counts:
-        pos = lattice_bed(n, d, max(1, int(round(np.sqrt(4 * n)))))
+        # 2D: 4 times as wide as high; 3D: fcc layers as wide as high (columns^3 sqrt 2 = n)
+        columns = np.sqrt(4 * n) if dimension == 2 else (n / np.sqrt(2.0)) ** (1.0 / 3.0)
+        pos = lattice_bed(n, d, max(1, int(round(columns))), dimension=dimension)
         pos[:, 1] += 0.1
         diam = np.full(n, d)
-        q = rng.standard_normal((n, 2))
+        q = rng.standard_normal((n, dimension))
         direct = SourceSet(pos, diam, 0.0, "i", True)
         fast = {name: SourceSet(pos, diam, 0.0, "i", True, approximate=make())
                 for name, make in sums.items()}
@@ -104,7 +106,8 @@ def scaling(counts, precisions, chart: str | None) -> None:
         print(f"{n:>7} {row['sources']:>7} {row['direct']:>9.4f} {row['direct_cpu']:>6.2f} "
               + " ".join(f"{row[name]:>12.4f} {row[name + ' cpu']:>6.2f} "
                          f"{row[name + ' error']:>8.1e}" for name in sums), flush=True)
-    print(f"({time.strftime('%Y-%m-%d %H:%M')}, load average {os.getloadavg()[0]:.1f}; "
+    print(f"({dimension}D beds; {time.strftime('%Y-%m-%d %H:%M')}, load average "
+          f"{os.getloadavg()[0]:.1f}; "
           f"{os.cpu_count()} cores; medians of up to 5 interleaved products; error: the largest "
           f"||u - u_direct|| / ||u_direct|| over all grains)")
     if chart:
@@ -122,7 +125,7 @@ def scaling(counts, precisions, chart: str | None) -> None:
             ax.loglog(n, [r[name] for r in rows], "s:", color=f"C{k + 1}", alpha=0.4)
         ax.set_xlabel("grains N")
         ax.set_ylabel("one product W q: CPU s (solid), wall s (dotted)")
-        ax.set_title("Stokeslet/RPY sum with mirror images, packed bed")
+        ax.set_title(f"Stokeslet/RPY sum with mirror images, packed {dimension}D bed")
         ax.grid(True, which="both", alpha=0.3)
         ax.legend()
         fig.tight_layout()
@@ -138,10 +141,12 @@ def main() -> None:
     ap.add_argument("--scaling", help="grain counts, comma-separated: direct against single precision and FMM")
     ap.add_argument("--precisions", default="1e-3,3e-6", help="FMM precisions for --scaling")
     ap.add_argument("--chart", help="PNG of the --scaling times")
+    ap.add_argument("--dimension", type=int, choices=(2, 3), default=2,
+                    help="--scaling beds in the plane (2, default) or in space (3)")
     args = ap.parse_args()
     if args.scaling:
         scaling([int(float(x)) for x in args.scaling.split(",")],
-                [float(x) for x in args.precisions.split(",")], args.chart)
+                [float(x) for x in args.precisions.split(",")], args.chart, args.dimension)
         return
 
     from hybrid import case as casefile

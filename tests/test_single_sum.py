@@ -77,6 +77,24 @@ def test_single_sum_matches_the_double_sum_with_images(dim, rpy):
     assert 1e-9 < rep["single_error_max"] < np.linalg.norm(got - exact) / np.linalg.norm(exact) * 10
 
 
+@pytest.mark.parametrize("size", [1e-47, 1e30])
+def test_strengths_beyond_float32s_range_keep_their_precision(size):
+    """A GMRES vector's few source entries can be 1e-47 (seen in a 3D model-4 run: one source
+    grain, its entry below float32's smallest number, the product came out 0): strengths of
+    1e-47 and of 1e30 m/s give the double sum's product to single precision."""
+    rng = np.random.default_rng(5)
+    pos = rng.uniform(0.0, 0.01, (200, 3))
+    pos[:, 1] += 0.02
+    d = np.full(len(pos), D)
+    q = rng.standard_normal(pos.shape) * size
+    exact = SourceSet(pos, d, 0.0, "v", True).apply(q)
+    summed = SingleSum(stokeslet_sum)
+    got = SourceSet(pos, d, 0.0, "v", True, approximate=summed).apply(q)
+    assert np.abs(exact).max() > 0
+    assert np.abs(got - exact).max() / np.abs(exact).max() < SINGLE_SUM_ERROR
+    assert max(summed.errors) < SINGLE_SUM_ERROR
+
+
 def test_solve_through_the_single_sum_matches_the_dense_solve():
     """(I + W) u = W v by GMRES on single-precision products equals the dense double solve:
     the error of u is at most kappa(I + W) (below 100 on a packed column) times the solve's

@@ -5,7 +5,8 @@ division per pair term (~5 cycles a term on the 2-core machine, ~4.8e8 terms per
 In single precision LLVM evaluates 1/sqrt by the CPU's reciprocal square-root estimate and
 one Newton step, eight terms at a time: ~1.4e9 terms per CPU second (docs/scale.md,
 "Single-precision sum").  Coordinates (relative to the receivers' centroid, so that float32
-resolves a neighbour's separation to ~1e-8 of the cloud's size), kernel and strengths are
+resolves a neighbour's separation to ~1e-8 of the cloud's size), kernel and strengths (each
+vector scaled by its largest component, so that none falls out of float32's range) are
 float32; each receiver's sum is accumulated in float32 over CHUNK sources at a time (LLVM
 keeps 8-16 partial sums) and the chunks' sums are added in double.
 
@@ -156,12 +157,17 @@ class BoundSingle:
         """K q for k source strengths (k,S,D) m/s at once: (k,N,D) m/s."""
         t0 = time.perf_counter()
         k, n_src, dim = strengths.shape
+        # each strength vector scaled by its largest component (the sum is linear): float32
+        # then keeps its relative precision whatever the size (a GMRES vector's few source
+        # entries can be 1e-47, below float32's range, while the others are ~1e-2)
+        scale = np.abs(strengths).reshape(k, -1).max(axis=1, initial=0.0)
+        scale[scale == 0.0] = 1.0
         q = np.zeros((k, 3, self._rows), np.float32)
-        q[:, :dim, :n_src] = np.transpose(strengths, (0, 2, 1))
+        q[:, :dim, :n_src] = np.transpose(strengths / scale[:, None, None], (0, 2, 1))
         out = np.empty((k, len(self._recv), 3))
         _single_sum(self._recv, self._src, self._inv_d, self._oseen_d, self._d2, q,
                     np.float32(1.0 if self.rpy else 0.0), out)
-        u = np.ascontiguousarray(out[:, :, :dim])
+        u = np.ascontiguousarray(out[:, :, :dim] * scale[:, None, None])
         self.owner.check(self.recv_pos, self.src_pos, self.src_d, self.rpy, self.sample,
                          strengths, u)
         self.owner.products += k

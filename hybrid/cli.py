@@ -28,6 +28,7 @@ if _PROGRAM:
 
 from dem.timestep import TimeStepError                                 # noqa: E402
 from hybrid import case as casefile                                    # noqa: E402
+from hybrid import discharge                                           # noqa: E402
 from hybrid.forces import PRESETS, numbers_text                        # noqa: E402
 from hybrid.runner import (CHECKPOINT_INTERVAL, FIRST_CHECKPOINT, PROGRESS,  # noqa: E402
                            STATUS_LINE)
@@ -573,8 +574,15 @@ def cmd_render(args) -> int:
 
 
 def cmd_prepare(args) -> int:
+    """Prepare and cache the case's bed; a case with a [source] has none (its grains enter
+    through the opening as the run goes): say so, prepare and write nothing, exit 0."""
     from hybrid.scene import bed_path
     case = _load(args)
+    if discharge.active(case):
+        print(f"{args.case} has a [source]: its {case['grains']['count']} grains enter through "
+              f"the opening during the run, so there is no bed to prepare; nothing was written "
+              f"(hybrid run {args.case} starts the discharge)")
+        return 0
     _fits(case)
     pos = _bed(case, Path(args.case), regenerate=True)
     print(f"prepared bed of {len(pos)} grains: {bed_path(case, Path(args.case).parent)}")

@@ -46,13 +46,14 @@ FLUID_HISTORY = "fluid.h5"
 #: the checkpoint of hybrid before FORMAT_VERSION 1: a pickle, never read (it can run code)
 LEGACY_CHECKPOINT = "checkpoint.pkl"
 #: what hybrid writes into a results folder (globs relative to it): all ``--overwrite`` removes
-#: (report.md, report.json: hybrid study and hybrid compare; accuracy_vs_cost.png: compare)
+#: (report.md, report.json: hybrid study and hybrid compare; accuracy_vs_cost.png: compare;
+#: discharge.csv, discharge.png: a run with a [source], hybrid.discharge)
 OUTPUTS = ("series.csv", "summary.json", "case.json", "final_state.npz", "last_good_state.npz",
            CHECKPOINT, LEGACY_CHECKPOINT, "crash.txt", "fig5.png", "fig6.png", "snapshots.png", "top_view.png",
            "render_*.png", "frames/grains_*.npz", "frames/fluid_*.npz", "frames/base.npz",
            FLUID_HISTORY, "vtk/grains_*.vtu", "vtk/fluid_*.vtr", "vtk/*.pvd", "vtk/grains_*.vtp",
            "vtk/base.vtp", ".*.tmp", "frames/.*.tmp", "vtk/.*.tmp", "vtk/.*.tmp.vtr", "report.md", "report.json",
-           "accuracy_vs_cost.png")
+           "accuracy_vs_cost.png", "discharge.csv", "discharge.png")
 #: sub-folders of OUTPUTS, removed once empty
 OUTPUT_FOLDERS = ("frames", "vtk")
 #: results folders of single runs inside a results folder (hybrid study's model<N>/):

@@ -40,7 +40,7 @@ import numpy as np
 
 from dem.grains import sphere_mass
 from hybrid.forces.drag import terminal_resistance
-from hybrid.metrics import enclosing_radius
+from hybrid.metrics import pile_radii
 
 #: height (m) of the parking lattice's lowest row above the opening
 PARK_GAP = 1.0
@@ -222,7 +222,8 @@ class Discharge:
         horizontal = pos[:, ::2]                # x in 2D; x and z in 3D
         if np.any(pile):
             top = float(np.max(pos[pile, 1] + g.radius[:n][pile]))
-            radii = [_radius(horizontal[pile], f) for f in (1.0, 0.9)]
+            r = pile_radii(pos[pile])           # the run's own radii, 2D or 3D
+            radii = [r["radius_all"], r["radius_90"]]
         else:
             top, radii = 0.0, [0.0, 0.0]
         off_axis = np.sqrt(np.sum((horizontal - self.centre) ** 2, axis=1))
@@ -236,6 +237,12 @@ class Discharge:
 
     def series(self) -> np.ndarray:
         return np.array(self.rows, dtype=np.float64).reshape(-1, len(COLUMNS))
+
+    def mobile_steps(self, step: int, dt: float) -> int:
+        """Grain-steps of the entered grains by time step ``step`` of ``dt`` (s): each
+        grain's steps since its entry (its entry time is a step boundary)."""
+        entered = self.entry_time[:self.entered]
+        return int(np.sum(step - np.rint(entered / dt).astype(np.int64)))
 
     def report(self, time: float) -> dict:
         """summary.json "source" at ``time`` (s): what was set and what was delivered;
@@ -315,13 +322,3 @@ class Discharge:
         plt.close(fig)
         tmp.replace(path)
         return path
-
-
-def _radius(points: np.ndarray, fraction: float) -> float:
-    """Radius (m) holding ``fraction`` of the horizontal points (k, 1 or 2): in 2D half the
-    shortest interval (hybrid.metrics.enclosing_radius, the run's own radii); in 3D the circle
-    about their mean."""
-    if points.shape[1] == 1:
-        return enclosing_radius(points[:, 0], fraction)
-    r = np.sort(np.sqrt(np.sum((points - points.mean(axis=0)) ** 2, axis=1)))
-    return float(r[max(1, int(np.ceil(fraction * len(r) - 1e-9))) - 1])

@@ -230,6 +230,15 @@ class SceneRun:
         """Mobile grains now: all n, or those a discharge has let in."""
         return self.n if self.source is None else self.source.entered
 
+    @property
+    def particle_steps(self) -> int:
+        """Grain-steps integrated so far, counting only the grains in play: n x steps, or
+        with a discharge each entered grain's steps since its entry (the parked grains, not
+        yet released, are left out)."""
+        if self.source is None:
+            return self.n * self.sim.step
+        return self.source.mobile_steps(self.sim.step, self.sim.dt)
+
     def _take_up(self) -> None:
         """The grains the source has let in since the last call, into the pair list (a
         rebuild), the force model's selection, the metrics and the health checks.  Each
@@ -467,7 +476,8 @@ class SceneRun:
         series = self.recorder.series()
         summary = _summary(self.case, self.case_name, self.model, self.forces, self.recorder,
                            self.last_good, series, self.status, self.message, self.wall,
-                           self.setup_seconds, self.sim, getattr(self, "preflight", None))
+                           self.setup_seconds, self.sim, getattr(self, "preflight", None),
+                           self.particle_steps)
         if self.source is not None:
             summary["source"] = report = self.source.report(self.sim.time)
             if report["waits"]:
@@ -521,11 +531,15 @@ def continue_run(run: SceneRun, out_dir: Path | None = None, show_progress: bool
 
 
 def _summary(case, case_name, model, forces, rec, final, series, status, message, wall,
-             setup_seconds, sim, preflight=None) -> dict:
+             setup_seconds, sim, preflight=None, particle_steps=None) -> dict:
+    """summary.json's dict; particle_steps: the grain-steps integrated (default n x steps),
+    over wall for particle_steps_per_second."""
     n = case["grains"]["count"]
     d = case["grains"]["diameter"]
     rho_f, mu = case["fluid"]["density"], case["fluid"]["viscosity"]
     steps = sim.step
+    if particle_steps is None:
+        particle_steps = n * steps
     fm = forces.model
     out = {
         "case": case_name, "model": model, "force_model": fm.describe(), "status": status,
@@ -536,7 +550,7 @@ def _summary(case, case_name, model, forces, rec, final, series, status, message
         "radii_final": status == "settled",
         "features": rec.features(),
         "wall_seconds": wall, "setup_seconds": setup_seconds,
-        "particle_steps_per_second": n * steps / wall if wall > 0 else None,
+        "particle_steps_per_second": particle_steps / wall if wall > 0 else None,
         "seconds_per_simulated_second": wall / sim.time if sim.time > 0 else None,
         "paper": paper.values(model), "experiment": paper.values("experiment"),
     }

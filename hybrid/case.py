@@ -354,10 +354,12 @@ def _check_source(case: dict) -> None:
         raise CaseError(f"[source] height = {src['height']} m puts the opening within a grain of "
                         f"the base (d = {d} m); raise it.")
     half = 0.5 * case["scene"]["base_width"]
-    if abs(src["x"]) + 0.5 * src["width"] > half:
-        raise CaseError(f"[source] x = {src['x']} m and width = {src['width']} m put the opening "
-                        f"beyond the base (|x| up to {half} m); move it in or raise [scene] "
-                        f"base_width.")
+    axes = ("x", "z") if case["scene"]["dimension"] == 3 else ("x",)
+    for axis in axes:                    # in 3D the disc lies within the square base patch
+        if abs(src[axis]) + 0.5 * src["width"] > half:
+            raise CaseError(f"[source] {axis} = {src[axis]} m and width = {src['width']} m put "
+                            f"the opening beyond the base (|{axis}| up to {half} m); move it in "
+                            f"or raise [scene] base_width.")
     count = discharge.grain_count(case)
     if count < 1:
         raise CaseError(f"[source] rate = {src['rate']} kg/s for duration = {src['duration']} s "

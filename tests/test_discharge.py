@@ -21,7 +21,7 @@ from hybrid import results
 from hybrid.cli import EXIT_INTERRUPTED, EXIT_USER_ERROR
 from hybrid.runner import SceneRun
 from hybrid.scene import load_or_prepare_bed
-from scenes import SOFT_RUN
+from scenes import LATTICE_40, SOFT_RUN
 from subprocesses import wait_for
 from test_single_grain import M_F, hydrodynamic_drag_force
 
@@ -176,6 +176,37 @@ def test_source_key_errors_exit_2_naming_the_field(tmp_path, source, args, words
     assert "Traceback" not in err
     for w in words:
         assert w in err, (w, err)
+
+
+def test_prepare_of_a_source_case_says_there_is_no_bed_and_writes_nothing(tmp_path):
+    """hybrid prepare on a case with a [source]: exit 0, it says the grains enter through
+    the opening (no bed to prepare) and writes no bed cache beside the case."""
+    path = tmp_path / "source.toml"
+    path.write_text(SCENE.format(model=5, t_end=0.1) + "rate = 1e-3\nduration = 0.04\n")
+    proc = subprocess.run([sys.executable, "-m", "hybrid.cli", "prepare", path],
+                          capture_output=True, text=True, timeout=TIMEOUT)
+    assert proc.returncode == 0 and "Traceback" not in proc.stderr, proc.stderr
+    assert "has a [source]" in proc.stdout and "no bed to prepare" in proc.stdout
+    assert f"its {round(1e-3 * 0.04 / M)} grains enter" in proc.stdout
+    assert "prepared bed" not in proc.stdout
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["source.toml"]
+
+
+def test_overwrite_removes_an_earlier_discharge_csv(tmp_path):
+    """A run without a source into the folder of a discharge (--overwrite) leaves no
+    discharge.csv or discharge.png of the earlier run behind."""
+    source, bed = tmp_path / "source.toml", tmp_path / "bed.toml"
+    source.write_text(SCENE.format(model=5, t_end=0.02) + "rate = 1e-3\nduration = 0.01\n")
+    bed.write_text(LATTICE_40.format(base_width=0.04) + SOFT_RUN.format(model=5, t_end=0.02))
+    out = tmp_path / "out"
+    for path, extra in ((source, ()), (bed, ("--overwrite",))):
+        proc = hybrid("run", path, "--quiet", "--out", out, *extra)
+        _, err = proc.communicate(timeout=TIMEOUT)
+        assert proc.returncode == 0, err
+        if path == source:
+            assert (out / "discharge.csv").is_file() and (out / "discharge.png").is_file()
+    assert json.loads((out / "summary.json").read_text())["grains"] == 40
+    assert not (out / "discharge.csv").exists() and not (out / "discharge.png").exists()
 
 
 #: a source of 80 grains over 0.8 s (85 000 steps of 1e-5 s; ~3 s of wall time on an idle

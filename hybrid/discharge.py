@@ -292,6 +292,8 @@ class Discharge:
         import matplotlib
         matplotlib.use("Agg")
         import matplotlib.pyplot as plt
+
+        from hybrid import results          # here: results imports the case, which imports this
         col = {c: s[:, i] for i, c in enumerate(COLUMNS)}
         fig, (a, p, b) = plt.subplots(1, 3, figsize=(15, 4))
         t = col["time"]
@@ -317,8 +319,6 @@ class Discharge:
         b.legend()
         b.set_title(f"mass delivered ({self.rate:g} kg/s for {self.duration:g} s)")
         fig.tight_layout()
-        tmp = path.with_suffix(".tmp.png")
-        fig.savefig(tmp, dpi=100)
+        results.write_atomic(path, lambda fh: fig.savefig(fh, dpi=100, format="png"))
         plt.close(fig)
-        tmp.replace(path)
         return path

@@ -43,6 +43,7 @@ from typing import Callable
 import numpy as np
 
 from hybrid import case as casefile
+from hybrid import dimension
 from hybrid.forces import PRESETS, HydrodynamicDrag, StokesDrag, models_text, presets_with
 from hybrid.forces.drag import terminal_resistance
 from hybrid.forces.solid_fraction import SolidFraction
@@ -132,6 +133,15 @@ class Configuration:
             casefile.set_value(out, "force_model", key, value)
         casefile.set_value(out, "run", "model", self.preset or REFERENCE.preset)
         return out
+
+    @classmethod
+    def of_case(cls, case) -> "Configuration":
+        """The composition ``case`` runs: its [run] model's parts with its [force_model]
+        overrides."""
+        fm = case["force_model"]
+        parts = {part: preset if fm[part] == "preset" else fm[part]
+                 for part, preset in PRESETS[case["run"]["model"]]._asdict().items()}
+        return cls(parts["drag"], parts["added_mass"], parts["disturbance"] != "none")
 
     def as_dict(self) -> dict:
         return asdict(self) | {"preset": self.preset, "label": self.label,
@@ -398,9 +408,7 @@ def advise(case, bed: np.ndarray, tolerance: float = DEFAULT_TOLERANCE,
            progress: Callable[[str], None] = lambda msg: None) -> dict:
     """The advice for ``case`` (validated dict) released from ``bed`` (N,2) m: diagnostics,
     screens, pilots, candidates and the chosen configuration, as a JSON-able dict."""
-    if not 0.0 < tolerance < 1.0:
-        raise casefile.CaseError(f"--tolerance {tolerance:g} must be a fraction in (0, 1), "
-                                 f"e.g. --tolerance 5% or --tolerance 0.05")
+    _check_tolerance(tolerance)
     t0 = time.perf_counter()
     diag = diagnostics(case, bed)
     scr = {s.part: s for s in screens(diag, case, tolerance)}
@@ -454,9 +462,30 @@ def advise(case, bed: np.ndarray, tolerance: float = DEFAULT_TOLERANCE,
             row["error"] = 0.0 if config == REFERENCE else pilot_error(p, ref)
             row["within"] = row["error"] < tolerance / PILOT_MARGIN
     chosen = _choose(rows)
+    dim = dimension.advice(case, bed, chosen, tolerance, cost_2d=rows[chosen]["cost"],
+                           terminal_speed=rows[chosen].get("terminal_speed"))
     wall = time.perf_counter() - t0
     log.info("advice: %s (%.1f s)", chosen.label, wall)
-    return _assemble(case, tolerance, diag, scr, rows, chosen, ref, v_ref, wall)
+    return _assemble(case, tolerance, diag, scr, rows, chosen, ref, v_ref, wall) | {
+        "dimension": dim}
+
+
+def advise_3d(case, bed: np.ndarray, tolerance: float = DEFAULT_TOLERANCE) -> dict:
+    """The advice for a 3D ``case``: the dimension only (what its 2D counterpart would save
+    and change, for the case's own configuration); the force-model screens and pilots are
+    made on a 2D scene (docs/advise.md, "Dimension")."""
+    _check_tolerance(tolerance)
+    t0 = time.perf_counter()
+    config = Configuration.of_case(case)
+    dim = dimension.advice(case, bed, config, tolerance)
+    return {"tolerance": tolerance, "configuration": config.as_dict(), "dimension": dim,
+            "wall_seconds": time.perf_counter() - t0}
+
+
+def _check_tolerance(tolerance: float) -> None:
+    if not 0.0 < tolerance < 1.0:
+        raise casefile.CaseError(f"--tolerance {tolerance:g} must be a fraction in (0, 1), "
+                                 f"e.g. --tolerance 5% or --tolerance 0.05")
 
 
 def _choose(rows: dict) -> Configuration:
@@ -520,12 +549,24 @@ def chosen_configuration(advice: dict) -> Configuration:
 
 
 def write(advice: dict, out_dir: Path, case, case_name: str) -> list[Path]:
-    """advice.json (with its cache key) and advice.md in out_dir."""
+    """advice.json (with its cache key), advice.md and the counterpart's case file
+    (counterpart3d.toml, or counterpart2d.toml for a 3D case) in out_dir."""
     from hybrid.advise_report import markdown
     out_dir = Path(out_dir)
     out_dir.mkdir(parents=True, exist_ok=True)
     advice = advice | {"case": case_name, "key": advice_key(case, advice["tolerance"])}
     paths = [out_dir / "advice.json", out_dir / "advice.md"]
+    dim = advice.get("dimension", {})
+    if "counterpart_case" in dim:
+        other = dim["counterpart_case"]
+        toml = out_dir / f"counterpart{other['scene']['dimension']}d.toml"
+        toml.write_text(f"# {case_name}'s counterpart in {other['scene']['dimension']}D, "
+                        f"written by hybrid advise (docs/advise.md, \"Dimension\")\n\n"
+                        + dimension.case_toml(other))
+        dim = {k: v for k, v in dim.items() if k != "counterpart_case"} | {
+            "counterpart_file": toml.name}
+        advice = advice | {"dimension": dim}
+        paths.append(toml)
     paths[0].write_text(json.dumps(_jsonable(advice), indent=2))
     paths[1].write_text(markdown(advice))
     return paths

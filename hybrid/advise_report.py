@@ -10,6 +10,89 @@ def _cost(x) -> str:
     return "-" if x is None else f"{x:.3g}"
 
 
+def _value(row: dict, key: str) -> str:
+    v = row[key]
+    return "-" if v is None else f"{v:.4g} {row['unit']}"
+
+
+def _dimension_summary(dim: dict, tolerance: float) -> list[str]:
+    """The dimension advice in sentences (shared by the text and advice.md)."""
+    if not dim.get("available"):
+        return [f"not compared: {dim['why']}"]
+    c, cost = dim["counterpart"], dim["cost"]
+    here, other = dim["case_dimension"], c["dimension"]
+    needs = dim["needs_3d"]
+    within = [r["outcome"] for r in dim["outcomes"] if r["within"]]
+    if needs:
+        verdict = (f"3D is needed for {', '.join(needs)} at {_pct(tolerance)} (2D suffices for "
+                   f"{', '.join(within) or 'none'})")
+    else:
+        verdict = f"2D suffices: every outcome within {_pct(tolerance)}"
+    lines = [verdict, f"the counterpart in {other}D: {c['count']} grains against the case's "
+                      f"{dim['grains_2d'] if here == 2 else dim['grains_3d']} ({c['rule']})"]
+    if here == 2:
+        est = (f": ~{cost['cost_3d_estimate']:.3g} wall s per simulated s against the advised "
+               f"configuration's pilot, {cost['cost_2d']:.3g}" if "cost_3d_estimate" in cost
+               else "")
+        lines.append(f"3D costs ~{cost['ratio']:.3g}x 2D{est} ({cost['source']})")
+    else:
+        lines.append(f"2D would save ~{1 - 1 / cost['ratio']:.0%} of the cost: 3D costs "
+                     f"~{cost['ratio']:.3g}x its 2D counterpart ({cost['source']})")
+    lines.append(f"outcomes measured on {dim['measured_on']}: " + "; ".join(
+        f"{r['outcome']} {_value(r, 'value_2d')} (2D, sd {r['sd_2d']:.2g}) against "
+        f"{_value(r, 'value_3d')} (3D): {100 * r['difference']:+.2g} %"
+        for r in dim["outcomes"]))
+    if dim["radii_caveat"]:
+        lines.append(f"radii: {dim['radii_caveat']}")
+    return lines
+
+
+def _dimension_text(advice: dict) -> list[str]:
+    dim = advice["dimension"]
+    out = ["", "dimension (2D against 3D):"]
+    out += [f"  {line}" for line in _dimension_summary(dim, advice["tolerance"])]
+    if dim.get("counterpart_file"):
+        out.append(f"  the counterpart's case file: {dim['counterpart_file']} (beside advice.json)")
+    return out
+
+
+def _dimension_markdown(advice: dict) -> list[str]:
+    dim = advice["dimension"]
+    lines = ["", "## Dimension", ""]
+    lines += [f"- {line}" for line in _dimension_summary(dim, advice["tolerance"])]
+    if not dim.get("available"):
+        return lines
+    if dim.get("counterpart_file"):
+        lines.append(f"- the counterpart's case file: `{dim['counterpart_file']}` "
+                     f"(`hybrid run {dim['counterpart_file']} --model N`)")
+    lines += ["", f"| outcome | 2D (mean, sd over beds 1-4) | 3D | 3D against 2D | within "
+                  f"{_pct(advice['tolerance'])} | beyond the 2D spread |", "|---|---|---|---|---|---|"]
+    lines += [f"| {r['outcome']} | {_value(r, 'value_2d')} +- {r['sd_2d']:.2g} | "
+              f"{_value(r, 'value_3d')} | {100 * r['difference']:+.2g} % | "
+              f"{'yes' if r['within'] else '**no**'} | {'yes' if r['beyond_2d_spread'] else 'no'} |"
+              for r in dim["outcomes"]]
+    return lines
+
+
+def text_3d(advice: dict) -> str:
+    """The report of ``hybrid advise`` on a 3D case: the dimension advice only."""
+    cfg = advice["configuration"]
+    out = [f"advice for {advice.get('case', 'the case')} (3D, tolerance {_pct(advice['tolerance'])}):",
+           f"  configuration: {cfg['label']} (the case's own; the force-model screens and pilots "
+           f"are made on a 2D scene: hybrid advise on its 2D counterpart)"]
+    out += _dimension_text(advice)
+    return "\n".join(out)
+
+
+def markdown_3d(advice: dict) -> str:
+    """advice.md of a 3D case."""
+    lines = [f"# Advice for {advice.get('case', 'the case')} (3D)", "",
+             f"Tolerance {_pct(advice['tolerance'])}; configuration: "
+             f"{advice['configuration']['label']} (the case's own). The force-model screens "
+             f"and pilots are made on a 2D scene: `hybrid advise` on the 2D counterpart."]
+    return "\n".join(lines + _dimension_markdown(advice)) + "\n"
+
+
 def _candidate_rows(advice: dict) -> list[tuple[str, ...]]:
     rows = []
     chosen = advice["chosen"]["label"]
@@ -25,6 +108,8 @@ def _candidate_rows(advice: dict) -> list[tuple[str, ...]]:
 
 def text(advice: dict) -> str:
     """The readable report printed by ``hybrid advise``."""
+    if "chosen" not in advice:
+        return text_3d(advice)
     ch, d = advice["chosen"], advice["diagnostics"]
     out = [f"advice for {advice.get('case', 'the case')} (tolerance {_pct(advice['tolerance'])}):",
            f"  use {ch['label']}",
@@ -51,12 +136,16 @@ def text(advice: dict) -> str:
         out.append(f"  {label:<70} {verdict:<13} {err:>8} {cost:>7}")
     out += ["", "outside validity:"]
     out += [f"  {v['part']}: {v['note']}" for v in advice["validity"] if v["outside"]] or ["  -"]
+    if "dimension" in advice:
+        out += _dimension_text(advice)
     out.append(f"\nadvice took {advice['wall_seconds']:.0f} s")
     return "\n".join(out)
 
 
 def markdown(advice: dict) -> str:
     """advice.md: the same content as tables."""
+    if "chosen" not in advice:
+        return markdown_3d(advice)
     ch = advice["chosen"]
     lines = [f"# Advice for {advice.get('case', 'the case')}", "",
              f"Tolerance {_pct(advice['tolerance'])}; reference: {advice['reference']['label']}.", "",
@@ -76,6 +165,8 @@ def markdown(advice: dict) -> str:
     lines += ["", "## Validity", "", "| part | outside | note |", "|---|---|---|"]
     lines += [f"| {v['part']} | {'**yes**' if v['outside'] else 'no'} | {v['note']} |"
               for v in advice["validity"]]
+    if "dimension" in advice:
+        lines += _dimension_markdown(advice)
     lines += ["", "## Diagnostics", "", "| quantity | value |", "|---|---|"]
     lines += [f"| {k} | {v:.4g} |" if isinstance(v, float) else f"| {k} | {v} |"
               for k, v in advice["diagnostics"].items()]

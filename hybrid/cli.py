@@ -327,17 +327,19 @@ def _tolerance_option(text: str) -> float:
 
 
 def cmd_advise(args) -> int:
-    from hybrid.advise import DEFAULT_TOLERANCE, advise, default_dir, write
+    from hybrid.advise import DEFAULT_TOLERANCE, advise, advise_3d, default_dir, write
     from hybrid.advise_report import text
     case = _load(args)
-    _fits(case, disturbed=True, reference=True)      # it runs the fullest model and the reference
+    three_d = case["scene"]["dimension"] == 3        # the dimension only: no pilots
+    if not three_d:
+        _fits(case, disturbed=True, reference=True)  # it runs the fullest model and the reference
     case_path = Path(args.case)
     bed = _bed(case, case_path)
     out = Path(args.out) if args.out else default_dir(case_path)
     say = (lambda msg: None) if args.quiet else (
         lambda msg: print(f"[advise] {msg}", file=sys.stderr, flush=True))
     tol = DEFAULT_TOLERANCE if args.tolerance is None else args.tolerance
-    advice = advise(case, bed, tol, say)
+    advice = advise_3d(case, bed, tol) if three_d else advise(case, bed, tol, say)
     paths = write(advice, out, case, case_path.stem)
     print(text(advice | {"case": case_path.stem}))
     print(f"\nadvice: {', '.join(str(p) for p in paths)}")
@@ -709,7 +711,8 @@ def build_parser() -> argparse.ArgumentParser:
     v.add_argument("--out", type=_png_option, help="PNG path (default RESULTS/render_<field>.png)")
     v.set_defaults(func=cmd_render)
     ad = sub.add_parser("advise", help="the cheapest force-model configuration within a "
-                                       "tolerance of the fullest one (docs/advise.md)")
+                                       "tolerance of the fullest one, and whether the scene "
+                                       "needs 3D (a 3D case: the dimension only; docs/advise.md)")
     ad.add_argument("case", help="case file (TOML), e.g. cases/paper.toml")
     ad.add_argument("--tolerance", type=_tolerance_option,
                     help="relative tolerance on the outcomes, e.g. 5%% (the default) or 0.1")

@@ -48,6 +48,7 @@ from hybrid.forces import PRESETS, HydrodynamicDrag, StokesDrag, models_text, pr
 from hybrid.forces.drag import terminal_resistance
 from hybrid.forces.solid_fraction import SolidFraction
 from hybrid.runner import _jsonable
+from hybrid.scene import make_bed
 from hybrid.stability import disturbance_matrix, impact_speed_bound, predict
 
 log = logging.getLogger(__name__)
@@ -75,6 +76,13 @@ SINGLE_PILOT_TIME = 0.05
 #: A single grain's pilot takes ~0.1 s of wall time, where a shared machine's noise is tens of
 #: per cent: it is run this many times and the least disturbed (fastest) cost is kept.
 SINGLE_PILOT_REPEATS = 3
+#: 3D's cost is piloted, not modelled, up to this many grains in 3D on a lattice bed: the
+#: cost model's fixed shares are measured at 450-10^5 grains, and below them the measured
+#: ratio is far smaller (40 grains in 2D against 250 in 3D, model 4: 3.0x measured, 54x
+#: modelled; docs/advise.md, "Dimension"), while such pilots take seconds.
+DIMENSION_PILOT_MAX_GRAINS = 500
+#: Interleaved pilots per dimension; the fastest of each is kept.
+DIMENSION_PILOT_REPEATS = 2
 #: Stokes drag errs by Oseen's correction 3/16 Re: 19 % at Re = 1, the limit quoted here.
 STOKES_RE_LIMIT = 1.0
 #: Below this Re the printed eq. 6 (0.63 + 4.8/sqrt(Re)) is far from the 24/Re Stokes limit
@@ -464,6 +472,12 @@ def advise(case, bed: np.ndarray, tolerance: float = DEFAULT_TOLERANCE,
     chosen = _choose(rows)
     dim = dimension.advice(case, bed, chosen, tolerance, cost_2d=rows[chosen]["cost"],
                            terminal_speed=rows[chosen].get("terminal_speed"))
+    if _pilots_dimension(dim):
+        other = dim["counterpart_case"]
+        progress(f"pilots of {chosen.label} in 2D and 3D ({other['grains']['count']} grains) "
+                 f"to {ref.simulated:.3g} s")
+        dim["cost"] = _dimension_pilots(case, bed, other, make_bed(other), chosen,
+                                        ref.simulated, False) | {"model": dim["cost"]}
     wall = time.perf_counter() - t0
     log.info("advice: %s (%.1f s)", chosen.label, wall)
     return _assemble(case, tolerance, diag, scr, rows, chosen, ref, v_ref, wall) | {
@@ -478,8 +492,42 @@ def advise_3d(case, bed: np.ndarray, tolerance: float = DEFAULT_TOLERANCE) -> di
     t0 = time.perf_counter()
     config = Configuration.of_case(case)
     dim = dimension.advice(case, bed, config, tolerance)
+    if _pilots_dimension(dim):
+        other = dim["counterpart_case"]
+        dim["cost"] = _dimension_pilots(other, make_bed(other), case, bed, config,
+                                        case["run"]["t_end"], True) | {"model": dim["cost"]}
     return {"tolerance": tolerance, "configuration": config.as_dict(), "dimension": dim,
             "wall_seconds": time.perf_counter() - t0}
+
+
+def _pilots_dimension(dim: dict) -> bool:
+    """Whether 3D's cost is measured by pilots rather than the cost model: when the scene is
+    small (DIMENSION_PILOT_MAX_GRAINS in 3D) and the counterpart's bed a lattice (built at
+    once; a pour would be prepared for minutes)."""
+    return (dim.get("available", False) and dim["grains_3d"] <= DIMENSION_PILOT_MAX_GRAINS
+            and dim["counterpart_case"]["preparation"]["method"] == "lattice")
+
+
+def _dimension_pilots(case_2d, bed_2d, case_3d, bed_3d, config: Configuration, t_end: float,
+                      stop_at_t1: bool) -> dict:
+    """3D's cost against 2D's measured: ``config`` piloted in both from their beds, the 2D
+    pilot to t_end (or its T1 with stop_at_t1), the 3D one to the same time, interleaved
+    DIMENSION_PILOT_REPEATS times, the fastest of each kept (the least disturbed by the
+    machine's other jobs)."""
+    p2, p3 = [], []
+    for _ in range(DIMENSION_PILOT_REPEATS):
+        p2.append(pilot(case_2d, bed_2d, config, t_end, stop_at_t1))
+        t_end, stop_at_t1 = p2[-1].simulated, False
+        p3.append(pilot(case_3d, bed_3d, config, t_end, False))
+    failed = [p for p in p2 + p3 if p.status not in ("settled", "t_end")]
+    if failed:
+        raise casefile.CaseError(f"the dimension pilot of {config.label} failed: "
+                                 f"{failed[0].message}")
+    cost_2d, cost_3d = min(p.cost for p in p2), min(p.cost for p in p3)
+    return {"ratio": cost_3d / cost_2d, "cost_2d": cost_2d, "cost_3d": cost_3d,
+            "source": f"measured by pilots of {config.label} in both dimensions to "
+                      f"{t_end:.3g} s (wall s per simulated s, the fastest of "
+                      f"{DIMENSION_PILOT_REPEATS})"}
 
 
 def _check_tolerance(tolerance: float) -> None:

@@ -30,14 +30,21 @@ def _dimension_summary(dim: dict, tolerance: float) -> list[str]:
         verdict = f"2D suffices: every outcome within {_pct(tolerance)}"
     lines = [verdict, f"the counterpart in {other}D: {c['count']} grains against the case's "
                       f"{dim['grains_2d'] if here == 2 else dim['grains_3d']} ({c['rule']})"]
-    if here == 2:
+    if "cost_3d" in cost:
+        est = (f": {cost['cost_3d']:.3g} against {cost['cost_2d']:.3g} wall s per simulated s "
+               f"({cost['source']}; the cost model from the paper-scale runs would say "
+               f"{cost['model']['ratio']:.3g}x)")
+    elif "cost_3d_estimate" in cost:
         est = (f": ~{cost['cost_3d_estimate']:.3g} wall s per simulated s against the advised "
-               f"configuration's pilot, {cost['cost_2d']:.3g}" if "cost_3d_estimate" in cost
-               else "")
-        lines.append(f"3D costs ~{cost['ratio']:.3g}x 2D{est} ({cost['source']})")
+               f"configuration's pilot, {cost['cost_2d']:.3g} ({cost['source']})")
     else:
-        lines.append(f"2D would save ~{1 - 1 / cost['ratio']:.0%} of the cost: 3D costs "
-                     f"~{cost['ratio']:.3g}x its 2D counterpart ({cost['source']})")
+        est = f" ({cost['source']})"
+    if here == 2:
+        lines.append(f"3D costs ~{cost['ratio']:.3g}x 2D{est}")
+    else:
+        saves = (f"2D would save ~{1 - 1 / cost['ratio']:.0%} of the cost" if cost["ratio"] > 1
+                 else "2D would save nothing measurable")
+        lines.append(f"{saves}: 3D costs ~{cost['ratio']:.3g}x its 2D counterpart{est}")
     lines.append(f"outcomes measured on {dim['measured_on']}: " + "; ".join(
         f"{r['outcome']} {_value(r, 'value_2d')} (2D, sd {r['sd_2d']:.2g}) against "
         f"{_value(r, 'value_3d')} (3D): {100 * r['difference']:+.2g} %"

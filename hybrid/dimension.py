@@ -185,7 +185,7 @@ def cost_ratio(config, grains_2d: int, grains_3d: int) -> dict:
               f"scale cost {cpu2 / sim2:.3g} CPU s per simulated s in 2D "
               f"({FULL_RUN_GRAINS[0]} grains) and {cpu3 / sim3:.3g} in 3D "
               f"({FULL_RUN_GRAINS[1]} grains), {measured:.3g}x")
-    if abs(scale - 1.0) > 1e-9:
+    if abs(scale - 1.0) > 0.005:
         source += (f"; times {scale:.3g} for these counts, from the CPU per particle-step "
                    f"measured in each dimension (benchmarks/bench_scale.py, "
                    f"docs/scale/scaling_models15.json and scaling3d.json; the disturbance's "

@@ -123,6 +123,19 @@ def test_cost_model_is_the_measured_tables():
         measured * (250 * c3_450 / (40 * c2_450)) / paper_scale, rel=3e-3)
 
 
+def test_paper_scale_3d_cost_is_estimated_from_the_2d_pilot():
+    """A pour of 450 grains (a 3D counterpart of 4623) is not piloted in 3D: the estimate is
+    the 2D pilot's cost times model 4's measured full-run ratio, scaled from 4620 to 4623
+    grains by the particle-step tables (a factor within 0.1 % of 1)."""
+    paper = casefile.load(ROOT / "cases" / "paper.toml")
+    bed = np.load(bed_path(paper, ROOT / "cases"))["pos"]
+    cost = dimension.advice(paper, bed, REFERENCE, 0.05, cost_2d=10.0)["cost"]
+    measured = (1058.0 / 0.651) / (7.12 / 0.604)
+    assert cost["ratio"] == pytest.approx(measured, rel=1e-3)
+    assert cost["cost_3d_estimate"] == pytest.approx(10.0 * cost["ratio"])
+    assert cost["source"].startswith("cost model from measured numbers")
+
+
 def test_measured_outcomes_are_docs_three_d_table():
     table = three_d_table()
     for model, outcomes in dimension.MEASURED.items():
@@ -138,8 +151,8 @@ def hybrid(*args, cwd):
 def test_advise_on_a_2d_cloud_says_what_3d_costs_and_changes(tmp_path):
     """hybrid advise on the 40-grain lattice cloud: exit 0; the dimension advice names the
     outcomes whose measured 3D difference (docs/three_d.md, the advised preset or its drag and
-    disturbance) is at least the tolerance, the 3D cost as the 2D pilot's times the model's
-    ratio, and writes counterpart3d.toml, a loadable case of 250 grains in 3D."""
+    disturbance) is at least the tolerance, 3D's cost measured by pilots (a small lattice),
+    and writes counterpart3d.toml, a loadable case of 250 grains in 3D."""
     (tmp_path / "lat.toml").write_text(LATTICE_40.format(base_width=0.03) + SOFT_ADVISE)
     proc = hybrid("advise", "lat.toml", "--tolerance", "10%", "--out", "adv", cwd=tmp_path)
     assert proc.returncode == 0, proc.stderr
@@ -155,10 +168,11 @@ def test_advise_on_a_2d_cloud_says_what_3d_costs_and_changes(tmp_path):
     assert dim["measured_preset"] == preset and dim["needs_3d"] == needs
     assert needs and "radius_all" in needs            # the radii differ by 14-64 % in 3D
     assert f"3D is needed for {', '.join(needs)} at 10 %" in proc.stdout
-    cost = dim["cost"]
-    assert cost["cost_2d"] == advice["chosen"]["cost"]
-    assert cost["cost_3d_estimate"] == pytest.approx(cost["cost_2d"] * cost["ratio"])
-    assert cost["ratio"] == pytest.approx(dimension.cost_ratio(chosen, 40, 250)["ratio"])
+    cost = dim["cost"]                  # 250 grains on a lattice: piloted, not modelled
+    assert cost["source"].startswith("measured by pilots")
+    assert cost["ratio"] == pytest.approx(cost["cost_3d"] / cost["cost_2d"])
+    assert cost["ratio"] > 1.0          # 6 times the grains
+    assert cost["model"]["ratio"] == pytest.approx(dimension.cost_ratio(chosen, 40, 250)["ratio"])
     other = casefile.load(tmp_path / "adv" / dim["counterpart_file"])
     assert (other["scene"]["dimension"], other["grains"]["count"]) == (3, 250)
     assert "## Dimension" in (tmp_path / "adv" / "advice.md").read_text()
@@ -166,8 +180,10 @@ def test_advise_on_a_2d_cloud_says_what_3d_costs_and_changes(tmp_path):
 
 def test_advise_on_a_3d_case_says_what_2d_would_save(tmp_path):
     """hybrid advise on a 40-grain 3D lattice (two fcc layers of 5 x 5, 1.71 d high) with
-    model 4: exit 0, no pilots; its 2D counterpart is 5 columns in 2 rows (10 grains); the
-    saving is 1 - 1 / ratio of model 4's cost model; --model auto still refuses 3D (exit 2)."""
+    model 4: exit 0; its 2D counterpart is 5 columns in 2 rows (10 grains); the saving is
+    1 - 1 / the ratio of the two measured pilot costs (10 against 40 grains: fixed costs per
+    step dominate, so the ratio is near 1 and its sign not asserted); --model auto still
+    refuses 3D (exit 2)."""
     (tmp_path / "b3.toml").write_text(
         LATTICE_40.format(base_width=0.02).replace("[scene]", "[scene]\ndimension = 3")
         + SOFT_ADVISE)
@@ -176,9 +192,12 @@ def test_advise_on_a_3d_case_says_what_2d_would_save(tmp_path):
     assert "Traceback" not in proc.stderr
     dim = json.loads((tmp_path / "adv" / "advice.json").read_text())["dimension"]
     assert (dim["grains_2d"], dim["grains_3d"]) == (10, 40)
-    ratio = dimension.cost_ratio(REFERENCE, 10, 40)["ratio"]
-    assert dim["cost"]["ratio"] == pytest.approx(ratio)
-    assert f"2D would save ~{1 - 1 / ratio:.0%} of the cost" in proc.stdout
+    ratio = dim["cost"]["ratio"]
+    assert ratio == pytest.approx(dim["cost"]["cost_3d"] / dim["cost"]["cost_2d"])
+    assert dim["cost"]["model"]["ratio"] == pytest.approx(
+        dimension.cost_ratio(REFERENCE, 10, 40)["ratio"])
+    assert (f"2D would save ~{1 - 1 / ratio:.0%} of the cost" if ratio > 1 else
+            "2D would save nothing measurable") in proc.stdout
     other = casefile.load(tmp_path / "adv" / "counterpart2d.toml")
     assert (other["scene"]["dimension"], other["grains"]["count"]) == (2, 10)
     auto = hybrid("run", "b3.toml", "--model", "auto", cwd=tmp_path)

@@ -25,6 +25,9 @@ The advice is found in three steps:
    cost.  The advice is the cheapest configuration within the tolerance (pilot errors against
    tolerance / :data:`PILOT_MARGIN`); costs within :data:`COST_TIE` of each other are a tie,
    broken by fewer parts.
+4. **The dimension** (hybrid.dimension): whether the outcomes need 3D at the tolerance and
+   what 3D costs against 2D, for the chosen configuration (docs/advise.md, "Dimension"); a 3D
+   case gets this step alone (:func:`advise_3d`).
 
 Library code: it logs, never prints (hybrid.cli prints :func:`report_text`).
 """
@@ -76,10 +79,10 @@ SINGLE_PILOT_TIME = 0.05
 #: A single grain's pilot takes ~0.1 s of wall time, where a shared machine's noise is tens of
 #: per cent: it is run this many times and the least disturbed (fastest) cost is kept.
 SINGLE_PILOT_REPEATS = 3
-#: 3D's cost is piloted, not modelled, up to this many grains in 3D on a lattice bed: the
-#: cost model's fixed shares are measured at 450-10^5 grains, and below them the measured
-#: ratio is far smaller (40 grains in 2D against 250 in 3D, model 4: 3.0x measured, 54x
-#: modelled; docs/advise.md, "Dimension"), while such pilots take seconds.
+#: 3D's cost is piloted, not modelled, up to this many grains in 3D on a lattice bed: such
+#: pilots take seconds, and the cost model, calibrated at 450 / 4620 grains, is far off for
+#: tens of grains, whose fixed costs per step dominate (40 grains in 2D against 250 in 3D,
+#: model 4: 3.0x measured, 54x modelled; docs/advise.md, "Dimension").
 DIMENSION_PILOT_MAX_GRAINS = 500
 #: Interleaved pilots per dimension; the fastest of each is kept.
 DIMENSION_PILOT_REPEATS = 2
@@ -477,7 +480,7 @@ def advise(case, bed: np.ndarray, tolerance: float = DEFAULT_TOLERANCE,
         progress(f"pilots of {chosen.label} in 2D and 3D ({other['grains']['count']} grains) "
                  f"to {ref.simulated:.3g} s")
         dim["cost"] = _dimension_pilots(case, bed, other, make_bed(other), chosen,
-                                        ref.simulated, False) | {"model": dim["cost"]}
+                                        ref.simulated, False, dim["cost"])
     wall = time.perf_counter() - t0
     log.info("advice: %s (%.1f s)", chosen.label, wall)
     return _assemble(case, tolerance, diag, scr, rows, chosen, ref, v_ref, wall) | {
@@ -495,7 +498,7 @@ def advise_3d(case, bed: np.ndarray, tolerance: float = DEFAULT_TOLERANCE) -> di
     if _pilots_dimension(dim):
         other = dim["counterpart_case"]
         dim["cost"] = _dimension_pilots(other, make_bed(other), case, bed, config,
-                                        case["run"]["t_end"], True) | {"model": dim["cost"]}
+                                        case["run"]["t_end"], True, dim["cost"])
     return {"tolerance": tolerance, "configuration": config.as_dict(), "dimension": dim,
             "wall_seconds": time.perf_counter() - t0}
 
@@ -509,11 +512,12 @@ def _pilots_dimension(dim: dict) -> bool:
 
 
 def _dimension_pilots(case_2d, bed_2d, case_3d, bed_3d, config: Configuration, t_end: float,
-                      stop_at_t1: bool) -> dict:
+                      stop_at_t1: bool, model: dict) -> dict:
     """3D's cost against 2D's measured: ``config`` piloted in both from their beds, the 2D
     pilot to t_end (or its T1 with stop_at_t1), the 3D one to the same time, interleaved
     DIMENSION_PILOT_REPEATS times, the fastest of each kept (the least disturbed by the
-    machine's other jobs)."""
+    machine's other jobs); the cost ``model`` (hybrid.dimension.cost_ratio) beside it, or
+    alone, said why, if a pilot fails."""
     p2, p3 = [], []
     for _ in range(DIMENSION_PILOT_REPEATS):
         p2.append(pilot(case_2d, bed_2d, config, t_end, stop_at_t1))
@@ -521,10 +525,10 @@ def _dimension_pilots(case_2d, bed_2d, case_3d, bed_3d, config: Configuration, t
         p3.append(pilot(case_3d, bed_3d, config, t_end, False))
     failed = [p for p in p2 + p3 if p.status not in ("settled", "t_end")]
     if failed:
-        raise casefile.CaseError(f"the dimension pilot of {config.label} failed: "
-                                 f"{failed[0].message}")
+        return model | {"source": f"{model['source']} (the pilots of {config.label} failed: "
+                                  f"{failed[0].message})"}
     cost_2d, cost_3d = min(p.cost for p in p2), min(p.cost for p in p3)
-    return {"ratio": cost_3d / cost_2d, "cost_2d": cost_2d, "cost_3d": cost_3d,
+    return {"ratio": cost_3d / cost_2d, "cost_2d": cost_2d, "cost_3d": cost_3d, "model": model,
             "source": f"measured by pilots of {config.label} in both dimensions to "
                       f"{t_end:.3g} s (wall s per simulated s, the fastest of "
                       f"{DIMENSION_PILOT_REPEATS})"}

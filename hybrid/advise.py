@@ -82,7 +82,7 @@ SINGLE_PILOT_REPEATS = 3
 #: 3D's cost is piloted, not modelled, up to this many grains in 3D on a lattice bed: such
 #: pilots take seconds, and the cost model, calibrated at 450 / 4620 grains, is far off for
 #: tens of grains, whose fixed costs per step dominate (40 grains in 2D against 250 in 3D,
-#: model 4: 3.0x measured, 54x modelled; docs/advise.md, "Dimension").
+#: model 4: 3.0x measured, 26x modelled; docs/advise.md, "Dimension").
 DIMENSION_PILOT_MAX_GRAINS = 500
 #: Interleaved pilots per dimension; the fastest of each is kept.
 DIMENSION_PILOT_REPEATS = 2

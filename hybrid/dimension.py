@@ -46,19 +46,21 @@ PARTICLE_STEP_CPU_US = {
     (3, "hydrodynamic"): ((450, 0.167), (2000, 0.205), (10000, 0.321), (100000, 0.456)),
     (3, "stokes"): ((450, 0.217), (2000, 0.189), (10000, 0.211), (100000, 0.283)),
 }
-#: Full runs at the paper's scale, to settling, on the code of 2026-12-15 (main's
-#: single-precision matrix-free sum, ee98160): (CPU s, simulated s) per preset, of the 2D
-#: paper scene (`hybrid run cases/paper.toml --model N`, seed 1, 450 grains; the median of two
-#: to four runs' CPU less the median 1.9-2.4 CPU s a process takes to start, import and
-#: compile, measured by 1e-4 s runs) and of its 3D counterpart (`hybrid run
-#: cases/experiment3d.toml --model N`, 4620 grains, the 0.5 m base of 63 001 fixed grains, one
-#: run each); docs/advise.md, "Dimension".  A run's simulated time is its T2 plus the 0.02 s in
-#: which the settled state is confirmed.
+#: Full runs at the paper's scale, to settling, on main of 2026-12-15 02:00 (252b37c: the
+#: single-precision matrix-free sum, the base patch's passes and pair list cut to the moving
+#: grains): (CPU s, simulated s) per preset, one run each, of the 2D paper scene (`hybrid run
+#: cases/paper.toml --model N`, seed 1, 450 grains, less the 2.0-2.2 CPU s a process takes to
+#: start, import and compile, measured by a 1e-4 s run) and of its 3D counterpart (`hybrid run
+#: cases/experiment3d.toml --model N`, 4620 grains, the 0.5 m base of 63 001 fixed grains);
+#: docs/advise.md, "Dimension"; model 1's 3D run is of the code before the base patch's cut
+#: (a62a24d), so its ratio is high by up to ~1.6x (model 5's fell from 156 to 93 CPU s).
+#: A run's simulated time is its T2 plus the 0.02 s in which
+#: the settled state is confirmed.
 FULL_RUNS = {
-    1: {2: (17.39, 3.558), 3: (640.5, 2.660)},
-    4: {2: (7.37, 0.604), 3: (463.5, 0.565)},
-    5: {2: (2.89, 0.627), 3: (156.2, 0.728)},
-    6: {2: (4.74, 0.674), 3: (251.6, 0.714)},
+    1: {2: (16.30, 3.558), 3: (640.5, 2.660)},
+    4: {2: (7.10, 0.604), 3: (483.2, 0.565)},
+    5: {2: (2.62, 0.627), 3: (93.0, 0.728)},
+    6: {2: (4.76, 0.674), 3: (184.7, 0.714)},
 }
 #: The grain counts of those runs (2D, 3D).
 FULL_RUN_GRAINS = (450, 4620)

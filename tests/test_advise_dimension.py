@@ -103,8 +103,8 @@ def test_lattice_counterpart_reaches_the_same_height(tmp_path):
 def test_cost_model_is_the_measured_tables():
     """The particle-step costs are bench_scale's measurements (docs/scale/*.json); at the
     paper's scale (450 / 4620 grains) the 3D/2D ratio is the measured full runs' ratio of CPU
-    per simulated second (model 4, docs/advise.md "Dimension": 3D 463.5 CPU s for 0.565 s, 2D
-    7.37 CPU s for 0.604 s); at 40 / 250 grains (below the tables' 450) it
+    per simulated second (model 4, docs/advise.md "Dimension": 3D 483.2 CPU s for 0.565 s, 2D
+    7.10 CPU s for 0.604 s); at 40 / 250 grains (below the tables' 450) it
     is scaled by grains x CPU per particle-step, log-log interpolated here by hand."""
     two = measured_cpu_us("scaling_models15.json")
     three = measured_cpu_us("scaling3d.json")
@@ -113,7 +113,7 @@ def test_cost_model_is_the_measured_tables():
         measured = sorted((two if dim == 2 else three)[dim, model])
         assert [n for n, _ in table] == [n for n, _ in measured]
         assert [us for _, us in table] == pytest.approx([us for _, us in measured], rel=3e-3)
-    measured = (463.5 / 0.565) / (7.37 / 0.604)
+    measured = (483.2 / 0.565) / (7.10 / 0.604)
     assert dimension.cost_ratio(REFERENCE, 450, 4620)["ratio"] == pytest.approx(measured)
     (n_a, c_a), (n_b, c_b) = sorted(three[3, 1])[1:3]                # 2000 and 10^4 grains
     c3_4620 = c_a * (c_b / c_a) ** (math.log(4620 / n_a) / math.log(n_b / n_a))
@@ -130,7 +130,7 @@ def test_paper_scale_3d_cost_is_estimated_from_the_2d_pilot():
     paper = casefile.load(ROOT / "cases" / "paper.toml")
     bed = np.load(bed_path(paper, ROOT / "cases"))["pos"]
     cost = dimension.advice(paper, bed, REFERENCE, 0.05, cost_2d=10.0)["cost"]
-    measured = (463.5 / 0.565) / (7.37 / 0.604)
+    measured = (483.2 / 0.565) / (7.10 / 0.604)
     assert cost["ratio"] == pytest.approx(measured, rel=1e-3)
     assert cost["cost_3d_estimate"] == pytest.approx(10.0 * cost["ratio"])
     assert cost["source"].startswith("cost model from measured numbers")

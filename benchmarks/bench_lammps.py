@@ -54,8 +54,20 @@ def main() -> None:
     if peer is None or not (peer / "side_by_side.sh").exists():
         fail(f"side_by_side.sh not found in {args.peer or ' or '.join(map(str, PEER_PLACES))}: "
              f"point --peer at the folder of the LAMMPS peer")
-    if not any(ROOT.glob("cases/beds/bed-*.npz")):
+    import numpy as np
+    from hybrid import case as casefile
+    # the peer releases the one bed of the paper's size in cases/beds/
+    grains = casefile.load(ROOT / "cases" / "paper.toml")["grains"]["count"]
+    paper_size = [p for p in sorted(ROOT.glob("cases/beds/bed-*.npz"))
+                  if len(np.load(p)["pos"]) == grains]
+    if not paper_size:
         fail("no prepared bed in cases/beds/: run 'hybrid prepare cases/paper.toml' first")
+    if len(paper_size) > 1:
+        # the peer takes "the first" 450-grain bed (ls order) and, with several, its
+        # `| head -1` under pipefail ends it with exit 141
+        fail(f"{len(paper_size)} beds of {grains} grains in cases/beds/ (other seeds' or "
+             f"cases' caches): the peer script needs exactly one, the paper bed. Run this "
+             f"from a fresh clone, or move the others out of cases/beds/")
     # the peer runs python3: this interpreter, with the project importable
     env = dict(os.environ, PROJECT=str(ROOT), REPEAT=str(args.repeat),
                PATH=f"{Path(sys.executable).parent}{os.pathsep}{os.environ.get('PATH', '')}")

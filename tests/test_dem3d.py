@@ -260,6 +260,15 @@ def test_momentum_exact_without_walls():
     np.testing.assert_allclose((g.mass[:, None] * g.vel).sum(0), p0, atol=1e-12 * scale)
 
 
+def brute_force_pairs(pos, radius, fixed, skin):
+    """The O(N^2) pair list: (i, j), i < j, not both fixed, closer than r_i + r_j + skin, in
+    key order i N + j."""
+    dist = np.linalg.norm(pos[:, None] - pos[None], axis=2)
+    close = dist < radius[:, None] + radius[None] + skin
+    both_fixed = (fixed[:, None] != 0) & (fixed[None] != 0)
+    return np.nonzero(np.triu(close & ~both_fixed, k=1))
+
+
 @pytest.mark.parametrize("seed", [0, 1, 2, 3])
 def test_pair_list_equals_brute_force(seed):
     """build_pairs on random 3D points of two sizes, a third of them fixed and one flung far
@@ -273,10 +282,7 @@ def test_pair_list_equals_brute_force(seed):
     fixed = (rng.random(n) < 0.33).astype(np.uint8)
     skin = 0.6 * R
     pair_i, pair_j, keys = build_pairs(pos, radius, fixed, skin)
-    dist = np.linalg.norm(pos[:, None] - pos[None], axis=2)
-    close = dist < radius[:, None] + radius[None] + skin
-    both_fixed = (fixed[:, None] != 0) & (fixed[None] != 0)
-    i, j = np.nonzero(np.triu(close & ~both_fixed, k=1))
+    i, j = brute_force_pairs(pos, radius, fixed, skin)
     assert len(i) > 100
     np.testing.assert_array_equal(pair_i, i)
     np.testing.assert_array_equal(pair_j, j)
@@ -299,10 +305,7 @@ def test_pair_list_with_a_wide_fixed_base_equals_brute_force(dim):
     fixed = np.concatenate([np.zeros(len(cluster), np.uint8), np.ones(len(base), np.uint8)])
     skin = 0.6 * R
     pair_i, pair_j, keys = build_pairs(pos, radius, fixed, skin)
-    dist = np.linalg.norm(pos[:, None] - pos[None], axis=2)
-    close = dist < radius[:, None] + radius[None] + skin
-    both_fixed = (fixed[:, None] != 0) & (fixed[None] != 0)
-    i, j = np.nonzero(np.triu(close & ~both_fixed, k=1))
+    i, j = brute_force_pairs(pos, radius, fixed, skin)
     assert np.sum(j >= len(cluster)) > 5            # mobile-fixed pairs are among them
     np.testing.assert_array_equal(pair_i, i)
     np.testing.assert_array_equal(pair_j, j)

@@ -99,25 +99,49 @@ def test_3d_pile_rests_on_the_base_and_its_radii_are_top_view_circles(pile):
     assert summary["T1"] > 0
 
 
-def test_3d_run_resumes_bit_for_bit_after_a_real_sigint(pile):
-    root, _ = pile
-    proc = subprocess.Popen([sys.executable, "-m", "hybrid.cli", "run", "bed.toml", "--out",
-                             "cut"], cwd=root, stderr=subprocess.PIPE,
-                            stdout=subprocess.DEVNULL, text=True)
+def interrupt_and_resume(root, case, whole, cut):
+    """Run ``case`` in ``root`` into ``cut``, SIGINT it at a random moment of the run, resume
+    it, and assert that it ends as the uninterrupted run in ``whole``, bit for bit."""
+    proc = subprocess.Popen([sys.executable, "-m", "hybrid.cli", "run", case, "--out", cut],
+                            cwd=root, stderr=subprocess.PIPE, stdout=subprocess.DEVNULL,
+                            text=True)
     head = wait_for(proc.stderr, "t = ")
     time.sleep(random.Random(7).uniform(0.0, 0.3))
     proc.send_signal(signal.SIGINT)
     _, err = proc.communicate(timeout=TIMEOUT)
     assert proc.returncode == EXIT_INTERRUPTED, head + err
     assert "Traceback" not in err
-    resumed = hybrid("run", "--resume", "cut", "--quiet", cwd=root)
+    resumed = hybrid("run", "--resume", cut, "--quiet", cwd=root)
     assert resumed.returncode == 0, resumed.stderr
-    a, b = root / "whole", root / "cut"
+    a, b = root / whole, root / cut
     assert (a / "series.csv").read_bytes() == (b / "series.csv").read_bytes()
     with np.load(a / "final_state.npz") as za, np.load(b / "final_state.npz") as zb:
         assert set(za.files) == set(zb.files)
         for k in za.files:
             assert np.array_equal(za[k], zb[k]), k
+
+
+def test_3d_run_resumes_bit_for_bit_after_a_real_sigint(pile):
+    root, _ = pile
+    interrupt_and_resume(root, "bed.toml", "whole", "cut")
+
+
+def test_3d_run_through_the_single_precision_sum_resumes_bit_for_bit(tmp_path):
+    """Model 4 with the matrix-free single-precision sum (the 3D experiment's path above 1000
+    grains, forced here on 40): the products went through it, its measured error is within
+    SINGLE_SUM_ERROR, and a real SIGINT and --resume end bit for bit."""
+    from hybrid.forces.disturbance import SINGLE_SUM_ERROR
+    (tmp_path / "single.toml").write_text(
+        BED_3D.format(count=40, release=0.01, model=4, t_end=0.3)
+        + '\n[disturbance]\nevaluation = "single"\n')
+    run = hybrid("run", "single.toml", "--quiet", "--out", "whole", cwd=tmp_path)
+    assert run.returncode == 0, run.stderr
+    dist = json.loads((tmp_path / "whole" / "summary.json").read_text())["disturbance"]
+    # products with no source (every grain low in zone III once the pile rests) are zero
+    # without a sum; all others went through the single-precision one
+    assert dist["evaluation"] == "single" and 0 < dist["single_products"] <= dist["matvecs"]
+    assert 0 < dist["single_error_max"] < SINGLE_SUM_ERROR
+    interrupt_and_resume(tmp_path, "single.toml", "whole", "cut")
 
 
 def test_reference_fluid_is_refused_for_a_3d_scene(tmp_path):

@@ -80,9 +80,19 @@ def test_history_reads_back_with_py_pde(reference_run):
         scale = max(np.abs(fields["vorticity"].data).max(), 1e-30)
         np.testing.assert_allclose(fields["vorticity"].data[1:-1, 1:-1],
                                    vorticity_inside(u, v, dx, dy), rtol=0, atol=1e-12 * scale)
-    # the grains drag the water down: by the last frame it moves, downwards on the whole
+    # The grains drag the water down where they are.  The box as a whole does not move: in
+    # a closed box with div u = 0 the mean of v is exactly zero (v = div(y u), and no flow
+    # crosses the walls), so only its size, not its sign, is something to assert.
     last = storage[-1]["velocity"].data
-    assert np.abs(last).max() > 0 and last[1].mean() < 0
+    vmax = np.abs(last).max()
+    assert vmax > 0
+    grains = np.load(sorted((out / "frames").glob("grains_*.npz"))[-1])["pos"]
+    lo = np.array([b[0] for b in storage[-1].grid.axes_bounds])
+    cells = np.unique(np.floor((grains - lo) / storage[-1].grid.discretization).astype(int),
+                      axis=0)
+    under_grains = last[1][cells[:, 0], cells[:, 1]]
+    assert under_grains.mean() < -0.1 * vmax
+    assert abs(last[1].mean()) < 1e-9 * vmax
     # py-pde's own tools take it
     vorticity = storage.extract_field("vorticity")
     assert len(vorticity) == len(frames) and isinstance(vorticity[0], pde.ScalarField)

@@ -9,8 +9,11 @@ compositions.  A configuration is *within the tolerance* when the outcomes that 
 from the reference's by less than the tolerance (relative): T1, T2, radius_all, radius_90 of a
 cloud; the terminal speed of a single grain.
 
-The advice is found in three steps:
+The advice is found in three steps, after a zeroth rung:
 
+0. **The cloud model** (hybrid.cloud_model, milliseconds): the cloud as one entraining
+   thermal, its T1 and radius at the base, the cheapest prediction there is
+   (:func:`zeroth_fidelity`; docs/cloud_model.md); it is reported, and decides nothing.
 1. **Diagnostics** (no runs, < 1 s): terminal speeds and grain Reynolds numbers of both drag
    laws, the cloud's speed and Reynolds number, the impact Stokes number, the bed's solid
    fraction, rho(W) and lambda_min(I + W) (hybrid.stability.predict), the release height.
@@ -46,7 +49,7 @@ from typing import Callable
 import numpy as np
 
 from hybrid import case as casefile
-from hybrid import dimension
+from hybrid import cloud_model, dimension
 from hybrid.forces import PRESETS, HydrodynamicDrag, StokesDrag, models_text, presets_with
 from hybrid.forces.drag import terminal_resistance
 from hybrid.forces.solid_fraction import SolidFraction
@@ -239,6 +242,33 @@ def _nearest_distance(pos: np.ndarray) -> np.ndarray:
     return r.min(axis=1)
 
 
+# -- the zeroth fidelity: the cloud as one body ----------------------------------------------------
+def zeroth_fidelity(case, bed: np.ndarray) -> dict:
+    """The cloud model's prediction (hybrid.cloud_model.predict), the cheapest rung: model,
+    cost_ms, T1 (s), radius_all and radius_90 (m) at the case's entrainment, ``range`` over
+    the literature's, regime, cloud and grain Reynolds numbers and, where either is above
+    STOKES_RE_LIMIT, ``note``: what it has that the Stokeslet superposition lacks;
+    ``available`` False with ``why`` for a case with no cloud (a discharge, one grain)."""
+    try:
+        pred = cloud_model.predict(case, bed)
+    except cloud_model.NoCloud as exc:
+        return {"available": False, "why": str(exc)}
+    r = pred["result"]
+    f = case["fluid"]
+    re_grain = f["density"] * case["grains"]["diameter"] * pred["lone_settling_speed"] / f["viscosity"]
+    finite_re = max(re_grain, r["cloud_reynolds"]) > STOKES_RE_LIMIT
+    note = (f"at grain Re {re_grain:.3g} and cloud Re {r['cloud_reynolds']:.3g} it includes the "
+            f"finite-Re collective entrainment (the cloud growing as it sweeps up fluid, "
+            f"alpha = {pred['entrainment']:g}) that the Stokeslet superposition "
+            f"({models_text(presets_with(disturbance='stokeslet'))}) lacks" if finite_re else "")
+    return {"available": True, "model": pred["model"], "cost_ms": pred["cost_ms"],
+            "setup_ms": pred["setup_ms"],
+            "T1": pred["T1"], "radius_all": pred["radius_all"], "radius_90": pred["radius_90"],
+            "regime": r["regime"], "entrainment": pred["entrainment"], "range": pred["range"],
+            "cloud_reynolds": r["cloud_reynolds"], "grain_reynolds": re_grain,
+            "finite_reynolds": finite_re, "note": note}
+
+
 # -- screens -------------------------------------------------------------------------------------
 @dataclass(frozen=True)
 class Screen:
@@ -421,6 +451,7 @@ def advise(case, bed: np.ndarray, tolerance: float = DEFAULT_TOLERANCE,
     screens, pilots, candidates and the chosen configuration, as a JSON-able dict."""
     _check_tolerance(tolerance)
     t0 = time.perf_counter()
+    cloud = zeroth_fidelity(case, bed)
     diag = diagnostics(case, bed)
     scr = {s.part: s for s in screens(diag, case, tolerance)}
     progress("screens: " + ", ".join(f"{s.part} {s.decision} ({s.estimate:.3g})"
@@ -484,7 +515,7 @@ def advise(case, bed: np.ndarray, tolerance: float = DEFAULT_TOLERANCE,
     wall = time.perf_counter() - t0
     log.info("advice: %s (%.1f s)", chosen.label, wall)
     return _assemble(case, tolerance, diag, scr, rows, chosen, ref, v_ref, wall) | {
-        "dimension": dim}
+        "dimension": dim, "cloud_model": cloud}
 
 
 def advise_3d(case, bed: np.ndarray, tolerance: float = DEFAULT_TOLERANCE) -> dict:
@@ -500,7 +531,7 @@ def advise_3d(case, bed: np.ndarray, tolerance: float = DEFAULT_TOLERANCE) -> di
         dim["cost"] = _dimension_pilots(other, make_bed(other), case, bed, config,
                                         case["run"]["t_end"], True, dim["cost"])
     return {"tolerance": tolerance, "configuration": config.as_dict(), "dimension": dim,
-            "wall_seconds": time.perf_counter() - t0}
+            "cloud_model": zeroth_fidelity(case, bed), "wall_seconds": time.perf_counter() - t0}
 
 
 def _pilots_dimension(dim: dict) -> bool:

@@ -81,6 +81,39 @@ def _dimension_markdown(advice: dict) -> list[str]:
     return lines
 
 
+def _cloud_summary(advice: dict) -> list[str]:
+    """The zeroth fidelity (hybrid.cloud_model) in sentences; none for an advice without it."""
+    cm = advice.get("cloud_model")
+    if cm is None:
+        return []
+    if not cm["available"]:
+        return [f"not available: {cm['why']}"]
+    spread = "; ".join(f"alpha {a}: T1 {v['T1']:.3f} s, radius {1e3 * v['radius']:.1f} mm"
+                       for a, v in cm["range"].items())
+    lines = [f"{cm['model']}, alpha {cm['entrainment']:g}: T1 {cm['T1']:.3f} s, radius at the "
+             f"base {1e3 * cm['radius_all']:.1f} mm (90 %: {1e3 * cm['radius_90']:.1f} mm), "
+             f"regime {cm['regime']}, in {cm['cost_ms']:.3g} ms",
+             f"over the literature's alpha: {spread}"]
+    if cm["note"]:
+        lines.append(cm["note"])
+    return lines
+
+
+def _cloud_text(advice: dict) -> list[str]:
+    lines = _cloud_summary(advice)
+    if not lines:
+        return []
+    return ["", "zeroth fidelity (the cloud as one entraining thermal; docs/cloud_model.md):"] + [
+        f"  {line}" for line in lines]
+
+
+def _cloud_markdown(advice: dict) -> list[str]:
+    lines = _cloud_summary(advice)
+    if not lines:
+        return []
+    return ["", "## Zeroth fidelity: the cloud model", ""] + [f"- {line}" for line in lines]
+
+
 def text_3d(advice: dict) -> str:
     """The report of ``hybrid advise`` on a 3D case: the dimension advice only."""
     cfg = advice["configuration"]
@@ -88,6 +121,7 @@ def text_3d(advice: dict) -> str:
            f"  configuration: {cfg['label']} (the case's own; the force-model screens and pilots "
            f"are made on a 2D scene: hybrid advise on its 2D counterpart)"]
     out += _dimension_text(advice)
+    out += _cloud_text(advice)
     return "\n".join(out)
 
 
@@ -97,7 +131,7 @@ def markdown_3d(advice: dict) -> str:
              f"Tolerance {_pct(advice['tolerance'])}; configuration: "
              f"{advice['configuration']['label']} (the case's own). The force-model screens "
              f"and pilots are made on a 2D scene: `hybrid advise` on the 2D counterpart."]
-    return "\n".join(lines + _dimension_markdown(advice)) + "\n"
+    return "\n".join(lines + _dimension_markdown(advice) + _cloud_markdown(advice)) + "\n"
 
 
 def _candidate_rows(advice: dict) -> list[tuple[str, ...]]:
@@ -145,6 +179,7 @@ def text(advice: dict) -> str:
     out += [f"  {v['part']}: {v['note']}" for v in advice["validity"] if v["outside"]] or ["  -"]
     if "dimension" in advice:
         out += _dimension_text(advice)
+    out += _cloud_text(advice)
     out.append(f"\nadvice took {advice['wall_seconds']:.0f} s")
     return "\n".join(out)
 
@@ -174,6 +209,7 @@ def markdown(advice: dict) -> str:
               for v in advice["validity"]]
     if "dimension" in advice:
         lines += _dimension_markdown(advice)
+    lines += _cloud_markdown(advice)
     lines += ["", "## Diagnostics", "", "| quantity | value |", "|---|---|"]
     lines += [f"| {k} | {v:.4g} |" if isinstance(v, float) else f"| {k} | {v} |"
               for k, v in advice["diagnostics"].items()]

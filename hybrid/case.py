@@ -22,6 +22,8 @@ from typing import Any, Callable
 from dem.material import CONTACT_LAWS, RESTITUTION_MODELS
 from dem.material import Material as _HERTZ
 from hybrid import discharge
+from hybrid.cloud_model import (ADDED_MASS_CHOICES, CLOUD_MODELS, ENTRAINMENT, ENTRAINMENT_RANGE,
+                                PLACEMENTS)
 from hybrid.forces.added_mass import ADDED_MASS_LAWS
 from hybrid.forces.disturbance import EVALUATIONS, KERNELS, SOLVES, WALLS, ZONE_SETTINGS
 from hybrid.forces.disturbance import StokesletDisturbance as _STOKESLET
@@ -40,7 +42,8 @@ class CaseError(ValueError):
 #: the case-file keys whose value names a registered law, and the registry of each
 LAW_KEYS = {("grains", "contact_law"): CONTACT_LAWS, ("force_model", "drag"): DRAG_LAWS,
             ("force_model", "added_mass"): ADDED_MASS_LAWS,
-            ("force_model", "disturbance"): FLUID_VELOCITY_SOURCES}
+            ("force_model", "disturbance"): FLUID_VELOCITY_SOURCES,
+            ("cloud_model", "model"): CLOUD_MODELS}
 
 
 def law_choices() -> dict[tuple[str, str], tuple[str, ...]]:
@@ -197,6 +200,23 @@ SCHEMA: dict[str, dict[str, Field]] = {
                          "force model"),
         "seed": Field(1, int, _non_negative, "a whole number, zero or more",
                       "seed of the grains' positions in the opening"),
+    },
+    # the cloud-level integral model of hybrid cloud and hybrid advise's zeroth fidelity
+    # (hybrid.cloud_model; docs/cloud_model.md)
+    "cloud_model": {
+        "model": _c("thermal", CLOUD_MODELS.names, "cloud-level model: 'thermal', the "
+                    "entraining thermal of Morton, Taylor & Turner 1956 as Bush, Thurber & "
+                    "Blanchette 2003 apply it to particle clouds"),
+        "entrainment": _f(ENTRAINMENT, lambda v: 0 <= v < 1, "in [0, 1)",
+                          f"entrainment coefficient alpha = dr/dz of the thermal; "
+                          f"{ENTRAINMENT}: particle clouds, Bush et al. 2003 (measured "
+                          f"{ENTRAINMENT_RANGE[0]}-{ENTRAINMENT_RANGE[1]}); 0: no entrainment"),
+        "added_mass": _c("potential", ADDED_MASS_CHOICES, "added mass of the thermal: "
+                         "'potential' (k = 1/2 for the 3D sphere, 1 for the 2D cylinder; Lamb "
+                         "1932) or 'none'"),
+        "placement": _c("centroid", PLACEMENTS, "where the equivalent sphere (cylinder) of the "
+                        "bed starts: its centre at the bed's centroid, or its front at the "
+                        "bed's lowest grain"),
     },
     # defaults: those of StokesletDisturbance (one home)
     "disturbance": {

@@ -1,4 +1,4 @@
-"""Command line: ``hybrid run``, ``advise``, ``compare``, ``study``, ``sweep``, ``pareto``, ``stability``, ``export``, ``render``, ``prepare``, ``models``."""
+"""Command line: ``hybrid run``, ``advise``, ``cloud``, ``compare``, ``study``, ``sweep``, ``pareto``, ``stability``, ``export``, ``render``, ``prepare``, ``models``."""
 from __future__ import annotations
 
 import argparse
@@ -343,6 +343,28 @@ def cmd_advise(args) -> int:
     paths = write(advice, out, case, case_path.stem)
     print(text(advice | {"case": case_path.stem}))
     print(f"\nadvice: {', '.join(str(p) for p in paths)}")
+    return 0
+
+
+def cmd_cloud(args) -> int:
+    import json
+    from hybrid import results
+    from hybrid.cloud_model import NoCloud, check_cloud, predict, report_text
+    from hybrid.runner import _jsonable
+    case = _load(args)
+    try:
+        check_cloud(case)
+    except NoCloud as exc:
+        raise casefile.CaseError(f"hybrid cloud models a released cloud, and {exc}; give a case "
+                                 f"with a prepared bed of grains, e.g. cases/paper.toml") from None
+    case_path = Path(args.case)
+    out = _claim_report_folder(args, case_path, "cloud")
+    bed = _bed(case, case_path)
+    pred = predict(case, bed)
+    results.write_text(out / "summary.json", json.dumps(_jsonable(
+        pred | {"case": case_path.stem, "command": "hybrid cloud"}), indent=2))
+    print(report_text(pred, case, case_path.stem))
+    print(f"\nresults: {out}/summary.json")
     return 0
 
 
@@ -720,6 +742,17 @@ def build_parser() -> argparse.ArgumentParser:
     ad.add_argument("--seed", type=int, help="seed of the bed preparation")
     ad.add_argument("--quiet", action="store_true", help="no progress lines")
     ad.set_defaults(func=cmd_advise)
+    cl = sub.add_parser("cloud", help="the cloud as one entraining thermal (Morton, Taylor & "
+                                      "Turner 1956; Bush et al. 2003): T1 and the radius at the "
+                                      "base in milliseconds (docs/cloud_model.md)")
+    cl.add_argument("case", help="case file (TOML), e.g. cases/experiment3d.toml")
+    cl.add_argument("--out", type=_path_option, help="results folder (default "
+                    "results/<case>-cloud); a new or empty folder, or an earlier one with "
+                    "--overwrite")
+    cl.add_argument("--overwrite", action="store_true",
+                    help="replace an earlier cloud prediction in --out")
+    cl.add_argument("--seed", type=int, help="seed of the bed preparation")
+    cl.set_defaults(func=cmd_cloud)
     m = sub.add_parser("models", help="list the preset force models (paper Table 2) and the "
                                       "registered laws of each part")
     m.set_defaults(func=cmd_models)

@@ -246,8 +246,9 @@ def _nearest_distance(pos: np.ndarray) -> np.ndarray:
 def zeroth_fidelity(case, bed: np.ndarray) -> dict:
     """The cloud model's prediction (hybrid.cloud_model.predict), the cheapest rung: model,
     cost_ms, T1 (s), radius_all and radius_90 (m) at the case's entrainment, ``range`` over
-    the literature's, regime, cloud and grain Reynolds numbers and, where either is above
-    STOKES_RE_LIMIT, ``note``: what it has that the Stokeslet superposition lacks;
+    the literature's, regime, cloud and grain Reynolds numbers, ``valid`` (a turbulent cloud:
+    cloud_model.TURBULENT_CLOUD_RE) and ``note``: where the grain Re is above STOKES_RE_LIMIT
+    what it has that the Stokeslet superposition lacks, and where it is not valid, why;
     ``available`` False with ``why`` for a case with no cloud (a discharge, one grain)."""
     try:
         pred = cloud_model.predict(case, bed)
@@ -256,17 +257,24 @@ def zeroth_fidelity(case, bed: np.ndarray) -> dict:
     r = pred["result"]
     f = case["fluid"]
     re_grain = f["density"] * case["grains"]["diameter"] * pred["lone_settling_speed"] / f["viscosity"]
-    finite_re = max(re_grain, r["cloud_reynolds"]) > STOKES_RE_LIMIT
-    note = (f"at grain Re {re_grain:.3g} and cloud Re {r['cloud_reynolds']:.3g} it includes the "
-            f"finite-Re collective entrainment (the cloud growing as it sweeps up fluid, "
-            f"alpha = {pred['entrainment']:g}) that the Stokeslet superposition "
-            f"({models_text(presets_with(disturbance='stokeslet'))}) lacks" if finite_re else "")
+    finite_re = re_grain > STOKES_RE_LIMIT
+    valid = r["cloud_reynolds"] >= cloud_model.TURBULENT_CLOUD_RE
+    notes = []
+    if finite_re:
+        notes.append(f"at grain Re {re_grain:.3g} and cloud Re {r['cloud_reynolds']:.3g} it "
+                     f"includes the finite-Re collective entrainment (the cloud growing as it "
+                     f"sweeps up fluid, alpha = {pred['entrainment']:g}) that the Stokeslet "
+                     f"superposition ({models_text(presets_with(disturbance='stokeslet'))}) lacks")
+    if not valid:
+        notes.append(f"outside its validity: cloud Re {r['cloud_reynolds']:.3g} < "
+                     f"{cloud_model.TURBULENT_CLOUD_RE:g} (the thermal's entrainment is "
+                     f"turbulent, and it has no viscous drag)")
     return {"available": True, "model": pred["model"], "cost_ms": pred["cost_ms"],
-            "setup_ms": pred["setup_ms"],
-            "T1": pred["T1"], "radius_all": pred["radius_all"], "radius_90": pred["radius_90"],
-            "regime": r["regime"], "entrainment": pred["entrainment"], "range": pred["range"],
+            "setup_ms": pred["setup_ms"], "T1": pred["T1"], "radius_all": pred["radius_all"],
+            "radius_90": pred["radius_90"], "regime": r["regime"],
+            "entrainment": pred["entrainment"], "range": pred["range"],
             "cloud_reynolds": r["cloud_reynolds"], "grain_reynolds": re_grain,
-            "finite_reynolds": finite_re, "note": note}
+            "finite_reynolds": finite_re, "valid": valid, "note": "; ".join(notes)}
 
 
 # -- screens -------------------------------------------------------------------------------------

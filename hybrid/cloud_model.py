@@ -71,6 +71,9 @@ FALLOUT_EXPONENT = 0.83
 TURBULENT_CLOUD_RE = 1.0e3
 #: points of the table of the settling speed against the cloud's solid fraction
 SETTLING_TABLE_POINTS = 129
+#: the integration's horizon: this multiple of the exact arrival time without rain-out (the
+#: front arrives by then: rain-out only ends the thermal's phase earlier)
+HORIZON_FACTOR = 1.5
 #: relative tolerance of the integration (the tests hold it to 1e-6 of the exact laws)
 RTOL = 1e-9
 
@@ -193,6 +196,20 @@ class EntrainingThermal:
         phi, speed = self.settling
         return float(np.interp(self.solid_fraction(r), phi, speed))
 
+    def arrival_time(self) -> float:
+        """When the front would reach the base with no rain-out (s), from the exact law (module
+        docstring): r1 = r0 + alpha s1 with s1 = (h0 - r0) / (1 + alpha); the integration's
+        horizon."""
+        alpha, front0 = self.entrainment, self.height0 - self.radius0
+        if alpha == 0.0:                                   # uniform acceleration
+            return math.sqrt(2.0 * front0 * self.inertia(self.radius0) / self.buoyancy)
+        r1 = self.radius0 + alpha * front0 / (1.0 + alpha)
+        d, r0 = self.dimension, self.radius0
+        law = ((self.grain_density - self.fluid_density) * self.grain_volume * (r1 - r0)
+               + (1.0 + self.added_mass_coefficient) * self.fluid_density * self.shape_constant
+               * (r1 ** (d + 1) - r0 ** (d + 1)) / (d + 1))
+        return math.sqrt(2.0 * law / (alpha * self.buoyancy))
+
     def _rhs(self, t, y):
         s, r, p = y
         w = p / self.inertia(r)
@@ -214,10 +231,7 @@ class EntrainingThermal:
         fallout.terminal, fallout.direction = True, -1
 
         events = [front] + ([fallout] if self.settling is not None else [])
-        # the time of the free fall with added mass bounds the front's arrival from below;
-        # the thermal is slower, by at most its radius's growth: a generous bound
-        a0 = self.buoyancy / self.inertia(self.radius0)
-        horizon = 100.0 * math.sqrt(2.0 * front0 / a0) * (1.0 + 1.0 / (1.0 - alpha)) ** 4
+        horizon = HORIZON_FACTOR * self.arrival_time()
         sol = solve_ivp(self._rhs, (0.0, horizon), [0.0, self.radius0, 0.0], method="LSODA",
                         events=events, rtol=RTOL, atol=[1e-12, 1e-12, 1e-12 * self.buoyancy],
                         dense_output=trajectory)

@@ -348,7 +348,7 @@ def cmd_advise(args) -> int:
 
 def cmd_cloud(args) -> int:
     import json
-    from hybrid import results
+    from hybrid import paper, results
     from hybrid.cloud_model import NoCloud, check_cloud, predict, report_text
     from hybrid.runner import _jsonable
     case = _load(args)
@@ -361,8 +361,13 @@ def cmd_cloud(args) -> int:
     out = _claim_report_folder(args, case_path, "cloud")
     bed = _bed(case, case_path)
     pred = predict(case, bed)
+    beside = {name: {k: paper.values(name)[k] for k in ("T1", "radius_all", "radius_90")}
+              for name in ("experiment", case["run"]["model"])}
     results.write_text(out / "summary.json", json.dumps(_jsonable(
-        pred | {"case": case_path.stem, "command": "hybrid cloud"}), indent=2))
+        pred | {"case": case_path.stem, "command": "hybrid cloud",
+                "experiment": beside["experiment"],
+                "paper": beside[case["run"]["model"]] | {"model": case["run"]["model"]}}),
+        indent=2))
     print(report_text(pred, case, case_path.stem))
     print(f"\nresults: {out}/summary.json")
     return 0

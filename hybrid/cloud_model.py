@@ -108,6 +108,11 @@ class CloudResult:
         return out
 
 
+def shape_constant(dimension: int) -> float:
+    """c of V = c r^D: 4 pi / 3 (a sphere, 3D) or pi (a cylinder per unit depth, 2D)."""
+    return 4.0 * math.pi / 3.0 if dimension == 3 else math.pi
+
+
 def radius_90_fraction(dimension: int) -> float:
     """rho/r holding 90 % of a uniform ball's grains in top view (3D: 1 - (1 - x^2)^(3/2) =
     0.9, x = sqrt(1 - 0.1^(2/3))) or of a uniform disc's projected on its diameter (2D:
@@ -170,13 +175,9 @@ class EntrainingThermal:
                              f"grains' own volume {self.grain_volume!r}")
 
     # -- geometry and the laws ------------------------------------------------------------------
-    @property
-    def shape_constant(self) -> float:
-        """c of V = c r^D: 4 pi / 3 (sphere) or pi (cylinder, per unit depth)."""
-        return 4.0 * math.pi / 3.0 if self.dimension == 3 else math.pi
-
     def volume(self, r):
-        return self.shape_constant * r ** self.dimension
+        """V = c r^D (m^3; m^2 per unit depth in 2D)."""
+        return shape_constant(self.dimension) * r ** self.dimension
 
     @property
     def buoyancy(self) -> float:
@@ -206,8 +207,8 @@ class EntrainingThermal:
         r1 = self.radius0 + alpha * front0 / (1.0 + alpha)
         d, r0 = self.dimension, self.radius0
         law = ((self.grain_density - self.fluid_density) * self.grain_volume * (r1 - r0)
-               + (1.0 + self.added_mass_coefficient) * self.fluid_density * self.shape_constant
-               * (r1 ** (d + 1) - r0 ** (d + 1)) / (d + 1))
+               + (1.0 + self.added_mass_coefficient) * self.fluid_density
+               * shape_constant(d) * (r1 ** (d + 1) - r0 ** (d + 1)) / (d + 1))
         return math.sqrt(2.0 * law / (alpha * self.buoyancy))
 
     def _rhs(self, t, y):
@@ -283,7 +284,7 @@ class EntrainingThermal:
         grain_volume = len(bed) * math.pi / 6.0 * d ** 3 / depth
         extent = np.ptp(bed, axis=0) + d                  # edge to edge in each direction
         bulk = float(np.prod(extent))                     # m^3, or m^2 per depth in 2D
-        shape = 4.0 * math.pi / 3.0 if dim == 3 else math.pi
+        shape = shape_constant(dim)
         radius0 = max((bulk / shape) ** (1.0 / dim), (grain_volume / shape) ** (1.0 / dim))
         bottom = bed[:, 1].min() - 0.5 * d
         centroid = s["release_height"] + float(bed[:, 1].mean()) - bottom

@@ -272,6 +272,8 @@ def test_hybrid_cloud_writes_its_summary_and_refuses_no_cloud(lattice, tmp_path,
     summary = json.loads((out / "summary.json").read_text())
     assert summary["T1"] == pytest.approx(predict(case, bed)["T1"], rel=1e-9)
     assert summary["radius_all"] == pytest.approx(summary["result"]["radius"], rel=1e-12)
+    assert summary["experiment"] == {"T1": 0.47, "radius_all": [0.038, 0.042],
+                                     "radius_90": [0.032, 0.036]}
     assert main(["cloud", str(path), "--out", str(out)]) == 2
     assert main(["cloud", str(path), "--out", str(out), "--overwrite"]) == 0
     single = tmp_path / "single.toml"

@@ -86,7 +86,8 @@ class CloudResult:
     a uniform cloud's grains (a ball's projection: 0.886 r; a disc's on the line: 0.80 r);
     regime: "thermal" (the cloud reached the base entraining), "rain-out" (it slowed to the
     grains' settling speed first, at fallout_time, fallout_depth below the start of its
-    centre) or "never-thermal" (it never outran its grains: they fall singly); settling_speed
+    centre), "never-thermal" (it never outran its grains: they fall singly) or "at-base" (the
+    equivalent body of a bed wider than high reaches the base at once: T1 = 0); settling_speed
     (m/s) the grains' at fallout (or at the base); peak_speed (m/s) and cloud_reynolds (the
     largest w 2r / nu); cost_ms the wall time of the solve."""
     t1: float
@@ -202,7 +203,7 @@ class EntrainingThermal:
         docstring): r1 = r0 + alpha s1 with s1 = (h0 - r0) / (1 + alpha); the integration's
         horizon."""
         alpha, front0 = self.entrainment, self.height0 - self.radius0
-        if alpha == 0.0:                                   # uniform acceleration
+        if alpha == 0.0 or front0 <= 0.0:                  # uniform acceleration
             return math.sqrt(2.0 * front0 * self.inertia(self.radius0) / self.buoyancy)
         r1 = self.radius0 + alpha * front0 / (1.0 + alpha)
         d, r0 = self.dimension, self.radius0
@@ -220,8 +221,11 @@ class EntrainingThermal:
     def solve(self, trajectory: bool = False) -> CloudResult:
         """T1, the radius at the base and the regime (CloudResult), from rest."""
         t0 = time.perf_counter()
-        alpha = self.entrainment
         front0 = self.height0 - self.radius0
+        if front0 <= 0.0:                      # a flat bed's sphere reaches below its bottom
+            return CloudResult(0.0, self.radius0, radius_90_fraction(self.dimension)
+                               * self.radius0, "at-base", None, None, math.nan, 0.0, 0.0,
+                               1e3 * (time.perf_counter() - t0))
 
         def front(t, y):                       # the lowest point reaches the base
             return self.height0 - y[0] - y[1]

@@ -302,3 +302,9 @@ def test_advise_zeroth_fidelity_states_the_finite_re_entrainment_where_re_is_hig
     assert "Stokeslet" not in slow["note"] and "outside its validity" in slow["note"]
     casefile.set_value(viscous, "grains", "count", 1)
     assert zeroth_fidelity(viscous, bed[:1])["available"] is False
+
+
+def test_a_body_starting_at_the_base_lands_at_once():
+    """A centre below its own radius (a bed wider than high): T1 = 0, the start's radius."""
+    res = thermal(3, height0=0.005, r0=0.01).solve()
+    assert res.regime == "at-base" and res.t1 == 0.0 and res.radius == 0.01

@@ -308,3 +308,21 @@ def test_a_body_starting_at_the_base_lands_at_once():
     """A centre below its own radius (a bed wider than high): T1 = 0, the start's radius."""
     res = thermal(3, height0=0.005, r0=0.01).solve()
     assert res.regime == "at-base" and res.t1 == 0.0 and res.radius == 0.01
+
+
+def test_advise_3d_reports_the_zeroth_rung_beside_its_unchanged_dimension_advice(lattice):
+    """hybrid advise on a 3D case: the dimension advice as before, and the cloud model's T1
+    and radius under "zeroth fidelity" in the text and advice.md (600 grains: the cost model,
+    no pilots)."""
+    from hybrid.advise import advise_3d
+    from hybrid.advise_report import markdown, text
+    _, case, bed = lattice
+    advice = advise_3d(case, bed, 0.05)
+    assert set(advice) == {"tolerance", "configuration", "dimension", "cloud_model",
+                           "wall_seconds"}
+    t1 = predict(case, bed)["T1"]
+    assert advice["cloud_model"]["T1"] == pytest.approx(t1, rel=1e-9)
+    report = text(advice)
+    assert "zeroth fidelity" in report and f"T1 {t1:.3f} s" in report
+    assert report.index("dimension (2D against 3D)") < report.index("zeroth fidelity")
+    assert "## Zeroth fidelity: the cloud model" in markdown(advice)

@@ -255,8 +255,8 @@ def zeroth_fidelity(case, bed: np.ndarray) -> dict:
     except cloud_model.NoCloud as exc:
         return {"available": False, "why": str(exc)}
     r = pred["result"]
-    f = case["fluid"]
-    re_grain = f["density"] * case["grains"]["diameter"] * pred["lone_settling_speed"] / f["viscosity"]
+    f, d = case["fluid"], case["grains"]["diameter"]
+    re_grain = f["density"] * d * pred["lone_settling_speed"] / f["viscosity"]
     finite_re = re_grain > STOKES_RE_LIMIT
     valid = r["cloud_reynolds"] >= cloud_model.TURBULENT_CLOUD_RE
     notes = []

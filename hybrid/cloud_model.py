@@ -148,9 +148,9 @@ class EntrainingThermal:
     gravity: float
     radius0: float
     height0: float
-    entrainment: float = ENTRAINMENT
-    added_mass_coefficient: float = 0.5
-    viscosity: float = 1.08e-3
+    entrainment: float
+    added_mass_coefficient: float
+    viscosity: float
     settling: tuple | None = None
     name = "thermal"
 

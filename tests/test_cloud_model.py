@@ -122,8 +122,8 @@ def fallout_exact(m: EntrainingThermal, ws: float) -> tuple[float, float, float]
 
     def w(t):
         r = exact_radius(m, t)
-        return b * t / ((RHO_P - RHO_F) * m.grain_volume
-                        + (1 + m.added_mass_coefficient) * RHO_F * shape(m.dimension) * r ** m.dimension)
+        k, dim = m.added_mass_coefficient, m.dimension
+        return b * t / ((RHO_P - RHO_F) * m.grain_volume + (1 + k) * RHO_F * shape(dim) * r ** dim)
     ts = np.geomspace(1e-4, 100.0, 400)
     ws_path = np.array([w(t) for t in ts])
     peak = int(np.argmax(ws_path))
@@ -283,7 +283,7 @@ def test_hybrid_cloud_writes_its_summary_and_refuses_no_cloud(lattice, tmp_path,
     assert "a single grain is no cloud" in capsys.readouterr().err
 
 
-def test_advise_zeroth_fidelity_states_the_finite_re_entrainment_where_re_is_high(lattice, tmp_path):
+def test_advise_zeroth_fidelity_states_the_finite_re_entrainment_where_re_is_high(lattice):
     """The advice's cheapest rung is the cloud model's prediction (the same numbers); in water
     (grain Re ~ 120) it says it includes the finite-Re entrainment the Stokeslet models lack;
     in a 2 Pa s fluid (grain Re ~ 1e-3) it does not; a single grain has no cloud."""

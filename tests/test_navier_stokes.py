@@ -134,3 +134,145 @@ def test_divergence_free_to_round_off_with_unit_fraction(dim):
     scale = max(np.abs(u).max() for u in fluid.velocity) / min(grid.spacing)
     assert fluid.poisson_iterations == 0
     assert np.abs(fluid.divergence()).max() / scale < 1e-12
+
+
+# ---- 4. a body force and the walls ---------------------------------------------------------------
+@pytest.mark.parametrize("dim", [2, 3])
+def test_uniform_force_in_a_closed_box_is_taken_by_the_walls(dim):
+    """In a closed box the net momentum of an incompressible fluid is zero at all times (on
+    the MAC grid exactly: sum_faces u_x = -sum_cells x div u, with no flux through the walls),
+    so a uniform force f (N/m^3) is taken by the walls in full, through the pressure: the
+    hand-computed answer is u = 0 and grad p = f on every interior face, the pressure drop
+    across the box f (L - h) per unit wall area equal to the impulse rate on the interior
+    faces, f (n - 1) h per unit area."""
+    shape = (20, 16) if dim == 2 else (10, 8, 6)
+    grid = UniformGrid([0.0] * dim, [0.4, 0.3, 0.2][:dim], shape)
+    fluid = NavierStokes(grid, 1000.0, 1e-3)
+    f = np.array([3.0, -2.0, 1.5][:dim])        # N/m^3
+    force = tuple(np.full(grid.face_shape(a), f[a]) for a in range(dim))
+    for _ in range(5):
+        fluid.step(0.01, force=force)
+    speed_scale = np.abs(f).max() * fluid.time / fluid.density
+    for a in range(dim):
+        assert np.abs(fluid.velocity[a]).max() < 1e-12 * speed_scale
+        inner = tuple(slice(1, -1) if b == a else slice(None) for b in range(dim))
+        assert np.allclose(fluid.pressure_gradient(a)[inner], f[a], rtol=1e-12, atol=0)
+        drop = np.take(fluid.pressure, -1, axis=a) - np.take(fluid.pressure, 0, axis=a)
+        assert np.allclose(drop, f[a] * (grid.shape[a] - 1) * grid.spacing[a], rtol=1e-12)
+    assert np.abs(fluid.momentum()).max() < 1e-12 * speed_scale * fluid.density
+
+
+def test_momentum_of_the_fluid_is_the_counterflow_of_the_moving_fraction():
+    """With a moving fluid fraction the eps-weighted fluid momentum is not zero: summing
+    continuity against x_a gives sum_faces rho eps_f u_a V = rho sum_cells x_a (d eps/dt) V,
+    the displaced water flowing against the grains (hand-derived, exact on the MAC grid).
+    A grain-like hole moving down at 0.05 m/s in a box with a body force on the fluid."""
+    grid = UniformGrid((0.0, 0.0), (0.2, 0.3), (20, 30))
+    fluid = NavierStokes(grid, 1000.0, 1e-3)
+    x, y = grid.cell_coordinates()
+
+    def hole(t):
+        eps = 0.95 - 0.3 * np.exp(-((x - 0.1) ** 2 + (y - 0.2 + 0.05 * t) ** 2) / 2e-3)
+        return eps + 0.9 - eps.mean()
+
+    fluid.step(0.01, fraction=hole(0.0))
+    force = (np.full(grid.face_shape(0), 2.0), np.full(grid.face_shape(1), -5.0))
+    for _ in range(6):
+        before = fluid.fraction.copy()
+        fluid.step(0.01, fraction=hole(fluid.time + 0.01), force=force)
+        rate = (fluid.fraction - before) / 0.01
+        counterflow = [fluid.density * np.sum(c * rate) * grid.cell_volume for c in (x, y)]
+        assert fluid.momentum()[1] > 0           # the hole moves down, the water up
+        assert np.allclose(fluid.momentum(), counterflow, rtol=0, atol=1e-9 * abs(counterflow[1]))
+
+
+# ---- 5. the implicit resistance ------------------------------------------------------------------
+def discrete_vortex(grid):
+    """The Taylor–Green field sampled on the faces of [0, pi]^2: divergence-free on the MAC
+    grid exactly (sin(x + h/2) - sin(x - h/2) = 2 cos x sin(h/2))."""
+    x0, y0 = grid.face_coordinates(0)
+    x1, y1 = grid.face_coordinates(1)
+    return np.sin(x0) * np.cos(y0), -np.cos(x1) * np.sin(y1)
+
+
+@pytest.mark.parametrize("lam", [0.5, 1e9])
+def test_resistance_is_backward_euler_and_never_limits_dt(lam):
+    """From rest, one step with a uniform resistance beta (beta dt / rho = lam) towards a
+    discretely divergence-free target U: the explicit terms vanish (u = 0), the projection
+    does nothing (div U = 0), so u = lam / (1 + lam) U, the implicit-Euler factor: 1/3 of
+    the way at lam = 0.5, all the way (to 1e-9) at lam = 1e9.  Then 20 more steps at the
+    advective dt with the same lam stay on the target (a stiff beta does not limit dt)."""
+    grid = UniformGrid((0.0, 0.0), (np.pi, np.pi), (24, 24))
+    fluid = NavierStokes(grid, 1000.0, 1e-3, walls=_walls(2, FREE_SLIP))
+    target = discrete_vortex(grid)
+    dt = 0.05
+    resistance = tuple(np.full(grid.face_shape(a), lam * fluid.density / dt) for a in range(2))
+    fluid.step(dt, resistance=resistance, target=target)
+    for u, t in zip(fluid.velocity, target):
+        assert np.allclose(u, lam / (1 + lam) * t, rtol=1e-10, atol=1e-13)
+    if lam > 1:
+        assert fluid.stable_dt(0.5) > dt / 2     # the advective limit, beta plays no part
+        for _ in range(20):
+            dt = fluid.stable_dt(0.5)
+            resistance = tuple(np.full(grid.face_shape(a), lam * fluid.density / dt)
+                               for a in range(2))
+            fluid.step(dt, resistance=resistance, target=target)
+        for u, t in zip(fluid.velocity, target):
+            assert np.abs(u - t).max() < 1e-7
+
+
+def test_resistance_relaxes_geometrically():
+    """n steps with beta dt / rho = lam towards a steady exact Navier–Stokes field: the slip
+    shrinks by 1 / (1 + lam) per step, hand-computed u_n = U (1 - (1 + lam)^-n), while the
+    inertia and the viscosity of the vortex only perturb it at O(dt nu + h^2): asserted to
+    1e-3 of |U| after 6 steps at lam = 0.25."""
+    grid = UniformGrid((0.0, 0.0), (np.pi, np.pi), (32, 32))
+    fluid = NavierStokes(grid, 1.0, 1e-6, walls=_walls(2, FREE_SLIP))
+    target, lam, dt = discrete_vortex(grid), 0.25, 0.01
+    resistance = tuple(np.full(grid.face_shape(a), lam / dt) for a in range(2))
+    for n in range(1, 7):
+        fluid.step(dt, resistance=resistance, target=target)
+        factor = 1 - (1 + lam) ** -n
+        error = max(np.abs(u - factor * t).max() for u, t in zip(fluid.velocity, target))
+        assert error < 1e-3
+
+
+# ---- 6. checkpoints ------------------------------------------------------------------------------
+@pytest.mark.parametrize("dim", [2, 3])
+def test_restart_from_state_is_bit_for_bit(dim):
+    """2N steps in one go equal N steps, to_state, a fresh solver, from_state, N steps: every
+    array equal (the same machine and process, so equality is the claim), with a moving
+    fraction, a force and a resistance, and a varying dt (the AB2 history is in the state)."""
+    shape = (16, 12) if dim == 2 else (10, 8, 6)
+    grid = UniformGrid([0.0] * dim, [0.2, 0.15, 0.1][:dim], shape)
+    x = grid.cell_coordinates()
+
+    def drive(fluid, steps):
+        for _ in range(steps):
+            t = fluid.time
+            eps = 0.9 - 0.2 * np.exp(-sum((x[a] - 0.08 - 0.02 * np.sin(20 * t) * (a == 0)) ** 2
+                                          for a in range(dim)) / 1e-3)
+            eps += 0.85 - eps.mean()
+            force = tuple(np.full(grid.face_shape(a), 10.0 * (a == 0)) for a in range(dim))
+            beta = tuple(np.full(grid.face_shape(a), 50.0) for a in range(dim))
+            target = tuple(np.full(grid.face_shape(a), -0.01 * (a == 1)) for a in range(dim))
+            fluid.step(min(fluid.stable_dt(0.5), 0.004 + 0.001 * np.sin(t * 300)),
+                       fraction=eps, force=force, resistance=beta, target=target)
+
+    def new():
+        return NavierStokes(grid, 1000.0, 1e-3, walls={"top": "lid"}, lid_velocity=0.02)
+
+    straight = new()
+    drive(straight, 12)
+    first = new()
+    drive(first, 6)
+    state = first.to_state()
+    resumed = new()
+    resumed.from_state(state)
+    drive(resumed, 6)
+    assert straight.time == resumed.time
+    for a in range(dim):
+        assert np.array_equal(straight.velocity[a], resumed.velocity[a])
+    assert np.array_equal(straight.pressure, resumed.pressure)
+    assert np.array_equal(straight.fraction, resumed.fraction)
+    assert np.array_equal(straight.divergence(), resumed.divergence())

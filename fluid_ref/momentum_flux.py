@@ -31,14 +31,6 @@ from numba import njit, prange
 
 
 @njit(cache=True)
-def _flat(offset, n, c, i, j, k):
-    """Index in a flat face field of the component-c face (i, j, k)."""
-    s1 = n[1] + (1 if c == 1 else 0)
-    s2 = n[2] + (1 if c == 2 else 0)
-    return offset[c] + (i * s1 + j) * s2 + k
-
-
-@njit(cache=True)
 def _limited(q_uu, q_u, q_d):
     """The van Leer MUSCL face value from the far-upwind, upwind and downwind values."""
     d_u, d_d = q_u - q_uu, q_d - q_u
@@ -48,113 +40,107 @@ def _limited(q_uu, q_u, q_d):
 
 
 @njit(cache=True)
-def _normal(vel, offset, n, a, i, j, k, t):
-    """u_a at the face (i, j, k) + t e_a; odd about the wall faces beyond them."""
-    p = (i if a == 0 else (j if a == 1 else k)) + t
-    sign = 1.0
-    if p < 0:
-        p, sign = -p, -1.0
-    elif p > n[a]:
-        p, sign = 2 * n[a] - p, -1.0
-    if a == 0:
-        return sign * vel[_flat(offset, n, a, p, j, k)]
-    if a == 1:
-        return sign * vel[_flat(offset, n, a, i, p, k)]
-    return sign * vel[_flat(offset, n, a, i, j, p)]
+def _normal(vel, f, p, t, stride, n_a):
+    """u_a at the face f + t e_a (p its index along a), odd about the wall faces beyond them."""
+    q = p + t
+    if q < 0:
+        return -vel[f + (-q - p) * stride]
+    if q > n_a:
+        return -vel[f + (2 * n_a - q - p) * stride]
+    return vel[f + t * stride]
 
 
 @njit(cache=True)
-def _tangential(vel, offset, n, a, b, i, j, k, t, wall_sign, wall_velocity):
-    """u_a at the face (i, j, k) + t e_b (b != a); mirrored half a cell beyond a wall normal to b."""
-    p = (i if b == 0 else (j if b == 1 else k)) + t
-    side = -1
-    if p < 0:
-        p, side = -1 - p, 0
-    elif p >= n[b]:
-        p, side = 2 * n[b] - 1 - p, 1
-    if b == 0:
-        value = vel[_flat(offset, n, a, p, j, k)]
-    elif b == 1:
-        value = vel[_flat(offset, n, a, i, p, k)]
-    else:
-        value = vel[_flat(offset, n, a, i, j, p)]
-    if side < 0:
-        return value
-    s = wall_sign[b, side]
-    return s * value + (1.0 - s) * wall_velocity[b, side, a]
+def _tangential(vel, f, p, t, stride, n_b, sign_lo, sign_hi, wall_lo, wall_hi):
+    """u_a at the face f + t e_b (b != a; p its index along b), mirrored half a cell beyond
+    a wall normal to b: s u + (1 - s) U_wall."""
+    q = p + t
+    if q < 0:
+        return sign_lo * vel[f + (-1 - q - p) * stride] + (1.0 - sign_lo) * wall_lo
+    if q >= n_b:
+        return sign_hi * vel[f + (2 * n_b - 1 - q - p) * stride] + (1.0 - sign_hi) * wall_hi
+    return vel[f + t * stride]
 
 
 @njit(cache=True, parallel=True)
 def explicit_terms(vel, flux, eps, div_u, n, h, dim, nu, offset, wall_sign, wall_velocity, out):
     """out <- E (see the module docstring) on every face; zero on the wall faces.
 
-    vel, flux, out: flat face fields (m/s, m/s, m/s^2); eps, div_u: (n0, n1, n2) cell arrays
-    (-, 1/s); n: cells per axis, h: spacing (m) (3 entries); nu (m^2/s); wall_sign[b, side]:
-    -1 no-slip / lid, +1 free slip; wall_velocity[b, side, a]: the wall's velocity (m/s).
+    vel, flux, out: flat face fields (m/s, m/s, m/s^2); eps, div_u: flat cell fields in C
+    order over n (-, 1/s); n: cells per axis, h: spacing (m) (3 entries); nu (m^2/s);
+    offset[c]: where component c starts; wall_sign[b, side]: -1 no-slip / lid, +1 free slip;
+    wall_velocity[b, side, a]: the wall's velocity (m/s).
     """
+    # strides[c, b]: the step in the flat field of component c along axis b; cells likewise
+    strides = np.zeros((3, 3), dtype=np.int64)
+    for c in range(3):
+        s1 = n[1] + (1 if c == 1 else 0)
+        s2 = n[2] + (1 if c == 2 else 0)
+        strides[c, 0], strides[c, 1], strides[c, 2] = s1 * s2, s2, 1
+    cell = np.array([n[1] * n[2], n[2], 1], dtype=np.int64)
     for a in range(dim):
         fa0 = n[0] + (1 if a == 0 else 0)
         fa1 = n[1] + (1 if a == 1 else 0)
         fa2 = n[2] + (1 if a == 2 else 0)
-        ea0, ea1, ea2 = (1 if a == 0 else 0), (1 if a == 1 else 0), (1 if a == 2 else 0)
+        sa = strides[a, a]
         for i_parallel in prange(fa0):
             i = np.int64(i_parallel)     # a signed index (uint64 + int64 would be float)
             for j in range(fa1):
                 for k in range(fa2):
-                    f = _flat(offset, n, a, i, j, k)
+                    f = offset[a] + i * strides[a, 0] + j * strides[a, 1] + k
                     pa = i if a == 0 else (j if a == 1 else k)
                     if pa == 0 or pa == n[a]:
                         out[f] = 0.0
                         continue
+                    c0 = i * cell[0] + j * cell[1] + k          # the cell above the face along a
                     total = 0.0
                     for b in range(dim):
                         hb = h[b]
                         if b == a:
                             for side in range(2):     # the cell between faces pa-1+side, pa+side
                                 t0 = side - 1
-                                u_lo = _normal(vel, offset, n, a, i, j, k, t0)
-                                u_hi = _normal(vel, offset, n, a, i, j, k, t0 + 1)
-                                m = 0.5 * (_normal(flux, offset, n, a, i, j, k, t0)
-                                           + _normal(flux, offset, n, a, i, j, k, t0 + 1))
+                                u_lo = vel[f + t0 * sa]
+                                u_hi = vel[f + (t0 + 1) * sa]
+                                m = 0.5 * (flux[f + t0 * sa] + flux[f + (t0 + 1) * sa])
                                 if m >= 0.0:
-                                    q = _limited(_normal(vel, offset, n, a, i, j, k, t0 - 1), u_lo, u_hi)
+                                    q = _limited(_normal(vel, f, pa, t0 - 1, sa, n[a]), u_lo, u_hi)
                                 else:
-                                    q = _limited(_normal(vel, offset, n, a, i, j, k, t0 + 2), u_hi, u_lo)
-                                ci, cj, ck = i + t0 * ea0, j + t0 * ea1, k + t0 * ea2
-                                stress = nu * eps[ci, cj, ck] * (2.0 * (u_hi - u_lo) / hb
-                                                                 - (2.0 / 3.0) * div_u[ci, cj, ck])
+                                    q = _limited(_normal(vel, f, pa, t0 + 2, sa, n[a]), u_hi, u_lo)
+                                cc = c0 + t0 * cell[a]
+                                stress = nu * eps[cc] * (2.0 * (u_hi - u_lo) / hb
+                                                         - (2.0 / 3.0) * div_u[cc])
                                 total += (2 * side - 1) * (m * q - stress) / hb
                         else:
-                            eb0, eb1, eb2 = (1 if b == 0 else 0), (1 if b == 1 else 0), (1 if b == 2 else 0)
                             pb = i if b == 0 else (j if b == 1 else k)
+                            sb = strides[a, b]
+                            s_lo, s_hi = wall_sign[b, 0], wall_sign[b, 1]
+                            w_lo, w_hi = wall_velocity[b, 0, a], wall_velocity[b, 1, a]
+                            # component b at the face's own (i, j, k): its cell index along a is pa
+                            g0 = offset[b] + i * strides[b, 0] + j * strides[b, 1] + k
                             for side in range(2):     # the edge between faces pb-1+side, pb+side
                                 t0 = side - 1
-                                u_lo = _tangential(vel, offset, n, a, b, i, j, k, t0, wall_sign, wall_velocity)
-                                u_hi = _tangential(vel, offset, n, a, b, i, j, k, t0 + 1, wall_sign, wall_velocity)
+                                u_lo = _tangential(vel, f, pb, t0, sb, n[b], s_lo, s_hi, w_lo, w_hi)
+                                u_hi = _tangential(vel, f, pb, t0 + 1, sb, n[b], s_lo, s_hi, w_lo, w_hi)
                                 # the two b faces on the edge: b-index pb + side, a-index pa-1, pa
-                                bi, bj, bk = i + side * eb0, j + side * eb1, k + side * eb2
-                                g_hi = _flat(offset, n, b, bi, bj, bk)
-                                g_lo = _flat(offset, n, b, bi - ea0, bj - ea1, bk - ea2)
+                                g_hi = g0 + side * strides[b, b]
+                                g_lo = g_hi - strides[b, a]
                                 m = 0.5 * (flux[g_lo] + flux[g_hi])
                                 q = 0.0
                                 if m > 0.0:
-                                    q = _limited(_tangential(vel, offset, n, a, b, i, j, k, t0 - 1,
-                                                             wall_sign, wall_velocity), u_lo, u_hi)
+                                    q = _limited(_tangential(vel, f, pb, t0 - 1, sb, n[b], s_lo, s_hi,
+                                                             w_lo, w_hi), u_lo, u_hi)
                                 elif m < 0.0:
-                                    q = _limited(_tangential(vel, offset, n, a, b, i, j, k, t0 + 2,
-                                                             wall_sign, wall_velocity), u_hi, u_lo)
+                                    q = _limited(_tangential(vel, f, pb, t0 + 2, sb, n[b], s_lo, s_hi,
+                                                             w_lo, w_hi), u_hi, u_lo)
                                 # eps on the edge: the mean over the (up to) four cells around it
                                 e_sum, e_count = 0.0, 0
-                                for sb in range(2):
-                                    cb = pb + t0 + sb
+                                for sbb in range(2):
+                                    cb = pb + t0 + sbb
                                     if cb < 0 or cb >= n[b]:
                                         continue
-                                    for sa in range(2):
-                                        ci = i + (cb - pb) * eb0 - sa * ea0
-                                        cj = j + (cb - pb) * eb1 - sa * ea1
-                                        ck = k + (cb - pb) * eb2 - sa * ea2
-                                        e_sum += eps[ci, cj, ck]
-                                        e_count += 1
+                                    cc = c0 + (cb - pb) * cell[b]
+                                    e_sum += eps[cc] + eps[cc - cell[a]]
+                                    e_count += 2
                                 shear = (u_hi - u_lo) / hb + (vel[g_hi] - vel[g_lo]) / h[a]
                                 stress = nu * (e_sum / e_count) * shear
                                 total += (2 * side - 1) * (m * q - stress) / hb

@@ -204,8 +204,8 @@ class NavierStokes:
         # 1. the explicit terms at t^n, AB2
         vel = self._vel
         explicit = np.empty_like(vel)
-        div_u = self._divergence(vel).reshape(tuple(self._n))
-        explicit_terms(vel, face_old * vel, self._eps, div_u, self._n, self._h, dim,
+        div_u = self._divergence(vel).ravel()
+        explicit_terms(vel, face_old * vel, self._eps.ravel(), div_u, self._n, self._h, dim,
                        self.viscosity / rho, self._offset, self._wall_sign,
                        self._wall_velocity, explicit)
         if self._explicit_previous is None:

@@ -30,6 +30,11 @@ TOLERANCE = 1e-12
 MAX_ITERATIONS = 500
 
 
+def _dot(x: np.ndarray, y: np.ndarray) -> float:
+    """sum(x y) without BLAS (a threaded BLAS dot is ~100x slower on a busy machine)."""
+    return float(np.sum(x * y))
+
+
 class NeumannPoisson:
     """Solver for div(c grad phi) = rhs on ``shape`` cells of ``spacing`` (m), walls zero-flux."""
 
@@ -88,7 +93,7 @@ class NeumannPoisson:
     def _cg(self, coefficient, rhs, tolerance):
         s = self._cell_scale(coefficient)
         precondition = lambda r: s * self.solve_laplace(s * r)   # noqa: E731
-        norm_rhs = np.sqrt(np.vdot(rhs, rhs))
+        norm_rhs = np.sqrt(_dot(rhs, rhs))
         phi = np.zeros(self.shape)
         if norm_rhs == 0.0:
             self.iterations = 0
@@ -96,18 +101,18 @@ class NeumannPoisson:
         r = rhs.copy()
         z = precondition(r)
         p = z.copy()
-        rz = np.vdot(r, z)
+        rz = _dot(r, z)
         for it in range(1, MAX_ITERATIONS + 1):
             q = self.apply(coefficient, p)
-            alpha = rz / np.vdot(p, q)
+            alpha = rz / _dot(p, q)
             phi += alpha * p
             r -= alpha * q
-            if np.sqrt(np.vdot(r, r)) <= tolerance * norm_rhs:
+            if np.sqrt(_dot(r, r)) <= tolerance * norm_rhs:
                 self.iterations = it
                 return phi - phi.mean()
             z = precondition(r)
-            rz, rz_old = np.vdot(r, z), rz
+            rz, rz_old = _dot(r, z), rz
             p = z + (rz / rz_old) * p
         raise RuntimeError(f"pressure CG did not reach the relative residual {tolerance:g} in "
-                           f"{MAX_ITERATIONS} iterations (now {np.sqrt(np.vdot(r, r)) / norm_rhs:.2e}); "
+                           f"{MAX_ITERATIONS} iterations (now {np.sqrt(_dot(r, r)) / norm_rhs:.2e}); "
                            f"the fluid fraction or the resistance varies too sharply")

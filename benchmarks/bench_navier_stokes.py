@@ -6,8 +6,10 @@ existing fluid_ref scene).  Water rho = 1030 kg/m^3, mu = 1.08e-3 Pa s, the defa
 (no-slip, free-slip top).  Two cases per grid: eps == 1 with no resistance (the DCT pressure
 solve), and a grain-cloud-like fluid-fraction hole (eps down to 0.6) with a resistance
 and a force on it (the CG pressure solve), the hole moving down one cell per 5 steps.
-Prints the median seconds per step (after two warm-up steps, the numba compile excluded),
-the CG iterations, and the peak resident memory of the process.
+Prints the median wall and CPU seconds per step (after two warm-up steps, the numba compile
+excluded),
+the CG iterations, the size of the solver's state (to_state), the peak of numpy's
+temporaries during a step (tracemalloc), and the peak resident memory of the process.
 
     python benchmarks/bench_navier_stokes.py [--steps 20]
 """
@@ -17,6 +19,7 @@ import argparse
 import os
 import resource
 import time
+import tracemalloc
 
 os.environ.setdefault("OMP_WAIT_POLICY", "PASSIVE")
 os.environ.setdefault("OPENBLAS_NUM_THREADS", "1")
@@ -48,23 +51,33 @@ def bench(name, lower, upper, shape, steps):
     grid = UniformGrid(lower, upper, shape)
     for case in ("eps == 1", "cloud"):
         fluid = NavierStokes(grid, 1030.0, 1.08e-3)
-        times, iterations = [], []
+        times, cpu, iterations = [], [], []
         for n in range(steps + 2):
             dt = min(fluid.stable_dt(0.5), 2e-3)
-            start = time.perf_counter()
             if case == "cloud":
                 eps, beta, target, force = cloud(grid, n)
                 eps += fluid.fraction.mean() - eps.mean() if n else 0.0
-                start = time.perf_counter()
+            start, start_cpu = time.perf_counter(), time.process_time()
+            if case == "cloud":
                 fluid.step(dt, fraction=eps, force=force, resistance=beta, target=target)
             else:
                 fluid.step(dt)
             times.append(time.perf_counter() - start)
+            cpu.append(time.process_time() - start_cpu)
             iterations.append(fluid.poisson_iterations)
+        tracemalloc.start()              # numpy's allocations during one more step
+        if case == "cloud":
+            fluid.step(dt, fraction=eps, force=force, resistance=beta, target=target)
+        else:
+            fluid.step(dt)
+        step_peak = tracemalloc.get_traced_memory()[1] / 2 ** 20
+        tracemalloc.stop()
+        state = sum(v.nbytes for v in fluid.to_state().values() if isinstance(v, np.ndarray))
         t = np.array(times[2:])
         print(f"{name}, {case}: {np.median(t):.4f} s per step (quartiles {np.percentile(t, 25):.4f}"
-              f" - {np.percentile(t, 75):.4f}), CG iterations {np.median(iterations[2:]):.0f}, "
-              f"{int(np.prod(shape))} cells", flush=True)
+              f" - {np.percentile(t, 75):.4f}), {np.median(cpu[2:]):.4f} CPU s, CG iterations {np.median(iterations[2:]):.0f}, "
+              f"{int(np.prod(shape))} cells; state {state / 2 ** 20:.0f} MiB, temporaries of a step "
+              f"{step_peak:.0f} MiB", flush=True)
 
 
 def main():

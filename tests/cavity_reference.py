@@ -33,21 +33,22 @@ GHIA_V = {100: np.array([0.00000, -0.05906, -0.07391, -0.08864, -0.10313, -0.169
 def run_cavity(n: int, reynolds: float, t_end: float, cfl: float = 0.5, steady: float = 1e-4):
     """March the n x n cavity (rho = 1, lid speed 1, nu = 1/Re) to steady state.
 
-    Stops at t_end or when max|du/dt| (checked every 100 steps) falls below ``steady``.
+    Stops at t_end or when max|u^{n+1} - u^n| / dt (checked every 100 steps) falls below
+    ``steady`` (1/s).
     Returns (fluid, u on x = 0.5 at GHIA_Y, v on y = 0.5 at GHIA_X, steps).
     """
     grid = UniformGrid((0.0, 0.0), (1.0, 1.0), (n, n))
     fluid = NavierStokes(grid, density=1.0, viscosity=1.0 / reynolds,
                          walls={"top": "lid"}, lid_velocity=1.0)
-    steps, before, t_before = 0, fluid.velocity[0].copy(), 0.0
+    steps = 0
     while fluid.time < t_end:
-        fluid.step(min(fluid.stable_dt(cfl), t_end - fluid.time + 1e-12))
+        before = fluid.velocity[0].copy() if steps % 100 == 99 else None
+        dt = min(fluid.stable_dt(cfl), t_end - fluid.time + 1e-12)
+        fluid.step(dt)
         steps += 1
-        if steps % 100 == 0:
-            rate = np.abs(fluid.velocity[0] - before).max() / (fluid.time - t_before)
-            if rate < steady:
-                break
-            before, t_before = fluid.velocity[0].copy(), fluid.time
+        # the one-step rate: a difference over many steps would miss a period-2 oscillation
+        if before is not None and np.abs(fluid.velocity[0] - before).max() / dt < steady:
+            break
     u, v = fluid.velocity
     # u faces on x = 0.5 (n even), at the cell-centre heights; the walls give u(0) = 0, u(1) = 1
     y = np.concatenate([[0.0], grid.centres(1), [1.0]])

@@ -276,3 +276,28 @@ def test_restart_from_state_is_bit_for_bit(dim):
     assert np.array_equal(straight.pressure, resumed.pressure)
     assert np.array_equal(straight.fraction, resumed.fraction)
     assert np.array_equal(straight.divergence(), resumed.divergence())
+
+
+# ---- bad input -----------------------------------------------------------------------------------
+def test_bad_input_is_refused_naming_the_field():
+    grid = UniformGrid((0.0, 0.0), (1.0, 1.0), (8, 8))
+    with pytest.raises(ValueError, match="walls: unknown wall 'front' in 2D"):
+        NavierStokes(grid, 1.0, 1.0, walls={"front": "no-slip"})
+    with pytest.raises(ValueError, match="only the top wall can be the moving lid"):
+        NavierStokes(grid, 1.0, 1.0, walls={"left": "lid"})
+    with pytest.raises(ValueError, match="lid_velocity = 1.0 needs walls\\['top'\\] = 'lid'"):
+        NavierStokes(grid, 1.0, 1.0, lid_velocity=1.0)
+    with pytest.raises(ValueError, match="viscosity must be a positive number"):
+        NavierStokes(grid, 1.0, 0.0)
+    fluid = NavierStokes(grid, 1.0, 1.0)
+    with pytest.raises(ValueError, match=r"fraction must lie in \(0, 1\]"):
+        fluid.step(0.1, fraction=np.full(grid.shape, 1.5))
+    with pytest.raises(ValueError, match=r"force\[1\] must have the face shape \(8, 9\)"):
+        fluid.step(0.1, force=(np.zeros((9, 8)), np.zeros((8, 8))))
+    with pytest.raises(ValueError, match="resistance must be non-negative"):
+        fluid.step(0.1, resistance=(np.full((9, 8), -1.0), np.zeros((8, 9))))
+    with pytest.raises(ValueError, match="target needs a resistance"):
+        fluid.step(0.1, target=(np.zeros((9, 8)), np.zeros((8, 9))))
+    with pytest.raises(ValueError, match="the state is of another grid"):
+        NavierStokes(UniformGrid((0.0, 0.0), (1.0, 1.0), (8, 6)), 1.0, 1.0).from_state(fluid.to_state())
+    assert fluid.time == 0.0 and not np.any(fluid.velocity[0])

@@ -301,3 +301,23 @@ def test_bad_input_is_refused_naming_the_field():
     with pytest.raises(ValueError, match="the state is of another grid"):
         NavierStokes(UniformGrid((0.0, 0.0), (1.0, 1.0), (8, 6)), 1.0, 1.0).from_state(fluid.to_state())
     assert fluid.time == 0.0 and not np.any(fluid.velocity[0])
+
+
+def test_3d_extruded_cavity_equals_the_2d_cavity():
+    """One implementation for both dimensions: the lid-driven cavity extruded over 3 cells in
+    z with free-slip front and back walls stays exactly two-dimensional (w = 0, no z
+    variation) and equals the 2D run, the lid and no-slip walls included (to 1e-12)."""
+    flat = NavierStokes(UniformGrid((0.0, 0.0), (1.0, 1.0), (16, 16)), 1.0, 0.01,
+                        walls={"top": "lid"}, lid_velocity=1.0)
+    deep = NavierStokes(UniformGrid((0.0, 0.0, 0.0), (1.0, 1.0, 0.3), (16, 16, 3)), 1.0, 0.01,
+                        walls={"top": "lid", "front": "free-slip", "back": "free-slip"},
+                        lid_velocity=1.0)
+    for _ in range(60):
+        dt = flat.stable_dt(0.5)
+        flat.step(dt)
+        deep.step(dt)
+    assert np.abs(flat.velocity[0]).max() > 0.1
+    for a in range(2):
+        for k in range(3):
+            assert np.allclose(deep.velocity[a][:, :, k], flat.velocity[a], rtol=0, atol=1e-12)
+    assert np.abs(deep.velocity[2]).max() < 1e-12

@@ -9,7 +9,8 @@ and a force on it (the CG pressure solve), the hole moving down one cell per 5 s
 Prints the median wall and CPU seconds per step (after two warm-up steps, the numba compile
 excluded),
 the CG iterations, the size of the solver's state (to_state), the peak of numpy's
-temporaries during a step (tracemalloc), and the peak resident memory of the process.
+temporaries during a step (tracemalloc), and the peak resident memory of the process; then
+the CG iterations with a stiff resistance blob (beta dt / rho up to 1000) on 32^3.
 
     python benchmarks/bench_navier_stokes.py [--steps 20]
 """
@@ -80,12 +81,30 @@ def bench(name, lower, upper, shape, steps):
               f"{step_peak:.0f} MiB", flush=True)
 
 
+def stiff_resistance():
+    """CG iterations and continuity residual with a resistance blob of beta dt / rho = lam."""
+    grid = UniformGrid((0.0, 0.0, 0.0), (0.1, 0.1, 0.1), (32, 32, 32))
+    dt = 2e-3
+    blob = [np.exp(-sum((c - 0.05) ** 2 for c in grid.face_coordinates(b)) / 0.01 ** 2)
+            for b in range(3)]
+    for lam in (0.2, 10.0, 1000.0):
+        fluid = NavierStokes(grid, 1000.0, 1e-3)
+        beta = tuple(lam * 1000.0 / dt * w for w in blob)
+        target = tuple(-0.1 * w * (b == 1) for b, w in enumerate(blob))
+        for _ in range(3):
+            fluid.step(dt, resistance=beta, target=target)
+        print(f"32^3, resistance blob beta dt / rho = {lam:g}: {fluid.poisson_iterations} CG "
+              f"iterations, max |continuity residual| {np.abs(fluid.divergence()).max():.1e} 1/s",
+              flush=True)
+
+
 def main():
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--steps", type=int, default=20)
     args = parser.parse_args()
     for name, (lower, upper, shape) in GRIDS.items():
         bench(name, lower, upper, shape, args.steps)
+    stiff_resistance()
     peak = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024
     print(f"peak resident memory {peak:.0f} MiB (the whole process, both grids)")
 

@@ -89,7 +89,8 @@ class NavierStokes:
         # the 3D layout of the kernels: 2D is one cell deep in z, h_z = 1 (per unit depth)
         self._n = np.array(list(grid.shape) + [1] * (3 - dim), dtype=np.int64)
         self._h = np.array(list(grid.spacing) + [1.0] * (3 - dim))
-        sizes = [int(np.prod(grid.face_shape(a))) for a in range(dim)]
+        self._face_shapes = tuple(grid.face_shape(a) for a in range(dim))
+        sizes = [int(np.prod(shape)) for shape in self._face_shapes]
         self._offset = np.zeros(3, dtype=np.int64)
         self._offset[:dim] = np.cumsum([0] + sizes[:-1])
         self._slices = [slice(int(self._offset[a]), int(self._offset[a]) + sizes[a])
@@ -104,6 +105,7 @@ class NavierStokes:
         self._poisson = NeumannPoisson(grid.shape, grid.spacing)
         self._interior = self._faces_from([_interior_mask(grid, a) for a in range(dim)])
         self._vel = np.zeros(sum(sizes))
+        self._velocity_views = tuple(self._view(self._vel, a) for a in range(dim))
         self._eps = np.ones(tuple(self._n))
         self._face_eps = self._faces_of(self.fraction)
         self.pressure = np.zeros(grid.shape)
@@ -116,7 +118,7 @@ class NavierStokes:
 
     # ---- flat face fields <-> tuples of face arrays --------------------------------------------
     def _view(self, flat: np.ndarray, a: int) -> np.ndarray:
-        return flat[self._slices[a]].reshape(self.grid.face_shape(a))
+        return flat[self._slices[a]].reshape(self._face_shapes[a])
 
     def _faces_from(self, fields) -> np.ndarray:
         return np.concatenate([np.asarray(f, dtype=float).ravel() for f in fields])
@@ -156,7 +158,7 @@ class NavierStokes:
     @property
     def velocity(self) -> tuple[np.ndarray, ...]:
         """Component a on the faces normal to axis a, grid.face_shape(a) (m/s); views of the state."""
-        return tuple(self._view(self._vel, a) for a in range(self.grid.dim))
+        return self._velocity_views
 
     @property
     def fraction(self) -> np.ndarray:

@@ -1,6 +1,6 @@
 """fluid_ref.navier_stokes against published and exact results (see docs/navier_stokes.md).
 
-1. the lid-driven cavity at Re 100 against Ghia, Ghia & Shin 1982 (tests/cavity_reference.py);
+1. the lid-driven cavity at Re 100 and 1000 against Ghia, Ghia & Shin 1982 (tests/cavity_reference.py);
 2. Taylor–Green decay, 2D and 3D: an exact solution; second order in space;
 3. continuity with a moving fluid fraction, and div u = 0 with eps == 1, to round-off;
 4. a uniform body force in a closed box: the walls take all of the impulse (hand-computed);
@@ -21,16 +21,19 @@ def _walls(dim, walls):
 
 
 # ---- 1. the lid-driven cavity ------------------------------------------------------------------
-def test_cavity_re100_matches_ghia_centrelines():
-    """32 x 32 cells marched to steady state (max|du/dt| < 1e-4; t ~ 14).  Measured max
-    errors against Ghia's 17-point tables: u 0.0039, v 0.0067 (64 x 64: 0.0043, 0.0081, the
-    difference within Ghia's own 129-grid accuracy); asserted below 0.01, a quarter of the
-    error a first-order upwind scheme makes here (~0.04 on this grid)."""
-    u_error, v_error, steps, time = cavity_errors(32, 100, t_end=30.0)
-    print(f"cavity Re 100, 32^2: max |u - Ghia| {u_error:.4f}, max |v - Ghia| {v_error:.4f}, "
-          f"{steps} steps to t = {time:.2f}")
-    assert time < 30.0, "the cavity did not reach steady state"
-    assert u_error < 0.01 and v_error < 0.01
+@pytest.mark.parametrize("reynolds, tolerance", [(100, 0.01), (1000, 0.1)])
+def test_cavity_matches_ghia_centrelines(reynolds, tolerance):
+    """32 x 32 cells marched to steady state (one-step max|du/dt| < 1e-4; t ~ 14 at Re 100,
+    ~51 at Re 1000), against Ghia's 17-point tables.  Measured max errors (u, v): Re 100
+    0.0039, 0.0067 (64^2: 0.0043, 0.0081, within Ghia's own 129-grid accuracy); Re 1000
+    0.075, 0.083 (64^2: 0.018, 0.016; 128^2 in benchmarks/bench_cavity.py).  With the limiter
+    switched off (first-order upwind) the same runs give 0.022, 0.022 and 0.19, 0.20: the
+    tolerances 0.01 and 0.1 sit between, so they hold the scheme to second order."""
+    u_error, v_error, steps, time = cavity_errors(32, reynolds, t_end=100.0)
+    print(f"cavity Re {reynolds}, 32^2: max |u - Ghia| {u_error:.4f}, max |v - Ghia| "
+          f"{v_error:.4f}, {steps} steps to t = {time:.2f}")
+    assert time < 100.0, "the cavity did not reach steady state"
+    assert u_error < tolerance and v_error < tolerance
 
 
 # ---- 2. Taylor–Green decay ---------------------------------------------------------------------

@@ -275,10 +275,13 @@ class NavierStokes:
 
     # ---- checkpoints -----------------------------------------------------------------------------
     def to_state(self) -> dict:
-        """Everything ``from_state`` needs to continue bit for bit (numpy arrays and floats)."""
+        """Everything ``from_state`` needs to continue bit for bit (numpy arrays and floats):
+        "velocity" the components one after another (flat), "pressure" and "fraction" in the
+        grid's shape, the AB2 history "explicit_previous" (flat; empty before the first step)
+        and "dt_previous", the last step's "fraction_rate" and "fraction_imbalance", "time"."""
         previous = self._explicit_previous
         return {"velocity": self._vel.copy(), "pressure": self.pressure.copy(),
-                "fraction": self._eps.copy(), "time": self.time,
+                "fraction": self.fraction.copy(), "time": self.time,
                 "explicit_previous": np.empty(0) if previous is None else previous.copy(),
                 "dt_previous": self._dt_previous, "fraction_rate": self._fraction_rate.copy(),
                 "fraction_imbalance": self.fraction_imbalance}
@@ -286,13 +289,13 @@ class NavierStokes:
     def from_state(self, state: dict) -> None:
         """Restore a ``to_state`` dict of a fluid on the same grid."""
         for key, like in (("velocity", self._vel), ("pressure", self.pressure),
-                          ("fraction", self._eps), ("fraction_rate", self._fraction_rate)):
+                          ("fraction", self.pressure), ("fraction_rate", self._fraction_rate)):
             if np.shape(state[key]) != like.shape:
                 raise ValueError(f"state[{key!r}] has shape {np.shape(state[key])}, this fluid "
                                  f"{like.shape}: the state is of another grid")
         self._vel[:] = state["velocity"]
         self.pressure = np.array(state["pressure"], dtype=float)
-        self._eps[...] = state["fraction"]
+        self._eps.reshape(-1)[:] = np.asarray(state["fraction"], dtype=float).ravel()
         self._face_eps = self._faces_of(self.fraction)
         self.time = float(state["time"])
         previous = np.asarray(state["explicit_previous"], dtype=float)

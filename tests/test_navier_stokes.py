@@ -26,7 +26,7 @@ def test_cavity_matches_ghia_centrelines(reynolds, tolerance):
     """32 x 32 cells marched to steady state (one-step max|du/dt| < 1e-4; t ~ 14 at Re 100,
     ~51 at Re 1000), against Ghia's 17-point tables.  Measured max errors (u, v): Re 100
     0.0039, 0.0067 (64^2: 0.0043, 0.0081, within Ghia's own 129-grid accuracy); Re 1000
-    0.075, 0.083 (64^2: 0.018, 0.016; 128^2 in benchmarks/bench_cavity.py).  With the limiter
+    0.075, 0.083 (64^2: 0.018, 0.016; 128^2: 0.0046, 0.0095, benchmarks/bench_cavity.py).  With the limiter
     switched off (first-order upwind) the same runs give 0.022, 0.022 and 0.19, 0.20: the
     tolerances 0.01 and 0.1 sit between, so they hold the scheme to second order."""
     u_error, v_error, steps, time = cavity_errors(32, reynolds, t_end=100.0)

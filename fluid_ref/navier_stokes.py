@@ -39,9 +39,9 @@ After the step the discrete continuity (eps^{n+1} - eps^n)/dt + div(eps_f^{n+1} 
 holds to the Poisson solve's precision (round-off with the DCT, the CG tolerance else).  In a
 closed box (1) needs sum(d eps/dt) = 0; the mean of the caller's d eps/dt, which no velocity
 can satisfy, is removed from the Poisson source and kept in ``fraction_imbalance`` (1/s);
-``divergence()`` shows it.  Viscosity is explicit (water: nu dt/h^2 ~ 1e-4 at the
-advective step), so ``stable_dt`` holds both the advective CFL and the AB2 viscous limit
-dt <= 1/(4 nu sum h^-2), times cfl; the resistance never limits dt: infinite beta sets
+``divergence()`` shows it.  Viscosity is explicit (water at 3 mm and a 5 ms step:
+nu dt/h^2 ~ 6e-4), so ``stable_dt`` holds both the advective CFL and the AB2 viscous
+limit dt <= 1/(4 nu sum h^-2), times cfl; the resistance never limits dt: infinite beta sets
 u = U in one step.  Accuracy: second order in space; in time second order in the velocity
 from the explicit terms, first order from the implicit resistance.
 

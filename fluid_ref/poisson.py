@@ -23,6 +23,7 @@ from __future__ import annotations
 
 import numpy as np
 import scipy.fft
+from numba import njit
 
 #: default relative residual |rhs - L phi| / |rhs| at which CG stops
 TOLERANCE = 1e-12
@@ -59,15 +60,16 @@ class NeumannPoisson:
 
     def apply(self, coefficient, phi: np.ndarray) -> np.ndarray:
         """L phi = div(c grad phi) with zero flux through the walls."""
-        out = np.zeros(self.shape)
-        for a, h in enumerate(self.spacing):
-            inner = [slice(None)] * self.dim
-            inner[a] = slice(1, -1)
-            flux = coefficient[a][tuple(inner)] * np.diff(phi, axis=a)
-            pad = [(0, 0)] * self.dim
-            pad[a] = (1, 1)
-            out += np.diff(np.pad(flux, pad), axis=a) / h ** 2
-        return out
+        n3 = self.shape + (1,) * (3 - self.dim)     # 2D as 3D, one cell deep
+        faces = [np.ascontiguousarray(c).reshape(tuple(n + (b == a) for b, n in enumerate(n3)))
+                 for a, c in enumerate(coefficient)]
+        if self.dim == 2:
+            faces.append(np.zeros(n3[:2] + (2,)))    # the z faces: walls only, never read
+        inverse_h2 = np.array([h ** -2 for h in self.spacing] + [0.0] * (3 - self.dim))
+        out = np.empty(n3)
+        _weighted_laplacian(np.ascontiguousarray(phi).reshape(n3), faces[0], faces[1], faces[2],
+                            inverse_h2, out)
+        return out.reshape(self.shape)
 
     def solve(self, coefficient, rhs: np.ndarray, tolerance: float = TOLERANCE) -> np.ndarray:
         """phi (zero mean) with div(c grad phi) = rhs - mean(rhs); c a tuple of face arrays."""
@@ -116,3 +118,27 @@ class NeumannPoisson:
         raise RuntimeError(f"pressure CG did not reach the relative residual {tolerance:g} in "
                            f"{MAX_ITERATIONS} iterations (now {np.sqrt(_dot(r, r)) / norm_rhs:.2e}); "
                            f"the fluid fraction or the resistance varies too sharply")
+
+
+@njit(cache=True)
+def _weighted_laplacian(phi, c0, c1, c2, inverse_h2, out):
+    """out = div(c grad phi) on (n0, n1, n2) cells, c_a on the faces, no flux through walls."""
+    n0, n1, n2 = phi.shape
+    for i in range(n0):
+        for j in range(n1):
+            for k in range(n2):
+                p = phi[i, j, k]
+                s = 0.0
+                if i > 0:
+                    s += c0[i, j, k] * (phi[i - 1, j, k] - p) * inverse_h2[0]
+                if i < n0 - 1:
+                    s += c0[i + 1, j, k] * (phi[i + 1, j, k] - p) * inverse_h2[0]
+                if j > 0:
+                    s += c1[i, j, k] * (phi[i, j - 1, k] - p) * inverse_h2[1]
+                if j < n1 - 1:
+                    s += c1[i, j + 1, k] * (phi[i, j + 1, k] - p) * inverse_h2[1]
+                if k > 0:
+                    s += c2[i, j, k] * (phi[i, j, k - 1] - p) * inverse_h2[2]
+                if k < n2 - 1:
+                    s += c2[i, j, k + 1] * (phi[i, j, k + 1] - p) * inverse_h2[2]
+                out[i, j, k] = s

@@ -227,8 +227,9 @@ def test_resistance_is_backward_euler_and_never_limits_dt(lam):
 def test_resistance_relaxes_geometrically():
     """n steps with beta dt / rho = lam towards a steady exact Navier–Stokes field: the slip
     shrinks by 1 / (1 + lam) per step, hand-computed u_n = U (1 - (1 + lam)^-n), while the
-    inertia and the viscosity of the vortex only perturb it at O(dt nu + h^2): asserted to
-    1e-3 of |U| after 6 steps at lam = 0.25."""
+    inertia and the viscosity of the vortex only perturb it (the discrete advection of the
+    vortex is not exactly a discrete gradient): measured 1.0e-5 of |U| after 6 steps at
+    lam = 0.25, asserted 1e-4; an explicit resistance, U (1 - (1 - lam)^n), is 0.04 away."""
     grid = UniformGrid((0.0, 0.0), (np.pi, np.pi), (32, 32))
     fluid = NavierStokes(grid, 1.0, 1e-6, walls=_walls(2, FREE_SLIP))
     target, lam, dt = discrete_vortex(grid), 0.25, 0.01
@@ -237,7 +238,7 @@ def test_resistance_relaxes_geometrically():
         fluid.step(dt, resistance=resistance, target=target)
         factor = 1 - (1 + lam) ** -n
         error = max(np.abs(u - factor * t).max() for u, t in zip(fluid.velocity, target))
-        assert error < 1e-3
+        assert error < 1e-4
 
 
 # ---- 6. checkpoints ------------------------------------------------------------------------------

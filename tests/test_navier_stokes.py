@@ -94,9 +94,10 @@ def test_taylor_green_decays_exactly_at_second_order(dim, plane, grids):
 def test_continuity_with_a_moving_fraction_holds_to_round_off(dim):
     """A fluid-fraction hole (eps from 0.95 down to 0.6) circling through a lid-driven box; the total
     fluid volume is kept fixed after the first step (a closed box allows no other), so after
-    every step
-    (eps^{n+1} - eps^n)/dt + div(eps u) = 0 to the CG tolerance (1e-12), against terms of
-    order 1 (1/s)."""
+    every step (eps^{n+1} - eps^n)/dt + div(eps u) = 0 to the CG tolerance: CG stops at 1e-12
+    of the source's L2 norm, which bounds the max-norm residual; measured <= 5e-11 of
+    max|d eps/dt| (~1 1/s), most steps 1e-14; asserted < 1e-9 of it (margin for another CPU's
+    iteration count; leaving d eps/dt out of the projection gives a residual ~ 1)."""
     shape = (24, 20) if dim == 2 else (16, 12, 10)
     grid = UniformGrid([0.0] * dim, [1.0, 0.8, 0.6][:dim], shape)
     fluid = NavierStokes(grid, 1000.0, 1e-3, walls={"top": "lid"}, lid_velocity=0.05)
@@ -122,13 +123,13 @@ def test_continuity_with_a_moving_fraction_holds_to_round_off(dim):
         print(f"{dim}D: max|d eps/dt| {rate:.3f} 1/s, continuity residual {residual:.1e} 1/s, "
               f"{fluid.poisson_iterations} CG iterations")
         assert fluid.poisson_iterations > 0
-        assert residual < 1e-10 * rate
+        assert residual < 1e-9 * rate
 
 
 @pytest.mark.parametrize("dim", [2, 3])
 def test_divergence_free_to_round_off_with_unit_fraction(dim):
     """eps == 1, no resistance: the DCT solve inverts the MAC Laplacian exactly, so
-    max|div u| / (max|u| / h) is round-off (measured ~1e-15; asserted < 1e-12)."""
+    max|div u| / (max|u| / h) is round-off (measured 1.2e-16 2D, 1.4e-16 3D; asserted < 1e-12)."""
     shape = (32, 24) if dim == 2 else (16, 12, 10)
     grid = UniformGrid([0.0] * dim, [1.0, 0.7, 0.5][:dim], shape)
     fluid = NavierStokes(grid, 1.0, 0.01, walls={"top": "lid"}, lid_velocity=1.0)
@@ -168,8 +169,9 @@ def test_uniform_force_in_a_closed_box_is_taken_by_the_walls(dim):
 def test_momentum_of_the_fluid_is_the_counterflow_of_the_moving_fraction():
     """With a moving fluid fraction the eps-weighted fluid momentum is not zero: summing
     continuity against x_a gives sum_faces rho eps_f u_a V = rho sum_cells x_a (d eps/dt) V,
-    the displaced water flowing against the grains (hand-derived, exact on the MAC grid).
-    A grain-like hole moving down at 0.05 m/s in a box with a body force on the fluid."""
+    the displaced water flowing against the grains (hand-derived, exact on the MAC grid up to
+    the CG tolerance: measured <= 1.7e-12 relative, asserted 1e-9).  A grain-like hole
+    moving down at 0.05 m/s in a box with a body force on the fluid."""
     grid = UniformGrid((0.0, 0.0), (0.2, 0.3), (20, 30))
     fluid = NavierStokes(grid, 1000.0, 1e-3)
     x, y = grid.cell_coordinates()

@@ -27,6 +27,8 @@ from hybrid.forces.disturbance import EVALUATIONS, KERNELS, SOLVES, WALLS, ZONE_
 from hybrid.forces.disturbance import StokesletDisturbance as _STOKESLET
 from hybrid.forces.drag import BETA_LOGS, CD_FORMS, DRAG_LAWS, REYNOLDS_VELOCITIES
 from hybrid.forces.model import PRESETS, numbers_text
+from hybrid.forces.oseenlet import MAX_CUTOFF_TOLERANCE
+from hybrid.forces.oseenlet import OseenletDisturbance as _OSEENLET
 from hybrid.forces.solid_fraction import SELF_TERMS, WINDOWS
 from hybrid.forces.solid_fraction import SolidFraction as _PHI
 from hybrid.forces.source import FLUID_VELOCITY_SOURCES
@@ -227,7 +229,20 @@ SCHEMA: dict[str, dict[str, Field]] = {
                             "relative precision requested of the FMM; 0: a tenth of the solve "
                             "tolerance"),
     },
+    # defaults: those of OseenletDisturbance (one home); docs/oseenlet.md
+    "oseenlet": {
+        "cutoff_tolerance": _f(_OSEENLET.cutoff_tolerance,
+                               lambda v: 0 <= v <= MAX_CUTOFF_TOLERANCE,
+                               f"in [0, {MAX_CUTOFF_TOLERANCE}]",
+                               "disturbance = 'oseenlet': pairs whose kernel is below this "
+                               "fraction of the self term are dropped (a slow source's: x "
+                               "settle_speed/|slip|); 0: every pair summed"),
+    },
 }
+
+#: [disturbance] keys that the Oseenlet superposition has no use for (it is a lagged,
+#: matrix-free sum with the paper's mirror wall): a value other than the default is refused
+OSEENLET_UNUSED = ("solve", "wall", "tolerance", "evaluation", "fmm_precision")
 
 
 #: most steps in one output interval ([run] output_interval / dt): a run shows progress and
@@ -323,6 +338,7 @@ def _check_consistency(case: dict[str, dict[str, Any]]) -> None:
         raise CaseError(f"[disturbance] evaluation = \"{ds['evaluation']}\" sums the mirror wall's images, and "
                         f"wall = \"{ds['wall']}\" is set: Blake's image system keeps the direct "
                         f"sum. Set evaluation = \"auto\" (or \"direct\"), or wall = \"mirror\".")
+    _check_oseenlet(case)
     if r["output_interval"] < r["dt"]:
         raise CaseError(f"[run] output_interval = {r['output_interval']} s is shorter than the time "
                         f"step dt = {r['dt']} s; make it at least dt.")
@@ -340,6 +356,27 @@ def _check_consistency(case: dict[str, dict[str, Any]]) -> None:
         _check_source(case)
     else:
         _check_pour_fits(g, p, case["scene"]["dimension"])
+
+
+def _check_oseenlet(case: dict) -> None:
+    """The Oseenlet superposition: the plane scene, and no [disturbance] key it would ignore."""
+    fm = case["force_model"]["disturbance"]
+    name = PRESETS[case["run"]["model"]].disturbance if fm == "preset" else fm
+    if name != "oseenlet":
+        return
+    if case["scene"]["dimension"] != 2:
+        raise CaseError(f"[force_model] disturbance = \"oseenlet\" is written for the plane scene, "
+                        f"and [scene] dimension = {case['scene']['dimension']}; set dimension = 2, "
+                        f"or disturbance = \"stokeslet\" in 3D.")
+    ds = case["disturbance"]
+    for key in OSEENLET_UNUSED:
+        default = SCHEMA["disturbance"][key].default
+        if ds[key] != default:
+            raise CaseError(f"[disturbance] {key} = {ds[key]!r} is set, but disturbance = "
+                            f"\"oseenlet\" has no use for it (a lagged sum with the paper's "
+                            f"mirror wall, cut off by [oseenlet] cutoff_tolerance; "
+                            f"docs/oseenlet.md). Remove {key}, or use disturbance = "
+                            f"\"stokeslet\".")
 
 
 def _check_source(case: dict) -> None:

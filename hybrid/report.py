@@ -60,7 +60,19 @@ def summary_table(s: dict) -> str:
     if v:
         out.append(f"validity: grain Re up to {v['grain_reynolds_max']:.3g}, cloud Re "
                    f"{v['cloud_reynolds']:.3g} - Stokes-flow models assume Re << 1")
+    if d and d.get("validity"):
+        out.append(oseen_validity_line(d["validity"]))
     return "\n".join(out)
+
+
+def oseen_validity_line(v: dict) -> str:
+    """The Oseenlet's validity numbers (OseenletDisturbance.report) in one sentence."""
+    return (f"validity (oseenlet): Oseen length nu/|U| {v['oseen_length'] * 1e6:.3g} um (median "
+            f"slip {v['slip_median']:.3g} m/s, grain Re {v['grain_reynolds_median']:.3g}) against "
+            f"grain spacing {v['grain_spacing'] * 1e3:.3g} mm ({v['spacing_over_oseen_length']:.3g} "
+            f"x) and cloud size {v['cloud_size'] * 1e3:.3g} mm ({v['cloud_over_oseen_length']:.3g} "
+            f"x): Oseen's far field holds beyond a few d and nu/|U|; nearer neighbours sit in "
+            f"the nonlinear near wake")
 
 
 def disturbance_line(d: dict) -> str:

@@ -155,6 +155,14 @@ ZONE_SETTINGS = {
 }
 
 
+def zone_members(pos, diameter, wall_y, zones):
+    """Indices of the grains (pos (N, D) m, diameters (N,) m) that are real sources and of
+    those that are mirrored about y = wall_y (m) in the Table 6 setting ``zones``."""
+    mirror_above, real_above = ZONE_SETTINGS[zones]
+    h = (pos[:, 1] - wall_y) / diameter
+    return np.flatnonzero(h > real_above), np.flatnonzero(h > mirror_above)
+
+
 class DisturbanceDiverged(RuntimeError):
     """The Stokeslet disturbance grew without bound or its solve failed."""
 
@@ -593,9 +601,7 @@ class SourceSet:
 
     def _zone_members(self, pos, diameter):
         """Indices of the grains that are real sources and of those that are mirrored."""
-        mirror_above, real_above = ZONE_SETTINGS[self.zones]
-        h = (pos[:, 1] - self.wall_y) / diameter
-        return np.flatnonzero(h > real_above), np.flatnonzero(h > mirror_above)
+        return zone_members(pos, diameter, self.wall_y, self.zones)
 
     def still_holds(self, pos, diameter, displacement: float) -> bool:
         """True if this dense W still serves grains now at ``pos``: none has moved more than

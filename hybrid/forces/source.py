@@ -3,7 +3,8 @@
 A source gives the disturbed fluid velocity u at the grains that the drag pulls
 them towards (hybrid.forces.model.FluidForces calls it on its update clock).
 "none" is still fluid (u = 0, no source object); "stokeslet" is the Stokeslet
-superposition of eq. 13 (hybrid.forces.disturbance).  The resolved reference
+superposition of eq. 13 (hybrid.forces.disturbance), "oseenlet" its finite-Reynolds-number
+form, Oseen's far field of each grain (hybrid.forces.oseenlet).  The resolved reference
 fluid (hybrid.reference) is a source too, chosen with ``--fluid reference``
 rather than by the case's name, since it replaces whatever the case names.
 

@@ -10,7 +10,8 @@
   (3d/(4r)) (1 - e^-s)/s, s = 2kr (both worked by hand from the formula);
 * the cut-off: every dropped pair is below its stated tolerance against the uncut sum, and
   pairs are dropped;
-* two grains through the fluid-velocity source, by hand; the lagged update's contraction on a
+* two grains through the fluid-velocity source, by hand (and the Reynolds number of the
+  grain's velocity or of its slip, [drag] reynolds_velocity); the lagged update's contraction on a
   packed column at Re ~ 120 (spectral radius of W < 1, where the Stokes limit's is > 20);
 * bad input refused with the field named (exit 2, no traceback).
 """
@@ -185,6 +186,14 @@ def test_two_grains_by_hand():
     report = source.report()
     assert report["validity"]["oseen_length"] == pytest.approx(NU / v)
     assert report["validity"]["grain_spacing"] == pytest.approx(r)
+    # with u = v/2 held, the strength is v/2; the Reynolds number is the grain's |v|
+    # ("particle", eq. 7's convention) or its slip |v|/2 ("relative")
+    for velocity, speed in (("particle", v), ("relative", v / 2)):
+        source = OseenletDisturbance(NU, "oseen", velocity, zones="i", cutoff_tolerance=0.0)
+        u = source.fluid_velocity(pos, vel, np.full(2, D), vel / 2)
+        s = 2 * (speed / (2 * NU)) * r
+        assert u[1, 1] == pytest.approx(-v / 2 * 3 * D / (4 * r), rel=1e-9)
+        assert u[0, 1] == pytest.approx(-v / 2 * 3 * D / (4 * r) * (1 - math.exp(-s)) / s, rel=1e-9)
 
 
 def test_lagged_update_contracts_on_a_packed_column():
@@ -211,6 +220,9 @@ def test_case_file_and_bad_input(tmp_path):
     case = validate({"force_model": {"disturbance": "oseenlet"}, "oseenlet": {"cutoff_tolerance": 3e-3}})
     source = FLUID_VELOCITY_SOURCES["oseenlet"].from_case(case)
     assert source.cutoff_tolerance == 3e-3 and source.nu == pytest.approx(NU)
+    assert source.reynolds_velocity == "particle"
+    case = validate({"force_model": {"disturbance": "oseenlet"}, "drag": {"reynolds_velocity": "relative"}})
+    assert FLUID_VELOCITY_SOURCES["oseenlet"].from_case(case).reynolds_velocity == "relative"
     with pytest.raises(CaseError, match=r"\[oseenlet\] cutoff_tolerance = 0.5.*\[0, 0.25\]"):
         validate({"force_model": {"disturbance": "oseenlet"}, "oseenlet": {"cutoff_tolerance": 0.5}})
     with pytest.raises(CaseError, match=r"\[disturbance\] solve = 'lagged' is set.*Remove solve"):

@@ -67,6 +67,7 @@ from scipy.spatial import cKDTree
 
 from dem.registry import check_choice
 from hybrid.forces.disturbance import KERNELS, ZONE_SETTINGS, DisturbanceDiverged, zone_members
+from hybrid.forces.drag import REYNOLDS_VELOCITIES
 from hybrid.forces.source import FLUID_VELOCITY_SOURCES
 from hybrid.forces.update_clock import UpdateClock
 
@@ -319,23 +320,27 @@ def _plane_oseenlet_all_pairs(recv_pos, src_pos, src_q, src_e, src_k, src_d, use
 
 
 def oseenlet_sum(pos, diameter, strength, nu, wall_y=0.0, zones="v", rpy=True,
-                 tolerance=CUTOFF_TOLERANCE, speed_floor=0.0):
+                 tolerance=CUTOFF_TOLERANCE, speed_floor=0.0, motion=None):
     """The disturbance u (N, 2) m/s at grains pos (N, 2) m of diameters (N,) m from their
     strengths q = v - u (N, 2) m/s in a fluid of kinematic viscosity nu (m^2/s): the sources
     and mirror images of Table 6 ``zones`` about y = wall_y (m), the kernel with the RPY
     finite-size part (``rpy``) or bare, pairs below ``tolerance`` (x max(1, speed_floor/|q|),
-    speed_floor m/s) dropped; tolerance 0: every pair.  Returns (u, pair terms summed)."""
+    speed_floor m/s) dropped; tolerance 0: every pair.  motion (N, 2) m/s: each grain's
+    velocity through the fluid that sets its free stream e = -motion/|motion| and its Oseen
+    parameter k = |motion|/(2 nu) (default: the strength).  Returns (u, pair terms summed)."""
     real, mirror = zone_members(pos, diameter, wall_y, zones)
     img = pos[mirror].copy()
     img[:, 1] = 2.0 * wall_y - img[:, 1]
     src_pos = np.ascontiguousarray(np.concatenate([pos[real], img]))
     q = np.concatenate([strength[real], -strength[mirror]])
-    speed = np.linalg.norm(strength, axis=1)
-    stream = -strength / np.where(speed > 0.0, speed, 1.0)[:, None]
+    motion = strength if motion is None else motion
+    through = np.linalg.norm(motion, axis=1)
+    stream = -motion / np.where(through > 0.0, through, 1.0)[:, None]
     reflected = stream[mirror] * np.array([1.0, -1.0])
     src_e = np.ascontiguousarray(np.concatenate([stream[real], reflected]))
+    speed = np.linalg.norm(strength, axis=1)
     src_speed = np.concatenate([speed[real], speed[mirror]])
-    src_k = src_speed / (2.0 * nu)
+    src_k = np.concatenate([through[real], through[mirror]]) / (2.0 * nu)
     src_d = np.concatenate([diameter[real], diameter[mirror]])
     live = np.flatnonzero(src_speed > 0.0)                  # a grain at rest induces nothing
     src_pos, q, src_e, src_speed, src_k, src_d = (a[live] for a in (src_pos, q, src_e, src_speed,
@@ -369,7 +374,10 @@ class OseenletDisturbance:
     """The Oseenlet superposition (module docstring): a fluid-velocity source, plane scene.
 
     nu: kinematic viscosity of the fluid (m^2/s); kernel: "rpy" (with the RPY finite-size
-    part) or "oseen" (the bare Oseen tensor); zones, wall_y: the mirror images of Table 6
+    part) or "oseen" (the bare Oseen tensor); reynolds_velocity: the velocity of a grain
+    through the fluid that sets its stream and Reynolds number, "particle" (its velocity
+    v_j: the paper's eq. 7 convention, the case's [drag] reynolds_velocity) or "relative"
+    (its slip v_j - u_j); zones, wall_y: the mirror images of Table 6
     (the paper's mirror wall only); clock, interval, hold_tolerance, speed_floor: the
     :class:`UpdateClock` (as the Stokeslet's); cutoff_tolerance: the largest kernel of a
     dropped pair relative to the self term (0: every pair summed).  divergence_factor:
@@ -378,6 +386,7 @@ class OseenletDisturbance:
     """
     nu: float
     kernel: str = "rpy"
+    reynolds_velocity: str = "particle"
     zones: str = "i"
     wall_y: float = 0.0
     clock: str = "adaptive"
@@ -395,7 +404,8 @@ class OseenletDisturbance:
     validity: dict = field(default_factory=dict, init=False)
 
     def __post_init__(self):
-        for name, options in (("kernel", KERNELS), ("zones", ZONE_SETTINGS)):
+        for name, options in (("kernel", KERNELS), ("zones", ZONE_SETTINGS),
+                              ("reynolds_velocity", REYNOLDS_VELOCITIES)):
             check_choice(f"Oseenlet disturbance: {name}", getattr(self, name), options)
         if not self.nu > 0:
             raise ValueError(f"Oseenlet disturbance: nu = {self.nu} m^2/s must be positive")
@@ -409,7 +419,8 @@ class OseenletDisturbance:
         """The source of a validated case: [disturbance] kernel, zones and the clock, the
         [fluid]'s kinematic viscosity, [oseenlet] cutoff_tolerance, the run's settle speed."""
         ds, fl = case["disturbance"], case["fluid"]
-        return cls(fl["viscosity"] / fl["density"], ds["kernel"], ds["zones"],
+        return cls(fl["viscosity"] / fl["density"], ds["kernel"], case["drag"]["reynolds_velocity"],
+                   ds["zones"],
                    clock=ds["clock"], interval=ds["interval"], hold_tolerance=ds["hold_tolerance"],
                    speed_floor=case["run"]["settle_speed"],
                    cutoff_tolerance=case["oseenlet"]["cutoff_tolerance"])
@@ -422,9 +433,11 @@ class OseenletDisturbance:
                              "([scene] dimension = 2)")
         t0 = time.perf_counter()
         strength = vel - u_prev
+        motion = vel if self.reynolds_velocity == "particle" else strength
         u, pairs = oseenlet_sum(pos, diameter, strength, self.nu, self.wall_y, self.zones,
-                                self.kernel == "rpy", self.cutoff_tolerance, self.speed_floor)
-        self._note_validity(pos, diameter, strength)
+                                self.kernel == "rpy", self.cutoff_tolerance, self.speed_floor,
+                                motion)
+        self._note_validity(pos, diameter, motion)
         limit = self.divergence_factor * float(np.abs(vel).max(initial=0.0)) + 1e-3
         if not np.all(np.isfinite(u)) or np.abs(u).max(initial=0.0) > limit:
             raise DisturbanceDiverged(
@@ -437,10 +450,11 @@ class OseenletDisturbance:
         self.seconds += time.perf_counter() - t0
         return u
 
-    def _note_validity(self, pos, diameter, strength) -> None:
-        """Keep the Oseen length against the spacing and the cloud (validity()) at the update
-        whose median slip of the moving grains is the largest so far."""
-        speed = np.linalg.norm(strength, axis=1)
+    def _note_validity(self, pos, diameter, motion) -> None:
+        """Keep the Oseen length against the spacing and the cloud (``validity``) at the
+        update whose median speed through the fluid (``motion``, m/s: what sets k) of the
+        moving grains is the largest so far."""
+        speed = np.linalg.norm(motion, axis=1)
         moving = speed > self.speed_floor
         if moving.sum() < 2:
             return
@@ -495,5 +509,6 @@ class OseenletDisturbance:
     def describe(self) -> str:
         clock = (f"adaptive clock, hold tolerance {self.hold_tolerance:g}" if self.schedule.adaptive
                  else f"fixed clock {self.interval:g} s")
-        return (f"oseenlet(lagged, {self.kernel}, zones {self.zones}, cut-off "
+        return (f"oseenlet(lagged, {self.kernel}, Re of the {self.reynolds_velocity} velocity, "
+                f"zones {self.zones}, cut-off "
                 f"{self.cutoff_tolerance:g}, {clock})")

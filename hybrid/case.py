@@ -28,6 +28,7 @@ from hybrid.forces.disturbance import StokesletDisturbance as _STOKESLET
 from hybrid.forces.drag import BETA_LOGS, CD_FORMS, DRAG_LAWS, REYNOLDS_VELOCITIES
 from hybrid.forces.model import PRESETS, numbers_text
 from hybrid.forces.oseenlet import MAX_CUTOFF_TOLERANCE
+from hybrid.forces.oseenlet import MIN_REYNOLDS as _MIN_REYNOLDS
 from hybrid.forces.oseenlet import OseenletDisturbance as _OSEENLET
 from hybrid.forces.solid_fraction import SELF_TERMS, WINDOWS
 from hybrid.forces.solid_fraction import SolidFraction as _PHI
@@ -237,6 +238,10 @@ SCHEMA: dict[str, dict[str, Field]] = {
                                "disturbance = 'oseenlet': pairs whose kernel is below this "
                                "fraction of the self term are dropped (a slow source's: x "
                                "settle_speed/|slip|); 0: every pair summed"),
+        "min_reynolds": _f(_MIN_REYNOLDS, _non_negative, "zero or positive",
+                           "disturbance = 'oseenlet': floor of each grain's kernel Reynolds "
+                           "number, so that the lagged update contracts near rest "
+                           "(docs/oseenlet.md); 0: none"),
     },
 }
 

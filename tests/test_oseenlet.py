@@ -220,7 +220,7 @@ def test_case_file_and_bad_input(tmp_path):
     case = validate({"force_model": {"disturbance": "oseenlet"}, "oseenlet": {"cutoff_tolerance": 3e-3}})
     source = FLUID_VELOCITY_SOURCES["oseenlet"].from_case(case)
     assert source.cutoff_tolerance == 3e-3 and source.nu == pytest.approx(NU)
-    assert source.reynolds_velocity == "particle"
+    assert source.reynolds_velocity == "particle" and source.min_reynolds == 60.0
     case = validate({"force_model": {"disturbance": "oseenlet"}, "drag": {"reynolds_velocity": "relative"}})
     assert FLUID_VELOCITY_SOURCES["oseenlet"].from_case(case).reynolds_velocity == "relative"
     with pytest.raises(CaseError, match=r"\[oseenlet\] cutoff_tolerance = 0.5.*\[0, 0.25\]"):

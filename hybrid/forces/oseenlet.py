@@ -85,6 +85,14 @@ CUTOFF_TOLERANCE = 1e-2
 #: the cut-off's tolerance above which the finite-size square R_F would be inside a grain
 #: (R_F >= d needs tau_F <= 1/8)
 MAX_CUTOFF_TOLERANCE = 0.25
+#: the floor of each kernel's Reynolds number |v| d / nu in a run ([oseenlet] min_reynolds).
+#: Near rest (the release instant, grains stopped in the pile) the kernel tends to the
+#: Stokeslet, whose lagged update diverges on a packed bed (docs/stokeslet.md); the spectral
+#: radius of the lagged update's W on the 600 central grains of the wide bed, kernel frozen at
+#: a uniform fall (benchmarks/bench_oseenlet.py): Re 20: 1.40, 30: 0.98, 40: 0.73, 60: 0.45,
+#: 124: 0.46.  60 keeps it below half; the paper's grains fall at Re ~ 120, so only grains
+#: slower than half the terminal speed feel the floor (docs/oseenlet.md)
+MIN_REYNOLDS = 60.0
 #: cell size of the receivers' cell list, in (smallest) grain diameters
 CELL_DIAMETERS = 2.0
 #: the sources are summed in this many fixed chunks, each into its own buffer, summed in
@@ -320,14 +328,16 @@ def _plane_oseenlet_all_pairs(recv_pos, src_pos, src_q, src_e, src_k, src_d, use
 
 
 def oseenlet_sum(pos, diameter, strength, nu, wall_y=0.0, zones="v", rpy=True,
-                 tolerance=CUTOFF_TOLERANCE, speed_floor=0.0, motion=None):
+                 tolerance=CUTOFF_TOLERANCE, speed_floor=0.0, motion=None, min_reynolds=0.0):
     """The disturbance u (N, 2) m/s at grains pos (N, 2) m of diameters (N,) m from their
     strengths q = v - u (N, 2) m/s in a fluid of kinematic viscosity nu (m^2/s): the sources
     and mirror images of Table 6 ``zones`` about y = wall_y (m), the kernel with the RPY
     finite-size part (``rpy``) or bare, pairs below ``tolerance`` (x max(1, speed_floor/|q|),
     speed_floor m/s) dropped; tolerance 0: every pair.  motion (N, 2) m/s: each grain's
     velocity through the fluid that sets its free stream e = -motion/|motion| and its Oseen
-    parameter k = |motion|/(2 nu) (default: the strength).  Returns (u, pair terms summed)."""
+    parameter k = |motion|/(2 nu) (default: the strength), at least min_reynolds/(2 d) (the
+    kernel's Reynolds number |motion| d/nu floored: MIN_REYNOLDS).  Returns (u, pair terms
+    summed)."""
     real, mirror = zone_members(pos, diameter, wall_y, zones)
     img = pos[mirror].copy()
     img[:, 1] = 2.0 * wall_y - img[:, 1]
@@ -340,8 +350,9 @@ def oseenlet_sum(pos, diameter, strength, nu, wall_y=0.0, zones="v", rpy=True,
     src_e = np.ascontiguousarray(np.concatenate([stream[real], reflected]))
     speed = np.linalg.norm(strength, axis=1)
     src_speed = np.concatenate([speed[real], speed[mirror]])
-    src_k = np.concatenate([through[real], through[mirror]]) / (2.0 * nu)
     src_d = np.concatenate([diameter[real], diameter[mirror]])
+    src_k = np.maximum(np.concatenate([through[real], through[mirror]]) / (2.0 * nu),
+                       0.5 * min_reynolds / src_d)
     live = np.flatnonzero(src_speed > 0.0)                  # a grain at rest induces nothing
     src_pos, q, src_e, src_speed, src_k, src_d = (a[live] for a in (src_pos, q, src_e, src_speed,
                                                                      src_k, src_d))
@@ -380,7 +391,8 @@ class OseenletDisturbance:
     (its slip v_j - u_j); zones, wall_y: the mirror images of Table 6
     (the paper's mirror wall only); clock, interval, hold_tolerance, speed_floor: the
     :class:`UpdateClock` (as the Stokeslet's); cutoff_tolerance: the largest kernel of a
-    dropped pair relative to the self term (0: every pair summed).  divergence_factor:
+    dropped pair relative to the self term (0: every pair summed); min_reynolds: the floor
+    of each kernel's Reynolds number (from_case: MIN_REYNOLDS; 0: none).  divergence_factor:
     the lagged update is declared diverged when max |u| > divergence_factor * max |v| +
     1 mm/s (or u is not finite).
     """
@@ -394,6 +406,7 @@ class OseenletDisturbance:
     hold_tolerance: float = 0.03
     speed_floor: float = 5e-3
     cutoff_tolerance: float = CUTOFF_TOLERANCE
+    min_reynolds: float = 0.0
     divergence_factor: float = 10.0
     schedule: UpdateClock = field(init=False, repr=False)
     updates: int = field(default=0, init=False)
@@ -423,7 +436,8 @@ class OseenletDisturbance:
                    ds["zones"],
                    clock=ds["clock"], interval=ds["interval"], hold_tolerance=ds["hold_tolerance"],
                    speed_floor=case["run"]["settle_speed"],
-                   cutoff_tolerance=case["oseenlet"]["cutoff_tolerance"])
+                   cutoff_tolerance=case["oseenlet"]["cutoff_tolerance"],
+                   min_reynolds=case["oseenlet"]["min_reynolds"])
 
     def fluid_velocity(self, pos, vel, diameter, u_prev, resistance=None, impulse=None):
         """New disturbance u (N, 2) m/s: the lagged sum over the strengths v - u_prev (the
@@ -436,7 +450,7 @@ class OseenletDisturbance:
         motion = vel if self.reynolds_velocity == "particle" else strength
         u, pairs = oseenlet_sum(pos, diameter, strength, self.nu, self.wall_y, self.zones,
                                 self.kernel == "rpy", self.cutoff_tolerance, self.speed_floor,
-                                motion)
+                                motion, self.min_reynolds)
         self._note_validity(pos, diameter, motion)
         limit = self.divergence_factor * float(np.abs(vel).max(initial=0.0)) + 1e-3
         if not np.all(np.isfinite(u)) or np.abs(u).max(initial=0.0) > limit:

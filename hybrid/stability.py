@@ -45,7 +45,7 @@ import numpy as np
 from threadpoolctl import ThreadpoolController
 
 from hybrid import case as casefile
-from hybrid.forces.disturbance import SourceSet
+from hybrid.forces.disturbance import SourceSet, StokesletDisturbance
 from hybrid.forces.drag import terminal_resistance as drag_terminal_resistance
 from hybrid.forces.update_clock import hold_stability_limit
 from hybrid.forces.solid_fraction import SolidFraction
@@ -254,7 +254,9 @@ class Prediction:
 
 
 def _disturbed(case, model: int | None) -> bool:
-    return force_model(case, model).disturbance is not None
+    """Whether the force model's disturbance is the Stokeslet superposition, whose W the
+    predictors analyse (the Oseenlet's lagged sum has its own spectrum: docs/oseenlet.md)."""
+    return isinstance(force_model(case, model).disturbance, StokesletDisturbance)
 
 
 def predict(case, bed_pos: np.ndarray, model: int | None = None,

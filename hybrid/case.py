@@ -245,9 +245,9 @@ SCHEMA: dict[str, dict[str, Field]] = {
     },
 }
 
-#: [disturbance] keys that the Oseenlet superposition has no use for (it is a lagged,
-#: matrix-free sum with the paper's mirror wall): a value other than the default is refused
-OSEENLET_UNUSED = ("solve", "wall", "tolerance", "evaluation", "fmm_precision")
+#: [disturbance] keys that the Oseenlet superposition has no use for (a matrix-free cut-off
+#: sum with the paper's mirror wall): a value other than the default is refused
+OSEENLET_UNUSED = ("wall", "evaluation", "fmm_precision")
 
 
 #: most steps in one output interval ([run] output_interval / dt): a run shows progress and
@@ -374,11 +374,16 @@ def _check_oseenlet(case: dict) -> None:
                         f"and [scene] dimension = {case['scene']['dimension']}; set dimension = 2, "
                         f"or disturbance = \"stokeslet\" in 3D.")
     ds = case["disturbance"]
+    if ds["solve"] == "self-consistent" and case["drag"]["reynolds_velocity"] != "particle":
+        raise CaseError(f"[drag] reynolds_velocity = \"{case['drag']['reynolds_velocity']}\" with "
+                        f"disturbance = \"oseenlet\" and [disturbance] solve = \"self-consistent\": "
+                        f"with the slip the Oseenlet's kernel depends on u and the solve is not "
+                        f"linear. Set reynolds_velocity = \"particle\" or solve = \"lagged\".")
     for key in OSEENLET_UNUSED:
         default = SCHEMA["disturbance"][key].default
         if ds[key] != default:
             raise CaseError(f"[disturbance] {key} = {ds[key]!r} is set, but disturbance = "
-                            f"\"oseenlet\" has no use for it (a lagged sum with the paper's "
+                            f"\"oseenlet\" has no use for it (a matrix-free sum with the paper's "
                             f"mirror wall, cut off by [oseenlet] cutoff_tolerance; "
                             f"docs/oseenlet.md). Remove {key}, or use disturbance = "
                             f"\"stokeslet\".")

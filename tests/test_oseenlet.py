@@ -10,8 +10,8 @@
   (3d/(4r)) (1 - e^-s)/s, s = 2kr (both worked by hand from the formula);
 * the cut-off: every dropped pair is below its stated tolerance against the uncut sum, and
   pairs are dropped;
-* two grains through the fluid-velocity source, by hand (and the Reynolds number of the
-  grain's velocity or of its slip, [drag] reynolds_velocity); the lagged update's contraction on a
+* two grains through the fluid-velocity source, by hand, lagged and self-consistent (and the
+  Reynolds number of the grain's velocity or of its slip, [drag] reynolds_velocity); the lagged update's contraction on a
   packed column at Re ~ 120 (spectral radius of W < 1, where the Stokes limit's is > 20);
 * bad input refused with the field named (exit 2, no traceback).
 """
@@ -178,7 +178,7 @@ def test_two_grains_by_hand():
     vel = np.array([[0.0, -v], [0.0, -v]])
     s = 2 * (v / (2 * NU)) * r
     for kernel, correction in (("oseen", 0.0), ("rpy", D ** 3 / (8 * r ** 3))):
-        source = OseenletDisturbance(NU, kernel, zones="i", cutoff_tolerance=0.0)
+        source = OseenletDisturbance(NU, kernel, solve="lagged", zones="i", cutoff_tolerance=0.0)
         u = source.fluid_velocity(pos, vel, np.full(2, D), np.zeros((2, 2)))
         assert u[1] == pytest.approx([0.0, -v * (3 * D / (4 * r) - correction)], rel=1e-9, abs=1e-15)
         assert u[0] == pytest.approx([0.0, -v * (3 * D / (4 * r) * (1 - math.exp(-s)) / s - correction)],
@@ -189,11 +189,19 @@ def test_two_grains_by_hand():
     # with u = v/2 held, the strength is v/2; the Reynolds number is the grain's |v|
     # ("particle", eq. 7's convention) or its slip |v|/2 ("relative")
     for velocity, speed in (("particle", v), ("relative", v / 2)):
-        source = OseenletDisturbance(NU, "oseen", velocity, zones="i", cutoff_tolerance=0.0)
+        source = OseenletDisturbance(NU, "oseen", velocity, "lagged", zones="i", cutoff_tolerance=0.0)
         u = source.fluid_velocity(pos, vel, np.full(2, D), vel / 2)
         s = 2 * (speed / (2 * NU)) * r
         assert u[1, 1] == pytest.approx(-v / 2 * 3 * D / (4 * r), rel=1e-9)
         assert u[0, 1] == pytest.approx(-v / 2 * 3 * D / (4 * r) * (1 - math.exp(-s)) / s, rel=1e-9)
+    # self-consistent, (I + W) u = W v with the kernel of v: u_up = A (v - u_low),
+    # u_low = B (v - u_up), A and B the two axial kernels above
+    s = 2 * (v / (2 * NU)) * r
+    a, b = 3 * D / (4 * r), 3 * D / (4 * r) * (1 - math.exp(-s)) / s
+    source = OseenletDisturbance(NU, "oseen", zones="i", cutoff_tolerance=0.0, tolerance=1e-12)
+    u = source.fluid_velocity(pos, vel, np.full(2, D), np.zeros((2, 2)))
+    assert u[1, 1] == pytest.approx(-v * a * (1 - b) / (1 - a * b), rel=1e-9)
+    assert u[0, 1] == pytest.approx(-v * b * (1 - a) / (1 - a * b), rel=1e-9)
 
 
 def test_lagged_update_contracts_on_a_packed_column():
@@ -221,12 +229,15 @@ def test_case_file_and_bad_input(tmp_path):
     source = FLUID_VELOCITY_SOURCES["oseenlet"].from_case(case)
     assert source.cutoff_tolerance == 3e-3 and source.nu == pytest.approx(NU)
     assert source.reynolds_velocity == "particle" and source.min_reynolds == 60.0
-    case = validate({"force_model": {"disturbance": "oseenlet"}, "drag": {"reynolds_velocity": "relative"}})
+    case = validate({"force_model": {"disturbance": "oseenlet"}, "drag": {"reynolds_velocity": "relative"},
+                     "disturbance": {"solve": "lagged"}})
     assert FLUID_VELOCITY_SOURCES["oseenlet"].from_case(case).reynolds_velocity == "relative"
     with pytest.raises(CaseError, match=r"\[oseenlet\] cutoff_tolerance = 0.5.*\[0, 0.25\]"):
         validate({"force_model": {"disturbance": "oseenlet"}, "oseenlet": {"cutoff_tolerance": 0.5}})
-    with pytest.raises(CaseError, match=r"\[disturbance\] solve = 'lagged' is set.*Remove solve"):
-        validate({"force_model": {"disturbance": "oseenlet"}, "disturbance": {"solve": "lagged"}})
+    with pytest.raises(CaseError, match=r"\[disturbance\] evaluation = 'fmm' is set.*Remove evaluation"):
+        validate({"force_model": {"disturbance": "oseenlet"}, "disturbance": {"evaluation": "fmm"}})
+    with pytest.raises(CaseError, match=r"\[drag\] reynolds_velocity = \"relative\".*solve = \"lagged\""):
+        validate({"force_model": {"disturbance": "oseenlet"}, "drag": {"reynolds_velocity": "relative"}})
     with pytest.raises(CaseError, match=r"\[scene\] dimension = 3"):
         validate({"force_model": {"disturbance": "oseenlet"}, "scene": {"dimension": 3}})
     path = tmp_path / "case.toml"
@@ -236,3 +247,32 @@ def test_case_file_and_bad_input(tmp_path):
     assert proc.returncode == 2
     assert "[disturbance] wall = 'blake'" in proc.stderr and "oseenlet" in proc.stderr
     assert "Traceback" not in proc.stderr
+
+
+def test_run_with_it_resumes_bit_for_bit(tmp_path):
+    """A short run of 40 grains with disturbance = "oseenlet": stopped halfway, checkpointed
+    and resumed in a new object it ends bit for bit as the uninterrupted run (clock, counters
+    and validity numbers included), and it reports the Oseen length against the spacing."""
+    import tomllib
+
+    from hybrid.runner import SceneRun, continue_run, run_scene
+    from hybrid.scene import make_bed
+    from scenes import LATTICE_40, SOFT_RUN
+    text = (LATTICE_40.format(base_width=0.04) + SOFT_RUN.format(model=4, t_end=0.04)
+            + '\n[force_model]\ndisturbance = "oseenlet"\n')
+    case = validate(tomllib.loads(text))
+    bed = make_bed(case)
+    whole = run_scene(case, bed, show_progress=False)
+    first = SceneRun(case, bed)
+    first.advance(until_step=first.n_end // 2, out_dir=tmp_path)
+    first.checkpoint(tmp_path)
+    resumed = continue_run(SceneRun.resume(tmp_path), tmp_path, show_progress=False)
+    assert np.array_equal(whole.series, resumed.series)
+    for key in ("pos", "vel", "fluid_velocity"):
+        assert np.array_equal(whole.final[key], resumed.final[key]), key
+    report = whole.summary["disturbance"]
+    assert report == resumed.summary["disturbance"] | {"seconds": report["seconds"]}
+    assert report["updates"] > 10 and report["source"].startswith("oseenlet(self-consistent")
+    v = report["validity"]
+    assert v["oseen_length"] == pytest.approx(NU / v["slip_median"])
+    assert v["spacing_over_oseen_length"] == pytest.approx(v["grain_spacing"] / v["oseen_length"])

@@ -66,7 +66,10 @@ from numba import njit, prange
 from scipy.spatial import cKDTree
 
 from dem.registry import check_choice
-from hybrid.forces.disturbance import KERNELS, ZONE_SETTINGS, DisturbanceDiverged, zone_members
+from scipy.sparse.linalg import LinearOperator, gmres
+
+from hybrid.forces.disturbance import (GMRES_RESTART, KERNELS, SOLVE_SHARE, SOLVES, ZONE_SETTINGS,
+                                       DisturbanceDiverged, zone_members)
 from hybrid.forces.drag import REYNOLDS_VELOCITIES
 from hybrid.forces.source import FLUID_VELOCITY_SOURCES
 from hybrid.forces.update_clock import UpdateClock
@@ -93,6 +96,8 @@ MAX_CUTOFF_TOLERANCE = 0.25
 #: 124: 0.46.  60 keeps it below half; the paper's grains fall at Re ~ 120, so only grains
 #: slower than half the terminal speed feel the floor (docs/oseenlet.md)
 MIN_REYNOLDS = 60.0
+#: GMRES restarts of the self-consistent solve (of GMRES_RESTART steps each) before it fails
+MAX_RESTARTS = 5
 #: cell size of the receivers' cell list, in (smallest) grain diameters
 CELL_DIAMETERS = 2.0
 #: the sources are summed in this many fixed chunks, each into its own buffer, summed in
@@ -332,8 +337,8 @@ def oseenlet_sum(pos, diameter, strength, nu, wall_y=0.0, zones="v", rpy=True,
     """The disturbance u (N, 2) m/s at grains pos (N, 2) m of diameters (N,) m from their
     strengths q = v - u (N, 2) m/s in a fluid of kinematic viscosity nu (m^2/s): the sources
     and mirror images of Table 6 ``zones`` about y = wall_y (m), the kernel with the RPY
-    finite-size part (``rpy``) or bare, pairs below ``tolerance`` (x max(1, speed_floor/|q|),
-    speed_floor m/s) dropped; tolerance 0: every pair.  motion (N, 2) m/s: each grain's
+    finite-size part (``rpy``) or bare, pairs below ``tolerance`` (x max(1,
+    speed_floor/|motion|), speed_floor m/s) dropped; tolerance 0: every pair.  motion (N, 2) m/s: each grain's
     velocity through the fluid that sets its free stream e = -motion/|motion| and its Oseen
     parameter k = |motion|/(2 nu) (default: the strength), at least min_reynolds/(2 d) (the
     kernel's Reynolds number |motion| d/nu floored: MIN_REYNOLDS).  Returns (u, pair terms
@@ -350,19 +355,20 @@ def oseenlet_sum(pos, diameter, strength, nu, wall_y=0.0, zones="v", rpy=True,
     src_e = np.ascontiguousarray(np.concatenate([stream[real], reflected]))
     speed = np.linalg.norm(strength, axis=1)
     src_speed = np.concatenate([speed[real], speed[mirror]])
+    src_through = np.concatenate([through[real], through[mirror]])
     src_d = np.concatenate([diameter[real], diameter[mirror]])
     src_k = np.maximum(np.concatenate([through[real], through[mirror]]) / (2.0 * nu),
                        0.5 * min_reynolds / src_d)
     live = np.flatnonzero(src_speed > 0.0)                  # a grain at rest induces nothing
-    src_pos, q, src_e, src_speed, src_k, src_d = (a[live] for a in (src_pos, q, src_e, src_speed,
-                                                                     src_k, src_d))
+    src_pos, q, src_e, src_through, src_k, src_d = (a[live] for a in (src_pos, q, src_e, src_through,
+                                                                       src_k, src_d))
     out = np.zeros(pos.shape)
     if len(src_d) == 0:
         return out, 0
     if tolerance == 0:
         _plane_oseenlet_all_pairs(pos, src_pos, q, src_e, src_k, src_d, float(rpy), out)
         return out, len(pos) * len(src_d)
-    tol = tolerance * np.maximum(1.0, speed_floor / np.maximum(src_speed, np.finfo(float).tiny))
+    tol = tolerance * np.maximum(1.0, speed_floor / np.maximum(src_through, np.finfo(float).tiny))
     back, front, half = reach(src_k, tol, src_d, rpy)
     h = CELL_DIAMETERS * float(diameter.min())
     origin = pos.min(axis=0)
@@ -399,6 +405,8 @@ class OseenletDisturbance:
     nu: float
     kernel: str = "rpy"
     reynolds_velocity: str = "particle"
+    solve: str = "self-consistent"
+    tolerance: float = 0.0
     zones: str = "i"
     wall_y: float = 0.0
     clock: str = "adaptive"
@@ -411,20 +419,25 @@ class OseenletDisturbance:
     schedule: UpdateClock = field(init=False, repr=False)
     updates: int = field(default=0, init=False)
     seconds: float = field(default=0.0, init=False)
-    #: pair terms summed over all updates
+    #: pair terms summed, and sums made (products of W), over all updates
     pairs: int = field(default=0, init=False)
+    matvecs: int = field(default=0, init=False)
     #: the validity numbers at the update with the largest median slip (validity())
     validity: dict = field(default_factory=dict, init=False)
 
     def __post_init__(self):
         for name, options in (("kernel", KERNELS), ("zones", ZONE_SETTINGS),
-                              ("reynolds_velocity", REYNOLDS_VELOCITIES)):
+                              ("reynolds_velocity", REYNOLDS_VELOCITIES), ("solve", SOLVES)):
             check_choice(f"Oseenlet disturbance: {name}", getattr(self, name), options)
         if not self.nu > 0:
             raise ValueError(f"Oseenlet disturbance: nu = {self.nu} m^2/s must be positive")
         if not 0 <= self.cutoff_tolerance <= MAX_CUTOFF_TOLERANCE:
             raise ValueError(f"Oseenlet disturbance: cutoff_tolerance = {self.cutoff_tolerance} "
                              f"must be in [0, {MAX_CUTOFF_TOLERANCE}]")
+        if self.solve == "self-consistent" and self.reynolds_velocity != "particle":
+            raise ValueError("Oseenlet disturbance: solve = \"self-consistent\" needs "
+                             "reynolds_velocity = \"particle\" (with the slip the kernel "
+                             "depends on u and the system is not linear)")
         self.schedule = UpdateClock(self.clock, self.interval, self.hold_tolerance, self.speed_floor)
 
     @classmethod
@@ -433,36 +446,70 @@ class OseenletDisturbance:
         [fluid]'s kinematic viscosity, [oseenlet] cutoff_tolerance, the run's settle speed."""
         ds, fl = case["disturbance"], case["fluid"]
         return cls(fl["viscosity"] / fl["density"], ds["kernel"], case["drag"]["reynolds_velocity"],
-                   ds["zones"],
+                   ds["solve"], ds["tolerance"], ds["zones"],
                    clock=ds["clock"], interval=ds["interval"], hold_tolerance=ds["hold_tolerance"],
                    speed_floor=case["run"]["settle_speed"],
                    cutoff_tolerance=case["oseenlet"]["cutoff_tolerance"],
                    min_reynolds=case["oseenlet"]["min_reynolds"])
 
     def fluid_velocity(self, pos, vel, diameter, u_prev, resistance=None, impulse=None):
-        """New disturbance u (N, 2) m/s: the lagged sum over the strengths v - u_prev (the
-        other arguments are the fluid-velocity-source interface's)."""
+        """New disturbance u (N, 2) m/s from the grains' velocities and the held u_prev:
+        lagged, the sum over the strengths v - u_prev; self-consistent, (I + W) u = W v with
+        W the cut-off Oseenlet sum of the grains' streams (linear in u: the kernel follows v),
+        by GMRES from u_prev.  (The other arguments are the fluid-velocity-source interface's.)"""
         if pos.shape[1] != 2:
             raise ValueError("the Oseenlet disturbance is written for the plane scene "
                              "([scene] dimension = 2)")
         t0 = time.perf_counter()
-        strength = vel - u_prev
-        motion = vel if self.reynolds_velocity == "particle" else strength
-        u, pairs = oseenlet_sum(pos, diameter, strength, self.nu, self.wall_y, self.zones,
-                                self.kernel == "rpy", self.cutoff_tolerance, self.speed_floor,
-                                motion, self.min_reynolds)
+        motion = vel if self.reynolds_velocity == "particle" else vel - u_prev
+        pairs = [0]
+
+        def apply(q):
+            out, summed = oseenlet_sum(pos, diameter, q, self.nu, self.wall_y, self.zones,
+                                       self.kernel == "rpy", self.cutoff_tolerance,
+                                       self.speed_floor, motion, self.min_reynolds)
+            pairs[0] += summed
+            self.matvecs += 1
+            return out
+
+        if self.solve == "lagged":
+            u = apply(vel - u_prev)
+        else:
+            u = self._solve(apply, vel, u_prev)
         self._note_validity(pos, diameter, motion)
         limit = self.divergence_factor * float(np.abs(vel).max(initial=0.0)) + 1e-3
         if not np.all(np.isfinite(u)) or np.abs(u).max(initial=0.0) > limit:
             raise DisturbanceDiverged(
-                f"the lagged Oseenlet update diverged at update {self.updates}: max |u| = "
+                f"the {self.solve} Oseenlet update diverged at update {self.updates}: max |u| = "
                 f"{np.abs(u).max():.3g} m/s against max |v| = {np.abs(vel).max():.3g} m/s. "
-                f"Shorten the update interval ([disturbance] hold_tolerance or a fixed clock's "
-                f"interval), or use disturbance = \"stokeslet\" with its self-consistent solve.")
-        self.pairs += pairs
+                f"Use [disturbance] solve = \"self-consistent\" (the lagged update amplifies "
+                f"the wakes' chains), or a shorter update interval.")
+        self.pairs += pairs[0]
         self.updates += 1
         self.seconds += time.perf_counter() - t0
         return u
+
+    @property
+    def solve_tolerance(self) -> float:
+        """Relative residual of the self-consistent solve (-): ``tolerance``, or the
+        Stokeslet's share of the hold budget (disturbance.SOLVE_SHARE x hold_tolerance)."""
+        return self.tolerance if self.tolerance > 0 else SOLVE_SHARE * self.hold_tolerance
+
+    def _solve(self, apply, vel, guess):
+        """(I + W) u = W v by restarted GMRES from ``guess``, to a residual of
+        solve_tolerance x max(|W v|, speed_floor sqrt(N)) (the hold error's scale)."""
+        shape = vel.shape
+        rhs = apply(vel).ravel()
+        scale = max(float(np.linalg.norm(rhs)), self.speed_floor * math.sqrt(shape[0]))
+        op = LinearOperator((rhs.size, rhs.size), dtype=np.float64,
+                            matvec=lambda x: x + apply(x.reshape(shape)).ravel())
+        u, info = gmres(op, rhs, x0=guess.ravel(), rtol=0.0, atol=self.solve_tolerance * scale,
+                        restart=GMRES_RESTART, maxiter=MAX_RESTARTS)
+        if info != 0:
+            raise DisturbanceDiverged(
+                f"the self-consistent Oseenlet solve (I + W) u = W v did not converge in "
+                f"{GMRES_RESTART * MAX_RESTARTS} GMRES steps at update {self.updates}")
+        return u.reshape(shape)
 
     def _note_validity(self, pos, diameter, motion) -> None:
         """Keep the Oseen length against the spacing and the cloud (``validity``) at the
@@ -493,7 +540,7 @@ class OseenletDisturbance:
     def restore(self, mark: dict) -> None:
         pass
 
-    _STATE_SCALARS = ("updates", "seconds", "pairs")
+    _STATE_SCALARS = ("updates", "seconds", "pairs", "matvecs")
 
     def to_state(self) -> dict:
         """The clock, the counters and the validity numbers, for a checkpoint."""
@@ -515,7 +562,7 @@ class OseenletDisturbance:
             v["spacing_over_oseen_length"] = v["grain_spacing"] / v["oseen_length"]
             v["cloud_over_oseen_length"] = v["cloud_size"] / v["oseen_length"]
         out = {"source": self.describe(), "updates": self.updates, "seconds": self.seconds,
-               "pairs_per_update": self.pairs / max(self.updates, 1),
+               "matvecs": self.matvecs, "pairs_per_update": self.pairs / max(self.updates, 1),
                "cutoff_tolerance": self.cutoff_tolerance, "validity": v}
         out.update(self.schedule.report())
         return out
@@ -523,6 +570,6 @@ class OseenletDisturbance:
     def describe(self) -> str:
         clock = (f"adaptive clock, hold tolerance {self.hold_tolerance:g}" if self.schedule.adaptive
                  else f"fixed clock {self.interval:g} s")
-        return (f"oseenlet(lagged, {self.kernel}, Re of the {self.reynolds_velocity} velocity, "
+        return (f"oseenlet({self.solve}, {self.kernel}, Re of the {self.reynolds_velocity} velocity, "
                 f"zones {self.zones}, cut-off "
                 f"{self.cutoff_tolerance:g}, {clock})")

@@ -36,12 +36,13 @@ images (appendix A, the zones of Table 6: disturbance.zone_members) have the str
 -q_j at the reflected position with the reflected stream, so that their wakes are the
 reflection of the grains'.
 
-Coupling: the lagged update u <- sum_j K(q_j) q_j, q_j = v_j - u_j of the held u (the paper's
-eq. 13 literally).  The kernel depends on q_j, so the self-consistent form would be a
-nonlinear system; the lagged one is stable here because the wake is one-sided: a grain
-gets ~3d/(4r) of the slip of a grain ahead of it and ~3 nu d/r^2 of one behind, so W is
-close to triangular and its spectral radius far below the Stokeslet's ~32
-(docs/oseenlet.md measures it).  A runaway is still detected and stopped.
+Coupling ([disturbance] solve): "self-consistent" (default) solves (I + W) u = W v by GMRES
+over the cut-off sum; with each kernel following its grain's velocity ([drag]
+reynolds_velocity = "particle", eq. 7's convention) W does not depend on u and the system is
+linear.  "lagged" is eq. 13 literally, u <- sum_j K(v_j) (v_j - u_j) of the held u: one sum
+an update, but W's wake chains are far from normal and it went unstable on the 10^4-grain
+bed (docs/oseenlet.md).  Each kernel's Reynolds number is floored at min_reynolds: near rest
+the kernel would turn Stokes-long (W's spectral radius 40 at Re 0.1, 0.45 at Re 60).
 
 Cut-off: the pairs whose kernel is below ``cutoff_tolerance`` x (the self term 1) are
 dropped, tolerance_j = cutoff_tolerance x max(1, speed_floor/|q_j|) for a slow source.
@@ -394,13 +395,15 @@ class OseenletDisturbance:
     part) or "oseen" (the bare Oseen tensor); reynolds_velocity: the velocity of a grain
     through the fluid that sets its stream and Reynolds number, "particle" (its velocity
     v_j: the paper's eq. 7 convention, the case's [drag] reynolds_velocity) or "relative"
-    (its slip v_j - u_j); zones, wall_y: the mirror images of Table 6
+    (its slip v_j - u_j); solve: "self-consistent" (GMRES on (I + W) u = W v to a relative
+    residual ``tolerance``, 0: disturbance.SOLVE_SHARE x hold_tolerance) or "lagged";
+    zones, wall_y: the mirror images of Table 6
     (the paper's mirror wall only); clock, interval, hold_tolerance, speed_floor: the
     :class:`UpdateClock` (as the Stokeslet's); cutoff_tolerance: the largest kernel of a
     dropped pair relative to the self term (0: every pair summed); min_reynolds: the floor
     of each kernel's Reynolds number (from_case: MIN_REYNOLDS; 0: none).  divergence_factor:
-    the lagged update is declared diverged when max |u| > divergence_factor * max |v| +
-    1 mm/s (or u is not finite).
+    the update is declared diverged when max |u| > divergence_factor * max |v| + 1 mm/s (or
+    u is not finite).
     """
     nu: float
     kernel: str = "rpy"

@@ -69,7 +69,7 @@ from scipy.spatial import cKDTree
 from dem.registry import check_choice
 from scipy.sparse.linalg import LinearOperator, gmres
 
-from hybrid.forces.disturbance import (GMRES_RESTART, KERNELS, SOLVE_SHARE, SOLVES, ZONE_SETTINGS,
+from hybrid.forces.disturbance import (GMRES_RESTART, KERNELS, SOLVES, ZONE_SETTINGS,
                                        DisturbanceDiverged, zone_members)
 from hybrid.forces.drag import REYNOLDS_VELOCITIES
 from hybrid.forces.source import FLUID_VELOCITY_SOURCES
@@ -97,6 +97,12 @@ MAX_CUTOFF_TOLERANCE = 0.25
 #: 124: 0.46.  60 keeps it below half; the paper's grains fall at Re ~ 120, so only grains
 #: slower than half the terminal speed feel the floor (docs/oseenlet.md)
 MIN_REYNOLDS = 60.0
+#: the self-consistent solve's relative residual, as a share of the hold tolerance (1e-3 at the
+#: 3 % default).  I + W is well conditioned here (eigenvalues within 0.5 of 1): on the wide bed
+#: the error of u is 2-3 x the residual (residual 9e-5: error 2e-4, 8 warm-started products;
+#: 1e-3: 2e-3, 5 products; 3e-3: 9e-3, 4), a tenth of the hold tolerance at this share.  (The
+#: Stokeslet's share is 3e-3, for its kappa of ~260.)
+SOLVE_SHARE = 0.033
 #: GMRES restarts of the self-consistent solve (of GMRES_RESTART steps each) before it fails
 MAX_RESTARTS = 5
 #: cell size of the receivers' cell list, in (smallest) grain diameters
@@ -396,7 +402,7 @@ class OseenletDisturbance:
     through the fluid that sets its stream and Reynolds number, "particle" (its velocity
     v_j: the paper's eq. 7 convention, the case's [drag] reynolds_velocity) or "relative"
     (its slip v_j - u_j); solve: "self-consistent" (GMRES on (I + W) u = W v to a relative
-    residual ``tolerance``, 0: disturbance.SOLVE_SHARE x hold_tolerance) or "lagged";
+    residual ``tolerance``, 0: SOLVE_SHARE x hold_tolerance) or "lagged";
     zones, wall_y: the mirror images of Table 6
     (the paper's mirror wall only); clock, interval, hold_tolerance, speed_floor: the
     :class:`UpdateClock` (as the Stokeslet's); cutoff_tolerance: the largest kernel of a
@@ -494,8 +500,8 @@ class OseenletDisturbance:
 
     @property
     def solve_tolerance(self) -> float:
-        """Relative residual of the self-consistent solve (-): ``tolerance``, or the
-        Stokeslet's share of the hold budget (disturbance.SOLVE_SHARE x hold_tolerance)."""
+        """Relative residual of the self-consistent solve (-): ``tolerance``, or SOLVE_SHARE x
+        hold_tolerance."""
         return self.tolerance if self.tolerance > 0 else SOLVE_SHARE * self.hold_tolerance
 
     def _solve(self, apply, vel, guess):

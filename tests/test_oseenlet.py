@@ -25,7 +25,7 @@ from scipy.integrate import quad
 
 from hybrid.case import CaseError, validate
 from hybrid.forces import FLUID_VELOCITY_SOURCES, OseenletDisturbance
-from hybrid.forces.oseenlet import oseenlet_sum, oseenlet_tensor
+from hybrid.forces.oseenlet import OseenletOperator, oseenlet_sum, oseenlet_tensor
 from hybrid.scene import lattice_bed
 
 D = 1e-3                      # m, the paper's grain
@@ -165,6 +165,22 @@ def test_cut_off_error_is_below_its_tolerance():
                 error = np.linalg.norm(cut - full, axis=1).max()
                 assert error <= tol * max(np.linalg.norm(q), floor), (q, tol, rpy_part, error)
                 assert pairs < 0.8 * every
+
+
+def test_stored_operator_is_the_sum():
+    """The self-consistent solve's W, assembled once an update (OseenletOperator), gives the
+    cut-off sum's W q for any strengths q (the kernels fixed by the grains' velocities), real
+    sources and mirror images alike."""
+    rng = np.random.default_rng(2)
+    n = 600
+    pos = rng.random((n, 2)) * [0.04, 0.02] + [0.0, 0.004]
+    vel = np.column_stack([rng.normal(0, 0.03, n), -0.13 + rng.normal(0, 0.03, n)])
+    q = rng.normal(size=(n, 2)) * 0.1
+    for tol in (1e-2, 0.0):
+        w = OseenletOperator(pos, np.full(n, D), vel, NU, 0.0, "i", True, tol, 5e-3, 60.0)
+        summed, pairs = oseenlet_sum(pos, np.full(n, D), q, NU, 0.0, "i", True, tol, 5e-3, vel, 60.0)
+        assert np.abs(w.apply(q) - summed).max() < 1e-12 * np.abs(summed).max()
+        assert tol == 0 or w.pairs == pairs
 
 
 def test_two_grains_by_hand():

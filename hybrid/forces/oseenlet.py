@@ -230,10 +230,13 @@ def _cell_list(pos, origin, h, nx, ny):
 
 @njit(parallel=True, fastmath=True, cache=True)
 def _plane_oseenlet_sum(rx, ry, src_pos, src_q, src_e, src_k, src_d, back, front, half,
-                        use_rpy, origin, h, nx, ny, start, out, pairs):
+                        use_rpy, origin, h, nx, ny, start, out, pairs, mode, offsets, blk_t,
+                        blk_s, blk_k):
     """out (CHUNKS, 2, N) += each source's K q at the receivers (rx, ry (N,) m, sorted by
     cell: _cell_list) in the cells its rectangle (back, front, half: m, see reach) crosses;
-    pairs (CHUNKS,) counts the pair terms.
+    pairs (CHUNKS,) counts the pair terms.  mode 1: only count them; mode 2: write each pair's
+    (sorted receiver, source, (K_xx, K_xy, K_yy)) into blk_t, blk_s, blk_k from offsets[chunk]
+    on (the symmetric block of K, for OseenletOperator; src_q is not read).
 
     Sources are split into CHUNKS fixed ranges, each summed serially into its own buffer
     (prange over the chunks), so the bits do not depend on the number of threads.  The
@@ -249,7 +252,7 @@ def _plane_oseenlet_sum(rx, ry, src_pos, src_q, src_e, src_k, src_d, back, front
         for s in range(chunk * per, min(n_src, (chunk + 1) * per)):
             qx = src_q[s, 0]
             qy = src_q[s, 1]
-            if qx == 0.0 and qy == 0.0:
+            if mode == 0 and qx == 0.0 and qy == 0.0:
                 continue
             ex = src_e[s, 0]
             ey = src_e[s, 1]
@@ -299,6 +302,9 @@ def _plane_oseenlet_sum(rx, ry, src_pos, src_q, src_e, src_k, src_d, back, front
                     else:
                         t0 = start[(c0 + run) * nx + bm]
                         t1 = start[(c0 + run) * nx + bm + 1]
+                    if mode == 1:
+                        count += t1 - t0
+                        continue
                     for t in range(t0, t1):
                         dx = rx[t] - sx
                         dy = ry[t] - sy
@@ -306,6 +312,14 @@ def _plane_oseenlet_sum(rx, ry, src_pos, src_q, src_e, src_k, src_d, back, front
                                                                  dx * ex + dy * ey, k, d, use_rpy)
                         nxr = dx * inv_r - ex
                         nyr = dy * inv_r - ey
+                        if mode == 2:
+                            p = offsets[chunk] + count + t - t0
+                            blk_t[p] = t
+                            blk_s[p] = s
+                            blk_k[p, 0] = a + b * dx * dx + cc * nxr * nxr
+                            blk_k[p, 1] = b * dx * dy + cc * nxr * nyr
+                            blk_k[p, 2] = a + b * dy * dy + cc * nyr * nyr
+                            continue
                         proj = b * (dx * qx + dy * qy)
                         wake = cc * (nxr * qx + nyr * qy)
                         acc_x[t] += a * qx + proj * dx + wake * nxr
@@ -384,12 +398,98 @@ def oseenlet_sum(pos, diameter, strength, nu, wall_y=0.0, zones="v", rpy=True,
     acc = np.zeros((CHUNKS, 2, len(pos)))
     pairs = np.zeros(CHUNKS, np.int64)
     _plane_oseenlet_sum(pos[order, 0].copy(), pos[order, 1].copy(), src_pos, q, src_e, src_k,
-                        src_d, back, front, half, float(rpy), origin, h, nx, ny, start, acc, pairs)
+                        src_d, back, front, half, float(rpy), origin, h, nx, ny, start, acc, pairs,
+                        *_NO_BLOCKS)
     total = acc[0]
     for chunk in acc[1:]:
         total += chunk
     out[order] = total.T
     return out, int(pairs.sum())
+
+
+#: _plane_oseenlet_sum's arguments for the modes that store no blocks (0: sum, 1: count)
+_NO_BLOCKS = (0, np.zeros(CHUNKS + 1, np.int64), np.zeros(0, np.int64), np.zeros(0, np.int64),
+              np.zeros((0, 3)))
+
+
+@njit(parallel=True, cache=True)
+def _block_products(blk_t, blk_s, blk_k, offsets, q, out):
+    """out (CHUNKS, 2, N) += K q over the stored pairs of each source chunk (q (S, 2) m/s the
+    sources' strengths; receivers in the cell-sorted order), a chunk a thread."""
+    for chunk in prange(CHUNKS):
+        acc = out[chunk]
+        for p in range(offsets[chunk], offsets[chunk + 1]):
+            s = blk_s[p]
+            t = blk_t[p]
+            qx = q[s, 0]
+            qy = q[s, 1]
+            acc[0, t] += blk_k[p, 0] * qx + blk_k[p, 1] * qy
+            acc[1, t] += blk_k[p, 1] * qx + blk_k[p, 2] * qy
+
+
+class OseenletOperator:
+    """W of one update: the cut-off Oseenlet sum with every kernel fixed by the grains'
+    motion (N, 2) m/s, assembled once (each pair's symmetric 2 x 2 block, 24 bytes) and applied
+    to any strengths, for the self-consistent solve's products: a product then reads the stored
+    blocks instead of evaluating the kernels again.  The arguments are oseenlet_sum's (a source
+    at rest, |motion| = 0, is left out; tolerance 0: every pair)."""
+
+    def __init__(self, pos, diameter, motion, nu, wall_y, zones, rpy, tolerance, speed_floor,
+                 min_reynolds):
+        real, mirror = zone_members(pos, diameter, wall_y, zones)
+        through = np.linalg.norm(motion, axis=1)
+        grain = np.concatenate([real, mirror])
+        sign = np.concatenate([np.ones(len(real)), -np.ones(len(mirror))])
+        live = np.flatnonzero(through[grain] > 0.0)
+        self.grain, self.sign = grain[live], sign[live]
+        img = pos[mirror].copy()
+        img[:, 1] = 2.0 * wall_y - img[:, 1]
+        src_pos = np.ascontiguousarray(np.concatenate([pos[real], img])[live])
+        stream = -motion / np.where(through > 0.0, through, 1.0)[:, None]
+        src_e = np.concatenate([stream[real], stream[mirror] * np.array([1.0, -1.0])])[live]
+        src_e = np.ascontiguousarray(src_e)
+        src_d = diameter[self.grain]
+        src_through = through[self.grain]
+        src_k = np.maximum(src_through / (2.0 * nu), 0.5 * min_reynolds / src_d)
+        if tolerance > 0:
+            tol = tolerance * np.maximum(1.0, speed_floor / np.maximum(src_through, np.finfo(float).tiny))
+            back, front, half = reach(src_k, tol, src_d, rpy)
+        else:                                    # every pair: rectangles over everything
+            every = np.concatenate([pos, src_pos])
+            back = front = half = np.full(len(src_d), float(np.linalg.norm(np.ptp(every, axis=0))) + 1.0)
+        h = CELL_DIAMETERS * float(diameter.min())
+        origin = pos.min(axis=0)
+        nx, ny = (int(v) + 1 for v in (pos.max(axis=0) - origin) // h)
+        start, self.order = _cell_list(pos, origin, h, nx, ny)
+        rx, ry = pos[self.order, 0].copy(), pos[self.order, 1].copy()
+        dummy = np.zeros((CHUNKS, 2, 0))
+        counts = np.zeros(CHUNKS, np.int64)
+        args = (rx, ry, src_pos, src_e, src_e, src_k, src_d, back, front, half, float(rpy),
+                origin, h, nx, ny, start)
+        _plane_oseenlet_sum(*args, dummy, counts, 1, *_NO_BLOCKS[1:])
+        self.offsets = np.concatenate([[0], np.cumsum(counts)])
+        self.blk_t = np.empty(self.offsets[-1], np.int64)
+        self.blk_s = np.empty(self.offsets[-1], np.int64)
+        self.blk_k = np.empty((self.offsets[-1], 2 + 1))
+        _plane_oseenlet_sum(*args, dummy, np.zeros(CHUNKS, np.int64), 2, self.offsets,
+                            self.blk_t, self.blk_s, self.blk_k)
+        self.shape = pos.shape
+
+    @property
+    def pairs(self) -> int:
+        return int(self.offsets[-1])
+
+    def apply(self, strength):
+        """W q (N, 2) m/s for the grains' strengths q (N, 2) m/s."""
+        acc = np.zeros((CHUNKS, 2, self.shape[0]))
+        _block_products(self.blk_t, self.blk_s, self.blk_k, self.offsets,
+                        np.ascontiguousarray(self.sign[:, None] * strength[self.grain]), acc)
+        total = acc[0]
+        for chunk in acc[1:]:
+            total += chunk
+        out = np.empty(self.shape)
+        out[self.order] = total.T
+        return out
 
 
 @FLUID_VELOCITY_SOURCES.register("oseenlet")
@@ -484,6 +584,15 @@ class OseenletDisturbance:
         if self.solve == "lagged":
             u = apply(vel - u_prev)
         else:
+            w = OseenletOperator(pos, diameter, motion, self.nu, self.wall_y, self.zones,
+                                 self.kernel == "rpy", self.cutoff_tolerance,
+                                 self.speed_floor, self.min_reynolds)
+
+            def apply(q):                        # the stored blocks of this update's W
+                self.matvecs += 1
+                pairs[0] += w.pairs
+                return w.apply(q)
+
             u = self._solve(apply, vel, u_prev)
         self._note_validity(pos, diameter, motion)
         limit = self.divergence_factor * float(np.abs(vel).max(initial=0.0)) + 1e-3

@@ -11,7 +11,8 @@
 * the cut-off: every dropped pair is below its stated tolerance against the uncut sum, and
   pairs are dropped;
 * two grains through the fluid-velocity source, by hand, lagged and self-consistent (and the
-  Reynolds number of the grain's velocity or of its slip, [drag] reynolds_velocity); the lagged update's contraction on a
+  Reynolds number of the grain's velocity or of its slip, [drag] reynolds_velocity); the
+  stored W of the self-consistent solve equal to the sum; the lagged update's contraction on a
   packed column at Re ~ 120 (spectral radius of W < 1, where the Stokes limit's is > 20);
 * bad input refused with the field named (exit 2, no traceback).
 """

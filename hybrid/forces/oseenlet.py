@@ -429,10 +429,10 @@ def _block_products(blk_t, blk_s, blk_k, offsets, q, out):
 
 class OseenletOperator:
     """W of one update: the cut-off Oseenlet sum with every kernel fixed by the grains'
-    motion (N, 2) m/s, assembled once (each pair's symmetric 2 x 2 block, 24 bytes) and applied
-    to any strengths, for the self-consistent solve's products: a product then reads the stored
-    blocks instead of evaluating the kernels again.  The arguments are oseenlet_sum's (a source
-    at rest, |motion| = 0, is left out; tolerance 0: every pair)."""
+    motion (N, 2) m/s, assembled once (each pair's symmetric 2 x 2 block and its indices, 40
+    bytes) and applied to any strengths, for the self-consistent solve's products: a product
+    then reads the stored blocks instead of evaluating the kernels again.  The arguments are
+    oseenlet_sum's (a source at rest, |motion| = 0, is left out; tolerance 0: every pair)."""
 
     def __init__(self, pos, diameter, motion, nu, wall_y, zones, rpy, tolerance, speed_floor,
                  min_reynolds):

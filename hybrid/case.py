@@ -237,7 +237,7 @@ SCHEMA: dict[str, dict[str, Field]] = {
                                f"in [0, {MAX_CUTOFF_TOLERANCE}]",
                                "disturbance = 'oseenlet': pairs whose kernel is below this "
                                "fraction of the self term are dropped (a slow source's: x "
-                               "settle_speed/|slip|); 0: every pair summed"),
+                               "settle_speed/|its velocity|); 0: every pair summed"),
         "min_reynolds": _f(_MIN_REYNOLDS, _non_negative, "zero or positive",
                            "disturbance = 'oseenlet': floor of each grain's kernel Reynolds "
                            "number, so that the lagged update contracts near rest "

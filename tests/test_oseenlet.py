@@ -149,7 +149,8 @@ def test_cut_off_error_is_below_its_tolerance():
     """One source at a time (fast, slanted, and one slower than the speed floor) over a grid
     of receivers 30 d around it, and through its mirror image: each receiver's difference
     from the uncut sum is a dropped pair's K q, and every one is at most
-    tolerance x max(|q|, speed_floor); pairs are dropped (the cut-off does something)."""
+    tolerance x max(1, speed_floor/|q|) |q| (the strength sets the stream here); pairs are
+    dropped (the cut-off does something)."""
     floor = 5e-3
     grid = np.linspace(-0.03, 0.03, 61) + 1.3e-4
     x, y = np.meshgrid(grid, grid + 0.035)

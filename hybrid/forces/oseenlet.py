@@ -45,7 +45,8 @@ bed (docs/oseenlet.md).  Each kernel's Reynolds number is floored at min_reynold
 the kernel would turn Stokes-long (W's spectral radius 40 at Re 0.1, 0.45 at Re 60).
 
 Cut-off: the pairs whose kernel is below ``cutoff_tolerance`` x (the self term 1) are
-dropped, tolerance_j = cutoff_tolerance x max(1, speed_floor/|q_j|) for a slow source.
+dropped, tolerance_j = cutoff_tolerance x max(1, speed_floor/|U_j|) for a slow source (U_j
+the velocity that sets the source's stream, so that W does not depend on the strengths).
 From |K_oseenlet| <= 3d/(8r) min(2, 4/s) (|K| <= (3d/8r) G(s), G <= min(2, 4/s)) and
 |K_rpy - K_stokeslet| <= d^3/(8 r^3) (r >= d), every pair outside the rectangle
 

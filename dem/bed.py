@@ -1,5 +1,12 @@
 """Bed preparation, the protocol of paper Fig. 4: pour, settle, compress with a grain wall, resettle.
 
+The resettle ends the bed in one of two states (PourProtocol.release_state): "pressed", the
+lid stopped where the compression ended and the bed resettled under it, then the lid
+removed with the bed (the elastic energy the lid pressed in stays in its contacts:
+dem.elastic measures it); "relaxed", after that the lid is lifted off and the bed resettles
+under gravity alone, to rest, before it is stored (the experiment packs its sand by hand:
+nothing presses on it when the panel opens).
+
 Dry (no fluid): a viscous damper towards rest speeds settling up; it acts
 through the ordinary coupling interface and is removed afterwards.  In 3D the container is
 square, container_width in x and z (dem.walls.Walls.square), and the compression wall a
@@ -20,6 +27,10 @@ from dem.material import Material
 from dem.walls import Walls
 
 
+#: the states a prepared bed is stored in (PourProtocol.release_state)
+RELEASE_STATES = ("pressed", "relaxed")
+
+
 class PourError(ValueError):
     """The grains do not fit the container: the random pour found no free place."""
 
@@ -36,7 +47,9 @@ class PourProtocol:
     compression_force: total contact force on the wall that ends compression (N);
     wall_speed: descent speed of the wall (m/s); settle_speed: a stage ends when
     every grain is slower than this (m/s); max_settle_time: longest stage (s);
-    damping_time: relaxation time of the settling damper (s).
+    damping_time: relaxation time of the settling damper (s);
+    release_state: "pressed" (stored as resettled under the stopped lid) or "relaxed" (the
+    lid lifted off, resettled under gravity alone); see the module docstring.
     """
     container_width: float = 0.01
     container_height: float = 0.1
@@ -47,6 +60,12 @@ class PourProtocol:
     settle_speed: float = 2e-3
     max_settle_time: float = 1.5
     damping_time: float = 0.02
+    release_state: str = "pressed"
+
+    def __post_init__(self):
+        if self.release_state not in RELEASE_STATES:
+            raise ValueError(f"release_state {self.release_state!r} must be one of "
+                             + ", ".join(map(repr, RELEASE_STATES)))
 
 
 def random_pour(n: int, diameter: float, width: float, height: float,
@@ -152,6 +171,11 @@ def prepare_bed(n: int, diameter: float, density: float, material: Material, dt:
     sim.recompute_forces()
     _settle(sim, p.settle_speed, p.max_settle_time, check, stop)
     out = grains.select(~is_wall)
+    if p.release_state == "relaxed":          # lift the lid off: resettle under gravity alone
+        progress("lid lifted; resettling under gravity")
+        sim = Simulation(out, material, dt, gravity=gravity * down, walls=walls,
+                         provider=ViscousDamper(p.damping_time), coupling_steps=check)
+        _settle(sim, p.settle_speed, p.max_settle_time, check, stop)
     out.vel[:] = 0.0
     out.omega[:] = 0.0
     return out

@@ -51,7 +51,7 @@ class ContactKernel(NamedTuple):
     coefficients of every listed pair, which depend only on the pair (a fixed partner has
     infinite mass, so m_eff is the mobile grain's mass); computed once per pair-list build.
     add_contact_forces(pos, vel, omega, radius, mass, fixed, pair_i, pair_j, pair_coef, hist,
-    wall_point, wall_normal, wall_hist, dt, law, force, torque, n_contacts, n_fixed_contacts):
+    wall_point, wall_normal, wall_motion, wall_hist, dt, law, force, torque, n_contacts, n_fixed_contacts):
     add every contact's force (N) and torque (N m) and count it (see compute_forces).
     reset_grain(i, mass, fixed, gravity, ext_force, force, torque, n_contacts,
     n_fixed_contacts): start grain i's force from its body forces, zero its torque and counts.
@@ -61,7 +61,7 @@ class ContactKernel(NamedTuple):
     the grains apart, negative only while the damping of a fast separation outweighs the
     elastic part.  Reads the state only.
     compute_forces(pos, vel, omega, radius, mass, fixed, gravity, ext_force, pair_i, pair_j,
-    pair_coef, hist, wall_point, wall_normal, wall_hist, dt, law, force, torque, n_contacts,
+    pair_coef, hist, wall_point, wall_normal, wall_motion, wall_hist, dt, law, force, torque, n_contacts,
     n_fixed_contacts): gravity + external force + all contact forces into ``force`` and
     ``torque``, and each grain's contact counts (all, and those with fixed grains or walls).
     """
@@ -194,7 +194,7 @@ def contact_kernel(composition: tuple, dimension: int = 2) -> ContactKernel:
 
     @composed
     def add_contact_forces(pos, vel, omega, radius, mass, fixed, pair_i, pair_j, pair_coef,
-                           hist, wall_point, wall_normal, wall_hist, dt, law, force, torque,
+                           hist, wall_point, wall_normal, wall_motion, wall_hist, dt, law, force, torque,
                            n_contacts, n_fixed_contacts):
         n = radius.shape[0]
         cn, cd, ct, cr = law
@@ -303,13 +303,27 @@ def contact_kernel(composition: tuple, dimension: int = 2) -> ContactKernel:
                 delta = radius[i] - dist
                 h = HIST * w
                 row = wall_hist[i]
+                # a panel (dem.walls.Walls): only a grain whose centre is above it and over it
+                ex = wall_motion[w, 1, 0]
+                ey = wall_motion[w, 1, 1]
+                ez = wall_motion[w, 1, 2] if D == 3 else 0.0
+                if ex != 0.0 or ey != 0.0 or ez != 0.0:
+                    side = ((pos[i, 0] - wall_motion[w, 0, 0]) * ex
+                            + (pos[i, 1] - wall_motion[w, 0, 1]) * ey)
+                    if D == 3:
+                        side += (pos[i, 2] - wall_motion[w, 0, 2]) * ez
+                    if side < 0.0 or dist <= 0.0:
+                        delta = 0.0
                 if delta <= 0.0:
                     clear(row, h)
                     continue
-                vn = vel[i, 0] * nx + vel[i, 1] * ny
+                # the grain's velocity relative to the wall (a panel slides along itself)
+                rvx = vel[i, 0] - wall_motion[w, 2, 0]
+                rvy = vel[i, 1] - wall_motion[w, 2, 1]
+                vn = rvx * nx + rvy * ny
                 rvz = 0.0
                 if D == 3:
-                    rvz = vel[i, 2]
+                    rvz = vel[i, 2] - wall_motion[w, 2, 2]
                     vn += rvz * nz
                 # a wall is a plane of infinite mass: R_eff = r, m_eff = m
                 kn, kt, gn, gt = coefficients(radius[i], mass[i], law)
@@ -325,8 +339,8 @@ def contact_kernel(composition: tuple, dimension: int = 2) -> ContactKernel:
                     (ftx, fty, ftz, tx, ty, tz, qx, qy, qz, xx, xy, xz, rx, ry, rz) = friction_3d(
                         ri * omega[i, 0], ri * omega[i, 1], ri * omega[i, 2], omega[i, 0],
                         omega[i, 1], omega[i, 2], row[h + HT], row[h + HT + 1], row[h + HT + 2],
-                        row[h + HR], row[h + HR + 1], row[h + HR + 2], nx, ny, nz, vel[i, 0],
-                        vel[i, 1], rvz, vn, k_t, g_t, dt, fn, ct, cr, ri)
+                        row[h + HR], row[h + HR + 1], row[h + HR + 2], nx, ny, nz, rvx,
+                        rvy, rvz, vn, k_t, g_t, dt, fn, ct, cr, ri)
                     keep(row, h, xx, xy, xz, rx, ry, rz)
                     force[i, 0] += fn * nx + ftx
                     force[i, 1] += fn * ny + fty
@@ -335,7 +349,7 @@ def contact_kernel(composition: tuple, dimension: int = 2) -> ContactKernel:
                     torque[i, 1] += qy - ri * ty
                     torque[i, 2] += qz - ri * tz
                 else:
-                    vt = -vel[i, 0] * ny + vel[i, 1] * nx - ri * omega[i]
+                    vt = -rvx * ny + rvy * nx - ri * omega[i]
                     ft, xi = slider(vt, row[h + HT], k_t, g_t, dt, tangential_cap(fn, ct))
                     if keeps_t:
                         row[h + HT] = xi
@@ -379,13 +393,13 @@ def contact_kernel(composition: tuple, dimension: int = 2) -> ContactKernel:
 
     @composed
     def compute_forces(pos, vel, omega, radius, mass, fixed, gravity, ext_force, pair_i,
-                       pair_j, pair_coef, hist, wall_point, wall_normal, wall_hist, dt, law,
+                       pair_j, pair_coef, hist, wall_point, wall_normal, wall_motion, wall_hist, dt, law,
                        force, torque, n_contacts, n_fixed_contacts):
         for i in range(radius.shape[0]):
             reset_grain(i, mass, fixed, gravity, ext_force, force, torque, n_contacts,
                         n_fixed_contacts)
         add_contact_forces(pos, vel, omega, radius, mass, fixed, pair_i, pair_j, pair_coef,
-                           hist, wall_point, wall_normal, wall_hist, dt, law, force, torque,
+                           hist, wall_point, wall_normal, wall_motion, wall_hist, dt, law, force, torque,
                            n_contacts, n_fixed_contacts)
 
     return ContactKernel(pair_coefficients, add_contact_forces, normal_forces, compute_forces,

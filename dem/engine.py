@@ -76,6 +76,8 @@ class Simulation:
         self.n_contacts = np.zeros(n, np.int64)
         self.n_fixed_contacts = np.zeros(n, np.int64)
         self.wall_hist = np.zeros((n, self._hist_width * self.walls.count))
+        #: the walls' edges and velocities (dem.walls.Walls.motion), moved as the grains step
+        self.wall_motion = self.walls.motion.copy()
         self.pair_i = np.zeros(0, np.int64)
         self.pair_j = np.zeros(0, np.int64)
         self._keys = np.zeros(0, np.int64)
@@ -101,6 +103,7 @@ class Simulation:
     def set_walls(self, walls: Walls) -> None:
         self.walls = walls
         self.wall_hist = np.zeros((self.grains.count, self._hist_width * walls.count))
+        self.wall_motion = walls.motion.copy()
         self.recompute_forces()
 
     def recompute_forces(self) -> None:
@@ -109,7 +112,8 @@ class Simulation:
         self._kernel.compute_forces(g.pos, g.vel, g.omega, g.radius, g.mass, g.fixed,
                                     self.gravity, self.coupling.force, self.pair_i, self.pair_j,
                                     self._pair_coef, self.hist, self.walls.point,
-                                    self.walls.normal, self.wall_hist, self.dt, self._law,
+                                    self.walls.normal, self.wall_motion, self.wall_hist,
+                                    self.dt, self._law,
                                     self.force, self.torque, self.n_contacts,
                                     self.n_fixed_contacts)
 
@@ -178,7 +182,8 @@ class Simulation:
                 n_steps, self.dt, g.pos, g.vel, g.omega, g.radius, g.mass, g.inertia, g.fixed,
                 self.gravity, c.force, c.resistance, c.ref_velocity, c.added_mass, self.pair_i,
                 self.pair_j, self._keys, self._pair_coef, self.hist, self._pos_at_build,
-                self.skin, w.point, w.normal, self.wall_hist, self._law, self.force,
+                self.skin, w.point, w.normal, self.wall_motion, self.wall_hist, self._law,
+                self.force,
                 self.torque, self.n_contacts, self.n_fixed_contacts, self.resistance_impulse))
         self.rebuilds += k
         self.step += n_steps

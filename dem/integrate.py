@@ -120,7 +120,7 @@ def integrator(kernel: ContactKernel, dimension: int = 2) -> Integrator:
     def advance(n_steps, dt, pos, vel, omega, radius, mass, inertia, fixed, gravity,
                 ext_force, resistance, ref_velocity, added_mass,
                 pair_i, pair_j, keys, pair_coef, hist, pos_at_build, skin,
-                wall_point, wall_normal, wall_hist, law,
+                wall_point, wall_normal, wall_motion, wall_hist, law,
                 force, torque, n_contacts, n_fixed_contacts, resistance_impulse):
         """Advance ``n_steps`` steps of ``dt`` (s), rebuilding the pair list when needed.
 
@@ -172,6 +172,9 @@ def integrator(kernel: ContactKernel, dimension: int = 2) -> Integrator:
                 d2max = max(d2max, d2)
                 reset_grain(i, mass, fixed, gravity, ext_force, force, torque, n_contacts,
                             n_fixed_contacts)
+            for w in range(wall_motion.shape[0]):          # a panel's edge moves with it
+                for k in range(D):
+                    wall_motion[w, 0, k] += dt * wall_motion[w, 2, k]
             if d2max > limit:
                 pair_i, pair_j, keys, pair_coef, hist = refresh_pairs(pos, radius, mass, fixed,
                                                                       skin, law, keys, hist)
@@ -180,7 +183,7 @@ def integrator(kernel: ContactKernel, dimension: int = 2) -> Integrator:
                 touched = _touched_beyond(pair_i, pair_j, end)
 
             add_contact_forces(pos, vel, omega, radius, mass, fixed, pair_i, pair_j, pair_coef,
-                               hist, wall_point, wall_normal, wall_hist, dt, law, force, torque,
+                               hist, wall_point, wall_normal, wall_motion, wall_hist, dt, law, force, torque,
                                n_contacts, n_fixed_contacts)
 
             for i in range(end):

@@ -41,3 +41,13 @@ class HertzNormal(SubModel):
 
     def coefficients(self) -> np.ndarray:
         return np.array([self.e_eff])
+
+
+def hertz_energy(delta, kn):
+    """The elastic energy a Hertz contact stores at overlap ``delta`` (m) with stiffness k_n:
+    the work of F_e = k_n delta^{3/2} from first touch, 2/5 k_n delta^{5/2} (J); for two
+    spheres 8/15 E_eff sqrt(R_eff) delta^{5/2} (Johnson 1985, Contact Mechanics, sect. 4.2)."""
+    return 0.4 * kn * np.asarray(delta, dtype=np.float64) ** 2.5
+
+
+HertzNormal.energy = staticmethod(hertz_energy)

@@ -19,6 +19,7 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Any, Callable
 
+from dem.bed import RELEASE_STATES
 from dem.material import CONTACT_LAWS, RESTITUTION_MODELS
 from dem.material import Material as _HERTZ
 from hybrid import discharge
@@ -31,6 +32,10 @@ from hybrid.forces.solid_fraction import SELF_TERMS, WINDOWS
 from hybrid.forces.solid_fraction import SolidFraction as _PHI
 from hybrid.forces.source import FLUID_VELOCITY_SOURCES
 from hybrid.forces.update_clock import CLOCKS
+
+
+#: how the bed is let go ([scene] release)
+RELEASES = ("instant", "sliding-panel")
 
 
 class CaseError(ValueError):
@@ -121,6 +126,12 @@ SCHEMA: dict[str, dict[str, Field]] = {
         "base_grain_diameter": _f(2.0e-3, help="diameter of the fixed base grains (m)"),
         "base_width": _f(0.8, help="width of the bumpy base, centred on the release axis (m; "
                          "in 3D the side of a square base)"),
+        "release": _c("instant", RELEASES, "'instant': every grain free at t = 0; "
+                      "'sliding-panel': the bed rests on a panel withdrawn along +x at "
+                      "panel_speed, each grain falling once the panel's edge has passed it "
+                      "(the experiment's release; docs/release.md)"),
+        "panel_speed": _f(0.5, help="speed of the withdrawn panel with release = "
+                          "'sliding-panel' (m/s; a hand-pulled panel, 0.5-1 m/s)"),
     },
     "preparation": {
         "method": _c("pour", ("pour", "lattice"),
@@ -140,6 +151,9 @@ SCHEMA: dict[str, dict[str, Field]] = {
         "wall_speed": _f(0.02, help="speed of the descending compression wall (m/s)"),
         "settle_speed": _f(2e-3, help="settled when every grain is slower than this (m/s)"),
         "max_settle_time": _f(1.5, help="give up settling after this much simulated time (s)"),
+        "release_state": _c("pressed", RELEASE_STATES, "the pour's bed as stored: 'pressed' "
+                            "(resettled under the stopped compression lid) or 'relaxed' (the "
+                            "lid lifted off, resettled under gravity alone; docs/release.md)"),
     },
     "run": {
         "model": Field(4, int, lambda v: v in PRESETS,
@@ -336,6 +350,10 @@ def _check_consistency(case: dict[str, dict[str, Any]]) -> None:
                         f"steps per output interval (the run would never report or stop on "
                         f"Ctrl-C). Use the paper's dt = {SCHEMA['run']['dt'].default} s or "
                         f"shorten [run] output_interval.")
+    if discharge.active(case) and case["scene"]["release"] != "instant":
+        raise CaseError(f"[scene] release = \"{case['scene']['release']}\" lets a bed go, and "
+                        f"this case has a [source], whose grains enter through its opening; "
+                        f"remove release, or the [source] section.")
     if discharge.active(case):           # no bed is prepared: the source's grains enter
         _check_source(case)
     else:

@@ -119,8 +119,50 @@ def _interrupted(exc: BaseException) -> bool:
     return False
 
 
+def _input_error(exc: BaseException) -> BaseException | None:
+    """The user error (a CaseError, OptionError, TimeStepError or unreadable data file) that
+    caused ``exc``, where one is in its chain of causes; None if none is: then it is a bug."""
+    from hybrid.results import DataFileError
+    seen = set()
+    while exc is not None and id(exc) not in seen:
+        if isinstance(exc, (casefile.CaseError, TimeStepError, DataFileError)):
+            return exc
+        seen.add(id(exc))
+        exc = exc.__cause__ or exc.__context__
+    return None
+
+
 def _progress(msg: str) -> None:
     print(f"[prepare] {msg}", file=sys.stderr, flush=True)
+
+
+def _bed_to_check(case, case_path: Path):
+    """--check: the case's bed without preparing or writing one: the cached bed, a lattice
+    (built, it costs nothing) or a [source]'s parking places; None if a pour is not cached yet
+    (then the checks that need the bed run when it is prepared, before the run)."""
+    from hybrid import results
+    from hybrid.scene import _cached_bed, bed_path, load_or_prepare_bed, make_bed
+    if discharge.active(case):
+        return load_or_prepare_bed(case, case_path.parent)      # no bed: nothing prepared
+    if case["preparation"]["method"] == "lattice":
+        return make_bed(case)
+    try:
+        return _cached_bed(bed_path(case, case_path.parent), case["grains"]["count"],
+                           case["scene"]["dimension"])
+    except (OSError, results.DataFileError):
+        return None
+
+
+def _checks_passed(args, case=None, bed=None, reference: bool = False) -> int:
+    """--check: the up-front checks of the command passed (the bed-dependent ones too where
+    the bed is at hand); say so and stop before any work (exit 0)."""
+    from hybrid.reference_checks import check_reference
+    if reference and bed is not None:
+        check_reference(case, bed)
+    note = ("" if case is None or bed is not None or discharge.active(case) else
+            " (the bed is not prepared yet: its checks run when it is, before the run)")
+    print(f"checks passed: hybrid {args.command} {args.case or args.resume} would start{note}")
+    return EXIT_OK
 
 
 def _load(args) -> dict:
@@ -135,6 +177,13 @@ def _load(args) -> dict:
     if getattr(args, "t_end", None) is not None:
         casefile.set_value(case, "run", "t_end", args.t_end, "--t-end")
     check_time_step_of(case)
+    return case
+
+
+def _with_seed(case, seed: int) -> dict:
+    """A copy of ``case`` with [preparation] seed = ``seed``."""
+    case = copy.deepcopy(case)
+    casefile.set_value(case, "preparation", "seed", seed)
     return case
 
 
@@ -201,6 +250,8 @@ def cmd_run(args) -> int:
         run = SceneRun.resume(out)
         if args.t_end is not None:
             _extend(run, args.t_end)
+        if args.check:
+            return _checks_passed(args)
         print(f"resuming {out} at t = {run.sim.time:.4f} s (until t_end = {run.t_end:g} s)",
               file=sys.stderr)
         return _run_to_end(run, out, args, summary_table, continue_run)
@@ -219,6 +270,9 @@ def cmd_run(args) -> int:
     name = "auto" if auto else f"model{case['run']['model']}"
     out = Path(args.out) if args.out else Path("results") / f"{case_path.stem}-{name}{tag}"
     results.check_claim(out, args.overwrite)  # refused before the bed, claimed after it
+    if args.check:
+        return _checks_passed(args, case, _bed_to_check(case, case_path),
+                              reference=args.fluid == "reference")
     try:
         bed = _bed(case, case_path)
     except BaseException as exc:
@@ -334,6 +388,8 @@ def cmd_advise(args) -> int:
     if not three_d:
         _fits(case, disturbed=True, reference=True)  # it runs the fullest model and the reference
     case_path = Path(args.case)
+    if args.check:
+        return _checks_passed(args, case, _bed_to_check(case, case_path))
     bed = _bed(case, case_path)
     out = Path(args.out) if args.out else default_dir(case_path)
     say = (lambda msg: None) if args.quiet else (
@@ -424,6 +480,8 @@ def cmd_study(args) -> int:
     if args.workers is not None or args.scheduler is not None:
         raise casefile.CaseError("--workers and --scheduler apply only with --seeds K (the "
                                  "study over K beds, on Dask); add --seeds or drop them")
+    if args.check:
+        return _checks_passed(args, case, _bed_to_check(case, case_path))
     out = _claim_report_folder(args, case_path, "study")
     bed = _bed(case, case_path)
     print(f"study of {case_path}, models {','.join(map(str, models))}; results in {out}/",
@@ -440,6 +498,8 @@ def cmd_sweep(args) -> int:
     from hybrid import sweep as sw
     from hybrid.cluster import dask_executor
     sweep = sw.load(args.case)
+    if args.check:
+        return _checks_passed(args)
     out = Path(args.out) if args.out else Path("results") / sweep.name
     say = (lambda msg: None) if args.quiet else (
         lambda msg: print(f"[sweep] {msg}", file=sys.stderr, flush=True))
@@ -468,6 +528,8 @@ def _seed_study(args, case, models, case_path: Path) -> int:
     if args.seed is not None:
         raise casefile.CaseError("--seed names one bed, --seeds K the beds 1..K: give one of them")
     sweep = seeds_sweep(case, case_path, models, args.seeds)
+    if args.check:
+        return _checks_passed(args)
     out = Path(args.out) if args.out else Path("results") / f"{case_path.stem}-study-seeds"
     print(f"study of {case_path}, models {','.join(map(str, models))}, beds 1-{args.seeds}; "
           f"results in {out}/", file=sys.stderr)
@@ -496,6 +558,8 @@ def cmd_compare(args) -> int:
     models = _model_list(args.models)
     _fits(case, models + [case["run"]["model"]], reference=True)
     case_path = Path(args.case)
+    if args.check:
+        return _checks_passed(args, case, _bed_to_check(case, case_path), reference=True)
     out = _claim_report_folder(args, case_path, "compare")
     bed = _bed(case, case_path)
     report = run_compare(case, bed, models, out, args.snapshot_interval,
@@ -506,11 +570,16 @@ def cmd_compare(args) -> int:
 
 
 def cmd_pareto(args) -> int:
-    from hybrid.pareto import GRID, QUICK_GRID, check_options, run_pareto
+    from hybrid.pareto import GRID, QUICK_GRID, check_options, check_reference_beds, run_pareto
     check_options(args.seeds, args.workers)
     case = _load(args)
     _fits(case, disturbed=True, processes=args.workers or os.cpu_count() or 1)
     case_path = Path(args.case)
+    if args.check:
+        beds = {seed: _bed_to_check(_with_seed(case, seed), case_path)
+                for seed in range(1, args.seeds + 1)}
+        check_reference_beds(case, QUICK_GRID if args.quick else GRID, beds)
+        return _checks_passed(args, case, beds[1])
     tag = "-pareto-quick" if args.quick else "-pareto"
     out = Path(args.out) if args.out else Path("results") / f"{case_path.stem}{tag}"
     print(f"speed-accuracy chart of {case_path}, seeds 1-{args.seeds}; results in {out}/",
@@ -537,6 +606,8 @@ def cmd_stability(args) -> int:
     case = _load(args)
     _fits(case, disturbed=True)
     case_path = Path(args.case)
+    if args.check:
+        return _checks_passed(args, case, _bed_to_check(case, case_path))
     bed = _bed(case, case_path)
     out = Path(args.out) if args.out else Path("results") / f"{case_path.stem}-stability"
     print(f"stability map of {case_path}{' (quick)' if args.quick else ''}; results in {out}/",
@@ -586,6 +657,8 @@ def cmd_prepare(args) -> int:
               f"(hybrid run {args.case} starts the discharge)")
         return 0
     _fits(case)
+    if args.check:
+        return _checks_passed(args)
     pos = _bed(case, Path(args.case), regenerate=True)
     print(f"prepared bed of {len(pos)} grains: {bed_path(case, Path(args.case).parent)}")
     return 0
@@ -720,6 +793,13 @@ def build_parser() -> argparse.ArgumentParser:
     ad.add_argument("--seed", type=int, help="seed of the bed preparation")
     ad.add_argument("--quiet", action="store_true", help="no progress lines")
     ad.set_defaults(func=cmd_advise)
+    for command in (r, c, st, sw, pa, sb, q, ad):
+        command.add_argument("--check", action="store_true",
+                             help="only the checks done before any work (the case, the options, "
+                                  "memory, the cached bed against the resolved fluid): exit 0 if "
+                                  "the command would start; nothing is prepared, run or written "
+                                  "(the run's stability preflight, seconds to a minute, is left "
+                                  "to the run)")
     m = sub.add_parser("models", help="list the preset force models (paper Table 2) and the "
                                       "registered laws of each part")
     m.set_defaults(func=cmd_models)
@@ -829,7 +909,13 @@ def main(argv=None) -> int:
               file=sys.stderr)
         return EXIT_WRITE_FAILED
     except Exception as exc:          # noqa: BLE001 - a bug: said in one line, never a traceback
-        return _stopped(args) if _interrupted(exc) else _crashed(args, exc)
+        if _interrupted(exc):
+            return _stopped(args)
+        cause = _input_error(exc)
+        if cause is not None:         # an input error another error carried: exit 2, as it is
+            print(f"error{_source(args)}: {cause}", file=sys.stderr)
+            return EXIT_USER_ERROR
+        return _crashed(args, exc)
     finally:
         signal.signal(signal.SIGTERM, previous)
 

@@ -412,6 +412,22 @@ def prepare_beds(case: dict, case_dir: Path, seeds, progress: Callable[[str], No
     return {"beds": beds, "seconds": seconds}
 
 
+def check_reference_beds(case: dict, grid, beds: dict) -> None:
+    """Refuse (CaseError, hybrid.reference_checks) a grid with a run of the resolved fluid
+    on a bed it cannot hold, before any run starts; ``beds``: {seed: bed positions (or their
+    .npz file, or None: not prepared yet, not checked)}."""
+    from hybrid.reference_checks import check_reference
+    from hybrid.scene import _cached_bed
+    for cfg in (c for c in grid if c.fluid == REFERENCE_FLUID):
+        for seed, bed in beds.items():
+            if bed is None:
+                continue
+            run_case = configuration_case(case, cfg, seed)
+            pos = (_cached_bed(bed, run_case["grains"]["count"], run_case["scene"]["dimension"])
+                   if isinstance(bed, Path) else bed)
+            check_reference(run_case, pos)
+
+
 def check_options(seeds: int, workers: int | None) -> None:
     """Refuse (casefile.OptionError) fewer than one seed or worker."""
     if seeds < 1:
@@ -441,6 +457,7 @@ def run_pareto(case: dict, case_dir: Path, out_dir: Path, seeds: int = 5,
     t0 = time.perf_counter()
     grid = with_tight_runs(grid)
     prepared = prepare_beds(case, Path(case_dir), range(1, seeds + 1), progress)
+    check_reference_beds(case, grid, prepared["beds"])
     tasks = _tasks(case, grid, prepared["beds"], case_name)
     outcomes = run_tasks(tasks, out_dir, executor=executor, workers=workers, progress=progress,
                          label="pareto runs")

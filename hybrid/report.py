@@ -50,6 +50,13 @@ def summary_table(s: dict) -> str:
         out.append(f"pile centre (x, z) = ({cx * 1e3:.3g}, {cz * 1e3:.3g}) mm from the release "
                    f"axis; the paper's simulated values are of its 2D scene, the experiment's "
                    f"are this 3D run's comparison")
+    r = s.get("release_state")
+    if r:
+        how = " ".join(filter(None, (r.get("stored"), r["preparation"])))
+        out.append(f"{how} bed at release ({r['release']}): {r['contacts']} contacts storing "
+                   f"{r['elastic_energy']:.3g} J of elastic energy, the largest contact force "
+                   f"{r['max_contact_force']:.3g} N ({r['max_contact_force_weights']:.3g} grain "
+                   f"weights)")
     out.append("")
     out.append(f"wall time {s['wall_seconds']:.1f} s for {s['simulated_time']:.3f} s simulated "
                f"({s['steps']} steps, {s['particle_steps_per_second'] or 0:.3g} particle-steps/s)")

@@ -18,12 +18,14 @@ from pathlib import Path
 import numpy as np
 
 from dem import Simulation
+from dem.elastic import contact_state
 from hybrid import discharge, paper, results, stability
 from hybrid.case import CaseError
 from hybrid.forces import DisturbanceDiverged, HoldRejected
 from hybrid.metrics import Recorder, pile_radii, series_columns
 from hybrid.reference import FluidDomainError, write_fluid_history
-from hybrid.scene import fluid_forces, gravity_vector, material, release
+from hybrid.reference_checks import check_reference
+from hybrid.scene import fluid_forces, gravity_vector, material, release, release_walls
 
 log = logging.getLogger(__name__)
 #: the progress of long commands: the run's status line, the model compare and study are at.
@@ -149,9 +151,10 @@ class _Health:
                              f"coupled fluid force went unstable. With the hydrodynamic drag and "
                              f"the disturbance (model 4) refresh the drag more often: [run] "
                              f"coupling_steps = 2 (docs/stability.md)")
-        x = g.pos[:n, 0]
-        if np.any(np.abs(x) > self.half_width) or np.any(g.pos[:n, 1] < self.floor):
-            raise RunFailure(f"a grain left the base (|x| > {self.half_width} m) at t = "
+        lateral = g.pos[:n, [0] + ([2] if g.pos.shape[1] == 3 else [])]   # x; and z in 3D
+        if np.any(np.abs(lateral) > self.half_width) or np.any(g.pos[:n, 1] < self.floor):
+            where = "|x|" if g.pos.shape[1] == 2 else "|x| or |z|"
+            raise RunFailure(f"a grain left the base ({where} > {self.half_width} m) at t = "
                              f"{sim.time:.4f} s; raise [scene] base_width")
 
 
@@ -183,10 +186,13 @@ class SceneRun:
         if len(bed_pos) != n:
             raise ValueError(f"the bed holds {len(bed_pos)} grains but [grains] count = {n}")
         t_setup = time.perf_counter()
+        if fluid == "reference":              # before the fluid is built (CaseError)
+            check_reference(case, bed_pos, cell_size)
         self.preflight = (stability.check(case, bed_pos, self.model)
                           if check_stability and fluid == "model" else None)
         self.forces = fluid_forces(case, self.model, fluid, cell_size)
         grains = release(case, bed_pos)
+        self.release_state = None if discharge.active(case) else release_state(case, grains, n)
         self.source = None
         if discharge.active(case):
             if fluid != "model":
@@ -197,9 +203,14 @@ class SceneRun:
                 raise CaseError(discharge.disturbance_refusal(self.model, dist.describe()))
             self.source = discharge.Discharge.from_case(case, self.forces, grains.pos.shape[1])
             self.source.enter(grains, 0.0, r["dt"])
-        self.sim = Simulation(grains, material(case), r["dt"],
-                              gravity=gravity_vector(case), provider=self.forces,
-                              coupling_steps=r["coupling_steps"], density=case["grains"]["density"])
+        try:
+            self.sim = Simulation(grains, material(case), r["dt"],
+                                  gravity=gravity_vector(case), walls=release_walls(case, grains),
+                                  provider=self.forces,
+                                  coupling_steps=r["coupling_steps"],
+                                  density=case["grains"]["density"])
+        except FluidDomainError as exc:       # at the release: the case put it there
+            raise CaseError(f"at the release, {exc}") from None
         self.recorder = Recorder(self.active, case["grains"]["diameter"], r["settle_speed"],
                                  r["settle_hold"])
         self.health = _Health(self.sim, n, case, None if self.source is None else
@@ -478,6 +489,8 @@ class SceneRun:
                            self.last_good, series, self.status, self.message, self.wall,
                            self.setup_seconds, self.sim, getattr(self, "preflight", None),
                            self.particle_steps)
+        if self.release_state is not None:
+            summary["release_state"] = self.release_state
         if self.source is not None:
             summary["source"] = report = self.source.report(self.sim.time)
             if report["waits"]:
@@ -528,6 +541,19 @@ def continue_run(run: SceneRun, out_dir: Path | None = None, show_progress: bool
     if out_dir is not None and run.status in RESUMABLE and not run._torn:
         run.checkpoint(out_dir)
     return run.result(out_dir)
+
+
+def release_state(case, grains, n: int) -> dict:
+    """The bed's elastic state at release (dem.elastic.contact_state of its ``n`` mobile
+    grains under the case's contact law): contacts, stored energy (J), the largest contact
+    force (N, and in grain weights m g), how the bed was prepared and stored ("pressed" or
+    "relaxed", a pour's [preparation] release_state) and how it is let go ([scene] release)."""
+    g, p = grains, case["preparation"]
+    weight = float(g.mass[0]) * case["scene"]["gravity"]
+    state = contact_state(g.pos[:n], g.radius[:n], material(case), weight)
+    stored = p["release_state"] if p["method"] == "pour" else None
+    return {"preparation": p["method"], "stored": stored, "release": case["scene"]["release"],
+            **state}
 
 
 def _summary(case, case_name, model, forces, rec, final, series, status, message, wall,

@@ -12,6 +12,7 @@ from dem.bed import PourError, PourProtocol, prepare_bed
 from dem.grains import Grains
 from dem.material import CONTACT_LAWS, Material
 from dem.timestep import check_time_step
+from dem.walls import Walls
 from hybrid import discharge, results
 from hybrid.case import CaseError
 from hybrid.forces import (DRAG_LAWS, FLUID_VELOCITY_SOURCES, PRESETS, AddedMass, FluidForces,
@@ -89,6 +90,8 @@ def _bed_recipe(case) -> dict:
     prep = dict(case["preparation"])
     if prep["lattice_spacing"] == 1.0:       # beds cached before the key existed keep their hash
         del prep["lattice_spacing"]
+    if prep["release_state"] == "pressed":   # likewise: the state every earlier bed was stored in
+        del prep["release_state"]
     grains = dict(case["grains"])
     if grains["contact_law"] == "hertz":     # likewise
         del grains["contact_law"]
@@ -143,7 +146,8 @@ def make_bed(case, progress: Callable[[str], None] = lambda s: None,
         return lattice_bed(g["count"], g["diameter"], min(columns, g["count"]), spacing, dim)
     protocol = PourProtocol(p["container_width"], p["container_height"], p["wall_grain_count"],
                             p["wall_grain_diameter"], p["compression_force"], p["wall_speed"],
-                            p["settle_speed"], p["max_settle_time"])
+                            p["settle_speed"], p["max_settle_time"],
+                            release_state=p["release_state"])
     try:
         bed = prepare_bed(g["count"], g["diameter"], g["density"], material(case),
                           case["run"]["dt"], case["scene"]["gravity"], protocol, p["seed"], progress, stop,
@@ -221,6 +225,19 @@ def base_grains(case) -> Grains:
         gx, gz = np.meshgrid(x, x, indexing="ij")
         pos = np.column_stack([gx.ravel(), np.full(gx.size, -0.5 * db), gz.ravel()])
     return Grains.create(pos, 0.5 * db, case["grains"]["density"], fixed=np.ones(len(pos)))
+
+
+def release_walls(case, grains: Grains) -> Walls | None:
+    """The walls of the release: with [scene] release = "sliding-panel" a panel under the
+    released bed (its plane at y = release_height, the bed's bottom), covering it from the
+    first grain's centre on (its edge a radius before the lowest x), withdrawn along +x at
+    panel_speed (dem.walls.Walls.panel); None for an instant release."""
+    s = case["scene"]
+    if s["release"] == "instant":
+        return None
+    n = case["grains"]["count"]
+    edge = float(np.min(grains.pos[:n, 0])) - 0.5 * case["grains"]["diameter"]
+    return Walls.panel(s["release_height"], edge, s["panel_speed"], s["dimension"])
 
 
 def release(case, bed_pos: np.ndarray) -> Grains:

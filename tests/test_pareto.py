@@ -26,7 +26,7 @@ TINY = TINY_POUR + """
 t_end = 0.4
 [reference]
 height = 0.02
-cell_size = 1e-3
+cell_size = 1.5e-3         # 1.5 d: the smallest cell the reference accepts (reference_checks)
 """
 
 

@@ -63,7 +63,8 @@ class ContactKernel(NamedTuple):
     compute_forces(pos, vel, omega, radius, mass, fixed, gravity, ext_force, pair_i, pair_j,
     pair_coef, hist, wall_point, wall_normal, wall_motion, wall_hist, dt, law, force, torque, n_contacts,
     n_fixed_contacts): gravity + external force + all contact forces into ``force`` and
-    ``torque``, and each grain's contact counts (all, and those with fixed grains or walls).
+    ``torque``, and each grain's contact counts (all, and those with fixed grains or walls;
+    a panel, dem.walls.Walls.motion, counts in the first only).
     """
     pair_coefficients: Callable
     add_contact_forces: Callable
@@ -307,7 +308,8 @@ def contact_kernel(composition: tuple, dimension: int = 2) -> ContactKernel:
                 ex = wall_motion[w, 1, 0]
                 ey = wall_motion[w, 1, 1]
                 ez = wall_motion[w, 1, 2] if D == 3 else 0.0
-                if ex != 0.0 or ey != 0.0 or ez != 0.0:
+                panel = ex != 0.0 or ey != 0.0 or ez != 0.0
+                if panel:
                     side = ((pos[i, 0] - wall_motion[w, 0, 0]) * ex
                             + (pos[i, 1] - wall_motion[w, 0, 1]) * ey)
                     if D == 3:
@@ -363,7 +365,8 @@ def contact_kernel(composition: tuple, dimension: int = 2) -> ContactKernel:
                             row[h + HR] = xr
                         torque[i] += ri * fr
                 n_contacts[i] += 1
-                n_fixed_contacts[i] += 1
+                if not panel:               # a panel is not where a grain lands (T1)
+                    n_fixed_contacts[i] += 1
 
     @composed
     def normal_forces(pos, vel, radius, pair_i, pair_j, pair_coef, hist, law):

@@ -33,9 +33,26 @@ def contact_state(pos: np.ndarray, radius: np.ndarray, material: Material,
     kn = np.array([normal.stiffness(r, c) for r in ri * rj / (ri + rj)])
     force = np.array([normal.force(dl, k, c)[0] for dl, k in zip(delta, kn)])
     out = {"contacts": int(touch.sum()),
-           "elastic_energy": float(np.sum(normal.energy(delta, kn))),
+           "elastic_energy": float(np.sum(_energy(normal, delta, kn, c))),
            "max_contact_force": float(force.max()) if len(force) else 0.0,
            "max_overlap": float(delta.max()) if len(delta) else 0.0}
     if weight is not None:
         out["max_contact_force_weights"] = out["max_contact_force"] / weight
     return out
+
+
+#: Gauss-Legendre points for the work of a normal law that gives no closed form
+_NODES, _WEIGHTS = np.polynomial.legendre.leggauss(32)
+
+
+def _energy(normal, delta: np.ndarray, kn: np.ndarray, c: np.ndarray) -> np.ndarray:
+    """Elastic energy (J) of each contact: the normal model's closed form ``energy(delta,
+    k_n)`` where it has one (Hertz), else the work of its force from first touch to
+    ``delta``, by 32-point Gauss-Legendre quadrature (exact for a polynomial law)."""
+    closed = getattr(normal, "energy", None)
+    if closed is not None:
+        return closed(delta, kn)
+    s = 0.5 * (_NODES + 1.0)
+    return np.array([dl * 0.5 * sum(w * normal.force(dl * x, k, c)[0]
+                                    for x, w in zip(s, _WEIGHTS))
+                     for dl, k in zip(delta, kn)])

@@ -108,6 +108,7 @@ def test_sliding_panel_holds_each_grain_until_its_edge_passes(dimension):
     assert abs(grains.pos[2, 1] - rest) < 0.05e-6           # held: at its weight's overlap
     assert np.allclose(grains.pos[:, 0], x, atol=1e-12)     # nothing pushed it sideways
     assert sim.wall_motion[0, 0, 0] == pytest.approx(edge + speed * t, rel=1e-9)
+    assert list(sim.n_contacts) == [0, 0, 1] and not sim.n_fixed_contacts.any()   # not landed
 
 
 SCENE3D = """
@@ -143,7 +144,7 @@ def test_a_grain_past_the_base_in_z_stops_the_run():
 def test_sliding_panel_of_a_scene_starts_a_radius_before_the_bed():
     """[scene] release = "sliding-panel": the run's one wall is the panel at the bed's bottom
     (y = release_height), its edge a radius before the lowest x of the bed, moving at
-    panel_speed; the instant release has none."""
+    panel_speed; the instant release has none.  Grains on the panel have not landed (T1)."""
     raw = tomllib.loads(SCENE3D)
     raw["scene"] |= {"release": "sliding-panel", "panel_speed": 0.8}
     case = casefile.validate(raw)
@@ -157,6 +158,8 @@ def test_sliding_panel_of_a_scene_starts_a_radius_before_the_bed():
     assert np.min(g.pos[:n, 1] - g.radius[:n]) == pytest.approx(0.005, rel=1e-12)
     assert list(motion[2]) == [0.8, 0.0, 0.0]
     assert release_walls(casefile.validate(tomllib.loads(SCENE3D)), g) is None
+    run.advance(until_step=run.per_output)           # resting on the panel is not landing
+    assert run.recorder.t1 is None and run.status == "t_end"
 
 
 def test_cache_key_of_the_old_default_is_the_shipped_beds():

@@ -69,6 +69,9 @@ OUTCOMES = ("T1", "T2", "radius_all", "radius_90")
 #: The outcomes measured on the paper's scene (docs/three_d.md's table): per preset, each
 #: outcome's 2D mean and standard deviation over beds 1-4 and its 3D value (seed 1); T1, T2
 #: in s, the radii in mm (2D: half-widths; 3D: top-view circles about the pile's centroid).
+#: The 3D values are of the *pressed* bed (release_state = "pressed", stored under the lid);
+#: cases/experiment3d.toml now stores its beds relaxed (docs/release.md: model 5's R_all
+#: 35.5 mm relaxed against 62.0 pressed).
 MEASURED = {
     1: {"T1": (0.854, 0.004, 0.825), "T2": (3.55, 0.06, 2.64),
         "radius_all": (28.0, 0.8, 21.1), "radius_90": (20.1, 0.4, 16.1)},

@@ -26,7 +26,7 @@ from hybrid.reference_checks import MIN_CELL_DIAMETERS, check_reference
 from hybrid.scene import make_bed
 
 ROOT = Path(__file__).resolve().parents[1]
-DOCUMENTED = re.compile(r"hybrid (\w+) (cases/[\w.-]+\.toml)((?: --?[\w-]+(?: [\w.,%/-]+)?)*)")
+DOCUMENTED = re.compile(r"hybrid ([a-z]+) (cases/[\w.-]+\.toml)((?: --?[\w-]+(?: [\w.,%/-]+)?)*)")
 #: option values in the docs that are placeholders, not values
 PLACEHOLDER = re.compile(r"^[A-Z]+$")
 

@@ -157,7 +157,7 @@ def _checks_passed(args, case=None, bed=None, reference: bool = False) -> int:
     """--check: the up-front checks of the command passed (the bed-dependent ones too where
     the bed is at hand); say so and stop before any work (exit 0)."""
     from hybrid.reference_checks import check_reference
-    if reference and bed is not None:
+    if reference and bed is not None and not discharge.active(case):   # a source: no bed
         check_reference(case, bed)
     note = ("" if case is None or bed is not None or discharge.active(case) else
             " (the bed is not prepared yet: its checks run when it is, before the run)")

@@ -186,7 +186,7 @@ class SceneRun:
         if len(bed_pos) != n:
             raise ValueError(f"the bed holds {len(bed_pos)} grains but [grains] count = {n}")
         t_setup = time.perf_counter()
-        if fluid == "reference":              # before the fluid is built (CaseError)
+        if fluid == "reference" and not discharge.active(case):   # before the fluid is built
             check_reference(case, bed_pos, cell_size)
         self.preflight = (stability.check(case, bed_pos, self.model)
                           if check_stability and fluid == "model" else None)

@@ -413,9 +413,9 @@ def cmd_cloud(args) -> int:
     except NoCloud as exc:
         raise casefile.CaseError(f"hybrid cloud models a released cloud, and {exc}; give a case "
                                  f"with a prepared bed of grains, e.g. cases/paper.toml") from None
-    if args.check:
-        return 0
     case_path = Path(args.case)
+    if args.check:
+        return _checks_passed(args, case, _bed_to_check(case, case_path))
     out = _claim_report_folder(args, case_path, "cloud")
     bed = _bed(case, case_path)
     pred = predict(case, bed)

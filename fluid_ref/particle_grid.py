@@ -222,6 +222,17 @@ class ParticleGrid:
                              f"got {v.shape}")
         return tuple(self._accumulate(st, a, v[:, a]) / self.cell_volume for a in range(self.dim))
 
+    def interpolate_centres(self, st: Stencils, field) -> np.ndarray:
+        """(N,): a cell-centred field (grid.shape) at the points, with the fraction's weights
+        (the transpose of ``solid_fraction`` times the cell volume)."""
+        starts, weights, offset, shape = st._of(None)
+        f = np.ascontiguousarray(field, dtype=np.float64).ravel()
+        if f.size != int(np.prod(shape)):
+            raise ValueError(f"cell field has {f.size} values, the grid {self.shape} cells")
+        out = np.empty(st.count)
+        _interpolate(starts, weights, offset, shape, f, out)
+        return out
+
     def interpolate(self, st: Stencils, fields) -> np.ndarray:
         """(N, dim): face fields (one per component, grid.face_shape(a)) at the points, the
         transpose of ``spread`` (times the cell volume)."""
@@ -236,3 +247,12 @@ class ParticleGrid:
             _interpolate(starts, weights, offset, shape, f, col)
             out[:, a] = col
         return out
+
+
+def centred_gradient(face_gradient: np.ndarray, axis: int) -> np.ndarray:
+    """A face field of component ``axis`` (grid.face_shape(axis)) averaged to the cell
+    centres (grid.shape): the mean of each cell's two faces along ``axis``."""
+    lo = [slice(None)] * face_gradient.ndim
+    hi = [slice(None)] * face_gradient.ndim
+    lo[axis], hi[axis] = slice(0, -1), slice(1, None)
+    return 0.5 * (face_gradient[tuple(lo)] + face_gradient[tuple(hi)])

@@ -181,6 +181,19 @@ SCHEMA: dict[str, dict[str, Field]] = {
         "top": _c("free-slip", ("free-slip", "no-slip"), "condition at the top of the fluid"),
         "grain_depth": _f(1.0e-3, help="out-of-plane depth over which a grain's force spreads "
                                        "in the 2D fluid (m); one grain diameter"),
+        # the Navier-Stokes reference (hybrid.ns_reference; docs/navier_stokes_reference.md)
+        "physics": _c("auto", ("auto", "stokes", "navier-stokes"), "the reference fluid's "
+                      "equations: 'stokes' (unsteady Stokes/Brinkman, 2D), 'navier-stokes' "
+                      "(volume-averaged, 2D and 3D), 'auto' (Navier-Stokes where the lone "
+                      "grain's Reynolds number exceeds 1)"),
+        "cfl": _f(0.5, lambda v: 0 < v <= 1, "in (0, 1]", "Courant number of the "
+                  "Navier-Stokes fluid step; the step is at most [reference] dt"),
+        "tank_x": _f(0.43, help="3D: the tank's length along x (m), centred on the release "
+                                "axis (the paper's tank, 0.43 m)"),
+        "tank_z": _f(0.195, help="3D: the tank's breadth along z (m), centred on the release "
+                                 "axis (the paper's tank, 0.195 m)"),
+        "water_depth": _f(0.145, help="3D: the water's depth above the base (m), the surface "
+                                      "a free-slip lid (the paper's 0.145 m)"),
     },
     # a continuous discharge (hybrid.discharge; docs/discharge.md)
     "source": {

@@ -139,13 +139,22 @@ def _load(args) -> dict:
 
 
 def _fits(case, models=(), disturbed: bool = False, reference: bool = False,
-          processes: int = 1) -> None:
+          processes: int = 1, reference_run: bool = False) -> None:
     """Refuse (hybrid.memory.MemoryRefused, exit 2) a command whose runs will not fit the
     memory available, before anything is allocated; ``models``: the presets it runs (one with
-    the Stokeslet disturbance needs W), ``disturbed``: it runs one whatever the models."""
+    the Stokeslet disturbance needs W), ``disturbed``: it runs one whatever the models;
+    ``reference_run``: a single run with --fluid reference, which 3D allows with the
+    Navier-Stokes physics (the comparisons built on the reference stay 2D)."""
     from hybrid.memory import check_fits
     from hybrid.scene import force_model
-    if reference and case["scene"]["dimension"] != 2:
+    if reference_run and case["scene"]["dimension"] == 3:
+        from hybrid.ns_reference import check_case, choose_physics
+        if choose_physics(case)[0] == "stokes":
+            raise casefile.CaseError(
+                "[reference] physics = \"stokes\" in a 3D scene: the Stokes/Brinkman reference "
+                "is 2D only; set physics = \"navier-stokes\" (or \"auto\")")
+        check_case(case)
+    elif reference and case["scene"]["dimension"] != 2:
         raise casefile.CaseError(
             f"[scene] dimension = {case['scene']['dimension']}: the resolved reference fluid "
             f"(fluid_ref) is a 2D Stokes/Brinkman grid, so --fluid reference, hybrid compare "
@@ -153,6 +162,11 @@ def _fits(case, models=(), disturbed: bool = False, reference: bool = False,
             f"(--model 1-6)")
     disturbed = disturbed or any(force_model(case, m).disturbance is not None for m in models)
     check_fits(case, disturbed, reference, processes)
+
+
+def _stokes_why(case) -> str:
+    from hybrid.ns_reference import choose_physics
+    return choose_physics(case)[1]
 
 
 #: run options that would change what a resumed run is: the checkpoint fixes them
@@ -214,7 +228,8 @@ def cmd_run(args) -> int:
                                    "of the advised configuration); add --model auto or drop it")
     auto = args.model == AUTO                 # advise: the fullest model and the reference
     _fits(case, [case["run"]["model"]], disturbed=auto,
-          reference=auto or args.fluid == "reference")
+          reference=auto or args.fluid == "reference",
+          reference_run=not auto and args.fluid == "reference")
     tag = "-reference" if args.fluid == "reference" else ""
     name = "auto" if auto else f"model{case['run']['model']}"
     out = Path(args.out) if args.out else Path("results") / f"{case_path.stem}-{name}{tag}"
@@ -233,6 +248,12 @@ def cmd_run(args) -> int:
         case, advice, reused = _advised(case, bed, case_path, args)
     run = SceneRun(case, bed, case_name=case_path.stem, fluid=args.fluid)
     _preflight(run.preflight)
+    if args.fluid == "reference":
+        dist = run.forces.model.disturbance
+        physics = getattr(dist, "why", None)
+        print(f"reference fluid: {dist.describe()}; "
+              + (f"Navier-Stokes because {physics}" if physics is not None
+                 else "Stokes/Brinkman because " + _stokes_why(case)), file=sys.stderr)
     print(f"running {case_path} with model {case['run']['model']}; results in {out}/",
           file=sys.stderr)
     code = _run_to_end(run, out, args, summary_table, continue_run)

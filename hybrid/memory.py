@@ -124,7 +124,11 @@ def estimate(case, disturbed: bool = False, reference: bool = False,
                                     + (FMM_GRAIN_BYTES * n if fmm else 0))
     if reference:
         h = case["reference"]["cell_size"]
-        cells = max(2, round(case["scene"]["base_width"] / h)) * max(2, round(case["reference"]["height"] / h))
+        if case["scene"]["dimension"] == 3:        # the Navier-Stokes tank
+            from hybrid.ns_reference import domain
+            cells = math.prod(domain(case)[2])
+        else:
+            cells = max(2, round(case["scene"]["base_width"] / h)) * max(2, round(case["reference"]["height"] / h))
         parts["the reference fluid's grid"] = CELL_BYTES * cells
     return Estimate(parts, processes)
 

@@ -38,22 +38,20 @@ class FluidDomainError(RuntimeError):
     """A grain left the reference fluid's domain."""
 
 
-class ReferenceFluid:
-    """Fluid-velocity source backed by a fluid_ref.StokesBrinkman solver.
+class TwoWayFluid:
+    """The momentum ledger and the sub-cycle accounting every two-way fluid shares.
 
-    solver: the fluid (its dt is the fluid step, s); depth: out-of-plane depth (m).
+    dim: the grains' dimension (2 or 3).  A subclass steps its fluid in ``fluid_velocity``:
+    it calls ``_take_impulse`` first and ``_book`` after the step.
     """
 
-    def __init__(self, solver, depth: float):
-        self.solver = solver
-        self.depth = float(depth)
-        self.schedule = UpdateClock("fixed", float(solver.dt))     # one update per fluid step
+    def __init__(self, dim: int = 2):
         self.updates = 0
         self.seconds = 0.0
-        self.fluid_impulse = np.zeros(2)        # N s per unit depth x depth = N s
-        self.grain_impulse = np.zeros(2)        # N s, what the grains received
-        self._pending = np.zeros(2)             # momentum the fluid still owes (N s)
-        self._given = np.zeros(2)               # resistance impulse of the last fluid step (N s)
+        self.fluid_impulse = np.zeros(dim)      # N s (in 2D: per unit depth x depth = N s)
+        self.grain_impulse = np.zeros(dim)      # N s, what the grains received
+        self._pending = np.zeros(dim)           # momentum the fluid still owes (N s)
+        self._given = np.zeros(dim)             # resistance impulse of the last fluid step (N s)
 
     def owed(self) -> np.ndarray:
         """Momentum (N s) not yet balanced: grain_impulse + fluid_impulse.
@@ -64,14 +62,61 @@ class ReferenceFluid:
         """
         return self.grain_impulse + self.fluid_impulse
 
-    def describe(self) -> str:
-        g = self.solver.grid
-        return f"reference({g.nx}x{g.ny} cells, dt {self.solver.dt:g} s, depth {self.depth:g} m)"
-
     def report(self) -> dict:
         """Cost and hold error of this source for summary.json."""
         return {"source": self.describe(), "updates": self.updates, "seconds": self.seconds,
                 **self.schedule.report()}
+
+    def _ledger_state(self) -> dict:
+        return {"updates": self.updates, "seconds": self.seconds,
+                "fluid_impulse": self.fluid_impulse, "grain_impulse": self.grain_impulse,
+                "pending": self._pending, "given": self._given,
+                "schedule": self.schedule.to_state()}
+
+    def _ledger_from_state(self, state: dict) -> None:
+        self.updates, self.seconds = state["updates"], state["seconds"]
+        self.fluid_impulse = state["fluid_impulse"].copy()
+        self.grain_impulse = state["grain_impulse"].copy()
+        self._pending, self._given = state["pending"].copy(), state["given"].copy()
+        self.schedule.from_state(state["schedule"])
+
+    def _take_impulse(self, impulse: np.ndarray) -> None:
+        """The sub-cycle just finished: the grains received the drag ``impulse`` (N, D) N s
+        (zeroed here for the next one); the fluid owed -impulse and got its resistance part
+        ``self._given`` at the last step: the rest is pending, given at this step."""
+        if self.updates > 0:
+            j = impulse.sum(axis=0)
+            self.grain_impulse += j
+            self._pending = -j - self._given
+        impulse[...] = 0.0
+
+    @staticmethod
+    def _split(c: np.ndarray) -> np.ndarray:
+        """Each grain's share (N,) of the pending momentum: in proportion to its resistance."""
+        return c / c.sum() if c.sum() > 0 else np.full(len(c), 1.0 / max(len(c), 1))
+
+    def _book(self, given: np.ndarray, dt: float, depth: float) -> None:
+        """The fluid received ``given`` (per unit depth, N s / dt) through the resistance and
+        the pending correction at this step of ``dt`` s."""
+        self._given = given * depth * dt
+        self.fluid_impulse += self._given + self._pending
+
+
+class ReferenceFluid(TwoWayFluid):
+    """Fluid-velocity source backed by a fluid_ref.StokesBrinkman solver.
+
+    solver: the fluid (its dt is the fluid step, s); depth: out-of-plane depth (m).
+    """
+
+    def __init__(self, solver, depth: float):
+        super().__init__(2)
+        self.solver = solver
+        self.depth = float(depth)
+        self.schedule = UpdateClock("fixed", float(solver.dt))     # one update per fluid step
+
+    def describe(self) -> str:
+        g = self.solver.grid
+        return f"reference({g.nx}x{g.ny} cells, dt {self.solver.dt:g} s, depth {self.depth:g} m)"
 
     def to_state(self) -> dict:
         """The fluid (u, v, p on the MAC grid, m/s and Pa; its time, s), the momentum
@@ -79,33 +124,20 @@ class ReferenceFluid:
         are rebuilt from the case."""
         s = self.solver
         return {"u": s.u, "v": s.v, "p": s.p, "time": s.time, "iterations": list(s.iterations),
-                "updates": self.updates, "seconds": self.seconds,
-                "fluid_impulse": self.fluid_impulse, "grain_impulse": self.grain_impulse,
-                "pending": self._pending, "given": self._given,
-                "schedule": self.schedule.to_state()}
+                **self._ledger_state()}
 
     def from_state(self, state: dict) -> None:
         """Back to ``to_state()`` (this source built from the same case)."""
         s = self.solver
         s.u, s.v, s.p = state["u"].copy(), state["v"].copy(), state["p"].copy()
         s.time, s.iterations = state["time"], tuple(state["iterations"])
-        self.updates, self.seconds = state["updates"], state["seconds"]
-        self.fluid_impulse = state["fluid_impulse"].copy()
-        self.grain_impulse = state["grain_impulse"].copy()
-        self._pending, self._given = state["pending"].copy(), state["given"].copy()
-        self.schedule.from_state(state["schedule"])
+        self._ledger_from_state(state)
 
     def fluid_velocity(self, pos, vel, diameter, u_prev, resistance, impulse):
         t0 = time.perf_counter()
         s = self.solver
         dt = s.dt
-        if self.updates > 0:
-            # the sub-cycle just finished: the grains received `impulse`; the fluid owed
-            # -impulse and got its resistance part `self._given` at the last step
-            j = impulse.sum(axis=0)
-            self.grain_impulse += j
-            self._pending = -j - self._given
-        impulse[...] = 0.0
+        self._take_impulse(impulse)
         inside = self.solver.grid.contains(pos)
         if not inside.all():
             i = int(np.flatnonzero(~inside)[0])
@@ -119,14 +151,13 @@ class ReferenceFluid:
         momentum_rate = s.spread(pos, cc * vel)
         target = tuple(np.divide(m, b, out=np.zeros_like(m), where=b > 0)
                        for m, b in zip(momentum_rate, beta))
-        weight = c / c.sum() if c.sum() > 0 else np.full(len(c), 1.0 / max(len(c), 1))
+        weight = self._split(c)
         correction = s.spread(pos, weight[:, None] * self._pending[None, :] / (dt * self.depth))
         s.step(force=correction, resistance=beta, target=target)
         # impulse the fluid received this step: through beta, and the correction force
         areas = (s.grid.u_face_areas(), s.grid.v_face_areas())
         given = np.array([np.sum(b * (t - u) * a) for b, t, u, a in zip(beta, target, (s.u, s.v), areas)])
-        self._given = given * self.depth * dt
-        self.fluid_impulse += self._given + self._pending
+        self._book(given, dt, self.depth)
         u = s.interpolate(pos)
         self.updates += 1
         self.seconds += time.perf_counter() - t0

@@ -187,6 +187,9 @@ class SceneRun:
                           if check_stability and fluid == "model" else None)
         self.forces = fluid_forces(case, self.model, fluid, cell_size)
         grains = release(case, bed_pos)
+        if hasattr(self.forces.model.disturbance, "grain_force"):     # the Navier-Stokes fluid
+            from hybrid.ns_reference import check_grains_inside
+            check_grains_inside(case, grains.pos[:n])
         self.source = None
         if discharge.active(case):
             if fluid != "model":
@@ -568,6 +571,9 @@ def _summary(case, case_name, model, forces, rec, final, series, status, message
     if hasattr(dist, "fluid_impulse"):
         out["momentum_exchange"] = {"grains": dist.grain_impulse, "fluid": dist.fluid_impulse,
                                     "owed": dist.owed()}
+        if hasattr(dist, "pressure_impulse"):
+            out["momentum_exchange"].update({"pressure_grains": dist.pressure_impulse,
+                                             "pressure_fluid": dist.pressure_reaction})
     if dist is not None:
         out["disturbance"] = dist.report()
     return out

@@ -73,12 +73,19 @@ def reference_solver(case, cell_size: float | None = None):
 def fluid_forces(case, model: int | None = None, fluid: str = "model",
                  cell_size: float | None = None) -> FluidForces:
     """The coupling provider: the force model; with fluid="reference" the resolved fluid
-    replaces the model's disturbance (two-way coupled), keeping its drag and added mass."""
+    replaces the model's disturbance (two-way coupled), keeping its drag and added mass: the
+    Stokes/Brinkman or the Navier-Stokes one, as [reference] physics chooses
+    (hybrid.ns_reference.choose_physics)."""
     fm = force_model(case, model)
     if fluid == "reference":
-        from hybrid.reference import ReferenceFluid
-        fm.disturbance = ReferenceFluid(reference_solver(case, cell_size),
-                                        case["reference"]["grain_depth"])
+        from hybrid import ns_reference
+        physics, why = ns_reference.choose_physics(case, model)
+        if physics == "navier-stokes":
+            fm.disturbance = ns_reference.source_of(case, why, cell_size)
+        else:
+            from hybrid.reference import ReferenceFluid
+            fm.disturbance = ReferenceFluid(reference_solver(case, cell_size),
+                                            case["reference"]["grain_depth"])
     return FluidForces(fm, case["fluid"]["density"], case["fluid"]["viscosity"],
                        sample_interval=case["run"]["output_interval"],
                        solid_fraction_rule=SolidFraction.from_case(case))

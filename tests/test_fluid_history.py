@@ -24,6 +24,7 @@ base_width = 0.04
 method = "lattice"
 container_width = 0.004
 [reference]
+physics = "stokes"     # the Stokes reference writes the 2D fluid frames
 cell_size = 2e-3
 height = 0.04
 [run]

@@ -31,7 +31,7 @@ def coupled():
         "grains": {"count": 12},
         "scene": {"release_height": 0.01, "base_width": 0.04},
         "preparation": {"method": "lattice", "container_width": 0.004},
-        "reference": {"cell_size": 2e-3, "height": 0.04},
+        "reference": {"physics": "stokes", "cell_size": 2e-3, "height": 0.04},
         "run": {"t_end": 0.08, "model": 1},
     })
     return run_scene(case, make_bed(case), fluid="reference", show_progress=False)
@@ -63,7 +63,7 @@ def small_case(viscosity=1.08e-3):
     return casefile.validate({
         "grains": {"count": 1, "youngs_modulus": 3e5}, "fluid": {"viscosity": viscosity},
         "scene": {"release_height": 0.008, "base_width": 0.02},
-        "reference": {"cell_size": 2.5e-3, "height": 0.02},
+        "reference": {"physics": "stokes", "cell_size": 2.5e-3, "height": 0.02},
         "run": {"model": 5, "dt": 5e-5, "t_end": 0.15, "output_interval": 1e-2}})
 
 

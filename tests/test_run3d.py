@@ -8,7 +8,7 @@
   rests on the base patch, and the summary's radii are the top-view circles about the pile's
   centroid, recomputed here from final_state.npz;
 * a real SIGINT mid-run and ``--resume`` end bit for bit as the uninterrupted run;
-* the resolved reference fluid, which is 2D, is refused for a 3D scene (exit 2, no traceback).
+* the Stokes reference fluid, which is 2D, is refused for a 3D scene (exit 2, no traceback).
 """
 import json
 import math
@@ -144,9 +144,12 @@ def test_3d_run_through_the_single_precision_sum_resumes_bit_for_bit(tmp_path):
     interrupt_and_resume(tmp_path, "single.toml", "whole", "cut")
 
 
-def test_reference_fluid_is_refused_for_a_3d_scene(tmp_path):
-    (tmp_path / "bed.toml").write_text(BED_3D.format(count=40, release=0.01, model=4, t_end=0.5))
+def test_stokes_reference_fluid_is_refused_for_a_3d_scene(tmp_path):
+    """The Stokes/Brinkman reference is 2D; in 3D --fluid reference runs the Navier-Stokes
+    one (tests/test_ns_coupling.py), and asking for Stokes is a user error."""
+    (tmp_path / "bed.toml").write_text(BED_3D.format(count=40, release=0.01, model=4, t_end=0.5)
+                                       + '[reference]\nphysics = "stokes"\n')
     run = hybrid("run", "bed.toml", "--fluid", "reference", "--out", "ref", cwd=tmp_path)
     assert run.returncode == EXIT_USER_ERROR and "Traceback" not in run.stderr
-    assert "[scene] dimension = 3" in run.stderr and "2D" in run.stderr
+    assert '[reference] physics = "stokes"' in run.stderr and "2D only" in run.stderr
     assert not (tmp_path / "ref").exists()

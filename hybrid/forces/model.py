@@ -190,7 +190,9 @@ class FluidForces:
             coupling.added_mass[m] = model.added_mass.coefficient_of(st.solid_fraction) * self._fluid_mass
         if self._buoyancy is None:      # like the selection, fixed for the provider's scene
             self._buoyancy = -self._fluid_mass[:, None] * sim.gravity[None, :]
-        coupling.force[m] = self._buoyancy
+        # a source that also pushes the grains (the Navier-Stokes reference's -V grad p)
+        extra = getattr(dist, "grain_force", None)
+        coupling.force[m] = self._buoyancy if extra is None else self._buoyancy + extra
 
     def _update_disturbance(self, sim, dist, pos, vel, d, m) -> None:
         """A new u from the fluid-velocity source; raises HoldRejected when the clock

@@ -76,6 +76,8 @@ def _axis_stencils(x, bounds, b, width, start, weight):
                 w += _cdf(c - xl, b) - _cdf(a - xl, b)
                 xr = 2.0 * hi - xp
                 w += _cdf(c - xr, b) - _cdf(a - xr, b)
+                # C is flat at the support's edges, where a difference can round to -1e-17
+                w = max(w, 0.0)
             weight[p, j] = w
             total += w
         for j in range(width):

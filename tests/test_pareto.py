@@ -25,6 +25,7 @@ TINY = TINY_POUR + """
 [run]
 t_end = 0.4
 [reference]
+physics = "stokes"    # cells of d: the Navier-Stokes reference needs 1.5 d
 height = 0.02
 cell_size = 1e-3
 """

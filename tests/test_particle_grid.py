@@ -112,3 +112,19 @@ def test_points_outside_refused():
     t = ParticleGrid(GRIDS[2], 1.5 * D)
     with pytest.raises(ValueError, match="outside the grid"):
         t.stencils(np.array([[0.0, -1e-4]]))
+
+
+def test_no_negative_weight_at_the_support_edges():
+    """Resistances must stay >= 0 on every face: the kernel's integral is flat at the
+    support's edges, so a control volume that the support just touches (a bound within
+    1e-7 of x +- b) gets the difference of two nearly equal numbers, which rounded to -2e-16
+    (a 3D run stopped on it).  Points just inside each bound's reach, every weight >= 0."""
+    t = ParticleGrid(GRIDS[2], 1.5 * D)
+    bounds = np.concatenate([t._cell_bounds[0][1:-1], t._face_bounds[0][1:-1]])
+    x = np.concatenate([bounds + s * (1.5 * D - k * 1e-10)
+                        for s in (-1, 1) for k in range(1, 200)])
+    x = x[(x > GRIDS[2].lower[0]) & (x < GRIDS[2].upper[0])]
+    st = t.stencils(np.column_stack([x, np.full(len(x), 0.006)]))
+    assert min(st.cell[0][1].min(), st.face[0][1].min()) >= 0.0
+    for f in t.spread(st, np.ones(st.count)):
+        assert f.min() >= 0.0

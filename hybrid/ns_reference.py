@@ -29,8 +29,10 @@ it beside the drag's: ``pressure_impulse`` (grains) and ``pressure_reaction`` (f
 The fluid step is CFL-adaptive: D = cfl x the solver's stable step, at most [reference] dt,
 rounded down to whole coupling intervals (at least one), on the source's UpdateClock.
 
-Grains outside the fluid's domain (a sub-domain of the tank; a grain thrown above the water
-surface by the release) feel still fluid there (u = 0, no pressure force); the fluid does not
+A grain whose centre lies within one diameter beyond the domain's boundary (nestled in the
+hollows between the base's grains, its centre below the floor y = 0; thrown just above the
+surface) is taken onto the boundary for the transfer.  Grains farther out (beyond a sub-domain
+of the tank; thrown well above the water surface by the release) feel still fluid there (u = 0, no pressure force); the fluid does not
 see them, and their drag goes to the ledger's walls entry (``outside_impulse``): the
 momentum they exchange is with the still fluid beyond the domain.  The most grains outside
 at once is reported.
@@ -152,10 +154,14 @@ class NavierStokesFluid(TwoWayFluid):
         self._take_impulse(impulse)
         if self.grain_force is not None and self.updates > 0:
             self.pressure_impulse += self.grain_force.sum(axis=0) * self._last_dt
-        inside = s.grid.contains(pos)
+        # a grain within one diameter beyond a boundary (nestled in the base's hollows, its
+        # centre under the floor; thrown just above the surface) is taken onto it
+        reach = float(np.max(diameter))
+        lower, upper = np.asarray(s.grid.lower), np.asarray(s.grid.upper)
+        inside = np.all((pos >= lower - reach) & (pos <= upper + reach), axis=1)
         self._inside = inside
         self.outside_max = max(self.outside_max, int((~inside).sum()))
-        p_in = pos[inside]
+        p_in = np.clip(pos[inside], lower, upper)
         st = t.stencils(p_in)
         volume = math.pi / 6.0 * np.asarray(diameter, dtype=np.float64) ** 3
         phi = t.solid_fraction(st, volume[inside] / self.depth)

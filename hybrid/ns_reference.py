@@ -170,6 +170,12 @@ class NavierStokesFluid(TwoWayFluid):
         if low.any():
             self.floored_cells += int(low.sum())
             eps = np.maximum(eps, FRACTION_FLOOR)
+        if self.updates == 0:
+            # the grains were there before t = 0: the fluid starts at their fraction, with no
+            # d(eps)/dt (which would drive a spurious flow out of the bed at the first step)
+            state = s.to_state()
+            state["fraction"] = eps.reshape(np.shape(state["fraction"]))
+            s.from_state(state)
         dt = self._step_length()
         c = np.asarray(resistance, dtype=np.float64)[inside]
         cd = c / self.depth

@@ -251,3 +251,22 @@ def test_bad_input_is_refused_before_the_run(tmp_path, capsys, line, names):
     for name in names:
         assert name in err
     assert not (tmp_path / "out").exists()
+
+
+def test_grains_just_below_the_floor_are_coupled_and_far_ones_feel_still_fluid():
+    """A grain nestled in the base's hollows (centre 0.5 d below the floor) is taken onto the
+    floor: its whole volume is in the fraction and it is pushed by the pressure; one 2 d below
+    is outside: nothing of it in the fluid, u = 0 and no force on it."""
+    n, h = 8, 2 * D
+    grid = UniformGrid((-n * h / 2, 0.0, -n * h / 2), (n * h / 2, n * h, n * h / 2), (n, n, n))
+    ns = NavierStokes(grid, RHO_F, 1e-3)
+    source = NavierStokesFluid(ns, ParticleGrid(grid, KERNEL_HALF_WIDTH * D), 0.5, 1e-3)
+    source.schedule.quantum = 1e-4
+    pos = np.array([[0.0, -0.5 * D, 0.0], [0.002, -2 * D, 0.0], [0.0, 0.008, 0.0]])
+    vel = np.array([[0.0, 0.0, 0.0], [0.0, 0.0, 0.0], [0.0, -0.1, 0.0]])
+    c = np.full(3, 1e-4)
+    u = source.fluid_velocity(pos, vel, np.full(3, D), np.zeros((3, 3)), c, np.zeros((3, 3)))
+    assert (1.0 - ns.fraction).sum() * grid.cell_volume == pytest.approx(2 * VOLUME, rel=1e-12)
+    assert source.outside_max == 1
+    assert not u[1].any() and not source.grain_force[1].any()
+    assert u[2, 1] < 0                   # the falling grain drags its fluid down

@@ -157,9 +157,9 @@ def garside_exponent(re):
 def test_hindered_settling_of_a_homogeneous_suspension():
     """A cubic lattice (spacing 1.6 d, phi = 0.128) filling a closed 24 mm box of 2 mm cells,
     free-slip walls, mu = 0.02 Pa s (terminal Re 1.9): after 6 relaxation times the grains of
-    the middle third fall at the law's model-A speed (within 3 %; measured 0.3 %).  Against
+    the middle third fall at the law's model-A speed (within 3 %; measured 0.01 %).  Against
     Richardson-Zaki with Garside & Al-Dibouni's n at the terminal Re (3.9 here: n = 4.49) the
-    law itself predicts a 4.1 % faster fall (its effective n, ln(V / v_t) / ln(eps), is 4.20:
+    law itself predicts a 3.8 % faster fall (its effective n, ln(V / v_t) / ln(eps), is 4.22:
     its Re is the grain's speed, not the slip, and Di Felice's voidage function is meant for
     the superficial slip); the test allows 8 %."""
     mu = 0.02

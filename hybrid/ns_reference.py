@@ -208,10 +208,6 @@ class NavierStokesFluid(TwoWayFluid):
 
 # -- building it from a case ---------------------------------------------------------------
 PHYSICS = ("auto", "stokes", "navier-stokes")
-#: the smallest cell, in grain diameters: the fraction is smoothed over 3 d, and a cell under
-#: ~1.5 d holds less than one grain's volume, where unresolved CFD-DEM's averaging fails
-#: (Peng et al. 2014, Powder Technol. 268; Sun & Xiao 2015)
-MIN_CELL_DIAMETERS = 1.5
 
 
 def grain_reynolds(case, model: int | None = None) -> float:
@@ -275,12 +271,9 @@ def check_case(case, cell_size: float | None = None) -> None:
     r, s, g, p = case["reference"], case["scene"], case["grains"], case["preparation"]
     h = r["cell_size"] if cell_size is None else cell_size
     field = "[reference] cell_size" if cell_size is None else "--cell-size"
+    from hybrid.reference_checks import check_cell_size
     d = g["diameter"]
-    if h < MIN_CELL_DIAMETERS * d:
-        raise CaseError(f"{field} = {h} m is below {MIN_CELL_DIAMETERS} grain diameters "
-                        f"(d = {d} m): the Navier-Stokes reference averages the grains over "
-                        f"cells (unresolved CFD-DEM) and needs cells larger than a grain; "
-                        f"make it at least {MIN_CELL_DIAMETERS * d:g} m.")
+    check_cell_size(case, h, field)
     width = p["container_width"]
     if h > width:
         raise CaseError(f"{field} = {h} m is wider than the bed ([preparation] "

@@ -8,7 +8,9 @@ cannot hold (docs/release.md, "Bad input"):
 
 * a grain above the water surface, or the bed within one cell of the surface or of the
   domain's sides (the coupling spreads a grain's force over the faces one cell around it,
-  so a grain closer than a cell to a boundary puts force on the boundary's faces);
+  so a grain closer than a cell to a boundary puts force on the boundary's faces; the
+  Navier-Stokes reference's kernel folds back at walls, so there the bed only has to be
+  inside its box: base_width x height in 2D, tank_x x water_depth x tank_z in 3D);
 * a cell smaller than MIN_CELL_DIAMETERS grain diameters: the reference is an *unresolved*
   coupling (a grain is a point force spread to the faces, its drag from a law on the slip),
   valid only where a cell is larger than the grain; and a cell wider than the cloud (the
@@ -48,21 +50,42 @@ def released_extent(case, bed_pos: np.ndarray) -> dict:
             "width": float(np.ptp(pos[:, 0])) + 2.0 * r}
 
 
-def check_reference(case, bed_pos: np.ndarray, cell_size: float | None = None) -> None:
-    """Refuse (CaseError) a scene the resolved reference cannot hold: see the module's
-    docstring.  ``cell_size`` (m): a grid other than [reference] cell_size (a convergence
-    run's)."""
-    ref, scene, d = case["reference"], case["scene"], case["grains"]["diameter"]
-    h = ref["cell_size"] if cell_size is None else cell_size
-    depth, half = ref["height"], 0.5 * scene["base_width"]
-    ext = released_extent(case, bed_pos)
-    cell = "[reference] cell_size" if cell_size is None else "the reference's cell size"
+def check_cell_size(case, h: float, field: str = "[reference] cell_size") -> None:
+    """Refuse (CaseError) a reference cell ``h`` (m) under MIN_CELL_DIAMETERS grain diameters;
+    ``field`` names where the value came from."""
+    d = case["grains"]["diameter"]
     if h < MIN_CELL_DIAMETERS * d:
-        raise CaseError(f"{cell} = {h:g} m is {h / d:.3g} grain diameters ([grains] diameter = "
+        raise CaseError(f"{field} = {h:g} m is {h / d:.3g} grain diameters ([grains] diameter = "
                         f"{d:g} m): the reference fluid is an unresolved coupling (a grain is a "
                         f"point force spread over the cells around it), valid for cells of at "
                         f"least {MIN_CELL_DIAMETERS:g} d. Set cell_size to at least "
                         f"{MIN_CELL_DIAMETERS * d:.3g} m.")
+
+
+def check_reference(case, bed_pos: np.ndarray, cell_size: float | None = None) -> None:
+    """Refuse (CaseError) a scene the resolved reference cannot hold: see the module's
+    docstring.  ``cell_size`` (m): a grid other than [reference] cell_size (a convergence
+    run's)."""
+    from hybrid.ns_reference import choose_physics, domain
+    ref, scene, d = case["reference"], case["scene"], case["grains"]["diameter"]
+    h = ref["cell_size"] if cell_size is None else cell_size
+    cell = "[reference] cell_size" if cell_size is None else "the reference's cell size"
+    check_cell_size(case, h, cell)
+    # the Stokes reference's bilinear transfer puts a grain within a cell of a boundary onto
+    # the boundary's faces; the Navier-Stokes kernel folds back at walls (fluid_ref.
+    # particle_grid), so there a grain only has to be inside the water
+    navier_stokes = scene["dimension"] == 3 or choose_physics(case)[0] == "navier-stokes"
+    margin = 0.0 if navier_stokes else h
+    if navier_stokes:
+        lower, upper, _ = domain(case, h)       # the Navier-Stokes fluid's box
+        depth = upper[1]
+        half = min(-lower[0], upper[0], *([-lower[2], upper[2]] if len(lower) == 3 else []))
+    else:
+        depth, half = ref["height"], 0.5 * scene["base_width"]
+    depth_name = "[reference] water_depth" if scene["dimension"] == 3 else "[reference] height"
+    side_name = ("[reference] tank_x / tank_z" if scene["dimension"] == 3
+                 else "[scene] base_width")
+    ext = released_extent(case, bed_pos)
     if h > ext["width"] and ext["width"] >= MIN_CELL_DIAMETERS * d:
         raise CaseError(f"{cell} = {h:g} m is wider than the released cloud ({ext['width']:.4g} m "
                         f"across in x): the reference would not resolve the cloud's own flow. "
@@ -72,20 +95,20 @@ def check_reference(case, bed_pos: np.ndarray, cell_size: float | None = None) -
         raise CaseError(f"the grains start above the water surface: the released bed reaches "
                         f"{ext['top']:.4g} m above the base ([scene] release_height = "
                         f"{scene['release_height']:g} m plus the bed's {ext['height']:.4g} m), and "
-                        f"the reference fluid is [reference] height = {depth:g} m deep (the "
+                        f"the reference fluid is {depth_name} = {depth:g} m deep (the "
                         f"paper's tank held 0.145 m of water). Lower [scene] release_height to at "
                         f"most {max(depth - ext['height'] - h, 0.0):.3g} m, make the bed lower "
                         f"(fewer [grains] count, or a smaller [preparation] lattice_spacing), or "
-                        f"raise [reference] height to at least {ext['top'] + h:.3g} m.")
-    if ext["top"] + h > depth:
+                        f"raise {depth_name} to at least {ext['top'] + h:.3g} m.")
+    if ext["top"] + margin > depth:
         raise CaseError(f"the released bed's top, {ext['top']:.4g} m above the base, is within one "
-                        f"cell ({cell} = {h:g} m) of the water surface, [reference] height = "
+                        f"cell ({cell} = {h:g} m) of the water surface, {depth_name} = "
                         f"{depth:g} m, where the grains' forces would be spread onto the surface. "
-                        f"Raise [reference] height to at least {ext['top'] + h:.3g} m or lower "
+                        f"Raise {depth_name} to at least {ext['top'] + h:.3g} m or lower "
                         f"[scene] release_height to at most "
                         f"{max(depth - ext['height'] - h, 0.0):.3g} m.")
-    if ext["half_width"] + h > half:
+    if ext["half_width"] + margin > half:
         raise CaseError(f"the released bed reaches {ext['half_width']:.4g} m from the release axis, "
                         f"within one cell ({h:g} m) of the reference fluid's side walls at "
-                        f"[scene] base_width / 2 = {half:g} m: the domain cuts the cloud. Raise "
-                        f"[scene] base_width to at least {2 * (ext['half_width'] + h):.3g} m.")
+                        f"{half:g} m ({side_name}): the domain cuts the cloud. Raise "
+                        f"{side_name} to at least {2 * (ext['half_width'] + h):.3g} m.")

@@ -105,9 +105,10 @@ def test_shipped_dilute_cloud_fits_the_reference_fluid():
     ({"scene__release_height": 0.1},                # the cloud as it shipped: top at 0.194 m
      ["above the water surface", "0.1945 m", "[scene] release_height", "[reference] height = 0.16",
       "at most 0.063 m", "at least 0.197 m"]),
-    ({"scene__release_height": 0.064},              # top 0.1585 m: under 0.16, within a cell
+    ({"scene__release_height": 0.064,               # top 0.1585 m: under 0.16, within a cell
+      "reference__physics": "stokes"},
      ["within one cell", "[reference] cell_size = 0.0025", "[reference] height"]),
-    ({"scene__base_width": 0.18},                   # the cloud is 0.175 m wide
+    ({"scene__base_width": 0.18, "reference__physics": "stokes"},   # the cloud is 0.175 m wide
      ["the domain cuts the cloud", "[scene] base_width", "at least 0.186 m"]),
     ({"reference__cell_size": 1.4e-3},
      ["[reference] cell_size = 0.0014", "1.4 grain diameters", f"at least {MIN_CELL_DIAMETERS:g} d"]),
@@ -155,3 +156,12 @@ def test_an_input_error_inside_another_error_is_reported_as_input(monkeypatch, c
     assert cli.main(["models"]) == 2
     err = capsys.readouterr().err
     assert "[grains] count = 0 is out of range; the fix" in err and "bug in hybrid" not in err
+
+
+def test_navier_stokes_reference_holds_a_bed_right_under_the_surface():
+    """The Navier-Stokes kernel folds back at the surface (fluid_ref.particle_grid), so a bed
+    whose top is within a cell of the water but inside it is accepted there (the Stokes
+    reference refuses it, above); one above the water is refused by both."""
+    check_reference(*_cloud(scene__release_height=0.064, reference__physics="navier-stokes"))
+    with pytest.raises(casefile.CaseError, match="above the water surface"):
+        check_reference(*_cloud(scene__release_height=0.07, reference__physics="navier-stokes"))

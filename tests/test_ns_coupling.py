@@ -233,7 +233,7 @@ container_width = 0.004
 
 
 @pytest.mark.parametrize("line,names", [
-    ("cell_size = 1.0e-3", ["[reference] cell_size = 0.001", "1.5 grain diameters", "0.0015"]),
+    ("cell_size = 1.0e-3", ["[reference] cell_size = 0.001", "at least 1.5 d", "0.0015"]),
     ("cell_size = 5.0e-3", ["[reference] cell_size = 0.005", "wider than the bed"]),
     ("tank_x = 0.005", ["[reference] tank_x = 0.005", "cuts the bed"]),
     ("cfl = 1.5", ["[reference] cfl = 1.5", "in (0, 1]"]),

@@ -302,24 +302,6 @@ def check_case(case, cell_size: float | None = None) -> None:
                         f"would start out of the water; raise it or lower the release.")
 
 
-def check_grains_inside(case, pos) -> None:
-    """Refuse (CaseError) a released bed whose grains are not all inside the water: the
-    Navier-Stokes fluid can only carry grains within its domain."""
-    from hybrid.case import CaseError
-    lower, upper, _ = domain(case)
-    d = case["grains"]["diameter"]
-    top = float(np.max(pos[:, 1])) + 0.5 * d
-    if top > upper[1]:
-        name = "[reference] height" if len(lower) == 2 else "[reference] water_depth"
-        raise CaseError(f"the released bed's top reaches y = {top:.4f} m, above the water "
-                        f"({name} = {upper[1]} m): lower [scene] release_height by at least "
-                        f"{top - upper[1]:.3g} m, or raise {name}.")
-    for a in [0] + ([2] if len(lower) == 3 else []):
-        if float(np.min(pos[:, a])) - 0.5 * d < lower[a] or float(np.max(pos[:, a])) + 0.5 * d > upper[a]:
-            raise CaseError(f"the released bed reaches beyond the fluid's domain along "
-                            f"{'xyz'[a]} ({lower[a]} to {upper[a]} m); widen it.")
-
-
 def source_of(case, why: str, cell_size: float | None = None) -> NavierStokesFluid:
     """The Navier-Stokes source of a validated case (check_case first)."""
     from fluid_ref import NavierStokes, UniformGrid

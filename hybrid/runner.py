@@ -193,9 +193,6 @@ class SceneRun:
         self.forces = fluid_forces(case, self.model, fluid, cell_size)
         grains = release(case, bed_pos)
         self.release_state = None if discharge.active(case) else release_state(case, grains, n)
-        if hasattr(self.forces.model.disturbance, "grain_force"):     # the Navier-Stokes fluid
-            from hybrid.ns_reference import check_grains_inside
-            check_grains_inside(case, grains.pos[:n])
         self.source = None
         if discharge.active(case):
             if fluid != "model":

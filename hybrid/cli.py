@@ -156,10 +156,11 @@ def _fits(case, models=(), disturbed: bool = False, reference: bool = False,
         check_case(case)
     elif reference and case["scene"]["dimension"] != 2:
         raise casefile.CaseError(
-            f"[scene] dimension = {case['scene']['dimension']}: the resolved reference fluid "
-            f"(fluid_ref) is a 2D Stokes/Brinkman grid, so --fluid reference, hybrid compare "
-            f"and --model auto need a 2D scene; run the 3D scene with a force model "
-            f"(--model 1-6)")
+            f"[scene] dimension = {case['scene']['dimension']}: hybrid compare and "
+            f"--model auto need a 2D scene (their per-grain comparison with the reference is "
+            f"2D, and in 3D the Navier-Stokes reference alone takes 8-17 min to settling); "
+            f"run the 3D reference on its own with `hybrid run CASE --fluid reference` beside "
+            f"`hybrid run CASE --model N` (1-6) and compare their summaries")
     disturbed = disturbed or any(force_model(case, m).disturbance is not None for m in models)
     check_fits(case, disturbed, reference, processes)
 

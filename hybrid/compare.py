@@ -1,10 +1,20 @@
 """``hybrid compare --reference``: the cheap models against the two-way coupled resolved fluid.
 
 Runs the reference (the case's drag law and added mass, the resolved fluid
-in place of the disturbance), evaluates at its snapshots what each cheap
+in place of the disturbance: the Stokes/Brinkman or the Navier-Stokes fluid, as [reference]
+physics chooses, hybrid.ns_reference.choose_physics; the report says which and why), evaluates at its snapshots what each cheap
 model says the fluid velocity at every grain is (hybrid.fluid_errors), runs
 each cheap model from the same bed for its cost and its outcome, and writes
-report.md, report.json and accuracy_vs_cost.png.
+report.md, report.json and accuracy_vs_cost.png, with the paper's experiment (hybrid.paper)
+beside the reference and the models.
+
+The reference's fluid velocity at a grain is the kernel-interpolated grid velocity minus the
+grain's own one-step contribution, s F / depth, with s measured on the reference's own fluid
+(hybrid.fluid_errors.reference_mobility): for the Navier-Stokes fluid its kernel transfer and
+the step it last took, not the Stokes solver's.  2D only: a 3D comparison would need the 3D
+Navier-Stokes reference to settling (8-17 min on 2 cores) beside models 4 and 6 in 3D
+(minutes each) and a 3D version of the per-grain superpositions; ``hybrid run CASE --fluid
+reference`` runs that reference alone (hybrid.cli refuses compare in 3D and says so).
 """
 from __future__ import annotations
 
@@ -13,11 +23,10 @@ from pathlib import Path
 
 import numpy as np
 
-from hybrid import results
-from hybrid.fluid_errors import GROUPS, STILL_FLUID, STOKESLET, SnapshotComparer, self_mobility
+from hybrid import paper, results
+from hybrid.fluid_errors import GROUPS, STILL_FLUID, STOKESLET, SnapshotComparer, reference_mobility
 from hybrid.forces import PRESETS
 from hybrid.runner import PROGRESS, _jsonable, run_scene
-from hybrid.scene import reference_solver
 
 OUTCOMES = ("T1", "T2", "radius_all", "radius_90")
 
@@ -35,10 +44,9 @@ def run_compare(case, bed, models, out_dir: Path, snapshot_interval: float = 0.0
     out_dir = results.open_folder(Path(out_dir))
     g = case["grains"]
     ref_model = case["run"]["model"]
-    mobility = self_mobility(lambda: reference_solver(case, cell_size),
-                             np.array([0.0, 0.5 * case["reference"]["height"]]))
+    mobility = reference_mobility(case, cell_size, ref_model)
     comparer = SnapshotComparer(case["fluid"]["viscosity"], case["reference"]["grain_depth"],
-                                g["diameter"], mobility, case_disturbance=case["disturbance"])
+                                g["diameter"], mobility.value, case_disturbance=case["disturbance"])
     next_snap = [snapshot_interval]
 
     def on_sample(sim, forces):
@@ -47,13 +55,15 @@ def run_compare(case, bed, models, out_dir: Path, snapshot_interval: float = 0.0
         next_snap[0] += snapshot_interval
         n = g["count"]
         st = forces.state
+        comparer.mobility = mobility.at(forces.model.disturbance)
         phi = st.solid_fraction if np.any(st.solid_fraction) else forces.solid_fraction(sim)
         comparer(sim.time, sim.grains.pos[:n].copy(), sim.grains.vel[:n].copy(),
                  st.fluid_velocity.copy(), forces.drag_force(sim), phi)
+        comparer.snapshots[-1]["self_mobility"] = comparer.mobility
 
     if show_progress:
-        PROGRESS.info("[compare] reference run (model %s's drag and added mass, resolved fluid)",
-                      ref_model)
+        PROGRESS.info("[compare] reference run (model %s's drag and added mass, resolved "
+                      "fluid: %s, because %s)", ref_model, mobility.physics, mobility.why)
     ref = run_scene(case, bed, model=ref_model, fluid="reference", on_sample=on_sample,
                     show_progress=show_progress, case_name=case_name, cell_size=cell_size)
     runs = {"reference": ref.summary}
@@ -64,7 +74,11 @@ def run_compare(case, bed, models, out_dir: Path, snapshot_interval: float = 0.0
         r = run_scene(case, bed, model=m, show_progress=show_progress, case_name=case_name)
         runs[f"model {m}"] = r.summary
         series[f"model {m}"] = r.series
-    report = _build_report(case_name, runs, series, comparer, mobility, models)
+    report = _build_report(case_name, runs, series, comparer, mobility.value, models)
+    report["physics"] = {"reference": mobility.physics, "why": mobility.why,
+                         "self_mobility": ("m/s per N/m per second of fluid step"
+                                           if mobility.physics == "navier-stokes" else "m/s per N/m")}
+    report["experiment"] = {k: paper.values("experiment")[k] for k in OUTCOMES}
     nu = case["fluid"]["viscosity"] / case["fluid"]["density"]
     t_fall = ref.summary["T1"] or ref.summary["simulated_time"]
     width = float(ref.series[0, 1]) if len(ref.series) else g["diameter"]
@@ -116,13 +130,25 @@ def _fmt(v, scale=1.0, digits=3):
     return "-" if v is None else f"{v * scale:.{digits}g}"
 
 
+def _range_mm(v) -> str:
+    """An experiment's value (m) or range (lo, hi) in mm."""
+    if isinstance(v, (tuple, list)):
+        return f"{v[0] * 1e3:g}-{v[1] * 1e3:g}"
+    return _fmt(v, 1e3)
+
+
 def _markdown(r: dict) -> str:
+    ph = r.get("physics") or {}
     lines = [f"# Cheap fluid models against the resolved reference: {r['case']}", "",
-             f"Reference: {r['reference']}.", "",
-             "## Fluid velocity at the grains", "",
-             "Relative L2 error of each model's fluid velocity at the grains against the "
-             "reference's (grid velocity minus each grain's own contribution), at each snapshot; "
-             "core / edge / near base.", ""]
+             f"Reference: {r['reference']}.", ""]
+    if ph:
+        name = {"stokes": "Stokes/Brinkman (zero Reynolds number)",
+                "navier-stokes": "Navier-Stokes (volume-averaged, finite Reynolds number)"}
+        lines += [f"Reference physics: {name[ph['reference']]}, because {ph['why']}.", ""]
+    lines += ["## Fluid velocity at the grains", "",
+              "Relative L2 error of each model's fluid velocity at the grains against the "
+              "reference's (grid velocity minus each grain's own contribution), at each "
+              "snapshot; core / edge / near base.", ""]
     snaps = r["snapshots"]
     if snaps:
         preds = list(snaps[0]["errors"])
@@ -138,13 +164,25 @@ def _markdown(r: dict) -> str:
         lines.append(f"| {name} | {_fmt(o['T1'])} | {_fmt(o['T2'])} | {_fmt(o['radius_all'], 1e3)} | "
                      f"{_fmt(o['radius_90'], 1e3)} | {_fmt(o['xrange_final'], 1e3)} | "
                      f"{_fmt(o['seconds_per_simulated_second'])} | {_fmt(o.get('fluid_velocity_error'), digits=2)} |")
+    e = r.get("experiment")
+    if e:
+        lines.append(f"| experiment (paper, 3D release) | {_fmt(e['T1'])} | {_fmt(e['T2'])} | "
+                     f"{_range_mm(e['radius_all'])} | {_range_mm(e['radius_90'])} | - | - | - |")
     v = r.get("validity") or {}
     lines += ["", "## Where Stokes flow stops holding", "",
               f"Grain Reynolds number up to {_fmt(v.get('grain_reynolds_max'))}, cloud Reynolds "
-              f"number {_fmt(v.get('cloud_reynolds'))}. Stokeslets, Stokes drag and the Stokes "
-              "reference all assume Re << 1; above Re ~ 1 inertia, absent from all of them, "
-              "matters, so these errors measure the approximation *within* Stokes flow, not the "
-              "distance to real water."]
+              f"number {_fmt(v.get('cloud_reynolds'))}. Stokeslets and Stokes drag assume "
+              "Re << 1; above Re ~ 1 inertia, absent from them, matters."]
+    if ph.get("reference") == "navier-stokes":
+        lines[-1] += (" The reference here is the Navier-Stokes fluid, which carries that "
+                      "inertia (advection, wakes, the cloud's entrainment; not the flow around "
+                      "each grain, which its drag law stands for): these errors include what "
+                      "the Stokes superposition leaves out at this Reynolds number.")
+    else:
+        lines[-1] += (" The reference here is the Stokes/Brinkman fluid, itself without "
+                      "inertia, so these errors measure the approximation *within* Stokes flow, "
+                      "not the distance to real water; [reference] physics = \"navier-stokes\" "
+                      "(or \"auto\" at Re > 1) measures against a finite-Re fluid.")
     vd = r.get("viscous_diffusion")
     if vd:
         lines += ["", f"Steady Stokes superposition also assumes the flow has had time to diffuse "

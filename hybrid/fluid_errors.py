@@ -17,13 +17,20 @@ positions, velocities and drag forces:
 The reference's own answer is the grid velocity interpolated to each grain
 minus that grain's own contribution (the "j != i" of eq. 13): the response
 of the discretised fluid, over one fluid step, to the grain's own force,
-u_self,i = s F_i, with s measured once for the grid (see self_mobility).
+u_self,i = s F_i, with s measured once for the grid (see self_mobility).  Which fluid the
+reference is follows [reference] physics (hybrid.ns_reference.choose_physics), and so does s
+(reference_mobility): the Stokes/Brinkman solver's over its fixed step, or the Navier-Stokes
+fluid's with its own kernel transfer, over the step it last took (its step is CFL-adaptive,
+and from rest the first step's response is exactly proportional to its length).
 
 Errors: relative L2 and maximum, over three groups of grains: near the base
 (centre within 10 d), the cloud's core (phi at or above the median of the
 others) and its edge (the rest).
 """
 from __future__ import annotations
+
+from dataclasses import dataclass
+from types import SimpleNamespace
 
 import numpy as np
 
@@ -56,6 +63,56 @@ def self_mobility(solver_factory, point: np.ndarray, offsets: int = 3) -> float:
             s.step(force=s.spread(p, f))
             vals.append(s.interpolate(p)[0, axis])
     return float(np.mean(vals))
+
+
+class _NavierStokesProbe:
+    """The Navier-Stokes source's fluid and kernel transfer behind self_mobility's solver
+    interface (grid.dx, grid.dy, spread, step, interpolate), over a step of ``dt`` (s)."""
+
+    def __init__(self, source, dt: float):
+        self.ns, self.transfer, self.dt = source.ns, source.transfer, dt
+        dx, dy = source.ns.grid.spacing[:2]
+        self.grid = SimpleNamespace(dx=dx, dy=dy)
+
+    def spread(self, p, f):
+        return self.transfer.spread(self.transfer.stencils(p), f)
+
+    def step(self, force):
+        self.ns.step(self.dt, force=force)
+
+    def interpolate(self, p):
+        return self.transfer.interpolate(self.transfer.stencils(p), self.ns.velocity)
+
+
+@dataclass(frozen=True)
+class ReferenceMobility:
+    """The reference fluid's self-mobility for a case: physics ("stokes" | "navier-stokes")
+    and why (hybrid.ns_reference.choose_physics); value: s (m/s per N/m) for the Stokes
+    solver's fixed step, or s per second of fluid step ((m/s per N/m) / s) for the
+    Navier-Stokes one, whose step varies (see at)."""
+    physics: str
+    why: str
+    value: float
+
+    def at(self, source) -> float:
+        """s (m/s per N/m) for the fluid-velocity source's last step (its UpdateClock)."""
+        return self.value * source.schedule.current if self.physics == "navier-stokes" else self.value
+
+
+def reference_mobility(case, cell_size: float | None = None, model: int | None = None) -> ReferenceMobility:
+    """The self-mobility of the reference fluid [reference] physics chooses for the case
+    (2D), measured at mid-height on the release axis as self_mobility does."""
+    from hybrid import ns_reference
+    from hybrid.scene import reference_solver
+    physics, why = ns_reference.choose_physics(case, model)
+    point = np.array([0.0, 0.5 * case["reference"]["height"]])
+    if physics == "stokes":
+        return ReferenceMobility(physics, why, self_mobility(lambda: reference_solver(case, cell_size), point))
+    probe = ns_reference.source_of(case, why, cell_size)
+    # the step from rest the source would take (NavierStokesFluid._step_length at u = 0)
+    dt = min(probe.cfl * probe.ns.stable_dt(1.0), probe.max_dt)
+    s = self_mobility(lambda: _NavierStokesProbe(ns_reference.source_of(case, why, cell_size), dt), point)
+    return ReferenceMobility(physics, why, s / dt)
 
 
 def _pair_sum(pos, force, wall_y, kernel, self_image):

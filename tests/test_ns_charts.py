@@ -1,0 +1,110 @@
+"""The charts and the advice against the reference [reference] physics chooses (issue 17, item 4).
+
+* The Navier-Stokes reference's self-mobility (hybrid.fluid_errors.reference_mobility): from
+  rest, one step's response to a force is exactly proportional to the step (the explicit terms
+  vanish at u = 0 and the projection is linear), which is what lets it be measured once per
+  second of step and scaled by the step the run last took; the Stokes physics keeps the Stokes
+  solver's value unchanged.
+* ``hybrid compare --reference`` on ten grains at Re ~ 120: the report names the Navier-Stokes
+  physics and why, the experiment's row carries hybrid.paper's numbers, each snapshot's
+  self-mobility is the per-second value times a fluid step no longer than [reference] dt.
+* In 3D compare is refused (exit 2) naming `hybrid run CASE --fluid reference`.
+"""
+import json
+
+import numpy as np
+import pytest
+
+from hybrid import case as casefile
+from hybrid import paper
+from hybrid.cli import main
+from hybrid.fluid_errors import _NavierStokesProbe, reference_mobility, self_mobility
+from hybrid.scene import reference_solver
+
+#: ten grains falling 5 mm for 0.02 s in water (Re ~ 120), cells of 3 mm (test_report_folders)
+CASE = """
+[grains]
+count = 10
+youngs_modulus = 3.0e5
+[scene]
+release_height = 0.005
+base_width = 0.03
+[preparation]
+method = "lattice"
+container_width = 0.004
+[run]
+dt = 5.0e-5
+t_end = 0.02
+frame_interval = 0.01
+[reference]
+cell_size = 3.0e-3
+height = 0.02
+"""
+
+
+def _case(tmp_path, text=CASE, name="case.toml"):
+    path = tmp_path / name
+    path.write_text(text)
+    return path
+
+
+def test_navier_stokes_self_mobility_scales_with_the_step_and_stokes_is_unchanged(tmp_path):
+    case = casefile.load(_case(tmp_path))
+    mob = reference_mobility(case)
+    assert mob.physics == "navier-stokes" and "Reynolds number" in mob.why
+    from hybrid import ns_reference
+    point = np.array([0.0, 0.5 * case["reference"]["height"]])
+    at = {dt: self_mobility(lambda: _NavierStokesProbe(ns_reference.source_of(case, mob.why), dt),
+                            point) for dt in (2e-4, 8e-4)}
+    assert at[2e-4] > 0
+    assert at[8e-4] / at[2e-4] == pytest.approx(4.0, rel=1e-6)
+    assert mob.value == pytest.approx(at[8e-4] / 8e-4, rel=1e-6)
+    # a short step's response is inertial: s / dt = (kept by the projection, ~1/2 in 2D) /
+    # (rho x the kernel's area, ~h^2 here where the kernel is narrower than a cell): its order
+    h = 0.03 / 10
+    assert 0.05 < mob.value * case["fluid"]["density"] * h * h < 5.0
+    stokes = casefile.load(_case(tmp_path, CASE + 'physics = "stokes"\n', "stokes.toml"))
+    ms = reference_mobility(stokes)
+    assert ms.physics == "stokes"
+    assert ms.value == self_mobility(lambda: reference_solver(stokes), point)
+    assert ms.at(None) == ms.value
+
+
+@pytest.fixture(scope="module")
+def compared(tmp_path_factory):
+    root = tmp_path_factory.mktemp("ns-compare")
+    path = _case(root)
+    code = main(["compare", str(path), "--reference", "--models", "1", "--snapshot-interval",
+                 "0.01", "--quiet", "--out", str(root / "cmp")])
+    return code, root / "cmp"
+
+
+def test_compare_reports_the_navier_stokes_physics_and_the_experiment(compared):
+    code, out = compared
+    assert code == 0
+    r = json.loads((out / "report.json").read_text())
+    assert r["physics"]["reference"] == "navier-stokes"
+    assert "exceeds 1" in r["physics"]["why"]
+    assert "navier-stokes(" in r["reference"]
+    t1, t2, _ = paper.TABLE3["experiment"]
+    (ra_lo, ra_hi), (r9_lo, r9_hi) = paper.TABLE5["experiment"]
+    assert r["experiment"]["T1"] == t1 == 0.47
+    md = (out / "report.md").read_text()
+    assert "Reference physics: Navier-Stokes" in md
+    assert (f"| experiment (paper, 3D release) | {t1:g} | {t2:g} | {ra_lo * 1e3:g}-{ra_hi * 1e3:g} | "
+            f"{r9_lo * 1e3:g}-{r9_hi * 1e3:g} |") in md
+    assert "carries that inertia" in md
+    # each snapshot's s is the per-second value times the step the fluid last took
+    assert len(r["snapshots"]) == 2
+    for s in r["snapshots"]:
+        step = s["self_mobility"] / r["self_mobility"]
+        assert 0 < step <= 1e-3 * (1 + 1e-12)          # [reference] dt's default cap
+
+
+def test_compare_in_3d_is_refused_naming_the_3d_reference_run(tmp_path, capsys):
+    path = _case(tmp_path, CASE.replace("[scene]", "[scene]\ndimension = 3"))
+    assert main(["compare", str(path), "--reference", "--quiet", "--out", str(tmp_path / "o")]) == 2
+    err = capsys.readouterr().err
+    assert "hybrid run CASE --fluid reference" in err and "--model auto need a 2D scene" in err
+    assert "Traceback" not in err
+    assert not (tmp_path / "o").exists()

@@ -13,9 +13,13 @@ measured against three references, each a panel of the chart:
     :data:`TIGHT_DISTURBANCE`) on the same bed: the numerical error;
 (b) ``reference``: the two-way coupled resolved fluid with the case's
     [run] model's drag and added mass, default grid, same bed: the modelling
-    error against a resolved fluid;
+    error against a resolved fluid -- the Stokes/Brinkman or the Navier-Stokes one, as
+    [reference] physics chooses (hybrid.ns_reference.choose_physics: Navier-Stokes at the
+    paper scene's Re ~ 120), named in the panel's title and in pareto.json;
 (c) ``experiment``: the paper's laboratory values (T1 0.47 s, T2 0.95 s,
-    radii 38-42 and 32-36 mm).
+    radii 38-42 and 32-36 mm).  Panel (b) also draws, as a dashed line, the reference's own
+    error against the experiment (:func:`reference_vs_experiment`): a configuration below
+    it is closer to the reference than the reference is to the laboratory.
 
 Quantities: T1, T2 (s), radius_all, radius_90 (m) as relative errors, and the
 fluid velocity at the grains (pooled relative L2 over the fall, see
@@ -60,6 +64,8 @@ QUANTITIES = OUTCOMES + (FLUID,)
 PANELS = {"a": "tightly converged run of the same model (numerical error)",
           "b": "two-way coupled resolved-fluid reference (modelling error)",
           "c": "paper's experiment"}
+#: the reference's physics in the panel titles
+PHYSICS_NAMES = {"stokes": "Stokes/Brinkman", "navier-stokes": "Navier-Stokes"}
 #: "Within 5 %" of a reference: the mean outcome error over the seeds at most this.
 GOOD_ENOUGH = 0.05
 #: Simulated time between two records of the fluid velocity at the grains (s).
@@ -186,13 +192,14 @@ class _FluidRecorder:
     (runs of different dt sample at different times).
 
     For the reference, each grain's own contribution is removed as hybrid.compare does:
-    u = u_grid - s F / depth, F = -drag the force the grain puts on the fluid, s the grid's
-    self-mobility (hybrid.fluid_errors.self_mobility).
+    u = u_grid - s F / depth, F = -drag the force the grain puts on the fluid, s the
+    reference fluid's self-mobility at its last step (hybrid.fluid_errors.reference_mobility;
+    None for a model run), depth: [reference] grain_depth (m).
     """
 
-    def __init__(self, run, mobility_over_depth: float):
+    def __init__(self, run, mobility=None, depth: float = 1.0):
         self.run = run
-        self.s = mobility_over_depth
+        self.mobility, self.depth = mobility, depth
         self.k = 1
         self.last: tuple[float, np.ndarray] | None = None
         self.index, self.u = [], []
@@ -201,8 +208,9 @@ class _FluidRecorder:
         if self.run.recorder.t1 is not None or forces.state is None:
             return
         u = forces.state.fluid_velocity.copy()
-        if self.s:
-            u += self.s * forces.drag_force(sim)
+        if self.mobility is not None:
+            s = self.mobility.at(forces.model.disturbance) / self.depth
+            u += s * forces.drag_force(sim)
         while self.last is not None and sim.time >= self.k * SNAPSHOT_INTERVAL:
             t0, u0 = self.last
             w = (self.k * SNAPSHOT_INTERVAL - t0) / (sim.time - t0)
@@ -237,18 +245,14 @@ def simulate(out_dir: str, case: dict, bed: str, model: int, fluid: str, case_na
 
     The first run of a (model, fluid) in a worker process is preceded by :func:`warm_up`.
     """
-    from hybrid.fluid_errors import self_mobility
+    from hybrid.fluid_errors import reference_mobility
     from hybrid.runner import SceneRun
-    from hybrid.scene import reference_solver
     out = Path(out_dir)
     pos = np.load(bed)["pos"]
     warm_up(case, pos, model, fluid, case_name)
     run = SceneRun(case, pos, model=model, fluid=fluid, case_name=case_name)
-    s = 0.0
-    if fluid == REFERENCE_FLUID:
-        point = np.array([0.0, 0.5 * case["reference"]["height"]])
-        s = self_mobility(lambda: reference_solver(case), point) / case["reference"]["grain_depth"]
-    recorder = _FluidRecorder(run, s)
+    mobility = reference_mobility(case, model=model) if fluid == REFERENCE_FLUID else None
+    recorder = _FluidRecorder(run, mobility, case["reference"]["grain_depth"])
     run.advance(on_sample=recorder)
     summary = run.result(out).summary
     recorder.save(out / FLUID_FILE)
@@ -324,6 +328,13 @@ def experiment_errors(summary: dict) -> dict:
     out[FLUID] = None
     out[OUTCOME] = outcome_error(out)
     return out
+
+
+def reference_vs_experiment(points: dict) -> dict:
+    """{quantity: mean error} of the reference (b) configuration against the experiment
+    (panel c): how far the resolved fluid itself is from the laboratory; {} if it failed."""
+    ref = points.get(REFERENCE_NAME, {}).get("errors", {}).get("c", {})
+    return {q: v["mean"] for q, v in ref.items() if v.get("mean") is not None}
 
 
 def pareto_front(points: list[tuple[float, float]]) -> list[int]:
@@ -521,12 +532,17 @@ def _assemble(case, case_name, grid, runs: list[_Run], prepared, seeds) -> dict:
             good = [i for i, (c, e) in enumerate(xy) if c is not None and e is not None
                     and e <= GOOD_ENOUGH]
             cheapest[panel][q] = names[min(good, key=lambda i: xy[i][0])] if good else None
+    from hybrid.ns_reference import choose_physics
+    physics, why = choose_physics(case)
+    panels = {**PANELS, "b": PANELS["b"].replace(
+        "resolved-fluid reference", f"resolved-fluid reference, {PHYSICS_NAMES[physics]},")}
     return {"case": case_name, "grains": case["grains"]["count"], "seeds": list(range(1, seeds + 1)),
             "preparation_method": case["preparation"]["method"],
             "bed_seconds": {str(k): v for k, v in prepared["seconds"].items()},
             "tight_settings": {"run": TIGHT_RUN, "disturbance (models 4, 6)": TIGHT_DISTURBANCE},
             "reference_model": case["run"]["model"], "good_enough": GOOD_ENOUGH,
-            "panels": PANELS, "quantities": list(QUANTITIES) + [OUTCOME],
+            "panels": panels, "reference_physics": {"physics": physics, "why": why},
+            "reference_vs_experiment": reference_vs_experiment(points), "quantities": list(QUANTITIES) + [OUTCOME],
             "experiment": paper.values("experiment"),
             "points": points, "fronts": fronts, "cheapest_within": cheapest, "runs": rows}
 

@@ -69,9 +69,19 @@ def _panel(ax, report, panel, q, labels: str) -> None:
     good = report["good_enough"]
     ax.axhline(good, color="0.5", ls="--", lw=0.8, label=f"{good:.0%}")
     ax.axhline(FAILED_Y / 1.6, color="crimson", lw=0.5, alpha=0.4)
+    exp = experiment_line(report, panel, q)
+    if exp is not None:
+        ax.axhline(max(exp, ERROR_FLOOR), color="tab:olive", ls="-.", lw=1.2,
+                   label="the reference against the experiment")
     ax.set_xscale("log")
     ax.set_yscale("log")
     ax.grid(True, which="both", alpha=0.25)
+
+
+def experiment_line(report: dict, panel: str, q: str) -> float | None:
+    """The error (-) at which panel (b) draws the experiment: the reference's own mean error
+    against it in quantity q (hybrid.pareto.reference_vs_experiment); None elsewhere."""
+    return report.get("reference_vs_experiment", {}).get(q) if panel == "b" else None
 
 
 def chart(report: dict, path: Path) -> Path:
@@ -159,6 +169,17 @@ def _front_sentence(report, panel) -> str:
     return s
 
 
+def _experiment_sentence(r: dict, panel: str) -> str:
+    """Panel (b)'s reference itself against the experiment, the line drawn on its chart."""
+    e = experiment_line(r, panel, OUTCOME)
+    if e is None:
+        return ""
+    why = (r.get("reference_physics") or {}).get("why")
+    return (f" The reference itself ({why}) is {_pc(e)} from the experiment (outcome; the "
+            f"dash-dotted line): a configuration below the line is closer to the reference "
+            f"than the reference is to the laboratory.")
+
+
 def markdown(r: dict) -> str:
     """report.md: what the chart shows, in words, then the numbers."""
     pts = r["points"]
@@ -180,7 +201,8 @@ def markdown(r: dict) -> str:
               f"all seeds give the same bed, so the bars show no seed spread.", ""]
     L += ["## What the chart shows", ""]
     for panel, what in r["panels"].items():
-        L += [f"**({panel}) Against the {what}.** " + _front_sentence(r, panel), ""]
+        L += [f"**({panel}) Against the {what}.** " + _front_sentence(r, panel)
+              + _experiment_sentence(r, panel), ""]
     fl = {n: p["errors"]["b"][FLUID]["mean"] for n, p in pts.items()
           if p["errors"].get("b", {}).get(FLUID, {}).get("mean") is not None and p["model"] in presets_with(disturbed=True)}
     if fl:

@@ -9,6 +9,9 @@
   physics and why, the experiment's row carries hybrid.paper's numbers, each snapshot's
   self-mobility is the per-second value times a fluid step no longer than [reference] dt.
 * In 3D compare is refused (exit 2) naming `hybrid run CASE --fluid reference`.
+* ``hybrid pareto`` (run_pareto on a grid of the reference alone, one seed, in a thread):
+  panel (b) is named Navier-Stokes, and the experiment's line on it is the reference run's
+  own distance from the experiment, recomputed here from its summary.json and Table 5.
 """
 import json
 
@@ -71,9 +74,16 @@ def test_navier_stokes_self_mobility_scales_with_the_step_and_stokes_is_unchange
 
 
 @pytest.fixture(scope="module")
-def compared(tmp_path_factory):
-    root = tmp_path_factory.mktemp("ns-compare")
-    path = _case(root)
+def root(tmp_path_factory):
+    """A folder with CASE, shared so that compare and pareto prepare its bed once."""
+    root = tmp_path_factory.mktemp("ns-charts")
+    _case(root)
+    return root
+
+
+@pytest.fixture(scope="module")
+def compared(root):
+    path = root / "case.toml"
     code = main(["compare", str(path), "--reference", "--models", "1", "--snapshot-interval",
                  "0.01", "--quiet", "--out", str(root / "cmp")])
     return code, root / "cmp"
@@ -108,3 +118,35 @@ def test_compare_in_3d_is_refused_naming_the_3d_reference_run(tmp_path, capsys):
     assert "hybrid run CASE --fluid reference" in err and "--model auto need a 2D scene" in err
     assert "Traceback" not in err
     assert not (tmp_path / "o").exists()
+
+
+def test_pareto_names_the_navier_stokes_reference_and_draws_the_experiment(root, monkeypatch):
+    from concurrent.futures import ThreadPoolExecutor
+
+    from hybrid import pareto as P
+    from hybrid.pareto_report import experiment_line, markdown
+    # the two figures cost ~10x the runs here; what they draw for the experiment is
+    # experiment_line's value, checked below
+    monkeypatch.setattr(P, "write_report", lambda report, out: [])
+    case = casefile.load(root / "case.toml")
+    grid = (P._c("reference", None, P.REFERENCE_FLUID),)      # no model: no tight run either
+    with ThreadPoolExecutor(1) as pool:
+        r = P.run_pareto(case, root, root / "pareto", seeds=1, grid=grid, executor=pool,
+                         workers=1, progress=lambda msg: None)
+    assert r["reference_physics"]["physics"] == "navier-stokes"
+    assert "Navier-Stokes" in r["panels"]["b"] and "Navier-Stokes" not in r["panels"]["a"]
+    summary = json.loads(next((root / "pareto" / "runs").glob("reference/seed1/summary.json"))
+                         .read_text())
+    assert "navier-stokes(" in summary["force_model"]
+    lo, hi = paper.TABLE5["experiment"][0]
+    ra = summary["radius_all"]
+    expected = (lo - ra) / lo if ra < lo else max(0.0, (ra - hi) / hi)
+    assert r["reference_vs_experiment"]["radius_all"] == pytest.approx(expected, rel=1e-12)
+    assert experiment_line(r, "b", "radius_all") == r["reference_vs_experiment"]["radius_all"]
+    assert experiment_line(r, "c", "radius_all") is None
+    # not settled in 0.02 s: no T1, so no outcome error and no line for it
+    assert "outcome" not in r["reference_vs_experiment"] and summary["T1"] is None
+    md = markdown({**r, "reference_vs_experiment": {"outcome": 0.25}})
+    assert "Against the two-way coupled resolved-fluid reference, Navier-Stokes," in md
+    assert "is 25 % from the experiment" in md
+    assert "from the experiment" not in markdown(r)           # no outcome error, no sentence

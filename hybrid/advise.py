@@ -28,6 +28,10 @@ The advice is found in three steps, after a zeroth rung:
    cost.  The advice is the cheapest configuration within the tolerance (pilot errors against
    tolerance / :data:`PILOT_MARGIN`); costs within :data:`COST_TIE` of each other are a tie,
    broken by fewer parts.
+Beside the advice, where the Stokeslet superposition is outside its validity at finite
+Reynolds number (grain Re, the Oseen lengths against the spacing and the cloud) and the
+finite-Re alternatives with their costs on the scene (hybrid.finite_re; 2D advice only).
+
 4. **The dimension** (hybrid.dimension): whether the outcomes need 3D at the tolerance and
    what 3D costs against 2D, for the chosen configuration (docs/advise.md, "Dimension"); a 3D
    case gets this step alone (:func:`advise_3d`).
@@ -49,7 +53,7 @@ from typing import Callable
 import numpy as np
 
 from hybrid import case as casefile
-from hybrid import cloud_model, dimension
+from hybrid import cloud_model, dimension, finite_re
 from hybrid.forces import PRESETS, HydrodynamicDrag, StokesDrag, models_text, presets_with
 from hybrid.forces.drag import terminal_resistance
 from hybrid.forces.solid_fraction import SolidFraction
@@ -520,10 +524,13 @@ def advise(case, bed: np.ndarray, tolerance: float = DEFAULT_TOLERANCE,
                  f"to {ref.simulated:.3g} s")
         dim["cost"] = _dimension_pilots(case, bed, other, make_bed(other), chosen,
                                         ref.simulated, False, dim["cost"])
+    piloted = [row["cost"] for row in rows.values() if "cost" in row]
+    finite = finite_re.finite_reynolds(case, bed, diag, cloud, rows[REFERENCE].get("cost"),
+                                       min(piloted) if piloted else None)
     wall = time.perf_counter() - t0
     log.info("advice: %s (%.1f s)", chosen.label, wall)
     return _assemble(case, tolerance, diag, scr, rows, chosen, ref, v_ref, wall) | {
-        "dimension": dim, "cloud_model": cloud}
+        "dimension": dim, "cloud_model": cloud, "finite_reynolds": finite}
 
 
 def advise_3d(case, bed: np.ndarray, tolerance: float = DEFAULT_TOLERANCE) -> dict:

@@ -147,6 +147,23 @@ def _candidate_rows(advice: dict) -> list[tuple[str, ...]]:
     return rows
 
 
+def _finite_text(advice: dict) -> list[str]:
+    fr = advice.get("finite_reynolds")
+    if fr is None:
+        return []
+    from hybrid.finite_re import summary_lines
+    return ["", "finite Reynolds number (docs/physics.md):"] + [f"  {x}" for x in summary_lines(fr)]
+
+
+def _finite_markdown(advice: dict) -> list[str]:
+    fr = advice.get("finite_reynolds")
+    if fr is None:
+        return []
+    from hybrid.finite_re import summary_lines
+    return ["", "## Finite Reynolds number", "",
+            "What each method lacks: docs/physics.md.", ""] + [f"- {x}" for x in summary_lines(fr)]
+
+
 def text(advice: dict) -> str:
     """The readable report printed by ``hybrid advise``."""
     if "chosen" not in advice:
@@ -180,6 +197,7 @@ def text(advice: dict) -> str:
     if "dimension" in advice:
         out += _dimension_text(advice)
     out += _cloud_text(advice)
+    out += _finite_text(advice)
     out.append(f"\nadvice took {advice['wall_seconds']:.0f} s")
     return "\n".join(out)
 
@@ -210,6 +228,7 @@ def markdown(advice: dict) -> str:
     if "dimension" in advice:
         lines += _dimension_markdown(advice)
     lines += _cloud_markdown(advice)
+    lines += _finite_markdown(advice)
     lines += ["", "## Diagnostics", "", "| quantity | value |", "|---|---|"]
     lines += [f"| {k} | {v:.4g} |" if isinstance(v, float) else f"| {k} | {v} |"
               for k, v in advice["diagnostics"].items()]

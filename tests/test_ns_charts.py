@@ -150,3 +150,64 @@ def test_pareto_names_the_navier_stokes_reference_and_draws_the_experiment(root,
     assert "Against the two-way coupled resolved-fluid reference, Navier-Stokes," in md
     assert "is 25 % from the experiment" in md
     assert "from the experiment" not in markdown(r)           # no outcome error, no sentence
+
+
+# -- advise: the finite-Re section -----------------------------------------------------------
+def test_oseen_lengths_of_a_hand_case():
+    """Water (nu = 1.08e-3 / 1030), d = 1 mm, w = 0.1 m/s, spacing 1.2 d, a cloud 10 mm wide at
+    0.2 m/s: Re = 1e-3 x 0.1 / nu = 95.4, l = nu / w = 10.5 um < 1.2 mm, nu / U = 5.24 um <
+    10 mm; and a syrup 1000x as viscous at 1 mm/s, where every length exceeds its distance."""
+    from hybrid.finite_re import oseen_lengths
+    case = {"fluid": {"viscosity": 1.08e-3, "density": 1030.0}, "grains": {"diameter": 1e-3}}
+    diag = {"terminal_speed_hydrodynamic_lone": 0.1, "cloud_speed": 0.2, "cloud_width": 0.01,
+            "nearest_spacing_diameters": 1.2}
+    nu = 1.08e-3 / 1030.0
+    v = oseen_lengths(case, diag)
+    assert v["grain_reynolds"] == pytest.approx(1e-4 / nu) == pytest.approx(95.37, rel=1e-3)
+    assert v["grain_oseen_length"] == pytest.approx(nu / 0.1)
+    assert v["spacing"] == pytest.approx(1.2e-3)
+    assert v["cloud_oseen_length"] == pytest.approx(nu / 0.2)
+    assert v["cloud_reynolds"] == pytest.approx(0.01 * 0.2 / nu)
+    assert v["grain_reynolds_outside"] and v["spacing_outside"] and v["cloud_outside"]
+    syrup = {"fluid": {"viscosity": 1.08, "density": 1030.0}, "grains": {"diameter": 1e-3}}
+    slow = {**diag, "terminal_speed_hydrodynamic_lone": 1e-3, "cloud_speed": 1e-3}
+    v = oseen_lengths(syrup, slow)
+    assert v["grain_reynolds"] == pytest.approx(1e-6 / (nu * 1e3))        # 9.5e-4
+    assert v["grain_oseen_length"] == pytest.approx(1.048, rel=1e-3)      # m: >> spacing, cloud
+    assert not v["outside"]
+
+
+def test_advise_names_the_finite_re_alternatives_with_their_costs(tmp_path, monkeypatch, capsys):
+    """hybrid advise on ten grains in water: the Stokeslet superposition is outside its
+    validity at the lone grain's Re, the Navier-Stokes reference's cost is its timed step over
+    the step the CFL rule gives at the impact speed, plus the cheapest piloted configuration's
+    cost; the oseenlet law is named exactly when it is registered."""
+    from hybrid import finite_re
+    from scenes import TINY_POUR
+    path = _case(tmp_path, TINY_POUR + "[run]\nt_end = 0.4\n", "adv.toml")
+    assert main(["advise", str(path), "--out", str(tmp_path / "adv")]) == 0
+    out = capsys.readouterr().out
+    assert "finite Reynolds number" in out and "is outside its validity here" in out
+    a = json.loads((tmp_path / "adv" / "advice.json").read_text())
+    fr, d = a["finite_reynolds"], a["diagnostics"]
+    assert fr["validity"]["grain_reynolds"] > 50 and fr["validity"]["outside"]
+    ns = fr["alternatives"][0]["detail"]
+    h = 2.5e-3                                           # [reference] cell_size's default
+    assert ns["shape"] == [round(0.03 / h), round(0.16 / h)]
+    step = min(0.5 / (d["impact_speed"] * 2 / h), 1e-3)
+    assert ns["fluid_step"] == pytest.approx(step, rel=1e-9)
+    costs = [c["cost"] for c in a["candidates"] if c.get("cost") is not None]
+    assert ns["seconds_per_simulated_second"] == pytest.approx(
+        ns["seconds_per_fluid_step"] / step + min(costs), rel=1e-9)
+    names = [x["name"] for x in fr["alternatives"]]
+    assert any("cloud model" in n for n in names)
+    assert ('disturbance = "oseenlet"' in " ".join(names)) == ("oseenlet" in finite_re.FLUID_VELOCITY_SOURCES)
+    # both cases of the registry, from the same diagnostics (no rerun)
+    bed = np.zeros((1, 2))
+    for registered in (set(), {"oseenlet"}):
+        monkeypatch.setattr(finite_re, "FLUID_VELOCITY_SOURCES", registered)
+        monkeypatch.setattr(finite_re, "navier_stokes_cost", lambda *args: {"available": False, "why": "-"})
+        alts = finite_re.finite_reynolds(casefile.load(path), bed, d, None, 5.0, 1.0)["alternatives"]
+        oseen = [x for x in alts if "oseenlet" in x["name"]]
+        assert len(oseen) == len(registered)
+        assert all(x["cost"] == 5.0 for x in oseen)     # the Stokeslet pilot's cost, said so

@@ -23,11 +23,14 @@ The finite-Re alternatives, each with its cost on this scene:
   solve's variable coefficients included), times the fluid steps per simulated second at the
   cloud's speed (the CFL rule of NavierStokesFluid, capped by [reference] dt), plus the DEM's
   own share, the cheapest piloted configuration's measured cost (every configuration carries
-  the same DEM);
+  the same DEM).  Wall time, like the pilots' costs (the CPU time of the timed steps is kept
+  beside it: on a loaded machine the two differ by the load).  The steps use the bed's
+  packed fraction and the speed of the whole cloud on every axis, so the estimate is of the
+  fall, and on the high side;
 * the cloud model (hybrid.cloud_model), its measured milliseconds;
 * the finite-Re disturbance law ``disturbance = "oseenlet"``, named only where it is
   registered (``"oseenlet" in FLUID_VELOCITY_SOURCES``); its cost is estimated as the
-  Stokeslet configuration's (the reference pilot's), the sum having the same pairs.
+  Stokeslet configuration's (the reference pilot's) times OSEENLET_COST_RATIO.
 """
 from __future__ import annotations
 
@@ -40,6 +43,10 @@ from hybrid.forces import FLUID_VELOCITY_SOURCES, models_text, presets_with
 
 #: the finite-Re disturbance law's registry name (issue 17, item 3; branch oseenlet)
 OSEENLET = "oseenlet"
+#: the oseenlet law's cost over the Stokeslet's, measured on the paper bed (seed 1, model 4,
+#: loaded machine): 114.5 s wall to settling at ~2.5 s simulated (branch oseenlet,
+#: docs/oseenlet.md), ~46 s per simulated s, against model 4's 11.3 (docs/pareto.md): ~4
+OSEENLET_COST_RATIO = 4.0
 #: grain and cloud Reynolds number above which Stokes flow fails (hybrid.advise.STOKES_RE_LIMIT)
 RE_LIMIT = 1.0
 #: fluid steps timed by the Navier-Stokes pilot, after one untimed (numba's cache load)
@@ -96,13 +103,15 @@ def navier_stokes_cost(case, bed: np.ndarray, diag: dict, dem_cost: float | None
     step = min(src.cfl * min(1.0 / (u * sum(1.0 / x for x in h)),
                              1.0 / (4.0 * nu * sum(x ** -2 for x in h))), r["dt"])
     s.step(step, fraction=eps, resistance=beta)
-    t0 = time.perf_counter()
+    t0, c0 = time.perf_counter(), time.process_time()
     for _ in range(PILOT_STEPS):
         s.step(step, fraction=eps, resistance=beta)
     per_step = (time.perf_counter() - t0) / PILOT_STEPS
+    cpu_per_step = (time.process_time() - c0) / PILOT_STEPS
     fluid = per_step / step
     return {"available": True, "cells": int(np.prod(s.grid.shape)), "shape": list(s.grid.shape),
             "cell_size": min(h), "fluid_step": step, "seconds_per_fluid_step": per_step,
+            "cpu_seconds_per_fluid_step": cpu_per_step,
             "fluid_seconds_per_simulated_second": fluid, "dem_seconds_per_simulated_second": dem_cost,
             "seconds_per_simulated_second": fluid + (dem_cost or 0.0),
             "how": f"pilot-calibrated estimate: {PILOT_STEPS} timed fluid steps of the scene's "
@@ -137,9 +146,11 @@ def finite_reynolds(case, bed: np.ndarray, diag: dict, cloud: dict | None,
         alts.append({"name": f'[force_model] disturbance = "{OSEENLET}"',
                      "what": "each grain's Oseen far field (the wake along its slip, the "
                              "source-like lateral decay), the Stokeslet as Re -> 0",
-                     "cost": disturbance_cost, "cost_unit": "s per simulated s",
-                     "how": "estimate: the Stokeslet reference pilot's measured cost (the same "
-                            "pairs)", "valid": "dilute: grains farther apart than a few d"})
+                     "cost": None if disturbance_cost is None else OSEENLET_COST_RATIO * disturbance_cost,
+                     "cost_unit": "s per simulated s",
+                     "how": f"estimate: the Stokeslet reference pilot's measured cost x "
+                            f"{OSEENLET_COST_RATIO:g}, their ratio on the paper bed",
+                     "valid": "grains farther apart than a few d and than nu/U; steady wakes"})
     return {"validity": val, "alternatives": alts,
             "stokeslet_models": models_text(presets_with(disturbance="stokeslet"))}
 

@@ -210,4 +210,6 @@ def test_advise_names_the_finite_re_alternatives_with_their_costs(tmp_path, monk
         alts = finite_re.finite_reynolds(casefile.load(path), bed, d, None, 5.0, 1.0)["alternatives"]
         oseen = [x for x in alts if "oseenlet" in x["name"]]
         assert len(oseen) == len(registered)
-        assert all(x["cost"] == 5.0 for x in oseen)     # the Stokeslet pilot's cost, said so
+        # the Stokeslet pilot's cost x the ratio measured on the paper bed, said so
+        assert all(x["cost"] == 5.0 * finite_re.OSEENLET_COST_RATIO and "estimate" in x["how"]
+                   for x in oseen)

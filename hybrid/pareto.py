@@ -534,8 +534,7 @@ def _assemble(case, case_name, grid, runs: list[_Run], prepared, seeds) -> dict:
             cheapest[panel][q] = names[min(good, key=lambda i: xy[i][0])] if good else None
     from hybrid.ns_reference import choose_physics
     physics, why = choose_physics(case)
-    panels = {**PANELS, "b": PANELS["b"].replace(
-        "resolved-fluid reference", f"resolved-fluid reference, {PHYSICS_NAMES[physics]},")}
+    panels = {**PANELS, "b": PANELS["b"].replace("resolved-fluid", f"{PHYSICS_NAMES[physics]}")}
     return {"case": case_name, "grains": case["grains"]["count"], "seeds": list(range(1, seeds + 1)),
             "preparation_method": case["preparation"]["method"],
             "bed_seconds": {str(k): v for k, v in prepared["seconds"].items()},

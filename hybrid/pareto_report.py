@@ -73,6 +73,9 @@ def _panel(ax, report, panel, q, labels: str) -> None:
     if exp is not None:
         ax.axhline(max(exp, ERROR_FLOOR), color="tab:olive", ls="-.", lw=1.2,
                    label="the reference against the experiment")
+        ax.annotate("the experiment: the reference's error against it", (0.01, max(exp, ERROR_FLOOR)),
+                    xycoords=("axes fraction", "data"), textcoords="offset points",
+                    xytext=(0, 3), fontsize=7, color="tab:olive")
     ax.set_xscale("log")
     ax.set_yscale("log")
     ax.grid(True, which="both", alpha=0.25)

@@ -147,7 +147,7 @@ def test_pareto_names_the_navier_stokes_reference_and_draws_the_experiment(root,
     # not settled in 0.02 s: no T1, so no outcome error and no line for it
     assert "outcome" not in r["reference_vs_experiment"] and summary["T1"] is None
     md = markdown({**r, "reference_vs_experiment": {"outcome": 0.25}})
-    assert "Against the two-way coupled resolved-fluid reference, Navier-Stokes," in md
+    assert "Against the two-way coupled Navier-Stokes reference (modelling error)" in md
     assert "is 25 % from the experiment" in md
     assert "from the experiment" not in markdown(r)           # no outcome error, no sentence
 

@@ -117,7 +117,9 @@ def navier_stokes_cost(case, bed: np.ndarray, diag: dict, dem_cost: float | None
             "how": f"pilot-calibrated estimate: {PILOT_STEPS} timed fluid steps of the scene's "
                    f"grid with the bed's fraction and resistance, x {1.0 / step:.0f} steps per "
                    f"simulated s (CFL {src.cfl:g} at {u:.3g} m/s, at most [reference] dt "
-                   f"{r['dt']:g} s), + the DEM's share (the cheapest piloted configuration)"}
+                   f"{r['dt']:g} s), "
+                   + ("+ the DEM's share (the cheapest piloted configuration)" if dem_cost is not None
+                      else "the fluid alone (no DEM pilot here: add the DEM's own cost)")}
 
 
 def finite_reynolds(case, bed: np.ndarray, diag: dict, cloud: dict | None,

@@ -39,9 +39,9 @@ After the step the discrete continuity (eps^{n+1} - eps^n)/dt + div(eps_f^{n+1} 
 holds to the Poisson solve's precision (round-off with the DCT, the CG tolerance else).  In a
 closed box (1) needs sum(d eps/dt) = 0; the mean of the caller's d eps/dt, which no velocity
 can satisfy, is removed from the Poisson source and kept in ``fraction_imbalance`` (1/s);
-``divergence()`` shows it.  Viscosity is explicit (water: nu dt/h^2 ~ 1e-4 at the
-advective step), so ``stable_dt`` holds both the advective CFL and the AB2 viscous limit
-dt <= 1/(4 nu sum h^-2), times cfl; the resistance never limits dt: infinite beta sets
+``divergence()`` shows it.  Viscosity is explicit (water at 3 mm and a 5 ms step:
+nu dt/h^2 ~ 6e-4), so ``stable_dt`` holds both the advective CFL and the AB2 viscous
+limit dt <= 1/(4 nu sum h^-2), times cfl; the resistance never limits dt: infinite beta sets
 u = U in one step.  Accuracy: second order in space; in time second order in the velocity
 from the explicit terms, first order from the implicit resistance.
 
@@ -89,7 +89,8 @@ class NavierStokes:
         # the 3D layout of the kernels: 2D is one cell deep in z, h_z = 1 (per unit depth)
         self._n = np.array(list(grid.shape) + [1] * (3 - dim), dtype=np.int64)
         self._h = np.array(list(grid.spacing) + [1.0] * (3 - dim))
-        sizes = [int(np.prod(grid.face_shape(a))) for a in range(dim)]
+        self._face_shapes = tuple(grid.face_shape(a) for a in range(dim))
+        sizes = [int(np.prod(shape)) for shape in self._face_shapes]
         self._offset = np.zeros(3, dtype=np.int64)
         self._offset[:dim] = np.cumsum([0] + sizes[:-1])
         self._slices = [slice(int(self._offset[a]), int(self._offset[a]) + sizes[a])
@@ -104,6 +105,7 @@ class NavierStokes:
         self._poisson = NeumannPoisson(grid.shape, grid.spacing)
         self._interior = self._faces_from([_interior_mask(grid, a) for a in range(dim)])
         self._vel = np.zeros(sum(sizes))
+        self._velocity_views = tuple(self._view(self._vel, a) for a in range(dim))
         self._eps = np.ones(tuple(self._n))
         self._face_eps = self._faces_of(self.fraction)
         self.pressure = np.zeros(grid.shape)
@@ -116,7 +118,7 @@ class NavierStokes:
 
     # ---- flat face fields <-> tuples of face arrays --------------------------------------------
     def _view(self, flat: np.ndarray, a: int) -> np.ndarray:
-        return flat[self._slices[a]].reshape(self.grid.face_shape(a))
+        return flat[self._slices[a]].reshape(self._face_shapes[a])
 
     def _faces_from(self, fields) -> np.ndarray:
         return np.concatenate([np.asarray(f, dtype=float).ravel() for f in fields])
@@ -156,7 +158,7 @@ class NavierStokes:
     @property
     def velocity(self) -> tuple[np.ndarray, ...]:
         """Component a on the faces normal to axis a, grid.face_shape(a) (m/s); views of the state."""
-        return tuple(self._view(self._vel, a) for a in range(self.grid.dim))
+        return self._velocity_views
 
     @property
     def fraction(self) -> np.ndarray:
@@ -204,8 +206,8 @@ class NavierStokes:
         # 1. the explicit terms at t^n, AB2
         vel = self._vel
         explicit = np.empty_like(vel)
-        div_u = self._divergence(vel).reshape(tuple(self._n))
-        explicit_terms(vel, face_old * vel, self._eps, div_u, self._n, self._h, dim,
+        div_u = self._divergence(vel).ravel()
+        explicit_terms(vel, face_old * vel, self._eps.ravel(), div_u, self._n, self._h, dim,
                        self.viscosity / rho, self._offset, self._wall_sign,
                        self._wall_velocity, explicit)
         if self._explicit_previous is None:
@@ -273,10 +275,13 @@ class NavierStokes:
 
     # ---- checkpoints -----------------------------------------------------------------------------
     def to_state(self) -> dict:
-        """Everything ``from_state`` needs to continue bit for bit (numpy arrays and floats)."""
+        """Everything ``from_state`` needs to continue bit for bit (numpy arrays and floats):
+        "velocity" the components one after another (flat), "pressure" and "fraction" in the
+        grid's shape, the AB2 history "explicit_previous" (flat; empty before the first step)
+        and "dt_previous", the last step's "fraction_rate" and "fraction_imbalance", "time"."""
         previous = self._explicit_previous
         return {"velocity": self._vel.copy(), "pressure": self.pressure.copy(),
-                "fraction": self._eps.copy(), "time": self.time,
+                "fraction": self.fraction.copy(), "time": self.time,
                 "explicit_previous": np.empty(0) if previous is None else previous.copy(),
                 "dt_previous": self._dt_previous, "fraction_rate": self._fraction_rate.copy(),
                 "fraction_imbalance": self.fraction_imbalance}
@@ -284,13 +289,13 @@ class NavierStokes:
     def from_state(self, state: dict) -> None:
         """Restore a ``to_state`` dict of a fluid on the same grid."""
         for key, like in (("velocity", self._vel), ("pressure", self.pressure),
-                          ("fraction", self._eps), ("fraction_rate", self._fraction_rate)):
+                          ("fraction", self.pressure), ("fraction_rate", self._fraction_rate)):
             if np.shape(state[key]) != like.shape:
                 raise ValueError(f"state[{key!r}] has shape {np.shape(state[key])}, this fluid "
                                  f"{like.shape}: the state is of another grid")
         self._vel[:] = state["velocity"]
         self.pressure = np.array(state["pressure"], dtype=float)
-        self._eps[...] = state["fraction"]
+        self._eps.reshape(-1)[:] = np.asarray(state["fraction"], dtype=float).ravel()
         self._face_eps = self._faces_of(self.fraction)
         self.time = float(state["time"])
         previous = np.asarray(state["explicit_previous"], dtype=float)

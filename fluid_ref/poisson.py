@@ -23,11 +23,17 @@ from __future__ import annotations
 
 import numpy as np
 import scipy.fft
+from numba import njit
 
 #: default relative residual |rhs - L phi| / |rhs| at which CG stops
 TOLERANCE = 1e-12
 #: CG gives up after this many iterations (RuntimeError); a smooth c needs ~10
 MAX_ITERATIONS = 500
+
+
+def _dot(x: np.ndarray, y: np.ndarray) -> float:
+    """sum(x y) without BLAS (a threaded BLAS dot is ~100x slower on a busy machine)."""
+    return float(np.sum(x * y))
 
 
 class NeumannPoisson:
@@ -54,15 +60,16 @@ class NeumannPoisson:
 
     def apply(self, coefficient, phi: np.ndarray) -> np.ndarray:
         """L phi = div(c grad phi) with zero flux through the walls."""
-        out = np.zeros(self.shape)
-        for a, h in enumerate(self.spacing):
-            inner = [slice(None)] * self.dim
-            inner[a] = slice(1, -1)
-            flux = coefficient[a][tuple(inner)] * np.diff(phi, axis=a)
-            pad = [(0, 0)] * self.dim
-            pad[a] = (1, 1)
-            out += np.diff(np.pad(flux, pad), axis=a) / h ** 2
-        return out
+        n3 = self.shape + (1,) * (3 - self.dim)     # 2D as 3D, one cell deep
+        faces = [np.ascontiguousarray(c).reshape(tuple(n + (b == a) for b, n in enumerate(n3)))
+                 for a, c in enumerate(coefficient)]
+        if self.dim == 2:
+            faces.append(np.zeros(n3[:2] + (2,)))    # the z faces: walls only, never read
+        inverse_h2 = np.array([h ** -2 for h in self.spacing] + [0.0] * (3 - self.dim))
+        out = np.empty(n3)
+        _weighted_laplacian(np.ascontiguousarray(phi).reshape(n3), faces[0], faces[1], faces[2],
+                            inverse_h2, out)
+        return out.reshape(self.shape)
 
     def solve(self, coefficient, rhs: np.ndarray, tolerance: float = TOLERANCE) -> np.ndarray:
         """phi (zero mean) with div(c grad phi) = rhs - mean(rhs); c a tuple of face arrays."""
@@ -88,7 +95,7 @@ class NeumannPoisson:
     def _cg(self, coefficient, rhs, tolerance):
         s = self._cell_scale(coefficient)
         precondition = lambda r: s * self.solve_laplace(s * r)   # noqa: E731
-        norm_rhs = np.sqrt(np.vdot(rhs, rhs))
+        norm_rhs = np.sqrt(_dot(rhs, rhs))
         phi = np.zeros(self.shape)
         if norm_rhs == 0.0:
             self.iterations = 0
@@ -96,18 +103,42 @@ class NeumannPoisson:
         r = rhs.copy()
         z = precondition(r)
         p = z.copy()
-        rz = np.vdot(r, z)
+        rz = _dot(r, z)
         for it in range(1, MAX_ITERATIONS + 1):
             q = self.apply(coefficient, p)
-            alpha = rz / np.vdot(p, q)
+            alpha = rz / _dot(p, q)
             phi += alpha * p
             r -= alpha * q
-            if np.sqrt(np.vdot(r, r)) <= tolerance * norm_rhs:
+            if np.sqrt(_dot(r, r)) <= tolerance * norm_rhs:
                 self.iterations = it
                 return phi - phi.mean()
             z = precondition(r)
-            rz, rz_old = np.vdot(r, z), rz
+            rz, rz_old = _dot(r, z), rz
             p = z + (rz / rz_old) * p
         raise RuntimeError(f"pressure CG did not reach the relative residual {tolerance:g} in "
-                           f"{MAX_ITERATIONS} iterations (now {np.sqrt(np.vdot(r, r)) / norm_rhs:.2e}); "
+                           f"{MAX_ITERATIONS} iterations (now {np.sqrt(_dot(r, r)) / norm_rhs:.2e}); "
                            f"the fluid fraction or the resistance varies too sharply")
+
+
+@njit(cache=True)
+def _weighted_laplacian(phi, c0, c1, c2, inverse_h2, out):
+    """out = div(c grad phi) on (n0, n1, n2) cells, c_a on the faces, no flux through walls."""
+    n0, n1, n2 = phi.shape
+    for i in range(n0):
+        for j in range(n1):
+            for k in range(n2):
+                p = phi[i, j, k]
+                s = 0.0
+                if i > 0:
+                    s += c0[i, j, k] * (phi[i - 1, j, k] - p) * inverse_h2[0]
+                if i < n0 - 1:
+                    s += c0[i + 1, j, k] * (phi[i + 1, j, k] - p) * inverse_h2[0]
+                if j > 0:
+                    s += c1[i, j, k] * (phi[i, j - 1, k] - p) * inverse_h2[1]
+                if j < n1 - 1:
+                    s += c1[i, j + 1, k] * (phi[i, j + 1, k] - p) * inverse_h2[1]
+                if k > 0:
+                    s += c2[i, j, k] * (phi[i, j, k - 1] - p) * inverse_h2[2]
+                if k < n2 - 1:
+                    s += c2[i, j, k + 1] * (phi[i, j, k + 1] - p) * inverse_h2[2]
+                out[i, j, k] = s

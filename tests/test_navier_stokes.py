@@ -1,6 +1,6 @@
 """fluid_ref.navier_stokes against published and exact results (see docs/navier_stokes.md).
 
-1. the lid-driven cavity at Re 100 against Ghia, Ghia & Shin 1982 (tests/cavity_reference.py);
+1. the lid-driven cavity at Re 100 and 1000 against Ghia, Ghia & Shin 1982 (tests/cavity_reference.py);
 2. Taylor–Green decay, 2D and 3D: an exact solution; second order in space;
 3. continuity with a moving fluid fraction, and div u = 0 with eps == 1, to round-off;
 4. a uniform body force in a closed box: the walls take all of the impulse (hand-computed);
@@ -21,16 +21,19 @@ def _walls(dim, walls):
 
 
 # ---- 1. the lid-driven cavity ------------------------------------------------------------------
-def test_cavity_re100_matches_ghia_centrelines():
-    """32 x 32 cells marched to steady state (max|du/dt| < 1e-4; t ~ 14).  Measured max
-    errors against Ghia's 17-point tables: u 0.0039, v 0.0067 (64 x 64: 0.0043, 0.0081, the
-    difference within Ghia's own 129-grid accuracy); asserted below 0.01, a quarter of the
-    error a first-order upwind scheme makes here (~0.04 on this grid)."""
-    u_error, v_error, steps, time = cavity_errors(32, 100, t_end=30.0)
-    print(f"cavity Re 100, 32^2: max |u - Ghia| {u_error:.4f}, max |v - Ghia| {v_error:.4f}, "
-          f"{steps} steps to t = {time:.2f}")
-    assert time < 30.0, "the cavity did not reach steady state"
-    assert u_error < 0.01 and v_error < 0.01
+@pytest.mark.parametrize("reynolds, tolerance", [(100, 0.01), (1000, 0.1)])
+def test_cavity_matches_ghia_centrelines(reynolds, tolerance):
+    """32 x 32 cells marched to steady state (one-step max|du/dt| < 1e-4; t ~ 14 at Re 100,
+    ~51 at Re 1000), against Ghia's 17-point tables.  Measured max errors (u, v): Re 100
+    0.0039, 0.0067 (64^2: 0.0043, 0.0081, within Ghia's own 129-grid accuracy); Re 1000
+    0.075, 0.083 (64^2: 0.018, 0.016; 128^2: 0.0046, 0.0095, benchmarks/bench_cavity.py).  With the limiter
+    switched off (first-order upwind) the same runs give 0.022, 0.022 and 0.19, 0.20: the
+    tolerances 0.01 and 0.1 sit between, so they hold the scheme to second order."""
+    u_error, v_error, steps, time = cavity_errors(32, reynolds, t_end=100.0)
+    print(f"cavity Re {reynolds}, 32^2: max |u - Ghia| {u_error:.4f}, max |v - Ghia| "
+          f"{v_error:.4f}, {steps} steps to t = {time:.2f}")
+    assert time < 100.0, "the cavity did not reach steady state"
+    assert u_error < tolerance and v_error < tolerance
 
 
 # ---- 2. Taylor–Green decay ---------------------------------------------------------------------
@@ -91,9 +94,10 @@ def test_taylor_green_decays_exactly_at_second_order(dim, plane, grids):
 def test_continuity_with_a_moving_fraction_holds_to_round_off(dim):
     """A fluid-fraction hole (eps from 0.95 down to 0.6) circling through a lid-driven box; the total
     fluid volume is kept fixed after the first step (a closed box allows no other), so after
-    every step
-    (eps^{n+1} - eps^n)/dt + div(eps u) = 0 to the CG tolerance (1e-12), against terms of
-    order 1 (1/s)."""
+    every step (eps^{n+1} - eps^n)/dt + div(eps u) = 0 to the CG tolerance: CG stops at 1e-12
+    of the source's L2 norm, which bounds the max-norm residual; measured <= 5e-11 of
+    max|d eps/dt| (~1 1/s), most steps 1e-14; asserted < 1e-9 of it (margin for another CPU's
+    iteration count; leaving d eps/dt out of the projection gives a residual ~ 1)."""
     shape = (24, 20) if dim == 2 else (16, 12, 10)
     grid = UniformGrid([0.0] * dim, [1.0, 0.8, 0.6][:dim], shape)
     fluid = NavierStokes(grid, 1000.0, 1e-3, walls={"top": "lid"}, lid_velocity=0.05)
@@ -119,13 +123,13 @@ def test_continuity_with_a_moving_fraction_holds_to_round_off(dim):
         print(f"{dim}D: max|d eps/dt| {rate:.3f} 1/s, continuity residual {residual:.1e} 1/s, "
               f"{fluid.poisson_iterations} CG iterations")
         assert fluid.poisson_iterations > 0
-        assert residual < 1e-10 * rate
+        assert residual < 1e-9 * rate
 
 
 @pytest.mark.parametrize("dim", [2, 3])
 def test_divergence_free_to_round_off_with_unit_fraction(dim):
     """eps == 1, no resistance: the DCT solve inverts the MAC Laplacian exactly, so
-    max|div u| / (max|u| / h) is round-off (measured ~1e-15; asserted < 1e-12)."""
+    max|div u| / (max|u| / h) is round-off (measured 1.2e-16 2D, 1.4e-16 3D; asserted < 1e-12)."""
     shape = (32, 24) if dim == 2 else (16, 12, 10)
     grid = UniformGrid([0.0] * dim, [1.0, 0.7, 0.5][:dim], shape)
     fluid = NavierStokes(grid, 1.0, 0.01, walls={"top": "lid"}, lid_velocity=1.0)
@@ -165,8 +169,9 @@ def test_uniform_force_in_a_closed_box_is_taken_by_the_walls(dim):
 def test_momentum_of_the_fluid_is_the_counterflow_of_the_moving_fraction():
     """With a moving fluid fraction the eps-weighted fluid momentum is not zero: summing
     continuity against x_a gives sum_faces rho eps_f u_a V = rho sum_cells x_a (d eps/dt) V,
-    the displaced water flowing against the grains (hand-derived, exact on the MAC grid).
-    A grain-like hole moving down at 0.05 m/s in a box with a body force on the fluid."""
+    the displaced water flowing against the grains (hand-derived, exact on the MAC grid up to
+    the CG tolerance: measured <= 1.7e-12 relative, asserted 1e-9).  A grain-like hole
+    moving down at 0.05 m/s in a box with a body force on the fluid."""
     grid = UniformGrid((0.0, 0.0), (0.2, 0.3), (20, 30))
     fluid = NavierStokes(grid, 1000.0, 1e-3)
     x, y = grid.cell_coordinates()
@@ -224,8 +229,9 @@ def test_resistance_is_backward_euler_and_never_limits_dt(lam):
 def test_resistance_relaxes_geometrically():
     """n steps with beta dt / rho = lam towards a steady exact Navier–Stokes field: the slip
     shrinks by 1 / (1 + lam) per step, hand-computed u_n = U (1 - (1 + lam)^-n), while the
-    inertia and the viscosity of the vortex only perturb it at O(dt nu + h^2): asserted to
-    1e-3 of |U| after 6 steps at lam = 0.25."""
+    inertia and the viscosity of the vortex only perturb it (the discrete advection of the
+    vortex is not exactly a discrete gradient): measured 1.0e-5 of |U| after 6 steps at
+    lam = 0.25, asserted 1e-4; an explicit resistance, U (1 - (1 - lam)^n), is 0.04 away."""
     grid = UniformGrid((0.0, 0.0), (np.pi, np.pi), (32, 32))
     fluid = NavierStokes(grid, 1.0, 1e-6, walls=_walls(2, FREE_SLIP))
     target, lam, dt = discrete_vortex(grid), 0.25, 0.01
@@ -234,7 +240,7 @@ def test_resistance_relaxes_geometrically():
         fluid.step(dt, resistance=resistance, target=target)
         factor = 1 - (1 + lam) ** -n
         error = max(np.abs(u - factor * t).max() for u, t in zip(fluid.velocity, target))
-        assert error < 1e-3
+        assert error < 1e-4
 
 
 # ---- 6. checkpoints ------------------------------------------------------------------------------
@@ -276,3 +282,48 @@ def test_restart_from_state_is_bit_for_bit(dim):
     assert np.array_equal(straight.pressure, resumed.pressure)
     assert np.array_equal(straight.fraction, resumed.fraction)
     assert np.array_equal(straight.divergence(), resumed.divergence())
+
+
+# ---- bad input -----------------------------------------------------------------------------------
+def test_bad_input_is_refused_naming_the_field():
+    grid = UniformGrid((0.0, 0.0), (1.0, 1.0), (8, 8))
+    with pytest.raises(ValueError, match="walls: unknown wall 'front' in 2D"):
+        NavierStokes(grid, 1.0, 1.0, walls={"front": "no-slip"})
+    with pytest.raises(ValueError, match="only the top wall can be the moving lid"):
+        NavierStokes(grid, 1.0, 1.0, walls={"left": "lid"})
+    with pytest.raises(ValueError, match="lid_velocity = 1.0 needs walls\\['top'\\] = 'lid'"):
+        NavierStokes(grid, 1.0, 1.0, lid_velocity=1.0)
+    with pytest.raises(ValueError, match="viscosity must be a positive number"):
+        NavierStokes(grid, 1.0, 0.0)
+    fluid = NavierStokes(grid, 1.0, 1.0)
+    with pytest.raises(ValueError, match=r"fraction must lie in \(0, 1\]"):
+        fluid.step(0.1, fraction=np.full(grid.shape, 1.5))
+    with pytest.raises(ValueError, match=r"force\[1\] must have the face shape \(8, 9\)"):
+        fluid.step(0.1, force=(np.zeros((9, 8)), np.zeros((8, 8))))
+    with pytest.raises(ValueError, match="resistance must be non-negative"):
+        fluid.step(0.1, resistance=(np.full((9, 8), -1.0), np.zeros((8, 9))))
+    with pytest.raises(ValueError, match="target needs a resistance"):
+        fluid.step(0.1, target=(np.zeros((9, 8)), np.zeros((8, 9))))
+    with pytest.raises(ValueError, match="the state is of another grid"):
+        NavierStokes(UniformGrid((0.0, 0.0), (1.0, 1.0), (8, 6)), 1.0, 1.0).from_state(fluid.to_state())
+    assert fluid.time == 0.0 and not np.any(fluid.velocity[0])
+
+
+def test_3d_extruded_cavity_equals_the_2d_cavity():
+    """One implementation for both dimensions: the lid-driven cavity extruded over 3 cells in
+    z with free-slip front and back walls stays exactly two-dimensional (w = 0, no z
+    variation) and equals the 2D run, the lid and no-slip walls included (to 1e-12)."""
+    flat = NavierStokes(UniformGrid((0.0, 0.0), (1.0, 1.0), (16, 16)), 1.0, 0.01,
+                        walls={"top": "lid"}, lid_velocity=1.0)
+    deep = NavierStokes(UniformGrid((0.0, 0.0, 0.0), (1.0, 1.0, 0.3), (16, 16, 3)), 1.0, 0.01,
+                        walls={"top": "lid", "front": "free-slip", "back": "free-slip"},
+                        lid_velocity=1.0)
+    for _ in range(60):
+        dt = flat.stable_dt(0.5)
+        flat.step(dt)
+        deep.step(dt)
+    assert np.abs(flat.velocity[0]).max() > 0.1
+    for a in range(2):
+        for k in range(3):
+            assert np.allclose(deep.velocity[a][:, :, k], flat.velocity[a], rtol=0, atol=1e-12)
+    assert np.abs(deep.velocity[2]).max() < 1e-12

@@ -158,7 +158,7 @@ def _fits(case, models=(), disturbed: bool = False, reference: bool = False,
         raise casefile.CaseError(
             f"[scene] dimension = {case['scene']['dimension']}: hybrid compare and "
             f"--model auto need a 2D scene (their per-grain comparison with the reference is "
-            f"2D, and in 3D the Navier-Stokes reference alone takes 8-17 min to settling); "
+            f"2D, and in 3D the Navier-Stokes reference alone takes ~500 CPU s to settling); "
             f"run the 3D reference on its own with `hybrid run CASE --fluid reference` beside "
             f"`hybrid run CASE --model N` (1-6) and compare their summaries")
     disturbed = disturbed or any(force_model(case, m).disturbance is not None for m in models)

@@ -1,20 +1,21 @@
 """``hybrid compare --reference``: the cheap models against the two-way coupled resolved fluid.
 
-Runs the reference (the case's drag law and added mass, the resolved fluid
-in place of the disturbance: the Stokes/Brinkman or the Navier-Stokes fluid, as [reference]
-physics chooses, hybrid.ns_reference.choose_physics; the report says which and why), evaluates at its snapshots what each cheap
-model says the fluid velocity at every grain is (hybrid.fluid_errors), runs
-each cheap model from the same bed for its cost and its outcome, and writes
-report.md, report.json and accuracy_vs_cost.png, with the paper's experiment (hybrid.paper)
-beside the reference and the models.
+Runs the reference (the case's drag law and added mass, the resolved fluid in place of the
+disturbance: the Stokes/Brinkman or the Navier-Stokes fluid, as [reference] physics chooses,
+hybrid.ns_reference.choose_physics; the report says which and why), evaluates at its
+snapshots what each cheap model says the fluid velocity at every grain is
+(hybrid.fluid_errors), runs each cheap model from the same bed for its cost and its outcome,
+and writes report.md, report.json and accuracy_vs_cost.png, with the paper's experiment
+(hybrid.paper) beside the reference and the models.
 
 The reference's fluid velocity at a grain is the kernel-interpolated grid velocity minus the
 grain's own one-step contribution, s F / depth, with s measured on the reference's own fluid
 (hybrid.fluid_errors.reference_mobility): for the Navier-Stokes fluid its kernel transfer and
 the step it last took, not the Stokes solver's.  2D only: a 3D comparison would need the 3D
-Navier-Stokes reference to settling (8-17 min on 2 cores) beside models 4 and 6 in 3D
-(minutes each) and a 3D version of the per-grain superpositions; ``hybrid run CASE --fluid
-reference`` runs that reference alone (hybrid.cli refuses compare in 3D and says so).
+Navier-Stokes reference to settling (505 CPU s on the experiment,
+docs/navier_stokes_reference.md) beside models 4 and 6 in 3D (minutes each) and a 3D version
+of the per-grain superpositions; ``hybrid run CASE --fluid reference`` runs that reference
+alone (hybrid.cli refuses compare in 3D and says so; docs/physics.md).
 """
 from __future__ import annotations
 

@@ -91,22 +91,18 @@ def check_reference(case, bed_pos: np.ndarray, cell_size: float | None = None) -
                         f"across in x): the reference would not resolve the cloud's own flow. "
                         f"Set cell_size to at most {ext['width']:.3g} m (and at least "
                         f"{MIN_CELL_DIAMETERS * d:.3g} m, {MIN_CELL_DIAMETERS:g} grain diameters).")
-    if ext["top"] > depth:
-        raise CaseError(f"the grains start above the water surface: the released bed reaches "
-                        f"{ext['top']:.4g} m above the base ([scene] release_height = "
-                        f"{scene['release_height']:g} m plus the bed's {ext['height']:.4g} m), and "
-                        f"the reference fluid is {depth_name} = {depth:g} m deep (the "
-                        f"paper's tank held 0.145 m of water). Lower [scene] release_height to at "
-                        f"most {max(depth - ext['height'] - h, 0.0):.3g} m, make the bed lower "
+    if ext["top"] + margin > depth:
+        where = ("the grains start above the water surface" if ext["top"] > depth else
+                 f"the released bed's top is within one cell ({cell} = {h:g} m) of the water "
+                 f"surface, where the grains' forces would be spread onto the surface")
+        raise CaseError(f"{where}: the released bed reaches {ext['top']:.4g} m above the base "
+                        f"([scene] release_height = {scene['release_height']:g} m plus the bed's "
+                        f"{ext['height']:.4g} m), and the reference fluid is {depth_name} = "
+                        f"{depth:g} m deep (the paper's tank held 0.145 m of water). Lower "
+                        f"[scene] release_height to at most "
+                        f"{max(depth - ext['height'] - h, 0.0):.3g} m, make the bed lower "
                         f"(fewer [grains] count, or a smaller [preparation] lattice_spacing), or "
                         f"raise {depth_name} to at least {ext['top'] + h:.3g} m.")
-    if ext["top"] + margin > depth:
-        raise CaseError(f"the released bed's top, {ext['top']:.4g} m above the base, is within one "
-                        f"cell ({cell} = {h:g} m) of the water surface, {depth_name} = "
-                        f"{depth:g} m, where the grains' forces would be spread onto the surface. "
-                        f"Raise {depth_name} to at least {ext['top'] + h:.3g} m or lower "
-                        f"[scene] release_height to at most "
-                        f"{max(depth - ext['height'] - h, 0.0):.3g} m.")
     if ext["half_width"] + margin > half:
         raise CaseError(f"the released bed reaches {ext['half_width']:.4g} m from the release axis, "
                         f"within one cell ({h:g} m) of the reference fluid's side walls at "

@@ -28,6 +28,8 @@ from hybrid.cloud_model import (CLOUD_MODELS, ENTRAINMENT_RANGE, EntrainingTherm
                                 predict, radius_90_fraction)
 from hybrid.scene import load_or_prepare_bed
 
+from scenes import hydrodynamic_terminal_speed
+
 RHO_P, RHO_F, G, MU, D = 2400.0, 1030.0, 9.81, 1.08e-3, 1.0e-3
 
 
@@ -171,18 +173,6 @@ method = "lattice"
 [run]
 model = {model}
 """
-
-
-def hydrodynamic_terminal_speed(phi: float) -> float:
-    """A grain's terminal speed (m/s) under eqs. 6-9 at solid fraction phi (brentq)."""
-    weight = (RHO_P - RHO_F) * math.pi / 6 * D ** 3 * G
-
-    def excess(v):
-        re = RHO_F * D * v / MU
-        cd = 0.63 + 4.8 / math.sqrt(re)
-        beta = 3.7 - 0.65 * math.exp(-0.5 * (1.5 - math.log10(re)) ** 2)
-        return 0.5 * cd * RHO_F * math.pi * D ** 2 / 4 * (1 - phi) ** -beta * v * v - weight
-    return brentq(excess, 1e-9, 10.0, xtol=1e-14)
 
 
 @pytest.fixture(scope="module")

@@ -16,14 +16,14 @@ import math
 
 import numpy as np
 import pytest
-from scipy.optimize import brentq
 
 from hybrid import case as casefile
 from hybrid.runner import SceneRun, continue_run
 from hybrid.scene import make_bed
 
+from scenes import hydrodynamic_terminal_speed
+
 RHO, D, RHO_F, MU, G = 2400.0, 1.0e-3, 1030.0, 1.08e-3, 9.81
-WEIGHT = (RHO - RHO_F) * math.pi / 6.0 * D ** 3 * G
 SPACING, COLUMNS, COUNT = 3.0, 8, 64
 
 
@@ -32,15 +32,6 @@ def window_counts(pos):
     dx = np.abs(pos[:, None, 0] - pos[None, :, 0])
     dy = np.abs(pos[:, None, 1] - pos[None, :, 1])
     return ((dx < 5 * D) & (dy < 5 * D)).sum(axis=1)
-
-
-def hindered_speed(phi):
-    def excess(v):
-        re = RHO_F * D * v / MU
-        cd = 0.63 + 4.8 / math.sqrt(re)
-        beta = 3.7 - 0.65 * math.exp(-0.5 * (1.5 - math.log10(re)) ** 2)
-        return 0.5 * cd * RHO_F * math.pi * D ** 2 / 4.0 * (1.0 - phi) ** -beta * v * v - WEIGHT
-    return brentq(excess, 1e-5, 10.0, xtol=1e-14)
 
 
 @pytest.fixture(scope="module")
@@ -64,7 +55,7 @@ def test_each_grain_falls_at_the_hindered_speed_of_its_window(lattice):
     kept = counts == start
     assert kept.sum() >= 20 and set(counts[kept]) >= {4, 11}
     speed = -final["vel"][:, 1]
-    want = np.array([hindered_speed(k * math.pi / 400.0) for k in counts])
+    want = np.array([hydrodynamic_terminal_speed(k * math.pi / 400.0) for k in counts])
     assert np.allclose(speed[kept], want[kept], rtol=3e-4, atol=0)
     inside, corner = speed[kept & (counts == 11)], speed[kept & (counts == 4)]
     assert np.all(inside < 0.92 * corner.min())

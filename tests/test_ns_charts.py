@@ -24,25 +24,9 @@ from hybrid.cli import main
 from hybrid.fluid_errors import _NavierStokesProbe, reference_mobility, self_mobility
 from hybrid.scene import reference_solver
 
-#: ten grains falling 5 mm for 0.02 s in water (Re ~ 120), cells of 3 mm (test_report_folders)
-CASE = """
-[grains]
-count = 10
-youngs_modulus = 3.0e5
-[scene]
-release_height = 0.005
-base_width = 0.03
-[preparation]
-method = "lattice"
-container_width = 0.004
-[run]
-dt = 5.0e-5
-t_end = 0.02
-frame_interval = 0.01
-[reference]
-cell_size = 3.0e-3
-height = 0.02
-"""
+from scenes import TINY_REFERENCE
+
+CASE = TINY_REFERENCE
 
 
 def _case(tmp_path, text=CASE, name="case.toml"):

@@ -15,25 +15,9 @@ import pytest
 from hybrid import results
 from hybrid.cli import EXIT_USER_ERROR, main
 
-#: ten grains falling 5 mm for 0.02 s, and a coarse resolved fluid for compare (~1 s a command)
-CASE = """
-[grains]
-count = 10
-youngs_modulus = 3.0e5
-[scene]
-release_height = 0.005
-base_width = 0.03
-[preparation]
-method = "lattice"
-container_width = 0.004
-[run]
-dt = 5.0e-5
-t_end = 0.02
-frame_interval = 0.01
-[reference]
-cell_size = 3.0e-3
-height = 0.02
-"""
+from scenes import TINY_REFERENCE
+
+CASE = TINY_REFERENCE
 COMMANDS = {"study": ["study", "--models", "{models}"],
             "compare": ["compare", "--reference", "--models", "{models}",
                         "--snapshot-interval", "0.01"]}

@@ -60,6 +60,7 @@ from threadpoolctl import ThreadpoolController
 from dem.registry import check_choice
 from hybrid.forces.source import FLUID_VELOCITY_SOURCES
 from hybrid.forces.checked_sum import CheckedSum
+from hybrid.forces.rpy import coefficients as kernel_coefficients
 from hybrid.forces.single_sum import SingleSum
 from hybrid.forces.stokes_fmm import FmmSum
 from hybrid.forces.update_clock import UpdateClock
@@ -170,33 +171,8 @@ class DisturbanceDiverged(RuntimeError):
 @njit(cache=True, fastmath=True, inline="always")
 def _pair_coefficients(dx, dy, d, use_rpy):
     """K = a I + b r r^T (r = (dx, dy), m) of a source of diameter d (m), as (a, b) with b in
-    1/m^2 (_kernel_coefficients of r^2)."""
-    return _kernel_coefficients(dx * dx + dy * dy, d, use_rpy)
-
-
-@njit(cache=True, fastmath=True, inline="always")
-def _kernel_coefficients(r2, d, use_rpy):
-    """K = a I + b r r^T of a source of diameter d (m) at squared distance r2 (m^2) from the
-    receiver, in the plane (r = (dx, dy)) or in space (r = (dx, dy, dz)): the kernels are
-    the 3D tensors either way.  As (a, b) with b in 1/m^2.
-
-    Branch-free (selects only), so that the loops calling it vectorise; a source at
-    the receiver itself (r = 0) gives (0, 0).
-    """
-    live = r2 > 0.0
-    r2 = r2 if live else 1.0
-    inv_r = 1.0 / math.sqrt(r2)
-    f = 0.375 * d * inv_r                       # Oseen, eq. 14: a = b r^2 = 3d/(8r)
-    r = r2 * inv_r
-    dd = d * d * inv_r * inv_r
-    near = r < d
-    a_rpy = (1.0 - 0.5625 * r / d) if near else f * (1.0 + dd / 6.0)
-    b_rpy = (0.1875 * r / d) if near else f * (1.0 - 0.5 * dd)
-    a = f + use_rpy * (a_rpy - f)
-    b = f + use_rpy * (b_rpy - f)
-    a = a if live else 0.0
-    b = b * inv_r * inv_r if live else 0.0
-    return a, b
+    1/m^2 (kernel_coefficients of r^2)."""
+    return kernel_coefficients(dx * dx + dy * dy, d, use_rpy)
 
 
 @njit(cache=True, fastmath=True, inline="always")
@@ -431,7 +407,7 @@ def _space_stokeslet_sum(recv_pos, src_pos, src_strength, src_d, rpy, out, first
             dx = xi - sx[s]
             dy = yi - sy[s]
             dz = zi - sz[s]
-            a, b = _kernel_coefficients(dx * dx + dy * dy + dz * dz, src_d[s], use_rpy)
+            a, b = kernel_coefficients(dx * dx + dy * dy + dz * dz, src_d[s], use_rpy)
             qx = qxs[s]
             qy = qys[s]
             qz = qzs[s]
@@ -477,7 +453,7 @@ def _space_stokeslet_matrix(recv_pos, src_pos, src_d, src_grain, src_sign, rpy, 
                 r[0] = xi - src_pos[s, 0]
                 r[1] = yi - src_pos[s, 1]
                 r[2] = zi - src_pos[s, 2]
-                a, b = _kernel_coefficients(r[0] * r[0] + r[1] * r[1] + r[2] * r[2], src_d[s],
+                a, b = kernel_coefficients(r[0] * r[0] + r[1] * r[1] + r[2] * r[2], src_d[s],
                                             use_rpy)
                 for m in range(3):
                     for l in range(3):

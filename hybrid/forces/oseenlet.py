@@ -73,6 +73,7 @@ from scipy.sparse.linalg import LinearOperator, gmres
 from hybrid.forces.disturbance import (GMRES_RESTART, KERNELS, SOLVES, ZONE_SETTINGS,
                                        DisturbanceDiverged, zone_members)
 from hybrid.forces.drag import REYNOLDS_VELOCITIES
+from hybrid.forces.rpy import far_excess, near_excess
 from hybrid.forces.source import FLUID_VELOCITY_SOURCES
 from hybrid.forces.update_clock import UpdateClock
 
@@ -140,7 +141,7 @@ def _oseenlet_coefficients(r2, r_e, k, d, use_rpy):
     """K = a I + b r r^T + c n n^T of a source of diameter d (m) with Oseen parameter k
     (1/m) at squared distance r2 (m^2) from the receiver, r_e = r . e (m) along the source's
     free stream e, n = r/|r| - e (eq. O1; use_rpy 1.0 adds K_rpy - K_stokeslet, the
-    kernels of disturbance._kernel_coefficients written out).  Returns (a (-), b (1/m^2),
+    kernels of hybrid.forces.rpy).  Returns (a (-), b (1/m^2),
     c (-), 1/|r| (1/m)); a source at the receiver (r = 0) gives zeros.  Branch-free
     (selects only), one exponential."""
     live = r2 > 0.0
@@ -161,9 +162,7 @@ def _oseenlet_coefficients(r2, r_e, k, d, use_rpy):
     c = 0.375 * d * k * cs
     # RPY - Stokeslet: r >= d: 3d/(8r) (d^2/(6 r^2), -d^2/(2 r^2)); r < d: RPY's near form - 3d/(8r)
     dd = d * d * inv_r * inv_r
-    near = r < d
-    da = (1.0 - 0.5625 * r / d - f) if near else f * dd / 6.0
-    db = (0.1875 * r / d - f) if near else -0.5 * f * dd
+    da, db = near_excess(r, d, f) if r < d else far_excess(f, dd)
     a += use_rpy * da
     b += use_rpy * db * inv_r * inv_r
     a = a if live else 0.0

@@ -20,8 +20,9 @@ run's summary gives the error it had.
 The sources are plain Stokeslets/RPY tensors of strength q (the paper's mirror images with
 -q among them); Blake's images keep the double sum.  One kernel serves 2D and 3D: 2D
 positions are padded with z = 0 (the z terms then vanish).  The RPY formulas are those of
-disturbance._kernel_coefficients, written again with float32 constants: numba types Python
-float literals as float64, which would promote the whole term to double.
+hybrid.forces.rpy, written again with float32 constants and per-source 3d/8, 1/d and d^2:
+numba types Python float literals as float64, which would promote the whole term to double
+(rpy's docstring says why this copy stays).
 """
 from __future__ import annotations
 

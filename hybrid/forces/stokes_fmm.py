@@ -40,6 +40,7 @@ from numba import njit
 from scipy.spatial import cKDTree
 
 from hybrid.forces.checked_sum import CheckedSum, sample_receivers
+from hybrid.forces.rpy import far, near
 #: Stokeslet strength per unit q and source diameter: K = 3 pi mu d w (eq. 13) with w the
 #: Oseen tensor (eq. 14) and FMM3D's G = 8 pi mu w, so K q = G (3 pi d q)
 STOKESLET_PER_DIAMETER = 3.0 * math.pi
@@ -64,10 +65,8 @@ def _near_blocks(sep, d):
         dk = d[k]
         f = 0.375 * dk / r
         dd = dk * dk / r2
-        a_far = f * (1.0 + dd / 6.0)            # RPY's r >= d form: Oseen + dipole term
-        b_far = f * (1.0 - 0.5 * dd)
-        a_near = 1.0 - 0.5625 * r / dk
-        b_near = 0.1875 * r / dk
+        a_far, b_far = far(f, dd)               # RPY's r >= d form: Oseen + dipole term
+        a_near, b_near = near(r, dk)
         da = a_near - a_far
         db = b_near - b_far
         for m in range(dim):

@@ -114,6 +114,39 @@ def test_solve_through_the_single_sum_matches_the_dense_solve():
     assert single.factorisations == 0
 
 
+def oseen_sum(pos, q):
+    """u_i = sum over j != i of 3d/(8r) (I + e e^T) q_j, in double precision (eq. 14; the
+    closed form of test_pair_mobility_in_closed_form_in_the_plane_and_in_space)."""
+    u = np.zeros_like(q)
+    for i in range(len(pos)):
+        for j in range(len(pos)):
+            if i != j:
+                r = pos[i] - pos[j]
+                dist = np.linalg.norm(r)
+                e = r / dist
+                u[i] += 3 * D / (8 * dist) * (q[j] + e * (e @ q[j]))
+    return u
+
+
+def test_reported_error_is_the_relative_error_over_the_sample():
+    """Twelve grains 7 d above the wall (no images), random strengths, one product: the
+    error the sum reports is ||u - u_exact|| / ||u_exact|| over its sampled receivers (all
+    twelve), u_exact the double-precision Oseen sum written here, not that over the count."""
+    rng = np.random.default_rng(7)
+    pos = np.column_stack([np.arange(12) * 1.7 * D, 7 * D + rng.uniform(0, D, 12)])
+    s, summed = single_set(pos, rpy=False)
+    assert len(s.mirror) == 0
+    q = rng.standard_normal((12, 2))
+    u = s.apply(q)
+    exact = oseen_sum(pos, q)
+    expected = np.linalg.norm(u - exact) / np.linalg.norm(exact)
+    assert 1e-9 < expected < SINGLE_SUM_ERROR            # single precision's, and small
+    rep = summed.report()
+    assert rep["single_sample_receivers"] >= 12 and rep["single_products"] == 1
+    assert rep["single_error_max"] == pytest.approx(expected, rel=1e-4)
+    assert rep["single_error_median"] == pytest.approx(expected, rel=1e-4)
+
+
 def test_a_run_through_the_single_sum_reports_its_measured_error(tmp_path):
     """A real `hybrid run` of model 4 with evaluation = "single": every product went through
     it, and the error it measured on its sample is below SINGLE_SUM_ERROR."""

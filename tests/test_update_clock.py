@@ -40,6 +40,18 @@ def test_accepts_and_grows_by_the_step_rule():
     assert (c.accepted, c.rejected) == (2, 0)
 
 
+@pytest.mark.parametrize("ratio, quanta", [(0.7, 19), (0.81, 17), (0.99, 16)])
+def test_accepted_interval_near_the_tolerance_shrinks_the_next(ratio, quanta):
+    """An accepted interval of 1 ms (20 quanta) with e between 0.64 and 1 x tol: the rule's
+    factor 0.8 (tol/e)^(1/2) is below 1, so the next interval is shorter: 0.8 / 0.7^(1/2)
+    = 0.956 -> 0.956 ms, 0.8 / 0.9 = 0.889 -> 0.889 ms, 0.8 / 0.99^(1/2) = 0.804 -> 0.804 ms,
+    each snapped down to whole quanta (19, 17, 16)."""
+    c = clock()
+    assert c.judge(ratio * 0.03, 1e-3)
+    assert c.current == pytest.approx(quanta * QUANTUM)
+    assert (c.accepted, c.rejected) == (1, 0)
+
+
 def test_rejects_over_tolerance_and_redoes_shorter():
     """e = 2 tol over 0.5 ms: rejected; 0.8 / 2^(1/2) = 0.566 -> 0.283 ms, snapped to 0.25 ms.
     e = 1.05 tol over 0.15 ms: 0.8 / 1.05^(1/2) -> 0.117 ms, which would snap back to

@@ -127,6 +127,23 @@ def test_a_run_of_other_code_is_not_reused(stored_sweep, monkeypatch):
     assert hits(sw, beds, root) == [False] * 4
 
 
+#: the arguments of a run of ``hybrid pareto`` (pareto.simulate): its model and fluid besides
+PARETO_RUN = {"case": {"fluid": {"viscosity": 1.08e-3}, "run": {"t_end": 0.1}}, "bed": "bed.npz",
+              "model": 4, "fluid": "model", "case_name": "case"}
+
+
+@pytest.mark.parametrize("argument, value", [("model", 5), ("fluid", "reference"),
+                                             ("bed", "other.npz"), ("case_name", "other")])
+def test_a_run_with_another_argument_is_not_reused(tmp_path, argument, value):
+    """hybrid pareto's runs: each argument of pareto.simulate, changed alone, is a miss."""
+    task = ensemble.Task("runs/a/seed1", "a", finished, PARETO_RUN)
+    with ThreadPoolExecutor(1) as pool:
+        ensemble.run_tasks([task], tmp_path, executor=pool, workers=1, progress=lambda s: None)
+    assert ensemble.cached_outcome(task, tmp_path) is not None
+    other = dataclasses.replace(task, kwargs=PARETO_RUN | {argument: value})
+    assert ensemble.cached_outcome(other, tmp_path) is None
+
+
 # -- the prepared beds -----------------------------------------------------------------------------
 #: what the preparation (scene.make_bed) reads besides [grains] and [preparation]: the time step
 #: of the pour, gravity, the dimension; the [fluid] viscosity only through the wet restitution

@@ -17,7 +17,8 @@ The scenes are chosen so that each kind of state a checkpoint holds is live (not
 empty) at the interrupt, which test_scenes_hold_the_state_they_are_chosen_for checks: the
 adaptive clock after a rejected and a floored interval (its hold-error history, its redo
 mark) with the Stokeslet sum in single precision (its checked errors); the recorder's
-events while the settling hold runs (T1, touches, rebound) with the contacts' history;
+events while the settling hold runs (T1, touches, rebound) with the contacts' history,
+and after T2 in a run going on to t_end;
 the Oseenlet superposition; a discharge with a grain waiting to enter (the placement
 generator's attempt counter); the Stokes/Brinkman and the Navier-Stokes reference fluids
 (their fields and momentum ledgers); a 3D bed under the disturbance with its dense
@@ -61,7 +62,8 @@ output_interval = 2.0e-3
 frame_interval = 1.0e-2
 """
 
-#: name: (case text, fluid, when to interrupt: a predicate of the run at an output sample)
+#: name: (case text, fluid, when to interrupt: a predicate of (sim, forces, run) at an
+#: output sample[, SceneRun's options])
 SCENES = {
     # the tight tolerance rejects an interval by t = 0.014 s (redone from the mark)
     "adaptive clock, single-precision sum": (
@@ -76,6 +78,10 @@ SCENES = {
     "landing, settling": (
         LATTICE_12.format(dimension=2, model=1, t_end=0.3), "model",
         lambda sim, forces, run: run.recorder.mark()["settled_since"] is not None),
+    # settled (T2 set), going on to t_end as a benchmark run does
+    "settled, going on": (
+        LATTICE_12.format(dimension=2, model=1, t_end=0.24), "model",
+        lambda sim, forces, run: run.recorder.t2 is not None, {"stop_when_settled": False}),
     # the 3 mm opening is full at most boundaries: grains wait (59 times in 0.03 s)
     "discharge, a grain waiting": (
         "[grains]\nyoungs_modulus = 3.0e5\n[scene]\nbase_width = 0.04\n[run]\nmodel = 5\n"
@@ -177,17 +183,18 @@ def resumed(request, tmp_path_factory):
     """(scene name, uninterrupted folder, resumed folder, the checkpoint's stored state, the
     resumed run's state before it went on)."""
     name = request.param
-    text, fluid, due = SCENES[name]
+    text, fluid, due, *options = SCENES[name]
+    options = options[0] if options else {}
     root = tmp_path_factory.mktemp("resume-state")
     case = casefile.validate(tomllib.loads(text))
     bed = load_or_prepare_bed(case, root)
     with pytest.MonkeyPatch.context() as mp:
         mp.setattr(Discharge, "_figure", lambda self, s, path: path)     # a plot, 1 s
         whole = root / "whole"
-        continue_run(SceneRun(case, bed, fluid=fluid), whole, show_progress=False,
+        continue_run(SceneRun(case, bed, fluid=fluid, **options), whole, show_progress=False,
                      checkpoint_every=None)
         out = root / "run"
-        at = torn_run(SceneRun(case, bed, fluid=fluid), out, due)
+        at = torn_run(SceneRun(case, bed, fluid=fluid, **options), out, due)
         summary = json.loads((out / "summary.json").read_text())
         assert summary["status"] == "interrupted" and "inside an output interval" in summary["message"]
         stored = stored_state(out)
@@ -213,6 +220,8 @@ def test_scenes_hold_the_state_they_are_chosen_for(resumed):
         assert rec["t1"] is not None and rec["settled_since"] is not None and rec["t2"] is None
         assert np.any(rec["touched"]) and rec["max_rebound"] > 0
         assert np.any(stored["sim"]["hist"]) and np.any(stored["sim"]["n_fixed_contacts"])
+    elif name.startswith("settled"):
+        assert stored["recorder"]["t2"] is not None and stored["status"] == "settled"
     elif name.startswith("discharge"):
         assert stored["source"]["attempt"] > 0 and stored["source"]["waits"] > 0
     elif "reference" in name:

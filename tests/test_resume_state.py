@@ -42,7 +42,7 @@ from hybrid.runner import SceneRun, continue_run
 from hybrid.scene import load_or_prepare_bed
 from scenes import TINY_REFERENCE
 
-#: twelve grains on a lattice falling 3 mm, a soft material and a long step (~0.1 s a run)
+#: twelve grains on a lattice falling 3 mm, a soft material and a long step (0.1-2 s a run)
 LATTICE_12 = """
 [grains]
 count = 12
@@ -108,15 +108,18 @@ SCENES = {
         lambda sim, forces, run: sim.time >= 0.004),
 }
 
-#: summary.json keys that time the run (wall clock), not its result
-def is_timing(key: str) -> bool:
-    return "seconds" in key or "per_second" in key or key.startswith("wall")
+def is_timing(key: str, value) -> bool:
+    """Whether a summary's or a state's entry times the run (wall clock), not its result:
+    *seconds*, *per_second, and the run's wall time "wall" (a number; the disturbance's
+    "wall" is the kind of image, and wall_hist, wall_motion are contact state)."""
+    return ("seconds" in key or key.endswith("per_second")
+            or (key == "wall" and isinstance(value, float)))
 
 
 def without_timing(tree):
     """``tree`` (a summary or a state) less its wall-time entries, at every depth."""
     if isinstance(tree, dict):
-        return {k: without_timing(v) for k, v in tree.items() if not is_timing(k)}
+        return {k: without_timing(v) for k, v in tree.items() if not is_timing(k, v)}
     if isinstance(tree, (list, tuple)):
         return [without_timing(v) for v in tree]
     return tree

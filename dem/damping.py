@@ -3,8 +3,8 @@
 Both are the Tsuji form of Table 1: gamma = alpha sqrt(m_eff k) for a spring of stiffness k,
 acting as gamma s_g v with the normal model's dashpot factor s_g (delta^{1/4} for Hertz, so
 that with Hertz the restitution depends on alpha only, not on the impact speed; 1 for a linear
-spring, a viscous dashpot of damping ratio alpha / 2).  The contact law gives alpha (for
-Hertz, from the restitution by dem.material's e -> alpha map).
+spring, a viscous dashpot of damping ratio alpha / 2).  The contact law gives alpha, from its
+restitution by its normal model's e -> alpha map (``damping_ratio``; dem.normal for Hertz).
 
 - "tsuji": one alpha for every collision.
 - "wet": the normal alpha of each collision follows its impact Stokes number St =
@@ -87,29 +87,33 @@ class TsujiDamping(SubModel):
 class WetDamping(SubModel):
     """Tsuji damping whose normal alpha follows the impact Stokes number (module docstring).
 
-    alpha: the dry alpha (-, >= 0; the tangential dashpot's); viscosity: the liquid's mu
-    (Pa s, > 0); critical_stokes: St_c (-, >= 0); restitution: e_dry (-, in (0, 1]);
-    table: alpha at e = 0 .. 1 in uniform steps (at least 2 points, finite, >= 0)."""
+    alpha: the dry alpha (-, >= 0; the tangential dashpot's); restitution_viscosity: the
+    liquid's mu (Pa s, > 0); critical_stokes: St_c (-, >= 0); restitution: e_dry (-, in (0,
+    1]); damping_table: alpha at e = 0 .. 1 in uniform steps (at least 2 points, finite,
+    >= 0; the normal model's)."""
     alpha: float
-    viscosity: float
+    restitution_viscosity: float
     critical_stokes: float
     restitution: float
-    table: np.ndarray = field(repr=False)
+    damping_table: np.ndarray = field(repr=False)
     history = 1
     coefficient = staticmethod(tsuji_coefficient)
     normal = staticmethod(wet_normal)
 
     def __post_init__(self):
         for name, ok, need in (("alpha", self.alpha >= 0, "zero or positive"),
-                               ("viscosity", self.viscosity > 0, "positive"),
+                               ("restitution_viscosity", self.restitution_viscosity > 0,
+                                "positive: the liquid's viscosity mu (Pa s) of the impact "
+                                "Stokes number (a case takes its [fluid] viscosity)"),
                                ("critical_stokes", self.critical_stokes >= 0, "zero or positive"),
                                ("restitution", 0 < self.restitution <= 1, "in (0, 1]")):
             if not ok:
                 self.fail(name, need)
-        table = np.asarray(self.table)
+        table = np.asarray(self.damping_table)
         if table.ndim != 1 or len(table) < 2 or not np.all(np.isfinite(table) & (table >= 0)):
-            raise ValueError("wet damping model: table must hold at least 2 finite alphas >= 0")
+            raise ValueError("wet damping model: damping_table must hold at least 2 finite "
+                             "alphas >= 0")
 
     def coefficients(self) -> np.ndarray:
-        return np.concatenate([[self.alpha, self.viscosity, self.critical_stokes,
-                                self.restitution], self.table])
+        return np.concatenate([[self.alpha, self.restitution_viscosity, self.critical_stokes,
+                                self.restitution], self.damping_table])

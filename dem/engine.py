@@ -24,8 +24,8 @@ SKIN_RADII = 0.6
 class Simulation:
     """A DEM scene advanced in time.
 
-    grains: the state (modified in place); material: contact law (a law of
-    dem.material.CONTACT_LAWS: its ``contact_model()`` gives the sub-models); dt (s);
+    grains: the state (modified in place); material: contact law (dem.material.Material:
+    its ``contact_model()`` gives the named sub-models); dt (s);
     gravity (m/s^2, a D-vector: (0, -g) in 2D, (0, -g, 0) in 3D); walls: flat walls (of
     the grains' dimension D); skin (m): pair-list skin,
     default SKIN_RADII x the smallest mobile radius; provider: sets the coupling arrays

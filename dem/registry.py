@@ -16,15 +16,17 @@ gran_sub_mod_register.cpp, or py-pde's solvers registered by name):
 Names are exact: lower-case words (``[a-z][a-z0-9_-]*``), never folded, so
 that the name in a case file, a message and the documentation is one
 spelling.  A near miss ("RPY", "dalavalle") is refused with the allowed names
-and a hint.  What a registered object must provide is the family's business
-(its module's docstring says).
+and a hint.  What a registered object must provide is its family's
+``typing.Protocol`` (hybrid.forces.drag.DragLaw, hybrid.forces.source.SourceFactory,
+dem.submodels' one per sub-model kind), given to the registry: a law that lacks a member
+is refused at registration with a TypeError naming what it lacks.
 """
 from __future__ import annotations
 
 import difflib
 import re
 from collections.abc import Iterable, Iterator
-from typing import Callable, Generic, TypeVar
+from typing import Callable, Generic, Protocol, TypeVar
 
 T = TypeVar("T")
 
@@ -57,14 +59,33 @@ def check_choice(what: str, value, choices: Iterable[str]) -> None:
         raise ValueError(choice_message(what, value, choices))
 
 
+def protocol_members(protocol: type) -> tuple[str, ...]:
+    """The members a ``typing.Protocol`` declares (its annotations and its methods, its
+    protocol bases' included), sorted."""
+    names: set[str] = set()
+    for base in protocol.__mro__:
+        if base is Protocol or not getattr(base, "_is_protocol", False):
+            continue
+        names |= set(vars(base).get("__annotations__", {}))
+        names |= {k for k in vars(base) if not k.startswith("_")}
+    return tuple(sorted(names))
+
+
+def missing_members(law, protocol: type) -> list[str]:
+    """The members of ``protocol`` that ``law`` (a class, or an object) lacks."""
+    return [m for m in protocol_members(protocol) if not hasattr(law, m)]
+
+
 class Registry(Generic[T]):
     """The laws of one family by name, in the order they were registered.
 
-    family: what a law is, for messages ("drag law").
+    family: what a law is, for messages ("drag law"); protocol: the ``typing.Protocol`` a
+    registered law (a class) must satisfy, checked at registration (None: no check).
     """
 
-    def __init__(self, family: str):
+    def __init__(self, family: str, protocol: type | None = None):
         self.family = family
+        self.protocol = protocol
         self._laws: dict[str, T] = {}
 
     def register(self, name: str) -> Callable[[T], T]:
@@ -77,6 +98,12 @@ class Registry(Generic[T]):
                              f"({self._laws[name]!r}); choose another name")
 
         def add(law: T) -> T:
+            if self.protocol is not None:
+                missing = missing_members(law, self.protocol)
+                if missing:
+                    raise TypeError(f"{self.family} {name!r} ({getattr(law, '__name__', law)!r}) "
+                                    f"lacks {', '.join(missing)}: what a {self.family} provides "
+                                    f"is {self.protocol.__module__}.{self.protocol.__name__}")
             self._laws[name] = law
             return law
         return add

@@ -30,14 +30,14 @@ def sds_cap(fn, c):
 @register("rolling", "sds")
 @dataclass(frozen=True)
 class SDSRolling(SubModel):
-    """Spring-dashpot-slider rolling resistance; friction: mu_r (-, > 0)."""
-    friction: float
+    """Spring-dashpot-slider rolling resistance; rolling_friction: mu_r (-, > 0)."""
+    rolling_friction: float
     history = 1
     cap = staticmethod(sds_cap)
 
     def __post_init__(self):
-        if not self.friction > 0:
-            self.fail("friction", "positive (no rolling resistance: no rolling model)")
+        if not self.rolling_friction > 0:
+            self.fail("rolling_friction", "positive (no rolling resistance: rolling = 'none')")
 
     def coefficients(self) -> np.ndarray:
-        return np.array([self.friction])
+        return np.array([self.rolling_friction])

@@ -24,8 +24,11 @@ model's own coefficient vector, :meth:`SubModel.coefficients`; SI units):
   (N; the torque is R_eff n x F_r), the slider of the relative rolling velocity v_r (m/s)
   with the contact's tangential spring k and dashpot g.
 
-Each model names and checks its own coefficients where it is built (a dataclass's
-``__post_init__``: "hertz normal model: youngs_modulus ... must be positive") and declares
+What a model of each kind provides is its kind's ``typing.Protocol`` (:data:`PROTOCOLS`),
+checked when it registers.  Each model names and checks its own coefficients where it is
+built (a dataclass's ``__post_init__``: "sds rolling model: rolling_friction = 0.0 must be
+positive"), is built from a contact law's coefficients by their names
+(``from_law(law)``, dem.material.Material) and declares
 whether it keeps history per contact (``history``: 0 or 1; a contact's row has one slot
 per kind that keeps history, :func:`history_layout`: one entry each in 2D, a 3-vector for
 the tangential and rolling displacements in 3D).  A model is registered under its
@@ -36,7 +39,8 @@ loops of a law from the registered classes.
 from __future__ import annotations
 
 import math
-from typing import Callable, ClassVar, NamedTuple
+from dataclasses import fields
+from typing import Callable, ClassVar, NamedTuple, Protocol
 
 import numpy as np
 from numba import njit
@@ -45,9 +49,6 @@ from dem.registry import Registry
 
 #: the kinds of sub-model, in the order a contact evaluates them
 KINDS = ("normal", "damping", "tangential", "rolling")
-
-#: the sub-models of each kind by name
-SUB_MODELS: dict[str, Registry] = {kind: Registry(f"{kind} contact model") for kind in KINDS}
 
 #: the kinds that keep a history slot, in the order of a contact's history row: the
 #: tangential displacement xi (m), the rolling displacement xi_r (m), the damping's entry
@@ -67,18 +68,78 @@ def history_layout(dimension: int) -> tuple[int, int, int, int]:
     return 0, w, 2 * w, 2 * w + 1
 
 
-#: the functions a model#: the functions a model of each kind provides (see the module docstring)
-KERNELS = {"normal": ("stiffness", "force"), "damping": ("coefficient", "normal"),
-           "tangential": ("stiffness", "cap"), "rolling": ("cap",)}
+class ContactSubModel(Protocol):
+    """What a sub-model of every kind provides: ``history`` (entries it keeps per contact: 0
+    or 1), ``coefficients()`` (its coefficient vector ``c``, float64, SI units) and the
+    classmethod ``from_law(law)``, the model of a contact law's named coefficients, checked
+    (:class:`SubModel` gives both from the dataclass's fields)."""
+    history: int
+
+    def coefficients(self) -> np.ndarray: ...
+
+    @classmethod
+    def from_law(cls, law) -> "ContactSubModel": ...
+
+
+class NormalModel(ContactSubModel, Protocol):
+    """A normal model (module docstring): the compiled ``stiffness(r_eff, c) -> k_n`` and
+    ``force(delta, k_n, c) -> (F_e N, s_k, s_g)``, and what the law derives from it: the Tsuji
+    damping ratio alpha (-) that gives the normal restitution e with this force law
+    (``damping_ratio(e)``), the wet model's table of alpha at e = 0 .. 1 in uniform steps
+    (``damping_table()``), and the time scale (s) that limits dt for a grain of radius (m)
+    and density (kg/m^3) (``time_scale(law, radius, density)``; Hertz: the Rayleigh time)."""
+    stiffness: Callable
+    force: Callable
+    damping_ratio: Callable
+    damping_table: Callable
+    time_scale: Callable
+
+
+class DampingModel(ContactSubModel, Protocol):
+    """A damping model: the compiled ``coefficient(m_eff, k, c) -> gamma`` (N s/m) and
+    ``normal(v_n, h, gamma_n, r_eff, m_eff, k_n, c) -> (gamma_n, h)``."""
+    coefficient: Callable
+    normal: Callable
+
+
+class TangentialModel(ContactSubModel, Protocol):
+    """A tangential model: the compiled ``stiffness(r_eff, c) -> k_t`` and
+    ``cap(F_n, c) -> F_max`` (N)."""
+    stiffness: Callable
+    cap: Callable
+
+
+class RollingModel(ContactSubModel, Protocol):
+    """A rolling model: the compiled ``cap(F_n, c) -> F_max`` (N) of the rolling
+    pseudo-force."""
+    cap: Callable
+
+
+#: what a model of each kind provides, checked at registration
+PROTOCOLS: dict[str, type] = {"normal": NormalModel, "damping": DampingModel,
+                              "tangential": TangentialModel, "rolling": RollingModel}
+
+#: the sub-models of each kind by name
+SUB_MODELS: dict[str, Registry] = {kind: Registry(f"{kind} contact model", PROTOCOLS[kind])
+                                   for kind in KINDS}
 
 
 class SubModel:
     """A sub-model: its coefficients (the fields of a frozen dataclass, checked in its
     ``__post_init__``) and, as class attributes, its ``kind``, ``name``, ``history``
-    (entries per contact: 0 or 1) and the compiled functions of its kind (KERNELS)."""
+    (entries per contact: 0 or 1) and the compiled functions of its kind (PROTOCOLS).
+
+    A field is named as the contact law's coefficient it takes (dem.material.Material:
+    a field, as ``friction``, or a derived property, as ``e_eff``), so that
+    :meth:`from_law` reads each by its name and a bad value's message names the key."""
     kind: ClassVar[str]
     name: ClassVar[str]
     history: ClassVar[int] = 0
+
+    @classmethod
+    def from_law(cls, law):
+        """The model of ``law``'s coefficients named as this model's fields."""
+        return cls(**{f.name: getattr(law, f.name) for f in fields(cls)})
 
     def coefficients(self) -> np.ndarray:
         """The model's coefficient vector, ``c`` of its compiled functions."""
@@ -93,18 +154,15 @@ class SubModel:
 
 def register(kind: str, name: str) -> Callable[[type], type]:
     """Class decorator: register a sub-model class of ``kind`` under ``name``, after checking
-    that it provides its kind's compiled functions and keeps no more history than its slot."""
+    that it provides its kind's Protocol (PROTOCOLS) and keeps no more history than its slot."""
     def add(cls: type) -> type:
-        missing = [f for f in KERNELS[kind] if not callable(getattr(cls, f, None))]
-        if missing:
-            raise TypeError(f"{kind} contact model {name!r} ({cls.__name__}) lacks its compiled "
-                            f"{', '.join(missing)} (dem.submodels: what a {kind} model provides)")
         slots = 1 if kind in HISTORY_KINDS else 0
-        if not 0 <= cls.history <= slots:
+        if not 0 <= getattr(cls, "history", 0) <= slots:
             raise TypeError(f"{kind} contact model {name!r} keeps {cls.history} history entries "
                             f"per contact; a {kind} model has {slots}")
+        SUB_MODELS[kind].register(name)(cls)
         cls.kind, cls.name = kind, name
-        return SUB_MODELS[kind].register(name)(cls)
+        return cls
     return add
 
 

@@ -4,8 +4,8 @@ Every value has a default; a case file overrides what it names.  An unknown
 key, a wrong type or a value out of range raises :class:`CaseError` whose
 message names the field and the fix.
 
-The choices of a law ([grains] contact_law, [force_model] drag, added_mass,
-disturbance) are the names registered in that law family's registry, read when
+The choices of a law ([contact] normal, damping, tangential, rolling, [force_model] drag,
+added_mass, disturbance) are the names registered in that law family's registry, read when
 a value is checked, and [run] model's are the presets of PRESETS: a law or a
 preset added there is a valid case-file value with no change here.  Names are
 exact and lower case ("rpy", not "RPY").
@@ -20,8 +20,9 @@ from pathlib import Path
 from typing import Any, Callable
 
 from dem.bed import RELEASE_STATES
-from dem.material import CONTACT_LAWS, RESTITUTION_MODELS
-from dem.material import Material as _HERTZ
+from dem.material import Material as _LAW
+from dem.material import sub_model_choices
+from dem.submodels import KINDS, SUB_MODELS
 from hybrid import discharge
 from hybrid.cloud_model import (ADDED_MASS_CHOICES, CLOUD_MODELS, ENTRAINMENT, ENTRAINMENT_RANGE,
                                 PLACEMENTS)
@@ -48,7 +49,8 @@ class CaseError(ValueError):
 
 
 #: the case-file keys whose value names a registered law, and the registry of each
-LAW_KEYS = {("grains", "contact_law"): CONTACT_LAWS, ("force_model", "drag"): DRAG_LAWS,
+LAW_KEYS = {**{("contact", kind): SUB_MODELS[kind] for kind in KINDS},
+            ("force_model", "drag"): DRAG_LAWS,
             ("force_model", "added_mass"): ADDED_MASS_LAWS,
             ("force_model", "disturbance"): FLUID_VELOCITY_SOURCES,
             ("cloud_model", "model"): CLOUD_MODELS}
@@ -56,7 +58,8 @@ LAW_KEYS = {("grains", "contact_law"): CONTACT_LAWS, ("force_model", "drag"): DR
 
 def law_choices() -> dict[tuple[str, str], tuple[str, ...]]:
     """The registered names of every law key, now (section, key) -> names."""
-    return {key: registry.names() for key, registry in LAW_KEYS.items()}
+    return {key: sub_model_choices(key[1]) if key[0] == "contact" else registry.names()
+            for key, registry in LAW_KEYS.items()}
 
 
 class OptionError(CaseError):
@@ -103,20 +106,28 @@ SCHEMA: dict[str, dict[str, Field]] = {
         "restitution": _f(0.5, lambda v: 0.05 < v <= 1, "in (0.05, 1]",
                           "normal coefficient of restitution (sets alpha of Table 1)"),
         "friction": _f(0.5, _non_negative, "zero or positive", "Coulomb friction mu^c"),
-        "contact_law": _c("hertz", CONTACT_LAWS.names, "contact law of eqs. 1-2; 'hertz': "
-                          "Hertz normal, Mindlin tangential, Tsuji damping"),
-        # defaults: those of dem.material.Material (one home)
-        "restitution_model": _c(_HERTZ.restitution_model, RESTITUTION_MODELS,
-                                "'dry': restitution for every collision; 'wet': e = restitution "
-                                "x exp(-35/St) of the impact Stokes number St (Legendre et al. "
-                                "2005) with the [fluid] viscosity, no rebound below "
-                                "critical_stokes"),
-        "critical_stokes": _f(_HERTZ.critical_stokes, _non_negative, "zero or positive",
+    },
+    # the contact law as sub-models by name, LAMMPS granular's way (docs/contact.md);
+    # defaults: those of dem.material.Material (one home)
+    "contact": {
+        "normal": _c(_LAW.normal, lambda: sub_model_choices("normal"),
+                     "normal contact model: 'hertz', Hertz's law (eq. 1)"),
+        "damping": _c(_LAW.damping, lambda: sub_model_choices("damping"),
+                      "damping model: 'tsuji', alpha from [grains] restitution for every "
+                      "collision; 'wet', e = restitution x exp(-35/St) of the impact Stokes "
+                      "number St (Legendre et al. 2005) with the [fluid] viscosity, no rebound "
+                      "below critical_stokes"),
+        "tangential": _c(_LAW.tangential, lambda: sub_model_choices("tangential"),
+                         "tangential model: 'mindlin', Mindlin's spring with the Coulomb cap "
+                         "of [grains] friction (eq. 2)"),
+        "rolling": _c(_LAW.rolling, lambda: sub_model_choices("rolling"),
+                      "rolling resistance: 'none', or 'sds' (LAMMPS 'rolling sds': the rolling "
+                      "torque is at most rolling_friction |F_n| R_eff)"),
+        "critical_stokes": _f(_LAW.critical_stokes, _non_negative, "zero or positive",
                               "impact Stokes number below which a wet collision does not "
-                              "rebound (restitution_model = 'wet')"),
-        "rolling_friction": _f(_HERTZ.rolling_friction, lambda v: 0 <= v <= 1, "in [0, 1]",
-                               "rolling friction mu_r (LAMMPS 'rolling sds'): the rolling torque "
-                               "is at most mu_r |F_n| R_eff; 0: no rolling resistance"),
+                              "rebound (damping = 'wet')"),
+        "rolling_friction": _f(_LAW.rolling_friction, lambda v: 0 < v <= 1, "in (0, 1]",
+                               "rolling friction mu_r of rolling = 'sds'"),
     },
     "fluid": {
         "density": _f(1030.0, help="fluid density rho_f (kg/m^3)"),
@@ -340,6 +351,17 @@ def _coerce(section: str, key: str, value: Any, fld: Field, option: str | None =
     return value
 
 
+#: keys that became [contact] keys (the contact law as named sub-models), and what to write
+MOVED = {("grains", "contact_law"): "[contact] normal = 'hertz' (the sub-models of each kind: "
+                                    "normal, damping, tangential, rolling)",
+         ("grains", "restitution_model"): "[contact] damping = 'wet' ('dry' is the default "
+                                          "damping = 'tsuji')",
+         ("grains", "critical_stokes"): "[contact] critical_stokes",
+         ("grains", "rolling_friction"): "[contact] rolling = 'sds' and [contact] "
+                                         "rolling_friction (0, no rolling resistance, is the "
+                                         "default rolling = 'none')"}
+
+
 def defaults() -> dict[str, dict[str, Any]]:
     return {s: {k: f.default for k, f in fields.items()} for s, fields in SCHEMA.items()}
 
@@ -358,6 +380,9 @@ def validate(raw: dict[str, Any]) -> dict[str, dict[str, Any]]:
                             f"key = value lines.")
         for key, value in table.items():
             fields = SCHEMA[section]
+            if (section, key) in MOVED:
+                raise CaseError(f"[{section}] {key} has moved: write {MOVED[section, key]} "
+                                f"(docs/contact.md).")
             if key not in fields:
                 near = difflib.get_close_matches(key, fields, n=1)
                 hint = f" Did you mean '{near[0]}'?" if near else ""
@@ -369,7 +394,20 @@ def validate(raw: dict[str, Any]) -> dict[str, dict[str, Any]]:
                         f"source sets the run's grains (rate x duration / grain mass). Remove "
                         f"count, or the [source] section.")
     _check_consistency(case)
+    _check_contact(case)
     return case
+
+
+def _check_contact(case: dict[str, dict[str, Any]]) -> None:
+    """The contact law of [contact] built as a run builds it: a sub-model refuses a
+    coefficient the schema lets through (a registered model's own range) as a CaseError."""
+    try:
+        _LAW.from_case(case)
+    except ValueError as exc:
+        models = ", ".join(f"{kind} = {case['contact'][kind]!r}" for kind in KINDS)
+        raise CaseError(f"the contact law of [contact] {models} refuses the case: {exc}. "
+                        f"Each coefficient is the [grains] or [contact] key of its name "
+                        f"(docs/contact.md).") from None
 
 
 def _check_consistency(case: dict[str, dict[str, Any]]) -> None:

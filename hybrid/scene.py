@@ -10,11 +10,11 @@ import numpy as np
 
 from dem.bed import PourError, PourProtocol, prepare_bed
 from dem.grains import Grains
-from dem.material import CONTACT_LAWS, Material
+from dem.material import Material
 from dem.timestep import check_time_step
 from dem.walls import Walls
 from hybrid import discharge, results
-from hybrid.case import CaseError
+from hybrid.case import SCHEMA, CaseError
 from hybrid.forces import (DRAG_LAWS, FLUID_VELOCITY_SOURCES, PRESETS, AddedMass, FluidForces,
                            ForceModel, numbers_text)
 from hybrid.forces.solid_fraction import SolidFraction
@@ -36,11 +36,8 @@ def gravity_vector(case) -> np.ndarray:
 
 
 def material(case) -> Material:
-    """The [grains] contact_law, built from the [grains] coefficients it names; the wet
-    restitution's viscosity is the [fluid] viscosity."""
-    g = case["grains"]
-    return CONTACT_LAWS[g["contact_law"]].from_coefficients(
-        {**g, "restitution_viscosity": case["fluid"]["viscosity"]})
+    """The contact law of the case's [contact] sub-models (dem.material.Material.from_case)."""
+    return Material.from_case(case)
 
 
 def force_model(case, model: int | None = None) -> ForceModel:
@@ -100,15 +97,25 @@ def _bed_recipe(case) -> dict:
     if prep["release_state"] == "pressed":   # likewise: the state every earlier bed was stored in
         del prep["release_state"]
     grains = dict(case["grains"])
-    if grains["contact_law"] == "hertz":     # likewise
-        del grains["contact_law"]
-    for key in ("restitution_model", "critical_stokes", "rolling_friction"):     # likewise
-        if grains[key] == getattr(Material, key):
-            del grains[key]
-    if case["grains"]["restitution_model"] == "wet":     # the law reads the fluid's viscosity
-        grains["restitution_viscosity"] = case["fluid"]["viscosity"]
+    # likewise: what were [grains] keys before [contact] keep their names there (wet damping
+    # was restitution_model = "wet", sds rolling a rolling_friction above 0); any other
+    # [contact] value that is not the default joins the recipe as itself
+    law = case["contact"]
+    if law["damping"] == "wet":
+        grains["restitution_model"] = "wet"
+        grains["restitution_viscosity"] = case["fluid"]["viscosity"]  # the law reads it
+    if law["critical_stokes"] != SCHEMA["contact"]["critical_stokes"].default:
+        grains["critical_stokes"] = law["critical_stokes"]
+    if law["rolling"] == "sds":
+        grains["rolling_friction"] = law["rolling_friction"]
     recipe = {"format": BED_FORMAT, "grains": grains, "preparation": prep,
               "gravity": case["scene"]["gravity"], "dt": case["run"]["dt"]}
+    known = {("damping", "wet"), ("rolling", "sds"), ("critical_stokes", law["critical_stokes"]),
+             ("rolling_friction", law["rolling_friction"])}
+    other = {k: v for k, v in law.items()
+             if v != SCHEMA["contact"][k].default and (k, v) not in known}
+    if other:
+        recipe["contact"] = other
     if case["scene"]["dimension"] != 2:                  # 2D beds keep their hash
         recipe["dimension"] = case["scene"]["dimension"]
     return recipe

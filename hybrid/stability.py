@@ -185,11 +185,12 @@ def hertz_verlet_limit(case, speed: float, fixed_partner: bool = False) -> float
     """Largest stable explicit-Verlet dt (s) for an undamped Hertz impact of two grains (or a
     grain on a fixed grain of [scene] base_grain_diameter) at relative speed (m/s): 2/omega at
     the largest overlap, omega^2 = 3/2 k_n delta_max^(1/2) / m_eff.  inf (no limit checked)
-    for a contact law that is not Hertz's (no effective modulus e_eff): the impact limit is
-    Hertz's; the time-step check of dem.timestep, from the law's Rayleigh time, still holds."""
-    e_eff = getattr(material(case), "e_eff", None)
-    if e_eff is None:
+    for a normal contact model that is not Hertz's ([contact] normal): the impact limit is
+    Hertz's; the time-step check of dem.timestep, from the law's time scale, still holds."""
+    law = material(case)
+    if law.normal != "hertz":
         return math.inf
+    e_eff = law.e_eff
     g = case["grains"]
     r = 0.5 * g["diameter"]
     m = g["density"] * 4.0 / 3.0 * math.pi * r ** 3

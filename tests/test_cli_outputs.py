@@ -12,7 +12,7 @@ import meshio
 import numpy as np
 import pyvista as pv
 
-from dem.material import damping_for_restitution
+from dem.normal import damping_for_restitution
 from hybrid import case as casefile
 from hybrid.cli import main
 from hybrid.runner import run_scene

@@ -128,7 +128,8 @@ def test_rolling_resistance_stops_a_rolling_sphere_at_the_predicted_rate(mu_r):
     v0 = 0.05
     u = unit([1.0, 0.0, -1.0])
     g, sim = on_floor(v0 * u, np.cross([0.0, 1.0, 0.0], v0 * u) / R,
-                      Material(E, NU, 0.5, 0.5, rolling_friction=mu_r))
+                      Material(E, NU, 0.5, 0.5, rolling="sds" if mu_r > 0 else "none",
+                               rolling_friction=mu_r))
     rows = [(0.0, 0.0, v0, v0 / R)]
     sim.coupling_steps = 100
     sim.run(20000, observer=lambda s: rows.append(
@@ -154,7 +155,7 @@ def test_motion_in_the_x_y_plane_is_the_2d_engine():
     pos2 = np.array([[0.0, 1.5 * R], [2.05 * R, 1.6 * R], [0.8 * R, 3.4 * R], [4 * R, -0.5 * R]])
     vel2 = np.array([[0.05, 0.0], [-0.08, 0.02], [0.01, -0.1], [0.0, 0.0]])
     spin = np.array([30.0, -80.0, 10.0, 0.0])
-    mat = Material(E, NU, 0.5, 0.4, rolling_friction=0.1)
+    mat = Material(E, NU, 0.5, 0.4, rolling="sds", rolling_friction=0.1)
     out = []
     for dim in (2, 3):
         pos = np.column_stack([pos2, np.zeros(4)])[:, :dim]
@@ -194,7 +195,8 @@ def test_oblique_frictional_collision_conserves_momenta_in_3d(mu_r):
         return (np.sum(gr.mass[:, None] * np.cross(gr.pos, gr.vel), axis=0)
                 + np.sum(gr.inertia[:, None] * gr.omega, axis=0))
     p0, l0, ke0 = (g.mass[:, None] * g.vel).sum(0), ang(g), g.kinetic_energy()
-    sim = Simulation(g, Material(E, NU, 0.8, 0.5, rolling_friction=mu_r), 2e-7,
+    sim = Simulation(g, Material(E, NU, 0.8, 0.5, rolling="sds" if mu_r > 0 else "none",
+                                 rolling_friction=mu_r), 2e-7,
                      gravity=NO_GRAVITY, coupling_steps=100)
     touched = [False]
     sim.run(4000, observer=lambda s: touched.__setitem__(0, touched[0] or bool(s.n_contacts[0])))
@@ -251,7 +253,7 @@ def test_momentum_exact_without_walls():
     g = Grains.create(pos, R, RHO, vel=vel)
     g.omega[:] = rng.normal(0.0, 100.0, (len(pos), 3))
     p0 = (g.mass[:, None] * g.vel).sum(0)
-    sim = Simulation(g, Material(E, NU, 0.5, 0.5, rolling_friction=0.1), 1e-6,
+    sim = Simulation(g, Material(E, NU, 0.5, 0.5, rolling="sds", rolling_friction=0.1), 1e-6,
                      gravity=NO_GRAVITY, coupling_steps=100)
     contacts = [0]
     sim.run(20000, observer=lambda s: contacts.__setitem__(0, contacts[0] + s.n_contacts.sum()))

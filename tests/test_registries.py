@@ -15,7 +15,9 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from dem.material import CONTACT_LAWS, Material
+from dem.material import Material
+from dem.normal import HertzNormal
+from dem.submodels import SUB_MODELS
 from dem.registry import Registry, UnknownLaw
 from hybrid import case as casefile
 from hybrid.forces import (ADDED_MASS_LAWS, DRAG_LAWS, FLUID_VELOCITY_SOURCES, PRESETS, AddedMass,
@@ -49,7 +51,12 @@ from hybrid.forces import (ADDED_MASS_LAWS, DRAG_LAWS, FLUID_VELOCITY_SOURCES, P
                                                          "did you mean 'stokes'")),
     (lambda: FLUID_VELOCITY_SOURCES["stokelet"], "fluid-velocity source", "'stokelet'",
      ("'none'", "'stokeslet'")),
-    (lambda: CONTACT_LAWS["linear"], "contact law", "'linear'", ("'hertz'",)),
+    (lambda: Material(3e7, 0.3, 0.5, 0.5, normal="linear"), "contact law: normal", "'linear'",
+     ("'hertz'",)),
+    (lambda: Material(3e7, 0.3, 0.5, 0.5, rolling="sds", rolling_friction=0.0),
+     "sds rolling model: rolling_friction", "0.0", ("positive", "rolling = 'none'")),
+    (lambda: Material(3e7, 0.3, 0.5, -0.5), "mindlin tangential model: friction", "-0.5",
+     ("zero or positive",)),
 ])
 def test_law_refuses_a_bad_option_naming_it(build, option, value, choices):
     """Constructing a law (or looking one up) with a wrong option raises ValueError whose
@@ -81,7 +88,7 @@ def test_each_family_holds_what_the_scene_builds():
     """The registries hold the laws the presets name, keyed by their case-file names."""
     assert DRAG_LAWS["hydrodynamic"] is HydrodynamicDrag and DRAG_LAWS["stokes"] is StokesDrag
     assert FLUID_VELOCITY_SOURCES["stokeslet"] is StokesletDisturbance
-    assert CONTACT_LAWS["hertz"] is Material
+    assert SUB_MODELS["normal"]["hertz"] is HertzNormal
     for preset in PRESETS.values():
         assert preset.drag in DRAG_LAWS and preset.added_mass in ADDED_MASS_LAWS
         assert preset.disturbance in FLUID_VELOCITY_SOURCES
@@ -171,7 +178,8 @@ def test_unknown_law_error_lists_the_registered_names(fake_drag):
     ("force_model", "drag", "Stokes", ("'hydrodynamic'", "'stokes'")),
     ("force_model", "added_mass", "zubr", ("'none'", "'constant'", "'paper'", "'zuber'")),
     ("force_model", "disturbance", "stokes", ("'none'", "'stokeslet'")),
-    ("grains", "contact_law", "linear", ("'hertz'",)),
+    ("contact", "normal", "linear", ("'hertz'",)),
+    ("contact", "rolling", "SDS", ("'none'", "'sds'")),
 ])
 def test_case_file_refuses_an_unregistered_law(tmp_path, section, key, value, names):
     """Through the command line: exit 2, one message naming the key, the value and the

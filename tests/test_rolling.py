@@ -1,4 +1,4 @@
-"""Rolling resistance ([grains] rolling_friction, LAMMPS ``rolling sds``) on a grain rolling
+"""Rolling resistance ([contact] rolling = "sds", LAMMPS ``rolling sds``) on a grain rolling
 to rest on a flat wall, and the options through a real ``hybrid run``.
 
 Closed form, slider regime: a sphere (I = 2/5 m R^2, dem.grains) rolls without slipping,
@@ -33,7 +33,8 @@ def roll(mu_r, v0=0.05, t_end=0.1, dt=5e-6):
     """Time series (t, x, v_x, omega) of a grain set rolling at v0, omega0 = -v0/R."""
     g = Grains.create([[0.0, R - OVERLAP]], R, RHO, vel=[[v0, 0.0]])
     g.omega[0] = -v0 / R
-    sim = Simulation(g, Material(E, NU, 0.5, MU, rolling_friction=mu_r), dt, walls=FLOOR,
+    sim = Simulation(g, Material(E, NU, 0.5, MU, rolling="sds" if mu_r > 0 else "none",
+                                 rolling_friction=mu_r), dt, walls=FLOOR,
                      coupling_steps=100)
     rows = [(0.0, 0.0, v0, -v0 / R)]
     sim.run(int(round(t_end / dt)), observer=lambda s: rows.append(
@@ -68,6 +69,7 @@ CASE = """
 [grains]
 count = 12
 youngs_modulus = 3.0e5
+[contact]
 {extra}
 [scene]
 release_height = 0.005
@@ -92,17 +94,18 @@ def hybrid_run(tmp_path, extra):
 
 def test_hybrid_run_records_the_contact_options(tmp_path):
     """A real run with both options finishes (exit 0) and case.json holds them."""
-    proc = hybrid_run(tmp_path, 'restitution_model = "wet"\nrolling_friction = 0.3\n'
+    proc = hybrid_run(tmp_path, 'damping = "wet"\nrolling = "sds"\nrolling_friction = 0.3\n'
                                 'critical_stokes = 5.0')
     assert proc.returncode == 0, proc.stderr
-    grains = json.loads((tmp_path / "out" / "case.json").read_text())["grains"]
-    assert (grains["restitution_model"], grains["rolling_friction"],
-            grains["critical_stokes"]) == ("wet", 0.3, 5.0)
+    contact = json.loads((tmp_path / "out" / "case.json").read_text())["contact"]
+    assert (contact["damping"], contact["rolling"], contact["rolling_friction"],
+            contact["critical_stokes"]) == ("wet", "sds", 0.3, 5.0)
 
 
 @pytest.mark.parametrize("extra, says", [
-    ('restitution_model = "Wet"', "[grains] restitution_model"),
-    ("rolling_friction = -0.1", "[grains] rolling_friction"),
+    ('damping = "Wet"', "[contact] damping"),
+    ('rolling = "SDS"', "[contact] rolling"),
+    ("rolling_friction = -0.1", "[contact] rolling_friction"),
 ])
 def test_hybrid_run_refuses_bad_contact_options(tmp_path, extra, says):
     """A wrong value is a user error: exit 2, the message names the key, no traceback."""

@@ -208,7 +208,7 @@ seeds = [1]
 [grid]
 "run.model" = [1, 5]
 [vary]
-"grains.rolling_friction" = [0.2]
+"contact.rolling" = ["sds"]
 "drag.cd_form" = ["dallavalle"]
 "disturbance.wall" = ["blake"]
 """
@@ -223,19 +223,20 @@ def test_vary_is_one_at_a_time_around_the_base_and_leaves_out_what_a_model_does_
     (tmp_path / "tiny.toml").write_text(CASE)
     (tmp_path / "s.toml").write_text(VARY)
     s = sweep.load(tmp_path / "s.toml")
-    assert s.varied == ("run.model", "grains.rolling_friction", "drag.cd_form",
+    assert s.varied == ("run.model", "contact.rolling", "drag.cd_form",
                         "disturbance.wall")
     assert [tuple(p.values()) for p in s.points()] == [
-        (1, 0.0, "paper", "mirror"), (1, 0.2, "paper", "mirror"), (1, 0.0, "dallavalle", "mirror"),
-        (5, 0.0, "paper", "mirror"), (5, 0.2, "paper", "mirror")]
+        (1, "none", "paper", "mirror"), (1, "sds", "paper", "mirror"),
+        (1, "none", "dallavalle", "mirror"), (5, "none", "paper", "mirror"),
+        (5, "sds", "paper", "mirror")]
     assert [s.shown(p) for p in s.not_applicable()] == [
         {"run.model": 1, "disturbance.wall": "blake"},
         {"run.model": 5, "drag.cd_form": "dallavalle"}, {"run.model": 5, "disturbance.wall": "blake"}]
     assert [sweep.slug(s.shown(p)) for p in s.points()][:2] == [
-        "run.model=1", "run.model=1_grains.rolling_friction=0.2"]
-    assert s.values("grains.rolling_friction") == [0.0, 0.2]
+        "run.model=1", "run.model=1_contact.rolling=sds"]
+    assert s.values("contact.rolling") == ["none", "sds"]
     case = s.case_of(s.points()[2], 1)
-    assert (case["drag"]["cd_form"], case["grains"]["rolling_friction"]) == ("dallavalle", 0.0)
+    assert (case["drag"]["cd_form"], case["contact"]["rolling"]) == ("dallavalle", "none")
 
 
 def test_vary_sweep_runs_the_base_and_each_change_and_a_left_out_change_is_the_base_run(swept):
@@ -247,16 +248,16 @@ def test_vary_sweep_runs_the_base_and_each_change_and_a_left_out_change_is_the_b
     proc = hybrid("sweep", "vary.toml", "--workers", 2, "--out", "vary", cwd=root)
     assert proc.returncode == 0, proc.stderr
     rows = table(root / "vary" / "sweep.csv")
-    assert [(r["run.model"], r["grains.rolling_friction"], r["drag.cd_form"]) for r in rows] == [
-        ("1", "0.0", "paper"), ("1", "0.2", "paper"), ("1", "0.0", "dallavalle"),
-        ("5", "0.0", "paper"), ("5", "0.2", "paper")]
+    assert [(r["run.model"], r["contact.rolling"], r["drag.cd_form"]) for r in rows] == [
+        ("1", "none", "paper"), ("1", "sds", "paper"), ("1", "none", "dallavalle"),
+        ("5", "none", "paper"), ("5", "sds", "paper")]
     grid = {(r["run.model"], r["seed"]): r for r in table(root / "out" / "sweep.csv")}
     keys = ("T1", "T2", "radius_all", "radius_90", "simulated_time")
     assert all(rows[0][k] == grid["1", "1"][k] for k in keys)
     assert any(rows[1][k] != rows[0][k] for k in keys)
     report = (root / "vary" / "report.md").read_text()
     assert "run.model = 1, disturbance.wall = 'blake'" in report and "Left out" in report
-    assert (root / "vary" / "sweep_grains.rolling_friction.png").stat().st_size > 0
+    assert (root / "vary" / "sweep_contact.rolling.png").stat().st_size > 0
     (root / "blake.toml").write_text(CASE + '[disturbance]\nwall = "blake"\n')
     run = hybrid("run", "blake.toml", "--seed", 1, "--quiet", "--out", "blake", cwd=root)
     assert run.returncode == 0, run.stderr

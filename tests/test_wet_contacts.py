@@ -1,4 +1,4 @@
-"""Wet restitution ([grains] restitution_model = "wet") against Legendre et al. (2005)'s fit.
+"""Wet restitution ([contact] damping = "wet") against Legendre et al. (2005)'s fit.
 
 A grain dropped on the base (a flat wall: the sphere-on-plane geometry of Gondret et al.
 2002 and Legendre et al. 2005) with gravity and drag off, so that the impact speed is the
@@ -15,7 +15,7 @@ import numpy as np
 import pytest
 
 from dem import Grains, Material, Simulation, Walls
-from dem.material import DAMPING_TABLE_POINTS, damping_for_restitution, damping_table
+from dem.normal import DAMPING_TABLE_POINTS, damping_for_restitution, damping_table
 
 E, NU, R, RHO, MU, E_DRY = 3.0e7, 0.3, 5.0e-4, 2400.0, 2.0e-4, 0.5
 FLOOR = Walls(np.array([[0.0, 0.0]]), np.array([[0.0, 1.0]]))
@@ -49,7 +49,7 @@ def drop(material, v0, on="wall", dt=5e-7):
 
 
 def wet(**kw):
-    return Material(E, NU, E_DRY, 0.5, restitution_model="wet", restitution_viscosity=MU, **kw)
+    return Material(E, NU, E_DRY, 0.5, damping="wet", restitution_viscosity=MU, **kw)
 
 
 def test_dry_restitution_of_the_drop_is_the_set_one():
@@ -99,6 +99,6 @@ def test_damping_table_inverts_the_contact_ode():
 
 def test_wet_law_needs_a_viscosity_and_a_known_model():
     with pytest.raises(ValueError, match="restitution_viscosity"):
-        Material(E, NU, E_DRY, 0.5, restitution_model="wet")
+        Material(E, NU, E_DRY, 0.5, damping="wet")
     with pytest.raises(ValueError, match="did you mean 'wet'"):
-        Material(E, NU, E_DRY, 0.5, restitution_model="Wet", restitution_viscosity=MU)
+        Material(E, NU, E_DRY, 0.5, damping="Wet", restitution_viscosity=MU)

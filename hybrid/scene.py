@@ -15,8 +15,8 @@ from dem.timestep import check_time_step
 from dem.walls import Walls
 from hybrid import discharge, results
 from hybrid.case import SCHEMA, CaseError
-from hybrid.forces import (DRAG_LAWS, FLUID_VELOCITY_SOURCES, PRESETS, AddedMass, FluidForces,
-                           ForceModel, numbers_text)
+from hybrid.forces import DRAG_LAWS, PRESETS, AddedMass, FluidForces, ForceModel, numbers_text
+from hybrid.forces.source import build as build_source
 from hybrid.forces.solid_fraction import SolidFraction
 
 BED_FORMAT = 1
@@ -52,7 +52,7 @@ def force_model(case, model: int | None = None) -> ForceModel:
             for part, preset in PRESETS[number]._asdict().items()}
     return ForceModel(DRAG_LAWS[name["drag"]].from_case(case),
                       AddedMass(name["added_mass"], fm["added_mass_coefficient"]),
-                      FLUID_VELOCITY_SOURCES[name["disturbance"]].from_case(case),
+                      build_source(name["disturbance"], case),
                       fm["drag_weight"])
 
 

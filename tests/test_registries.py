@@ -157,6 +157,39 @@ def test_a_registered_drag_law_is_a_case_choice_and_runs(fake_drag):
     np.testing.assert_allclose(vy, -v_t * -np.expm1(-t / tau), rtol=0, atol=1e-5 * v_t)
 
 
+def test_a_law_lacking_its_protocol_is_refused_naming_what_it_lacks():
+    """A drag law without ``force`` is refused at registration (DragLaw); a source factory
+    whose source lacks the clock and the checkpoint methods is refused where it is built
+    (FluidVelocitySource), naming them; neither is left registered or built."""
+    from hybrid.forces.source import build
+    half = type("HalfDrag", (), {"name": "half", "uses_solid_fraction": False,
+                                 "resistance": TenfoldStokesDrag.resistance,
+                                 "from_case": TenfoldStokesDrag.from_case})
+    with pytest.raises(TypeError, match=r"drag law 'half' .*lacks force: .*drag\.DragLaw"):
+        DRAG_LAWS.register("half")(half)
+    assert "half" not in DRAG_LAWS
+
+    class Stateless:
+        updates = 0
+
+        def fluid_velocity(self, pos, vel, diameter, u_prev, resistance=None, impulse=None):
+            return np.zeros_like(vel)
+
+        def describe(self):
+            return "stateless"
+
+    FLUID_VELOCITY_SOURCES.register("stateless")(
+        type("StatelessFactory", (), {"from_case": classmethod(lambda cls, case: Stateless())}))
+    try:
+        with pytest.raises(TypeError, match=r"'stateless' built Stateless, which lacks "
+                                            r"from_state, mark, report, restore, schedule, "
+                                            r"to_state"):
+            build("stateless", casefile.defaults())
+    finally:
+        FLUID_VELOCITY_SOURCES.unregister("stateless")
+    assert build("none", casefile.defaults()) is None
+
+
 def test_unknown_law_error_lists_the_registered_names(fake_drag):
     """The case file's error for drag = "x" names the key and every registered drag law, the
     one registered a moment ago included; once it is removed it is refused again."""

@@ -13,21 +13,44 @@ else: a class decorated ``@DRAG_LAWS.register("name")`` with
 * ``force(vel, fluid_vel, phi, diameter, rho_f, mu)``: F_drag (N, D) in N (vel (N, D) m/s),
 * ``from_case(case)`` (classmethod): the law of a validated case,
 
-checking its own options where it is constructed; the case schema's choices,
-the ``hybrid models`` listing and the scene then know it (docs/decisions.md).
+checking its own options where it is constructed: the :class:`DragLaw` Protocol, checked
+at registration (a class that lacks a member is refused with a TypeError naming it).  The
+case schema's choices, the ``hybrid models`` listing, the scene and ``hybrid advise`` then
+know it (docs/decisions.md, "Registries").
 """
 from __future__ import annotations
 
 import math
 from dataclasses import dataclass
+from typing import Protocol
 
 import numpy as np
 from numba import njit
 
 from dem.registry import Registry, check_choice
 
+
+class DragLaw(Protocol):
+    """What a drag law provides (module docstring); SI units, arrays of N grains."""
+    #: its registered name ([force_model] drag)
+    name: str
+    #: whether it reads the solid fraction phi (else phi is not computed for it)
+    uses_solid_fraction: bool
+
+    def resistance(self, vel, fluid_vel, phi, diameter, rho_f, mu, out) -> None:
+        """c_i (kg/s) into ``out`` (N,), for vel, fluid_vel (N, D) m/s, phi (N,) -,
+        diameter (N,) m, rho_f kg/m^3, mu Pa s: F_drag = -c_i (v_i - u_i)."""
+
+    def force(self, vel, fluid_vel, phi, diameter, rho_f, mu) -> np.ndarray:
+        """F_drag (N, D) in N."""
+
+    @classmethod
+    def from_case(cls, case) -> "DragLaw":
+        """The law of a validated case, its options checked."""
+
+
 #: drag laws by their case-file name ([force_model] drag)
-DRAG_LAWS: Registry = Registry("drag law")
+DRAG_LAWS: Registry = Registry("drag law", DragLaw)
 #: Cd form: the paper's eq. 6 as printed, or Dallavalle's square as used by Di Felice (1994).
 CD_FORMS = ("paper", "dallavalle")
 #: Logarithm in the voidage exponent, eq. 9 ("log10" is Di Felice's, 1994).

@@ -23,7 +23,9 @@ def _dimension_summary(dim: dict, tolerance: float) -> list[str]:
     here, other = dim["case_dimension"], c["dimension"]
     needs = dim["needs_3d"]
     within = [r["outcome"] for r in dim["outcomes"] if r["within"]]
-    if needs:
+    if needs is None:
+        verdict = f"whether 3D is needed is not known: {dim['measured_on']}"
+    elif needs:
         verdict = (f"3D is needed for {', '.join(needs)} at {_pct(tolerance)} (2D suffices for "
                    f"{', '.join(within) or 'none'})")
     else:
@@ -31,24 +33,29 @@ def _dimension_summary(dim: dict, tolerance: float) -> list[str]:
     lines = [verdict, f"the counterpart in {other}D: {c['count']} grains against the case's "
                       f"{dim['grains_2d'] if here == 2 else dim['grains_3d']} ({c['rule']})"]
     if "cost_3d" in cost:
+        model = cost["model"]
         est = (f": {cost['cost_3d']:.3g} against {cost['cost_2d']:.3g} wall s per simulated s "
-               f"({cost['source']}; the cost model from the paper-scale runs would say "
-               f"{cost['model']['ratio']:.3g}x)")
+               f"({cost['source']}; " + (model["source"] if model["ratio"] is None else
+                                         f"the cost model from the paper-scale runs would say "
+                                         f"{model['ratio']:.3g}x") + ")")
     elif "cost_3d_estimate" in cost:
         est = (f": ~{cost['cost_3d_estimate']:.3g} wall s per simulated s against the advised "
                f"configuration's pilot, {cost['cost_2d']:.3g} ({cost['source']})")
     else:
         est = f" ({cost['source']})"
-    if here == 2:
+    if cost["ratio"] is None:
+        lines.append(f"what 3D costs against 2D is not known ({cost['source']})")
+    elif here == 2:
         lines.append(f"3D costs ~{cost['ratio']:.3g}x 2D{est}")
     else:
         saves = (f"2D would save ~{1 - 1 / cost['ratio']:.0%} of the cost" if cost["ratio"] > 1
                  else "2D would save nothing measurable")
         lines.append(f"{saves}: 3D costs ~{cost['ratio']:.3g}x its 2D counterpart{est}")
-    lines.append(f"outcomes measured on {dim['measured_on']}: " + "; ".join(
-        f"{r['outcome']} {_value(r, 'value_2d')} (2D, sd {r['sd_2d']:.2g}) against "
-        f"{_value(r, 'value_3d')} (3D): {100 * r['difference']:+.2g} %"
-        for r in dim["outcomes"]))
+    if dim["outcomes"]:
+        lines.append(f"outcomes measured on {dim['measured_on']}: " + "; ".join(
+            f"{r['outcome']} {_value(r, 'value_2d')} (2D, sd {r['sd_2d']:.2g}) against "
+            f"{_value(r, 'value_3d')} (3D): {100 * r['difference']:+.2g} %"
+            for r in dim["outcomes"]))
     if dim["radii_caveat"]:
         lines.append(f"radii: {dim['radii_caveat']}")
     return lines
@@ -72,6 +79,8 @@ def _dimension_markdown(advice: dict) -> list[str]:
     if dim.get("counterpart_file"):
         lines.append(f"- the counterpart's case file: `{dim['counterpart_file']}` "
                      f"(`hybrid run {dim['counterpart_file']} --model N`)")
+    if not dim["outcomes"]:
+        return lines
     lines += ["", f"| outcome | 2D (mean, sd over beds 1-4) | 3D | 3D against 2D | within "
                   f"{_pct(advice['tolerance'])} | beyond the 2D spread |", "|---|---|---|---|---|---|"]
     lines += [f"| {r['outcome']} | {_value(r, 'value_2d')} +- {r['sd_2d']:.2g} | "

@@ -168,21 +168,33 @@ def particle_ratio(drag: str, grains_2d: int, grains_3d: int) -> float:
             / (grains_2d * particle_step_cpu(2, drag, grains_2d)))
 
 
-def stand_in(config) -> int:
+def stand_in(config) -> int | None:
     """The preset measured in both dimensions (FULL_RUNS, MEASURED) that stands for
     ``config``: its own, else the one of its drag law and disturbance (the added mass changed
-    no 3D outcome by more than 3 %: models 1, 2, 3 in docs/three_d.md)."""
+    no 3D outcome by more than 3 %: models 1, 2, 3 in docs/three_d.md); None for a drag law
+    no measured preset has (one registered after these runs, hybrid.forces.DRAG_LAWS)."""
     if config.preset in FULL_RUNS:
         return config.preset
-    return next(n for n in FULL_RUNS if (PRESETS[n].drag, PRESETS[n].disturbance != "none")
-                == (config.drag, config.disturbance))
+    return next((n for n in FULL_RUNS if (PRESETS[n].drag, PRESETS[n].disturbance != "none")
+                 == (config.drag, config.disturbance)), None)
+
+
+def unmeasured(config) -> str:
+    """Why ``config`` has no stand-in: the measured runs' drag laws."""
+    laws = sorted({PRESETS[n].drag for n in FULL_RUNS})
+    return (f"no run of the {config.drag} drag law was measured in both dimensions (the "
+            f"measured runs are of the {' and '.join(laws)} drag laws, docs/three_d.md)")
 
 
 def cost_ratio(config, grains_2d: int, grains_3d: int) -> dict:
     """The cost model of 3D against 2D for ``config`` (hybrid.advise.Configuration): the
     measured full runs' ratio of CPU per simulated second at the paper's scale (its stand-in
-    preset), scaled to ``grains_2d`` / ``grains_3d`` by the particle-step tables."""
+    preset), scaled to ``grains_2d`` / ``grains_3d`` by the particle-step tables; ratio None,
+    the source saying why, for a configuration with no stand-in."""
     preset = stand_in(config)
+    if preset is None:
+        return {"ratio": None, "measured_ratio": None, "scale": None, "preset": None,
+                "source": f"no cost model: {unmeasured(config)}"}
     (cpu2, sim2), (cpu3, sim3) = FULL_RUNS[preset][2], FULL_RUNS[preset][3]
     measured = (cpu3 / sim3) / (cpu2 / sim2)
     scale = (particle_ratio(config.drag, grains_2d, grains_3d)
@@ -235,7 +247,7 @@ def advice(case, bed: np.ndarray, config, tolerance: float, cost_2d: float | Non
     n2, n3 = ((case, other) if dim == 2 else (other, case))
     n2, n3 = n2["grains"]["count"], n3["grains"]["count"]
     cost = cost_ratio(config, n2, n3)
-    if cost_2d is not None:
+    if cost_2d is not None and cost["ratio"] is not None:
         cost |= {"cost_2d": cost_2d, "cost_3d_estimate": cost_2d * cost["ratio"]}
     if n2 == n3 == 1:
         preset, basis = None, LONE_SPHERE
@@ -244,11 +256,15 @@ def advice(case, bed: np.ndarray, config, tolerance: float, cost_2d: float | Non
                  "beyond_2d_spread": False, "unit": "m/s"}]
     else:
         preset = config.preset if config.preset in MEASURED else stand_in(config)
-        basis = (f"model {preset}'s runs" + ("" if preset == config.preset else
-                 " (the same drag law and disturbance; no run of this composition in 3D)")
-                 + f" on {MEASURED_ON}")
-        rows = outcome_differences(preset, tolerance)
-    needs = [r["outcome"] for r in rows if not r["within"]]
+        if preset is None:
+            basis, rows = unmeasured(config), []
+        else:
+            basis = (f"model {preset}'s runs" + ("" if preset == config.preset else
+                     " (the same drag law and disturbance; no run of this composition in 3D)")
+                     + f" on {MEASURED_ON}")
+            rows = outcome_differences(preset, tolerance)
+    # unmeasured outcomes: whether 3D is needed is not known (None), not "no"
+    needs = [r["outcome"] for r in rows if not r["within"]] if rows else None
     return {
         "case_dimension": dim, "available": True,
         "counterpart": {"dimension": other["scene"]["dimension"],
@@ -261,7 +277,7 @@ def advice(case, bed: np.ndarray, config, tolerance: float, cost_2d: float | Non
         "outcomes": rows, "measured_preset": preset,
         "measured_on": basis,
         "needs_3d": needs,
-        "recommendation": "3d" if needs else "2d",
+        "recommendation": None if needs is None else "3d" if needs else "2d",
         "radii_caveat": None if preset is None else RADII_CAVEAT,
         "counterpart_case": other,
     }

@@ -10,6 +10,7 @@
 import math
 import subprocess
 import sys
+import tomllib
 from pathlib import Path
 
 import numpy as np
@@ -188,6 +189,43 @@ def test_a_law_lacking_its_protocol_is_refused_naming_what_it_lacks():
     finally:
         FLUID_VELOCITY_SOURCES.unregister("stateless")
     assert build("none", casefile.defaults()) is None
+
+
+def test_advise_works_for_a_case_of_a_registered_drag_law(fake_drag):
+    """hybrid advise for cases naming the drag law registered here (once a StopIteration).
+    2D, a lone grain: the advice among the compositions of the paper's parts (docs/advise.md:
+    the reference physics is theirs), whose dimension step is the lone sphere's.  3D, 40
+    grains on a lattice with the law and nothing else (model 5's other parts): the dimension
+    advice of that configuration, piloted in both dimensions (a small lattice: its cost is
+    the pilots' ratio), says that no measured run stands in for its outcomes (the law is
+    named, whether 3D is needed None, not "no") nor for the cost model; the reports render."""
+    from hybrid import advise_report
+    from hybrid.advise import CANDIDATES, advise, advise_3d, chosen_configuration
+    from hybrid.scene import make_bed
+    from scenes import LATTICE_40
+    lone = casefile.validate({k: dict(v) for k, v in LONE_GRAIN.items()}
+                             | {"force_model": {"drag": fake_drag}})
+    advice = advise(lone, make_bed(lone), 0.05)
+    assert chosen_configuration(advice) in CANDIDATES
+    assert advice["dimension"]["outcomes"][0]["outcome"] == "terminal_speed"
+    assert "dimension (2D against 3D)" in advise_report.text(advice)
+    raw = tomllib.loads(LATTICE_40.format(base_width=0.02))
+    raw["scene"]["dimension"] = 3
+    raw |= {"run": {"model": 5, "dt": 5.0e-5, "t_end": 0.05, "output_interval": 4.0e-3},
+            "force_model": {"drag": fake_drag}}
+    case = casefile.validate(raw)
+    advice = advise_3d(case, make_bed(case), 0.05)
+    assert (advice["configuration"]["drag"], advice["configuration"]["disturbance"]) == (
+        fake_drag, False)
+    dim = advice["dimension"]
+    assert (dim["grains_2d"], dim["grains_3d"]) == (10, 40)
+    assert dim["needs_3d"] is None and dim["recommendation"] is None and dim["outcomes"] == []
+    assert f"the {fake_drag} drag law" in dim["measured_on"]
+    assert dim["cost"]["model"]["ratio"] is None
+    assert dim["cost"]["ratio"] == pytest.approx(dim["cost"]["cost_3d"] / dim["cost"]["cost_2d"])
+    text = advise_report.text_3d(advice)
+    assert "whether 3D is needed is not known" in text and f"{fake_drag} drag law" in text
+    assert "## Dimension" in advise_report.markdown_3d(advice)
 
 
 def test_unknown_law_error_lists_the_registered_names(fake_drag):

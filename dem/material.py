@@ -19,7 +19,7 @@ poisson_ratio, restitution and friction, and those of the optional models:
   its impact Stokes number St = m_eff v_n / (6 pi mu R_eff^2) (inertia over the
   lubrication force 6 pi mu R_eff^2 v / h of the closing gap; = rho_s v_n d / (9 mu) for a
   sphere on a plane), v_n the normal approach speed at first touch:
-  e = e_dry exp(-WET_STOKES_SCALE / St) (Legendre et al. 2005) for St >= St_c
+  e = e_dry exp(-dem.damping.WET_STOKES_SCALE / St) (Legendre et al. 2005) for St >= St_c
   (``critical_stokes``) and no rebound below (Gondret et al. 2002; Joseph et al. 2001); the
   contact's damping ratio is the alpha of that e by the same e -> alpha map as the dry law,
   and for e = 0 the critical damping (dem.normal.critical_damping: the least alpha whose
@@ -45,14 +45,13 @@ import dem.damping  # noqa: F401
 import dem.normal  # noqa: F401
 import dem.rolling  # noqa: F401
 import dem.tangential  # noqa: F401
-from dem.damping import WET_STOKES_SCALE
 from dem.registry import check_choice
 from dem.submodels import KINDS, SUB_MODELS, ContactModel
 
 #: the rolling choice of no rolling resistance (no rolling sub-model)
 NO_ROLLING = "none"
 
-__all__ = ["Material", "NO_ROLLING", "WET_STOKES_SCALE", "sub_model_choices"]
+__all__ = ["Material", "NO_ROLLING", "sub_model_choices"]
 
 
 def sub_model_choices(kind: str) -> tuple[str, ...]:

@@ -6,9 +6,9 @@ pseudo-force F_r = -k_r xi_r - gamma_r v_r, capped at mu_r |F_n| (xi_r rescaled 
 gives the torque R_eff n x F_r to i and its opposite to j, and no force (dem.contacts applies
 the slider).  In 2D v_r = R_eff (omega_i - omega_j) along t is a scalar, so xi_r needs no
 frame correction and the torque is R_eff F_r about z; in 3D xi_r is a vector kept in the
-tangent plane as the tangential one is (dem.submodels.slider3).  k_r and gamma_r are the contact's tangential spring and
-dashpot (with Hertz k_t delta^{1/2} and gamma_t delta^{1/4}; our choice, LAMMPS leaves them to
-the user): the rolling mode is then no stiffer than the sliding one, so the time step of the
+tangent plane as the tangential one is (dem.submodels.slider3).  k_r and gamma_r are the
+contact's tangential spring and dashpot (with Hertz k_t delta^{1/2} and gamma_t delta^{1/4};
+our choice, LAMMPS leaves them to the user): the rolling mode is then no stiffer than the sliding one, so the time step of the
 law is stable for it too.
 """
 from __future__ import annotations

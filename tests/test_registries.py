@@ -10,12 +10,15 @@
 import math
 import subprocess
 import sys
+import tomllib
 from pathlib import Path
 
 import numpy as np
 import pytest
 
-from dem.material import CONTACT_LAWS, Material
+from dem.material import Material
+from dem.normal import HertzNormal
+from dem.submodels import SUB_MODELS
 from dem.registry import Registry, UnknownLaw
 from hybrid import case as casefile
 from hybrid.forces import (ADDED_MASS_LAWS, DRAG_LAWS, FLUID_VELOCITY_SOURCES, PRESETS, AddedMass,
@@ -49,7 +52,12 @@ from hybrid.forces import (ADDED_MASS_LAWS, DRAG_LAWS, FLUID_VELOCITY_SOURCES, P
                                                          "did you mean 'stokes'")),
     (lambda: FLUID_VELOCITY_SOURCES["stokelet"], "fluid-velocity source", "'stokelet'",
      ("'none'", "'stokeslet'")),
-    (lambda: CONTACT_LAWS["linear"], "contact law", "'linear'", ("'hertz'",)),
+    (lambda: Material(3e7, 0.3, 0.5, 0.5, normal="linear"), "contact law: normal", "'linear'",
+     ("'hertz'",)),
+    (lambda: Material(3e7, 0.3, 0.5, 0.5, rolling="sds", rolling_friction=0.0),
+     "sds rolling model: rolling_friction", "0.0", ("positive", "rolling = 'none'")),
+    (lambda: Material(3e7, 0.3, 0.5, -0.5), "mindlin tangential model: friction", "-0.5",
+     ("zero or positive",)),
 ])
 def test_law_refuses_a_bad_option_naming_it(build, option, value, choices):
     """Constructing a law (or looking one up) with a wrong option raises ValueError whose
@@ -81,7 +89,7 @@ def test_each_family_holds_what_the_scene_builds():
     """The registries hold the laws the presets name, keyed by their case-file names."""
     assert DRAG_LAWS["hydrodynamic"] is HydrodynamicDrag and DRAG_LAWS["stokes"] is StokesDrag
     assert FLUID_VELOCITY_SOURCES["stokeslet"] is StokesletDisturbance
-    assert CONTACT_LAWS["hertz"] is Material
+    assert SUB_MODELS["normal"]["hertz"] is HertzNormal
     for preset in PRESETS.values():
         assert preset.drag in DRAG_LAWS and preset.added_mass in ADDED_MASS_LAWS
         assert preset.disturbance in FLUID_VELOCITY_SOURCES
@@ -150,6 +158,76 @@ def test_a_registered_drag_law_is_a_case_choice_and_runs(fake_drag):
     np.testing.assert_allclose(vy, -v_t * -np.expm1(-t / tau), rtol=0, atol=1e-5 * v_t)
 
 
+def test_a_law_lacking_its_protocol_is_refused_naming_what_it_lacks():
+    """A drag law without ``force`` is refused at registration (DragLaw); a source factory
+    whose source lacks the clock and the checkpoint methods is refused where it is built
+    (FluidVelocitySource), naming them; neither is left registered or built."""
+    from hybrid.forces.source import build
+    half = type("HalfDrag", (), {"name": "half", "uses_solid_fraction": False,
+                                 "resistance": TenfoldStokesDrag.resistance,
+                                 "from_case": TenfoldStokesDrag.from_case})
+    with pytest.raises(TypeError, match=r"drag law 'half' .*lacks force: .*drag\.DragLaw"):
+        DRAG_LAWS.register("half")(half)
+    assert "half" not in DRAG_LAWS
+
+    class Stateless:
+        updates = 0
+
+        def fluid_velocity(self, pos, vel, diameter, u_prev, resistance=None, impulse=None):
+            return np.zeros_like(vel)
+
+        def describe(self):
+            return "stateless"
+
+    FLUID_VELOCITY_SOURCES.register("stateless")(
+        type("StatelessFactory", (), {"from_case": classmethod(lambda cls, case: Stateless())}))
+    try:
+        with pytest.raises(TypeError, match=r"'stateless' built Stateless, which lacks "
+                                            r"from_state, mark, report, restore, schedule, "
+                                            r"to_state"):
+            build("stateless", casefile.defaults())
+    finally:
+        FLUID_VELOCITY_SOURCES.unregister("stateless")
+    assert build("none", casefile.defaults()) is None
+
+
+def test_advise_works_for_a_case_of_a_registered_drag_law(fake_drag):
+    """hybrid advise for cases naming the drag law registered here (once a StopIteration).
+    2D, a lone grain: the advice among the compositions of the paper's parts (docs/advise.md:
+    the reference physics is theirs), whose dimension step is the lone sphere's.  3D, 40
+    grains on a lattice with the law and nothing else (model 5's other parts): the dimension
+    advice of that configuration, piloted in both dimensions (a small lattice: its cost is
+    the pilots' ratio), says that no measured run stands in for its outcomes (the law is
+    named, whether 3D is needed None, not "no") nor for the cost model; the reports render."""
+    from hybrid import advise_report
+    from hybrid.advise import CANDIDATES, advise, advise_3d, chosen_configuration
+    from hybrid.scene import make_bed
+    from scenes import LATTICE_40
+    lone = casefile.validate({k: dict(v) for k, v in LONE_GRAIN.items()}
+                             | {"force_model": {"drag": fake_drag}})
+    advice = advise(lone, make_bed(lone), 0.05)
+    assert chosen_configuration(advice) in CANDIDATES
+    assert advice["dimension"]["outcomes"][0]["outcome"] == "terminal_speed"
+    assert "dimension (2D against 3D)" in advise_report.text(advice)
+    raw = tomllib.loads(LATTICE_40.format(base_width=0.02))
+    raw["scene"]["dimension"] = 3
+    raw |= {"run": {"model": 5, "dt": 5.0e-5, "t_end": 0.05, "output_interval": 4.0e-3},
+            "force_model": {"drag": fake_drag}}
+    case = casefile.validate(raw)
+    advice = advise_3d(case, make_bed(case), 0.05)
+    assert (advice["configuration"]["drag"], advice["configuration"]["disturbance"]) == (
+        fake_drag, False)
+    dim = advice["dimension"]
+    assert (dim["grains_2d"], dim["grains_3d"]) == (10, 40)
+    assert dim["needs_3d"] is None and dim["recommendation"] is None and dim["outcomes"] == []
+    assert f"the {fake_drag} drag law" in dim["measured_on"]
+    assert dim["cost"]["model"]["ratio"] is None
+    assert dim["cost"]["ratio"] == pytest.approx(dim["cost"]["cost_3d"] / dim["cost"]["cost_2d"])
+    text = advise_report.text_3d(advice)
+    assert "whether 3D is needed is not known" in text and f"{fake_drag} drag law" in text
+    assert "## Dimension" in advise_report.markdown_3d(advice)
+
+
 def test_unknown_law_error_lists_the_registered_names(fake_drag):
     """The case file's error for drag = "x" names the key and every registered drag law, the
     one registered a moment ago included; once it is removed it is refused again."""
@@ -171,7 +249,8 @@ def test_unknown_law_error_lists_the_registered_names(fake_drag):
     ("force_model", "drag", "Stokes", ("'hydrodynamic'", "'stokes'")),
     ("force_model", "added_mass", "zubr", ("'none'", "'constant'", "'paper'", "'zuber'")),
     ("force_model", "disturbance", "stokes", ("'none'", "'stokeslet'")),
-    ("grains", "contact_law", "linear", ("'hertz'",)),
+    ("contact", "normal", "linear", ("'hertz'",)),
+    ("contact", "rolling", "SDS", ("'none'", "'sds'")),
 ])
 def test_case_file_refuses_an_unregistered_law(tmp_path, section, key, value, names):
     """Through the command line: exit 2, one message naming the key, the value and the

@@ -27,6 +27,7 @@ if _PROGRAM:
                          for s in (signal.SIGINT, signal.SIGTERM)}
 
 from dem.timestep import TimeStepError                                 # noqa: E402
+from hybrid import __version__                                         # noqa: E402
 from hybrid import case as casefile                                    # noqa: E402
 from hybrid import discharge                                           # noqa: E402
 from hybrid.forces import PRESETS, numbers_text                        # noqa: E402
@@ -42,6 +43,10 @@ if _PROGRAM:
         raise SystemExit(130)
 
 
+#: what ``hybrid --help`` says first (plain text: argparse prints it as it is)
+DESCRIPTION = ("hybrid: sediment grains falling through still water, a DEM with the fluid force "
+               "models of Wang, Ho-Minh & Tan (2016) and resolved-fluid references. "
+               "'hybrid COMMAND --help' describes each command; the README and docs/ the rest.")
 #: --model auto: run the configuration hybrid advise picks.
 AUTO = "auto"
 #: every preset (paper Table 2), as --models writes them
@@ -727,7 +732,9 @@ def cmd_models(_args) -> int:
 
 
 def build_parser() -> argparse.ArgumentParser:
-    p = argparse.ArgumentParser(prog="hybrid", description=__doc__)
+    p = argparse.ArgumentParser(prog="hybrid", description=DESCRIPTION)
+    p.add_argument("--version", action="version", version=f"%(prog)s {__version__}",
+                   help="print the version of hybrid and exit")
     sub = p.add_subparsers(dest="command", required=True)
     r = sub.add_parser("run", help="run one scene with one force model")
     r.add_argument("case", nargs="?", help="case file (TOML), e.g. cases/paper.toml")
@@ -757,19 +764,20 @@ def build_parser() -> argparse.ArgumentParser:
                         "model's disturbance")
     r.set_defaults(func=cmd_run)
     c = sub.add_parser("compare", help="cheap models against the resolved reference fluid")
-    c.add_argument("case")
+    c.add_argument("case", help="case file (TOML), e.g. cases/paper.toml")
     c.add_argument("--reference", action="store_true", help="compare against the resolved fluid")
     c.add_argument("--models", default="1,4,6", help="cheap models to compare (default 1,4,6)")
     c.add_argument("--out", type=_path_option, help="report folder (default results/<case>-compare); a new or "
                                  "empty folder, or an earlier report folder with --overwrite")
     c.add_argument("--overwrite", action="store_true",
                    help="replace an earlier comparison in --out (only hybrid's files are removed)")
-    c.add_argument("--t-end", type=float, dest="t_end")
-    c.add_argument("--seed", type=int)
+    c.add_argument("--t-end", type=float, dest="t_end",
+                   help="stop every run at this simulated time (s)")
+    c.add_argument("--seed", type=int, help="seed of the bed preparation")
     c.add_argument("--snapshot-interval", type=_seconds_option("--snapshot-interval", 0.02),
                    default=0.02, dest="snapshot_interval",
                    help="time between comparison snapshots (s)")
-    c.add_argument("--quiet", action="store_true")
+    c.add_argument("--quiet", action="store_true", help="no progress lines")
     c.set_defaults(func=cmd_compare)
     st = sub.add_parser("study", help="all preset force models from one bed, beside the paper "
                                       "(Tables 3-5, Figs. 5-6)")
@@ -821,8 +829,9 @@ def build_parser() -> argparse.ArgumentParser:
     sb.add_argument("--quick", action="store_true", help="a few cells (< 1 min)")
     sb.set_defaults(func=cmd_stability)
     q = sub.add_parser("prepare", help="(re)generate and cache the prepared bed of a case")
-    q.add_argument("case")
-    q.add_argument("--seed", type=int)
+    q.add_argument("case", help="case file (TOML), e.g. cases/paper.toml")
+    q.add_argument("--seed", type=int, help="seed of the bed preparation (default: the case's "
+                                            "[preparation] seed)")
     q.set_defaults(func=cmd_prepare)
     e = sub.add_parser("export", help="write VTK files of a results folder for ParaView")
     e.add_argument("results", help="results folder (holding frames/)")
@@ -831,7 +840,9 @@ def build_parser() -> argparse.ArgumentParser:
     v.add_argument("results", help="results folder (holding frames/)")
     v.add_argument("--frames", default="0,-1", help="frame numbers, e.g. 0,10,20 (-1: last)")
     v.add_argument("--field", default="speed",
-                   choices=("speed", "vel_y", "solid_fraction", "contacts", "fluid_speed"))
+                   choices=("speed", "vel_y", "solid_fraction", "contacts", "fluid_speed"),
+                   help="what colours the grains (default speed; vel_y: the vertical velocity, "
+                        "fluid_speed: the fluid speed each grain sees)")
     v.add_argument("--out", type=_png_option, help="PNG path (default RESULTS/render_<field>.png)")
     v.set_defaults(func=cmd_render)
     ad = sub.add_parser("advise", help="the cheapest force-model configuration within a "

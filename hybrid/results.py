@@ -52,7 +52,7 @@ OUTPUTS = ("series.csv", "summary.json", "case.json", "final_state.npz", "last_g
            CHECKPOINT, LEGACY_CHECKPOINT, "crash.txt", "fig5.png", "fig6.png", "snapshots.png", "top_view.png",
            "render_*.png", "frames/grains_*.npz", "frames/fluid_*.npz", "frames/base.npz",
            FLUID_HISTORY, "vtk/grains_*.vtu", "vtk/fluid_*.vtr", "vtk/*.pvd", "vtk/grains_*.vtp",
-           "vtk/base.vtp", ".*.tmp", "frames/.*.tmp", "vtk/.*.tmp", "vtk/.*.tmp.vtr", "report.md", "report.json",
+           "vtk/base.vtp", "vtk/base.vtu", "vtk/open_in_paraview.py", ".*.tmp", "frames/.*.tmp", "vtk/.*.tmp", "vtk/.*.tmp.vtr", "report.md", "report.json",
            "accuracy_vs_cost.png", "discharge.csv", "discharge.png")
 #: sub-folders of OUTPUTS, removed once empty
 OUTPUT_FOLDERS = ("frames", "vtk")

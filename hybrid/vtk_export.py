@@ -2,16 +2,18 @@
 
 Reads RESULTS/frames/ (hybrid.frames lists their arrays) and writes RESULTS/vtk/:
 
-* ``grains_XXXXXX.vtu``: the granular scene of one frame, an UnstructuredGrid written by
+* ``grains_XXXXXX.vtu``: the mobile grains of one frame, an UnstructuredGrid written by
   meshio (so ``meshio.read`` reads it back as well as ParaView and pyvista do):
 
-  - points: the n mobile grains, then the m fixed base grains of base.npz; a 3D scene's
-    (x, y, z) as they are, a 2D scene's at z = 0 (the frames' D = pos.shape[1]);
-  - cells: one ``vertex`` per grain (n + m), then one ``line`` per contact, grain centre to
-    grain centre (a base grain's for a contact with the base): the contact network, whose
-    cell array normal_force (N) shows the force chains;
-  - point arrays: id (the grain's index, the same in every frame: ParaView's tracks),
-    base (1 for a base grain), radius, diameter (m), velocity (m/s, 3-vector; z = 0 in 2D),
+  - points: the n mobile grains, then those fixed base grains of base.npz that end a
+    contact line of this frame; a 3D scene's (x, y, z) as they are, a 2D scene's at z = 0
+    (the frames' D = pos.shape[1]);
+  - cells: one ``vertex`` per mobile grain (n), then one ``line`` per contact, grain centre
+    to grain centre (a base grain's for a contact with the base): the contact network,
+    whose cell array normal_force (N) shows the force chains;
+  - point arrays: id (the grain's index, the same in every frame: ParaView's tracks; base
+    grain j is N + j, N the most mobile grains of any frame, base_ids), base (1 for a base
+    grain), radius, diameter (m), velocity (m/s, 3-vector; z = 0 in 2D),
     speed (m/s), omega (rad/s: about z in 2D, a 3-vector in 3D), solid_fraction (-),
     fluid_velocity (m/s, 3-vector, the fluid
     velocity the grain sees), fluid_speed (m/s), drag (N, 3-vector: the force ON the grain
@@ -23,12 +25,21 @@ Reads RESULTS/frames/ (hybrid.frames lists their arrays) and writes RESULTS/vtk/
   - the active attributes ParaView colours by on open: point scalars ``speed``, point
     vectors ``velocity``, cell scalars ``normal_force`` (ACTIVE).
 
+* ``base.vtu``: all m base grains, once (they never move; a 3D base of 63,001 grains
+  repeated in every frame was 93 % of each file), as vertices with the point arrays of the
+  grains files but ``contacts``; part 1 of every time of grains.pvd.
   A frame written before the contact network was stored exports without lines (logged).
 * ``fluid_XXXXXX.vtr``: RectilinearGrid of the nx x ny cells (z = 0), written by pyvista;
   cell arrays velocity (m/s, 3-vector, face values averaged to the centre), speed (m/s),
   pressure (Pa, as stored), vorticity (1/s), solid_fraction (-); field array TimeValue (s);
 * ``grains.pvd``, ``fluid.pvd``: the time series (each DataSet's timestep is the frame
-  time), so ParaView opens each as one animation.
+  time), so ParaView opens each as one animation; grains.pvd's every time has two parts,
+  the frame's grains file (0) and base.vtu (1).
+* ``open_in_paraview.py``: ``paraview --script=`` (or ``pvpython``) it to open grains.pvd
+  framed on the mobile grains (mobile_bounds), not on the base, the grains as spheres of
+  their diameter, the base grey, the contact lines coloured by normal_force from 0 to the
+  NORMAL_FORCE_PERCENTILE-th percentile of all frames' contact forces (normal_force_range:
+  the peak of one impact would make every other contact the colour of zero).
 
 Vorticity omega = dv/dx - du/dy at the cell centres: the face values are averaged to the
 centres and differentiated there with ``numpy.gradient`` (central differences inside,
@@ -62,8 +73,94 @@ log = logging.getLogger(__name__)
 #: their speed, the contact lines by their normal force
 ACTIVE = {"PointData": {"Scalars": "speed", "Vectors": "velocity"},
           "CellData": {"Scalars": "normal_force"}}
+#: the fixed base grains, written once per export: part 1 of every time of grains.pvd
+BASE_FILE = "base.vtu"
+#: the pvpython / ParaView script that opens the export framed on the mobile grains
+VIEW_FILE = "open_in_paraview.py"
+#: the percentile of all frames' contact normal forces that tops the script's colour range
+NORMAL_FORCE_PERCENTILE = 99.0
+#: open_in_paraview.py; str.format fills in bounds, force_range, dimension, percentile
+VIEW_SCRIPT = '''"""Open this export in ParaView, framed on the mobile grains (written by hybrid export).
+
+    paraview --script=open_in_paraview.py      the GUI
+    pvpython open_in_paraview.py [view.png]    no GUI: the last frame saved to view.png
+
+grains.pvd: the mobile grains as spheres of their diameter coloured by speed, the fixed
+base grains (base.vtu, part 1 at every time of grains.pvd) as grey points, the contact
+lines coloured by normal_force from 0 to the {percentile:g}th percentile of all frames'
+contact forces (so that one impact does not set the range); the camera frames the mobile
+grains of every frame, not the base (hybrid's docs/vtk.md).
+"""
+import os
+import sys
+
+from paraview.simple import (ColorBy, ExtractCellsByType, GetActiveViewOrCreate,
+                             GetAnimationScene, GetColorTransferFunction, Glyph, PVDReader,
+                             Render, SaveScreenshot, Show, Threshold)
+
+HERE = os.path.dirname(os.path.abspath(__file__))
+#: (xmin, xmax, ymin, ymax, zmin, zmax) in m: the mobile grains of all frames
+MOBILE_BOUNDS = {bounds!r}
+#: the colour range of normal_force (N)
+NORMAL_FORCE_RANGE = {force_range!r}
+#: the scene's dimension: 2 (the x-y plane, seen from +z) or 3 (y up, seen obliquely)
+DIMENSION = {dimension}
+
+grains = PVDReader(registrationName="grains.pvd", FileName=os.path.join(HERE, "grains.pvd"))
+view = GetActiveViewOrCreate("RenderView")
+
+
+def part(name, base):
+    """The grains of grains.pvd with base == 0 (mobile) or 1 (base) as a Threshold."""
+    return Threshold(registrationName=name, Input=grains, Scalars=["POINTS", "base"],
+                     LowerThreshold=base, UpperThreshold=base)
+
+
+spheres = Glyph(registrationName="mobile grains", Input=part("mobile", 0),
+                GlyphType="Sphere", GlyphMode="All Points")
+spheres.ScaleArray = ["POINTS", "diameter"]
+spheres.GlyphType.Radius = 0.5
+spheres.ScaleFactor = 1.0                     # after ScaleArray, which proposes another
+spheres.OrientationArray = ["POINTS", "No orientation array"]
+shown = Show(spheres, view)
+ColorBy(shown, ("POINTS", "speed"))
+shown.SetScalarBarVisibility(view, True)
+
+base = Show(part("base grains", 1), view)
+ColorBy(base, None)
+base.AmbientColor = base.DiffuseColor = [0.6, 0.6, 0.6]
+base.Representation = "Points"
+
+lines = Show(ExtractCellsByType(registrationName="contacts", Input=grains,
+                                CellTypes=["Line"]), view)
+ColorBy(lines, ("CELLS", "normal_force"))
+lines.LineWidth = 2.0
+force = GetColorTransferFunction("normal_force")
+if NORMAL_FORCE_RANGE[1] > NORMAL_FORCE_RANGE[0]:
+    force.AutomaticRescaleRangeMode = "Never"
+    force.RescaleTransferFunction(*NORMAL_FORCE_RANGE)
+lines.SetScalarBarVisibility(view, True)
+
+lo, hi = MOBILE_BOUNDS[0::2], MOBILE_BOUNDS[1::2]
+centre = [0.5 * (a + b) for a, b in zip(lo, hi)]
+size = max(b - a for a, b in zip(lo, hi))
+look = [0.0, 0.0, 1.0] if DIMENSION == 2 else [0.6, 0.45, 1.0]
+view.CameraFocalPoint = centre
+view.CameraPosition = [c + 3.0 * size * d for c, d in zip(centre, look)]
+view.CameraViewUp = [0.0, 1.0, 0.0]
+if DIMENSION == 2:
+    view.InteractionMode = "2D"
+view.SMProxy.ResetCamera(*MOBILE_BOUNDS)
+scene = GetAnimationScene()
+scene.UpdateAnimationUsingDataTimeSteps()
+if len(sys.argv) > 1:
+    scene.AnimationTime = grains.TimestepValues[-1]
+    SaveScreenshot(sys.argv[1], view, ImageResolution=[1200, 900])
+else:
+    Render(view)
+'''
 #: files of an earlier export (or of hybrid before the .vtu grains files) replaced by export
-STALE = ("grains_*.vtu", "grains_*.vtp", "fluid_*.vtr", "base.vtp")
+STALE = ("grains_*.vtu", "grains_*.vtp", "fluid_*.vtr", "base.vtp", BASE_FILE, VIEW_FILE)
 
 
 def _xyz(a: np.ndarray) -> np.ndarray:
@@ -76,51 +173,105 @@ def _time_field(mesh, time: float) -> None:
     mesh.field_data["TimeValue"] = np.array([time])
 
 
-def scene_mesh(fr: dict, base: tuple[np.ndarray, np.ndarray] | None, source: Path):
-    """The meshio.Mesh of one grains frame ``fr`` (hybrid.frames.load_grains) with the base
-    grains ``base`` (load_base; None: none); see the module docstring.  ValueError naming
-    ``source`` when a contact names a grain the frame does not hold."""
-    import meshio
-    n, dim = fr["pos"].shape
-    base_pos, base_r = base if base is not None else (np.zeros((0, dim)), np.zeros(0))
-    if base_pos.shape[1] != dim:
-        raise ValueError(f"grain frame {source} holds {dim}D grains but base.npz "
-                         f"{base_pos.shape[1]}D base grains: the frames are of two runs")
-    m = len(base_pos)
-    total = n + m
+def base_ids(n_mobile: int, m: int) -> np.ndarray:
+    """The ``id`` of base grains 0..m-1 in every file of an export: after the ids of the
+    most mobile grains any frame holds, so that no id is a mobile grain's in another frame
+    (a discharge adds grains as it runs)."""
+    return n_mobile + np.arange(m, dtype=np.int64)
+
+
+def _base_arrays(fr: dict, m: int, dim: int) -> dict:
+    """The point arrays of m base grains matching frame ``fr``'s: at rest, no fluid force,
+    no solid fraction or fluid velocity (NaN)."""
     rest, undefined = np.zeros(m), np.full(m, np.nan)
-    pd = {"id": np.arange(total, dtype=np.int64),
-          "base": np.concatenate([np.zeros(n, np.uint8), np.ones(m, np.uint8)]),
-          "radius": np.concatenate([fr["radius"], base_r]),
-          "diameter": 2.0 * np.concatenate([fr["radius"], base_r])}
+    pd = {}
     for key, name, absent in (("vel", "velocity", rest), ("fluid_velocity", "fluid_velocity",
                                                           undefined), ("drag", "drag", rest)):
         if key in fr:
-            pd[name] = _xyz(np.concatenate([fr[key], np.column_stack([absent] * dim)]))
-            pd[name][n:, 2] = absent
+            pd[name] = np.column_stack([absent] * 3)
+    if "vel" in fr:
+        pd["speed"] = rest.copy()
+    if "omega" in fr:
+        pd["omega"] = np.zeros((m,) + fr["omega"].shape[1:])
+    if "solid_fraction" in fr:
+        pd["solid_fraction"] = undefined.copy()
+    if "fluid_velocity" in fr:
+        pd["fluid_speed"] = undefined.copy()
+    return pd
+
+
+def same_dimension(fr: dict, base_pos: np.ndarray, source: Path) -> None:
+    """ValueError naming ``source`` when the base grains are of another dimension than the
+    frame's grains (files of two runs mixed)."""
+    dim = fr["pos"].shape[1]
+    if base_pos.shape[1] != dim:
+        raise ValueError(f"grain frame {source} holds {dim}D grains but base.npz "
+                         f"{base_pos.shape[1]}D base grains: the frames are of two runs")
+
+
+def base_mesh(base: tuple[np.ndarray, np.ndarray], fr: dict, n_mobile: int):
+    """The meshio.Mesh of base.vtu: the m fixed base grains, once for the whole export, as
+    vertices with the point arrays of the grains files (``fr``: a frame whose arrays they
+    match; ids base_ids(n_mobile, m)); no contacts array (a base grain's count changes from
+    frame to frame: the frames' contact ends carry it)."""
+    import meshio
+    pos, r = base
+    m = len(pos)
+    pd = {"id": base_ids(n_mobile, m), "base": np.ones(m, np.uint8), "radius": r,
+          "diameter": 2.0 * r, **_base_arrays(fr, m, pos.shape[1])}
+    return meshio.Mesh(_xyz(pos), [("vertex", np.arange(m, dtype=np.int64).reshape(-1, 1))],
+                       point_data=pd)
+
+
+def scene_mesh(fr: dict, base: tuple[np.ndarray, np.ndarray] | None, source: Path,
+               n_mobile: int | None = None):
+    """The meshio.Mesh of one grains frame ``fr`` (hybrid.frames.load_grains): its mobile
+    grains as vertices, and as line ends only (points without a vertex) the base grains of
+    ``base`` (load_base; None: none) that touch a grain in this frame; see the module
+    docstring.  ``n_mobile``: the most mobile grains of any frame of the export (base_ids;
+    default this frame's).  ValueError naming ``source`` when a contact names a grain the
+    frame does not hold."""
+    import meshio
+    n, dim = fr["pos"].shape
+    base_pos, base_r = base if base is not None else (np.zeros((0, dim)), np.zeros(0))
+    same_dimension(fr, base_pos, source)
+    m = len(base_pos)
+    pairs = fr.get("contact_pairs", np.zeros((0, 2), np.int64))
+    if len(pairs) and (pairs.min() < 0 or pairs.max() >= n + m):
+        raise ValueError(f"grain frame {source}: contact_pairs name grain {int(pairs.max())}, "
+                         f"but the frame holds {n} grains and base.npz {m} base grains")
+    touched = np.unique(pairs[pairs >= n]) - n          # base grains at a contact line's end
+    k = len(touched)
+    ends = np.arange(n + m, dtype=np.int64)             # frame id -> point of this file
+    ends[n + touched] = n + np.arange(k)
+    pd = {"id": np.concatenate([np.arange(n, dtype=np.int64),
+                                base_ids(n if n_mobile is None else n_mobile, m)[touched]]),
+          "base": np.concatenate([np.zeros(n, np.uint8), np.ones(k, np.uint8)]),
+          "radius": np.concatenate([fr["radius"], base_r[touched]])}
+    pd["diameter"] = 2.0 * pd["radius"]
+    at_base = _base_arrays(fr, k, dim)
+    for key, name in (("vel", "velocity"), ("fluid_velocity", "fluid_velocity"),
+                      ("drag", "drag")):
+        if key in fr:
+            pd[name] = np.concatenate([_xyz(fr[key]), at_base[name]])
     if "vel" in fr:
         pd["speed"] = np.linalg.norm(pd["velocity"], axis=1)
     if "omega" in fr:
-        omega = fr["omega"]
-        pd["omega"] = np.concatenate([omega, np.zeros((m,) + omega.shape[1:])])
+        pd["omega"] = np.concatenate([fr["omega"], at_base["omega"]])
     if "solid_fraction" in fr:
-        pd["solid_fraction"] = np.concatenate([fr["solid_fraction"], undefined])
+        pd["solid_fraction"] = np.concatenate([fr["solid_fraction"], at_base["solid_fraction"]])
     if "fluid_velocity" in fr:
         pd["fluid_speed"] = np.linalg.norm(pd["fluid_velocity"], axis=1)
-    cells = [("vertex", np.arange(total, dtype=np.int64).reshape(-1, 1))]
-    normal_force = [np.full(total, np.nan)]
-    pairs = fr.get("contact_pairs", np.zeros((0, 2), np.int64))
-    if len(pairs) and (pairs.min() < 0 or pairs.max() >= total):
-        raise ValueError(f"grain frame {source}: contact_pairs name grain {int(pairs.max())}, "
-                         f"but the frame holds {n} grains and base.npz {m} base grains")
     if "contacts" in fr:
-        per_base = np.bincount(pairs.ravel(), minlength=total)[n:]
-        pd["contacts"] = np.concatenate([fr["contacts"], per_base]).astype(np.int64)
+        per_end = np.bincount(pairs.ravel(), minlength=n + m)[n + touched]
+        pd["contacts"] = np.concatenate([fr["contacts"], per_end]).astype(np.int64)
+    cells = [("vertex", np.arange(n, dtype=np.int64).reshape(-1, 1))]
+    normal_force = [np.full(n, np.nan)]
     if len(pairs):
-        cells.append(("line", pairs))
+        cells.append(("line", ends[pairs]))
         normal_force.append(fr["contact_normal_force"])
-    return meshio.Mesh(_xyz(np.concatenate([fr["pos"], base_pos])), cells, point_data=pd,
-                       cell_data={"normal_force": normal_force})
+    points = _xyz(np.concatenate([fr["pos"], base_pos[touched]]))
+    return meshio.Mesh(points, cells, point_data=pd, cell_data={"normal_force": normal_force})
 
 
 def write_vtu(path: Path, mesh, active: dict[str, dict[str, str]] = ACTIVE) -> Path:
@@ -198,15 +349,49 @@ def fluid_grid(fl: dict, fields: dict):
     return grid
 
 
-def write_pvd(path: Path, entries: list[tuple[float, str]]) -> None:
-    """ParaView collection file: one DataSet per (time, file name relative to the .pvd)."""
+def write_pvd(path: Path, entries: list[tuple[float, str] | tuple[float, str, int]]) -> None:
+    """ParaView collection file: one DataSet per (time, file name relative to the .pvd[,
+    part]); the parts of one time are read together (ParaView and pyvista: one block each)."""
     lines = ['<?xml version="1.0"?>',
              '<VTKFile type="Collection" version="0.1" byte_order="LittleEndian">',
              "  <Collection>"]
-    for t, name in entries:
-        lines.append(f'    <DataSet timestep="{t!r}" group="" part="0" file={quoteattr(name)}/>')
+    for t, name, *part in entries:
+        lines.append(f'    <DataSet timestep="{t!r}" group="" part="{part[0] if part else 0}" '
+                     f'file={quoteattr(name)}/>')
     lines += ["  </Collection>", "</VTKFile>", ""]
     results.write_text(path, "\n".join(lines))
+
+
+def mobile_bounds(grain_frames) -> tuple[float, ...]:
+    """(xmin, xmax, ymin, ymax, zmin, zmax) in m of the mobile grains over all frames,
+    their centres +- radius (zmin = zmax = 0 in 2D): what the viewing script frames."""
+    held = [f for f in grain_frames if len(f["pos"])]
+    lo = _xyz(np.min([(f["pos"] - f["radius"][:, None]).min(axis=0) for f in held],
+                     axis=0)[None])[0]
+    hi = _xyz(np.max([(f["pos"] + f["radius"][:, None]).max(axis=0) for f in held],
+                     axis=0)[None])[0]
+    return tuple(float(v) for pair in zip(lo, hi) for v in pair)
+
+
+def normal_force_range(grain_frames) -> tuple[float, float]:
+    """The colour range (N) of normal_force in the viewing script: 0 to the
+    NORMAL_FORCE_PERCENTILE-th percentile of the contact forces of all frames pooled, so
+    that one impact's peak does not make every other contact the colour of zero; (0, 0)
+    without contacts."""
+    forces = np.concatenate([f.get("contact_normal_force", np.zeros(0)) for f in grain_frames])
+    forces = forces[np.isfinite(forces)]
+    if not len(forces):
+        return 0.0, 0.0
+    return 0.0, float(np.percentile(forces, NORMAL_FORCE_PERCENTILE))
+
+
+def write_view_script(path: Path, bounds: tuple[float, ...], force_range: tuple[float, float],
+                      dimension: int) -> None:
+    """open_in_paraview.py (VIEW_SCRIPT): grains.pvd framed on the mobile grains, with the
+    contact lines coloured over force_range."""
+    results.write_text(path, VIEW_SCRIPT.format(bounds=bounds, force_range=force_range,
+                                                dimension=dimension,
+                                                percentile=NORMAL_FORCE_PERCENTILE))
 
 
 def export(results_dir) -> dict:
@@ -224,28 +409,36 @@ def export(results_dir) -> dict:
             old.unlink()
     base = load_base(frames)
 
-    grains_entries, fluid_entries, grain_frames = [], [], {}
+    grain_frames = {k: load_grains(f) for k, f in grain_files.items()}
+    n_grains = max(len(fr["pos"]) for fr in grain_frames.values())
+    k0, first = next(iter(grain_frames.items()))
+    if base is not None:
+        same_dimension(first, base[0], grain_files[k0])
+        write_vtu(out / BASE_FILE, base_mesh(base, first, n_grains))
+    grains_entries = []
     missing, no_contacts = set(), []
-    n_grains = n_contacts = 0
-    for k, f in grain_files.items():
-        fr = load_grains(f)
-        grain_frames[k] = fr
+    n_contacts = 0
+    for k, fr in grain_frames.items():
         missing |= {key for key in GRAIN_VECTORS + GRAIN_SCALARS + CONTACT_KEYS if key not in fr}
         if "contact_pairs" not in fr:
             no_contacts.append(k)
-        n_grains = max(n_grains, len(fr["pos"]))
         n_contacts = max(n_contacts, len(fr.get("contact_pairs", ())))
         name = f"grains_{k:06d}.vtu"
-        write_vtu(out / name, scene_mesh(fr, base, f))
+        write_vtu(out / name, scene_mesh(fr, base, grain_files[k], n_grains))
         grains_entries.append((fr["time"], name))
-    write_pvd(out / "grains.pvd", grains_entries)
+    write_pvd(out / "grains.pvd", [e for t, name in grains_entries for e in
+                                   [(t, name, 0)] + ([(t, BASE_FILE, 1)] if base else [])])
     if no_contacts:
         log.warning("%d of %d grain frames in %s hold no contact network (written by an "
                     "earlier hybrid): exported without contact lines", len(no_contacts),
                     len(grain_files), frames)
+    bounds = mobile_bounds(grain_frames.values())
+    force_range = normal_force_range(grain_frames.values())
+    write_view_script(out / VIEW_FILE, bounds, force_range, first["pos"].shape[1])
 
     fluid_shape = None
     no_grains_for = []
+    fluid_entries = []
     for k, f in fluid_files.items():
         fl = load_fluid(f)
         fluid_shape = (fl["nx"], fl["ny"])
@@ -271,7 +464,10 @@ def export(results_dir) -> dict:
     return {"vtk_dir": out,
             "grains_frames": len(grains_entries), "grains_pvd": out / "grains.pvd",
             "grains_files": [out / n for _, n in grains_entries], "n_grains": n_grains,
-            "n_base": 0 if base is None else len(base[0]), "max_contacts": n_contacts,
+            "n_base": 0 if base is None else len(base[0]),
+            "base_file": None if base is None else out / BASE_FILE,
+            "view_script": out / VIEW_FILE, "mobile_bounds": bounds,
+            "normal_force_range": force_range, "max_contacts": n_contacts,
             "fluid_frames": len(fluid_entries), "fluid_pvd": fluid_pvd,
             "fluid_files": [out / n for _, n in fluid_entries], "fluid_shape": fluid_shape,
             "time_range": (grains_entries[0][0], grains_entries[-1][0]),

@@ -82,7 +82,7 @@ def hertz_normal_force(xi, xj, vi, vj, ri, rj, mi, mj, g):
 def test_frames_and_vtk_of_a_real_run(tmp_path):
     """A real ``hybrid run --vtk`` of 8 grains falling onto the base and settling: every
     .vtu (meshio.read) holds the npz frame's grains (ids, positions, velocity, omega, drag)
-    and base grains, and its contact lines are the frame's; the frame's contact network is
+    and the base grains its contacts end on, and its contact lines are the frame's; the frame's contact network is
     every touching pair of the state (found here by brute force) with Hertz's F_n computed
     here; the drag of a grain in flight opposes its velocity relative to the fluid (the force
     ON the grain BY the fluid); the status lines reach stderr (no terminal: one a line)."""
@@ -107,14 +107,16 @@ def test_frames_and_vtk_of_a_real_run(tmp_path):
         pos = np.concatenate([z["pos"], base["base_pos"]])
         radius = np.concatenate([z["radius"], base["base_radius"]])
         vel = np.concatenate([z["vel"], np.zeros((nb, 2))])
-        np.testing.assert_array_equal(m.points[:, :2], pos)
-        np.testing.assert_array_equal(m.point_data["id"], np.arange(n + nb))
+        pairs, fn = z["contact_pairs"], z["contact_normal_force"]
+        # the file: the mobile grains, then the base grains at a contact's end (id n + j)
+        ids = np.concatenate([np.arange(n), np.unique(pairs[pairs >= n])])
+        np.testing.assert_array_equal(m.point_data["id"], ids)
+        np.testing.assert_array_equal(m.points[:, :2], pos[ids])
         for name, key in (("velocity", "vel"), ("drag", "drag")):
             np.testing.assert_array_equal(m.point_data[name][:n, :2], z[key])
         np.testing.assert_array_equal(m.point_data["omega"][:n], z["omega"])
-        pairs, fn = z["contact_pairs"], z["contact_normal_force"]
         lines = [c.data for c in m.cells if c.type == "line"]
-        np.testing.assert_array_equal(lines[0] if lines else np.zeros((0, 2)), pairs)
+        np.testing.assert_array_equal(ids[lines[0]] if lines else np.zeros((0, 2)), pairs)
         if lines:
             np.testing.assert_array_equal(m.cell_data["normal_force"][1], fn)
         # the network: all touching pairs but base-base ones (never listed), by brute force

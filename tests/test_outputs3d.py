@@ -185,34 +185,38 @@ def hybrid_cli(*args):
 
 
 def test_export_three_d_frames(run3d):
-    """hybrid export: the points are the 3D positions as written (grains, then base), the
-    vectors have their three components, omega is a 3-vector, contacts are lines with their
-    normal force; pyvista reads the same file with the same points and arrays."""
+    """hybrid export: the points are the 3D positions as written (the mobile grains, then
+    the base grains at a contact's end; base.vtu holds the whole base once), the vectors
+    have their three components, omega is a 3-vector, contacts are lines with their normal
+    force between the grains the ids name; pyvista reads the same file with the same points
+    and arrays."""
     p = hybrid_cli("export", run3d)
     assert p.returncode == 0, p.stderr
-    total = N + len(BASE_POS)
+    np.testing.assert_array_equal(meshio.read(run3d / "vtk" / "base.vtu").points, BASE_POS)
     for k in range(len(TIMES)):
         ref = frame(k)
+        ends = [1] if k == 2 else []            # frame 2: grain 2 touches base grain 1
         path = run3d / "vtk" / f"grains_{k:06d}.vtu"
         m = meshio.read(path)
-        np.testing.assert_array_equal(m.points, np.concatenate([ref["pos"], BASE_POS]))
+        np.testing.assert_array_equal(m.points, np.concatenate([ref["pos"], BASE_POS[ends]]))
         pd = m.point_data
-        np.testing.assert_array_equal(pd["radius"], np.r_[ref["radius"], BASE_R])
+        np.testing.assert_array_equal(pd["id"], list(range(N)) + [N + j for j in ends])
+        np.testing.assert_array_equal(pd["radius"], np.r_[ref["radius"], BASE_R[ends]])
         for name, key in (("velocity", "vel"), ("drag", "drag"), ("omega", "omega")):
             np.testing.assert_array_equal(pd[name][:N], ref[key])
-            np.testing.assert_array_equal(pd[name][N:], np.zeros((3, 3)))
+            np.testing.assert_array_equal(pd[name][N:], np.zeros((len(ends), 3)))
         np.testing.assert_array_equal(pd["fluid_velocity"][:N], ref["fluid_velocity"])
         assert np.isnan(pd["fluid_velocity"][N:]).all()
         np.testing.assert_allclose(pd["speed"][:N], np.linalg.norm(ref["vel"], axis=1), rtol=1e-15)
         lines = [c.data for c in m.cells if c.type == "line"]
         if k:
-            np.testing.assert_array_equal(lines[0], ref["contact_pairs"])
+            np.testing.assert_array_equal(pd["id"][lines[0]], ref["contact_pairs"])
             line_force = dict(zip([c.type for c in m.cells], m.cell_data["normal_force"]))["line"]
             np.testing.assert_array_equal(line_force, ref["contact_normal_force"])
         else:
             assert lines == []
         g = pv.read(path)
-        assert g.n_points == total
+        assert g.n_points == N + len(ends)
         np.testing.assert_array_equal(g.points, m.points)
         np.testing.assert_array_equal(g.point_data["velocity"], pd["velocity"])
         assert g.point_data.active_vectors_name == "velocity"

@@ -73,9 +73,8 @@ def results(tmp_path):
 
 
 def series(pvd):
-    """[(time, file name)] of a .pvd, through pyvista's PVD reader."""
-    reader = pv.get_reader(pvd)
-    return list(zip(reader.time_values, [d.path for d in reader.datasets]))
+    """[(time, file name)] of each DataSet of a .pvd, through pyvista's PVD reader."""
+    return [(d.time, d.path) for d in pv.get_reader(pvd).datasets]
 
 
 def z0(a2):
@@ -89,37 +88,41 @@ def cells_of(mesh, kind):
 # --- tests --------------------------------------------------------------------------
 
 def test_export_grains_series(results):
-    """Each frame: mobile grains then base grains as vertices, the contacts as lines with
-    their normal force, every point array equal to the frame's (meshio.read), and the same
-    file through VTK (pyvista.read) with speed / velocity / normal_force active."""
+    """Each frame: the mobile grains as vertices, the contacts as lines with their normal
+    force (to the base grain's centre, a point without a vertex), every point array equal to
+    the frame's (meshio.read), and the same file through VTK (pyvista.read) with speed /
+    velocity / normal_force active."""
     info = export(results)
     vtk = results / "vtk"
     assert info["grains_frames"] == 3 and info["fluid_frames"] == 3 and info["n_grains"] == N
     assert info["n_base"] == 3 and info["fluid_shape"] == (NX, NY)
     assert info["frames_without_contacts"] == [] and info["missing_grain_arrays"] == []
-    assert series(vtk / "grains.pvd") == [(t, f"grains_{k:06d}.vtu") for k, t in enumerate(TIMES)]
+    assert series(vtk / "grains.pvd") == [(t, f) for k, t in enumerate(TIMES)
+                                          for f in (f"grains_{k:06d}.vtu", "base.vtu")]
     for k, t in enumerate(TIMES):
         ref = grains_frame(k)
         m = meshio.read(vtk / f"grains_{k:06d}.vtu")
-        total = N + len(BASE_POS)
-        np.testing.assert_array_equal(m.points, z0(np.concatenate([ref["pos"], BASE_POS])))
+        ends = [2] if k == 2 else []              # frame 2: grain 2 rests on base grain 2
+        total = N + len(ends)
+        np.testing.assert_array_equal(m.points, z0(np.concatenate([ref["pos"], BASE_POS[ends]])))
         (vertices,) = cells_of(m, "vertex")
-        np.testing.assert_array_equal(vertices.ravel(), np.arange(total))
+        np.testing.assert_array_equal(vertices.ravel(), np.arange(N))
         lines = cells_of(m, "line")                 # no line block without contacts
         assert len(lines) == (k > 0)
         force = dict(zip([c.type for c in m.cells], m.cell_data["normal_force"]))
         if k:
-            np.testing.assert_array_equal(lines[0], ref["contact_pairs"])
+            # frame ids: base grain j is N + j; in the file, the k-th contact end is N + k
+            np.testing.assert_array_equal(lines[0], [[0, 1], [2, N]][:k])
             np.testing.assert_array_equal(force["line"], ref["contact_normal_force"])
         assert np.isnan(force["vertex"]).all()
         pd = m.point_data
-        np.testing.assert_array_equal(pd["id"], np.arange(total))
-        np.testing.assert_array_equal(pd["base"], [0] * N + [1] * 3)
+        np.testing.assert_array_equal(pd["id"], list(range(N)) + [N + j for j in ends])
+        np.testing.assert_array_equal(pd["base"], [0] * N + [1] * len(ends))
         np.testing.assert_array_equal(pd["velocity"][:N], z0(ref["vel"]))
         np.testing.assert_array_equal(pd["fluid_velocity"][:N], z0(ref["fluid_velocity"]))
         np.testing.assert_array_equal(pd["drag"][:N], z0(ref["drag"]))
         np.testing.assert_array_equal(pd["omega"][:N], ref["omega"])
-        np.testing.assert_array_equal(pd["radius"], np.concatenate([ref["radius"], BASE_R]))
+        np.testing.assert_array_equal(pd["radius"], np.concatenate([ref["radius"], BASE_R[ends]]))
         np.testing.assert_array_equal(pd["diameter"], 2 * pd["radius"])
         np.testing.assert_array_equal(pd["solid_fraction"][:N], ref["solid_fraction"])
         np.testing.assert_allclose(pd["speed"][:N], np.hypot(*ref["vel"].T), rtol=1e-15)
@@ -130,16 +133,45 @@ def test_export_grains_series(results):
             assert not pd[name][N:].any(), name
         for name in ("solid_fraction", "fluid_velocity", "fluid_speed"):
             assert np.isnan(pd[name][N:]).all(), name
-        # contacts: the mobile grains' from the frame; base grain 6 touches grain 2 in frame 2
-        np.testing.assert_array_equal(pd["contacts"], list(ref["contacts"]) + [0, 0, k >= 2])
+        # contacts: the mobile grains' from the frame; base grain 2 touches grain 2 in frame 2
+        np.testing.assert_array_equal(pd["contacts"], list(ref["contacts"]) + [1] * len(ends))
         assert pd["contacts"].dtype.kind == "i"
 
         g = pv.read(vtk / f"grains_{k:06d}.vtu")
-        assert (g.n_points, g.n_cells) == (total, total + len(ref["contact_pairs"]))
+        assert (g.n_points, g.n_cells) == (total, N + len(ref["contact_pairs"]))
         assert g.point_data.active_scalars_name == "speed"
         assert g.point_data.active_vectors_name == "velocity"
         assert g.cell_data.active_scalars_name == "normal_force"
-        np.testing.assert_array_equal(g.point_data["id"], np.arange(total))
+        np.testing.assert_array_equal(g.point_data["id"], pd["id"])
+
+
+def test_base_is_written_once_in_its_own_file_of_the_collection(results):
+    """base.vtu holds every base grain once, as vertices with the grains' arrays; grains.pvd
+    names it as part 1 at every time (pyvista reads each time as two blocks); no frame file
+    holds a base grain but those at the end of a contact line of that frame."""
+    info = export(results)
+    vtk = results / "vtk"
+    assert info["base_file"] == vtk / "base.vtu"
+    b = meshio.read(vtk / "base.vtu")
+    np.testing.assert_array_equal(b.points, z0(BASE_POS))
+    (vertices,) = cells_of(b, "vertex")
+    np.testing.assert_array_equal(vertices.ravel(), np.arange(3))
+    np.testing.assert_array_equal(b.point_data["id"], N + np.arange(3))
+    np.testing.assert_array_equal(b.point_data["base"], [1, 1, 1])
+    np.testing.assert_array_equal(b.point_data["radius"], BASE_R)
+    assert not b.point_data["velocity"].any() and np.isnan(b.point_data["solid_fraction"]).all()
+    assert set(b.point_data) == set(meshio.read(vtk / "grains_000000.vtu").point_data) - {"contacts"}
+    reader = pv.get_reader(vtk / "grains.pvd")
+    for t in TIMES:
+        reader.set_active_time_value(t)
+        blocks = reader.read()
+        assert [blk.n_points for blk in blocks][1] == 3
+    holding = {}
+    for f in sorted(vtk.glob("*.vtu")):
+        base = meshio.read(f).point_data["base"]
+        holding[f.name] = int(base.sum())
+    assert holding == {"base.vtu": 3, "grains_000000.vtu": 0, "grains_000001.vtu": 0,
+                       "grains_000002.vtu": 1}
 
 
 def test_export_fluid_fields(results):
@@ -197,7 +229,7 @@ def test_frames_without_contacts_or_omega_still_export(results, caplog):
     assert "hold no contact network" in caplog.text and str(results / "frames") in caplog.text
     m = meshio.read(results / "vtk" / "grains_000002.vtu")
     assert [c.type for c in m.cells] == ["vertex"] and "omega" not in m.point_data
-    np.testing.assert_array_equal(m.points[:N], z0(grains_frame(2)["pos"]))
+    np.testing.assert_array_equal(m.points, z0(grains_frame(2)["pos"]))
 
 
 def test_contact_naming_a_missing_grain_is_refused(results):
@@ -221,7 +253,8 @@ def test_export_without_fluid_and_reexport(results):
     assert not (vtk / "base.vtp").exists()
     assert sorted(p.name for p in vtk.glob("grains_*")) == ["grains_000000.vtu",
                                                             "grains_000001.vtu"]
-    assert len(series(vtk / "grains.pvd")) == 2
+    assert series(vtk / "grains.pvd") == [(t, f) for k, t in enumerate(TIMES[:2])
+                                          for f in (f"grains_{k:06d}.vtu", "base.vtu")]
 
 
 def test_missing_frames_error(tmp_path):
@@ -288,3 +321,29 @@ def test_a_failed_write_leaves_no_partial_file(results, monkeypatch):
     assert [p.name for p in files if p.suffix == ".vtr"] == ["fluid_000000.vtr"]
     for p in files:
         assert pv.read(p).n_points > 0
+
+
+def test_view_script_frames_the_mobile_grains_and_clips_one_impact(results):
+    """open_in_paraview.py: the camera box is the mobile grains' (centre +- radius over all
+    frames, by hand from the fixture), not the base's, and the normal_force colour range is
+    0 to the 99th percentile of all frames' contact forces: one impact 1000x the others does
+    not set it."""
+    info = export(results)
+    pos = np.concatenate([grains_frame(k)["pos"] for k in range(3)])
+    r = np.tile(grains_frame(0)["radius"], 3)
+    lo, hi = (pos - r[:, None]).min(axis=0), (pos + r[:, None]).max(axis=0)
+    np.testing.assert_allclose(info["mobile_bounds"], [lo[0], hi[0], lo[1], hi[1], 0, 0],
+                               rtol=1e-12)
+    assert info["mobile_bounds"][2] > BASE_POS[:, 1].max()     # the base lies below the box
+    # the fixture's forces: 2e-4 (frame 1), 3e-4 and 4e-4 (frame 2)
+    assert info["normal_force_range"] == pytest.approx((0.0, np.percentile([2e-4, 3e-4, 4e-4], 99)))
+    script = (results / "vtk" / "open_in_paraview.py").read_text()
+    compile(script, "open_in_paraview.py", "exec")
+    assert f"MOBILE_BOUNDS = {info['mobile_bounds']!r}" in script
+    assert f"NORMAL_FORCE_RANGE = {info['normal_force_range']!r}" in script
+
+    from hybrid.vtk_export import normal_force_range
+    calm = {"contact_normal_force": np.full(999, 1e-3)}
+    impact = {"contact_normal_force": np.array([1.0])}
+    assert normal_force_range([calm, impact]) == pytest.approx((0.0, 1e-3))
+    assert normal_force_range([{"pos": np.zeros((0, 2))}]) == (0.0, 0.0)

@@ -2,6 +2,19 @@
 from __future__ import annotations
 
 
+def time_ratio(cost: float, other_cost: float, other: str) -> str:
+    """One cost (wall s per simulated s) against another's, in words whose number is the
+    ratio above 1: "1.3x faster than OTHER" when it takes less time, "1.12x slower than
+    OTHER" when more, "as fast as OTHER" when the two agree to the 3 digits shown.  Every
+    speed ratio the advice prints goes through here (a speed-up of 0.89 printed as "0.89x
+    faster" meant slower)."""
+    if f"{cost / other_cost:.3g}" == "1":
+        return f"as fast as {other}"
+    if cost < other_cost:
+        return f"{other_cost / cost:.3g}x faster than {other}"
+    return f"{cost / other_cost:.3g}x slower than {other}"
+
+
 def _pct(x) -> str:
     return "-" if x is None else f"{100 * x:.2g} %"
 
@@ -33,18 +46,18 @@ def _dimension_summary(dim: dict, tolerance: float) -> list[str]:
     if "cost_3d" in cost:
         est = (f": {cost['cost_3d']:.3g} against {cost['cost_2d']:.3g} wall s per simulated s "
                f"({cost['source']}; the cost model from the paper-scale runs would say "
-               f"{cost['model']['ratio']:.3g}x)")
+               f"{time_ratio(cost['model']['ratio'], 1.0, '2D')})")
     elif "cost_3d_estimate" in cost:
         est = (f": ~{cost['cost_3d_estimate']:.3g} wall s per simulated s against the advised "
                f"configuration's pilot, {cost['cost_2d']:.3g} ({cost['source']})")
     else:
         est = f" ({cost['source']})"
     if here == 2:
-        lines.append(f"3D costs ~{cost['ratio']:.3g}x 2D{est}")
+        lines.append(f"3D: ~{time_ratio(cost['ratio'], 1.0, '2D')}{est}")
     else:
         saves = (f"2D would save ~{1 - 1 / cost['ratio']:.0%} of the cost" if cost["ratio"] > 1
                  else "2D would save nothing measurable")
-        lines.append(f"{saves}: 3D costs ~{cost['ratio']:.3g}x its 2D counterpart{est}")
+        lines.append(f"{saves}: 3D ~{time_ratio(cost['ratio'], 1.0, 'its 2D counterpart')}{est}")
     lines.append(f"outcomes measured on {dim['measured_on']}: " + "; ".join(
         f"{r['outcome']} {_value(r, 'value_2d')} (2D, sd {r['sd_2d']:.2g}) against "
         f"{_value(r, 'value_3d')} (3D): {100 * r['difference']:+.2g} %"
@@ -174,7 +187,8 @@ def text(advice: dict) -> str:
            f"  case keys: " + ", ".join(f"[force_model] {k} = {v!r}"
                                        for k, v in ch["case_keys"]["force_model"].items()),
            f"  cost {ch['cost']:.3g} s per simulated s (reference {ch['reference_cost']:.3g}: "
-           f"{ch['speedup']:.2g}x faster), error against the reference {_pct(ch['error'])}",
+           f"{time_ratio(ch['cost'], ch['reference_cost'], 'the reference')}), error against the "
+           f"reference {_pct(ch['error'])}",
            f"  outcome compared: {advice['outcome']}", "",
            "diagnostics:",
            f"  {d['grains']} grains, release {d['release_height_diameters']:.0f} d above the base, "
@@ -211,7 +225,8 @@ def markdown(advice: dict) -> str:
              f"Tolerance {_pct(advice['tolerance'])}; reference: {advice['reference']['label']}.", "",
              f"**Use {ch['label']}**: " + ", ".join(f"`[force_model] {k} = \"{v}\"`"
                                                    for k, v in ch["case_keys"]["force_model"].items())
-             + f". Cost {ch['cost']:.3g} s per simulated s (reference {ch['reference_cost']:.3g}), "
+             + f". Cost {ch['cost']:.3g} s per simulated s (reference {ch['reference_cost']:.3g}: "
+             f"{time_ratio(ch['cost'], ch['reference_cost'], 'the reference')}), "
              f"error {_pct(ch['error'])} ({advice['outcome']}).", "",
              "## Not needed", ""]
     lines += [f"- **{n['part']}**: {n['why']} (decided by the {n['decided_by']})"

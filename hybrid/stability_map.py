@@ -542,6 +542,14 @@ def _fmt(x, scale=1.0, digits=3):
         f"{x * scale:.{digits}g}"
 
 
+def _hold_line(spacing: float, stable: list[float], bad: list[float], dmax) -> str:
+    """What the intervals did at one spacing, beside the predicted hold bound D_max."""
+    parts = [f"stable to {_fmt(max(stable), 1e3)} ms" if stable else "stable at no interval",
+             f"diverged from {_fmt(min(bad), 1e3)} ms" if bad else "diverged at no interval",
+             f"D_max {_fmt(dmax, 1e3)} ms" if dmax is not None else "no D_max predicted"]
+    return f"{spacing:g} d: " + ", ".join(parts)
+
+
 def _boundaries(result: dict) -> list[str]:
     """One line per (solve, kernel): measured boundary beside the predicted one."""
     lines = []
@@ -556,9 +564,12 @@ def _boundaries(result: dict) -> list[str]:
                 fails = [s for s in sp if any(c["outcome"] != "stable" for c in row
                                               if c["spacing"] == s)]
                 pred = [s for s in sp if scenes[s][kernel]["spectral_radius"] >= 1]
-                text = (f"measured: a failure at spacings up to {_fmt(max(fails, default=None))} d, "
-                        f"predicted (rho(W) >= 1) up to {_fmt(max(pred, default=None))} d "
-                        f"(rho there {_fmt(scenes[max(pred)][kernel]['spectral_radius']) if pred else '-'})")
+                text = ("measured: " + (f"a failure at spacings up to {_fmt(max(fails))} d"
+                                        if fails else "no failure at any spacing tried")
+                        + ", predicted (rho(W) >= 1) "
+                        + (f"up to {_fmt(max(pred))} d (rho there "
+                           f"{_fmt(scenes[max(pred)][kernel]['spectral_radius'])})" if pred
+                           else "at no spacing tried"))
             else:
                 fails = [s for s in sp if all(c["outcome"] != "stable" for c in row
                                               if c["spacing"] == s)]
@@ -572,13 +583,18 @@ def _boundaries(result: dict) -> list[str]:
                     dmax = scenes[s][kernel]["hold_max"]
                     if bad and stable or (dmax is not None and 0 < dmax < max(
                             result["plan"]["intervals"])):
-                        holds.append(f"{s:g} d: stable to {_fmt(max(stable, default=None), 1e3)} "
-                                     f"ms, diverged from {_fmt(min(bad, default=None), 1e3)} ms, "
-                                     f"D_max {_fmt(dmax, 1e3)} ms")
-                text = (f"every interval fails at spacings up to {_fmt(max(fails, default=None))}"
-                        f" d, predicted (lambda_min <= 0) up to {_fmt(max(pred, default=None))} d;"
-                        f" hold: " + ("; ".join(holds) if holds else
-                                      "no bound inside the intervals mapped, no failure seen"))
+                        holds.append(_hold_line(s, stable, bad, dmax))
+                if fails:
+                    measured = f"every interval fails at spacings up to {_fmt(max(fails))} d"
+                elif any(c["outcome"] != "stable" for c in row):
+                    measured = "no spacing tried fails at every interval"
+                else:
+                    measured = "no interval failed at any spacing tried"
+                text = (f"{measured}, predicted (lambda_min <= 0) "
+                        + (f"up to {_fmt(max(pred))} d" if pred else "at no spacing tried")
+                        + "; hold: "
+                        + ("; ".join(holds) if holds else
+                           "no bound inside the intervals mapped, no failure seen"))
             lines.append(f"- **{solve}, {kernel}** ({ok}/{len(row)} cells as predicted): {text}")
     return lines
 

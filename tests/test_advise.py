@@ -144,3 +144,16 @@ def test_bad_options_exit_2_naming_the_option(tmp_path, argv, option):
                           text=True, cwd=tmp_path)
     assert proc.returncode == 2
     assert option in proc.stderr and "Traceback" not in proc.stderr
+
+
+@pytest.mark.parametrize("cost, other_cost, words", [
+    (1.0, 0.89, "1.12x slower than the reference"),   # a speed-up of 0.89: slower
+    (1.0, 1.3, "1.3x faster than the reference"),
+    (2.0, 2.0005, "as fast as the reference"),          # equal to the 3 digits shown
+    (0.1, 1.0, "10x faster than the reference"),
+    (5.0, 1.0, "5x slower than the reference")])
+def test_time_ratio_says_slower_or_faster_by_the_ratio_above_one(cost, other_cost, words):
+    """The advice's one wording of a cost against another: the ratio above 1 with the word
+    that fits (before, a 0.89x speed-up was printed as "0.89x faster")."""
+    from hybrid.advise_report import time_ratio
+    assert time_ratio(cost, other_cost, "the reference") == words

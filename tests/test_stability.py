@@ -172,3 +172,37 @@ def test_predictors_read_the_case_solid_fraction_rule(self_term):
     w = brentq(lambda w: resistance(w) * w - weight, 1e-6, 10.0, xtol=1e-14, rtol=1e-14)
     tau = math.pi / 6 * D ** 3 * (rho_s + 0.5 * rho_f) / resistance(w)
     assert predict(case, bed).tau_min == pytest.approx(tau, rel=1e-9)
+
+
+def _lattice_result(outcome):
+    """A stability-map result by hand: two spacings x two intervals of the 20-grain lattice,
+    every cell's outcome ``outcome(solve, spacing, interval)``, rho(W) < 1 and lambda_min > 0
+    (nothing predicted to fail), no hold bound inside the intervals."""
+    from hybrid.stability_map import KERNELS, SOLVES
+    spacings, intervals = (1.5, 3.0), (1e-3, 4e-3)
+    scenes = [{"scene": "lattice", "spacing": s,
+               **{k: {"spectral_radius": 0.5, "lambda_min": 0.3, "hold_max": None} for k in KERNELS}}
+              for s in spacings]
+    cells = [{"scene": "lattice", "solve": solve, "kernel": k, "spacing": s, "interval": i,
+              "outcome": outcome(solve, s, i), "agrees": outcome(solve, s, i) == "stable"}
+             for solve in SOLVES for k in KERNELS for s in spacings for i in intervals]
+    return {"cells": cells, "scenes": scenes, "plan": {"intervals": list(intervals)}}
+
+
+def test_boundaries_say_plainly_that_nothing_failed():
+    """Where no cell fails, the report's boundary lines say so in words, not "up to - d"
+    (a missing value printed as "-"); a failure at one interval of the larger spacing is
+    reported as such, not as every interval failing."""
+    from hybrid.stability_map import _boundaries
+    calm = _boundaries(_lattice_result(lambda solve, s, i: "stable"))
+    assert len(calm) == 4 and not any("- d" in line or "up to" in line for line in calm)
+    assert all("predicted (" in line and "at no spacing tried" in line for line in calm)
+    assert sum("no interval failed at any spacing tried" in line for line in calm) == 2
+    assert sum("no failure at any spacing tried" in line for line in calm) == 2
+    one = _boundaries(_lattice_result(
+        lambda solve, s, i: "diverged" if (s, i) == (3.0, 4e-3) else "stable"))
+    sc = [line for line in one if "self-consistent" in line]
+    assert all("no spacing tried fails at every interval" in line for line in sc)
+    assert all("3 d: stable to 1 ms, diverged from 4 ms, no D_max predicted" in line for line in sc)
+    lag = [line for line in one if "lagged" in line]
+    assert all("a failure at spacings up to 3 d" in line for line in lag)

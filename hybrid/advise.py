@@ -54,7 +54,8 @@ import numpy as np
 
 from hybrid import case as casefile
 from hybrid import cloud_model, dimension, finite_re
-from hybrid.forces import PRESETS, HydrodynamicDrag, StokesDrag, models_text, presets_with
+from hybrid.forces import (HydrodynamicDrag, Preset, StokesDrag, composition, models_text,
+                           parts_of, preset_number, presets_with)
 from hybrid.forces.drag import terminal_resistance
 from hybrid.forces.solid_fraction import SolidFraction
 from hybrid.runner import _jsonable
@@ -120,11 +121,7 @@ class Configuration:
     @property
     def preset(self) -> int | None:
         """The paper's model number (Table 2) of this composition, None for a free one."""
-        parts = self.case_keys()["force_model"]
-        for number, preset in PRESETS.items():
-            if preset._asdict() == parts:
-                return number
-        return None
+        return preset_number(Preset(**self.case_keys()["force_model"]))
 
     @property
     def parts(self) -> int:
@@ -134,9 +131,7 @@ class Configuration:
 
     @property
     def label(self) -> str:
-        body = (f"{self.drag} drag, "
-                + ("no added mass" if self.added_mass == "none" else f"added mass {self.added_mass}")
-                + (", Stokeslet disturbance" if self.disturbance else ", no disturbance"))
+        body = composition(Preset(**self.case_keys()["force_model"]))
         return f"model {self.preset} ({body})" if self.preset else body
 
     def case_keys(self) -> dict:
@@ -156,10 +151,8 @@ class Configuration:
     def of_case(cls, case) -> "Configuration":
         """The composition ``case`` runs: its [run] model's parts with its [force_model]
         overrides."""
-        fm = case["force_model"]
-        parts = {part: preset if fm[part] == "preset" else fm[part]
-                 for part, preset in PRESETS[case["run"]["model"]]._asdict().items()}
-        return cls(parts["drag"], parts["added_mass"], parts["disturbance"] != "none")
+        parts = parts_of(case["run"]["model"], case["force_model"])
+        return cls(parts.drag, parts.added_mass, parts.disturbance != "none")
 
     def as_dict(self) -> dict:
         return asdict(self) | {"preset": self.preset, "label": self.label,

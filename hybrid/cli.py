@@ -314,7 +314,8 @@ def cmd_run(args) -> int:
         print(f"reference fluid: {dist.describe()}; "
               + (f"Navier-Stokes because {physics}" if physics is not None
                  else "Stokes/Brinkman because " + _stokes_why(case)), file=sys.stderr)
-    print(f"running {case_path} with model {case['run']['model']}; results in {out}/",
+    from hybrid.report import run_label
+    print(f"running {case_path} with {run_label(case)}; results in {out}/",
           file=sys.stderr)
     code = _run_to_end(run, out, args, summary_table, continue_run)
     if advice:
@@ -473,8 +474,8 @@ def _preflight(report: dict | None) -> None:
 
 
 def _finish_run(result, out: Path, summary_table, vtk: bool = False) -> int:
-    from hybrid.figures import run_figures
-    print(summary_table(result.summary))
+    from hybrid.figures import run_figures, run_label
+    print(summary_table(result.summary, run_label(out)))
     code = EXIT_OK
     try:
         written = run_figures(out)

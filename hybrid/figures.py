@@ -407,16 +407,20 @@ def load_series(path) -> np.ndarray:
 
 
 def run_label(results_dir) -> str:
-    """'model N' from summary.json, else the folder's name."""
-    p = Path(results_dir) / "summary.json"
-    if p.exists():
-        try:
-            s = json.loads(p.read_text())
-            if s.get("model") is not None:
-                return f"model {s['model']}"
-        except (OSError, ValueError):
-            pass
-    return Path(results_dir).name
+    """The run's name (hybrid.report.run_label: "model N", or the composition of an advised
+    or hand-made configuration) from its case.json; else "model N" from summary.json; else
+    the folder's name."""
+    from hybrid.report import run_label as label_of
+    folder = Path(results_dir)
+    try:
+        return label_of(json.loads((folder / "case.json").read_text()))
+    except (OSError, ValueError, KeyError, TypeError):
+        pass
+    try:
+        model = json.loads((folder / "summary.json").read_text()).get("model")
+    except (OSError, ValueError, AttributeError):
+        model = None
+    return folder.name if model is None else f"model {model}"
 
 
 def run_figures(results_dir) -> list[Path]:

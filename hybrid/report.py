@@ -18,8 +18,16 @@ def _fmt(v, unit="", scale=1.0, digits=3):
     return f"{v * scale:.{digits}g}{unit}"
 
 
-def summary_table(s: dict) -> str:
-    """The summary of a run (as hybrid.runner builds it) as an aligned text table."""
+def run_label(case: dict) -> str:
+    """How figures and reports name a run of ``case`` (hybrid.forces.run_name of its parts:
+    its [run] model's preset with its [force_model] overrides)."""
+    from hybrid.forces import parts_of, run_name
+    return run_name(parts_of(case["run"]["model"], case["force_model"]))
+
+
+def summary_table(s: dict, label: str | None = None) -> str:
+    """The summary of a run (as hybrid.runner builds it) as an aligned text table; ``label``:
+    the run's name (run_label), default "model N" of its [run] model."""
     p, e = s["paper"], s["experiment"]
     f = s["features"]
     rows = [
@@ -31,14 +39,14 @@ def summary_table(s: dict) -> str:
         ("radius, 90 % (mm)", _fmt(s["radius_90"], scale=1e3), _fmt(p["radius_90"], scale=1e3),
          _fmt(tuple(e["radius_90"]), scale=1e3)),
     ]
-    for key, label in (("bouncing", "bouncing"), ("concentration_faster", "higher conc. faster"),
-                       ("wall_effect", "wall effect")):
+    for key, quantity in (("bouncing", "bouncing"), ("concentration_faster", "higher conc. faster"),
+                          ("wall_effect", "wall effect")):
         val = f[key]["value"]
-        rows.append((label, f"{_fmt(f[key]['yes'])} ({_fmt(val, digits=2)})", _fmt(p[key]), _fmt(e[key])))
+        rows.append((quantity, f"{_fmt(f[key]['yes'])} ({_fmt(val, digits=2)})", _fmt(p[key]), _fmt(e[key])))
     head = ("quantity", "this run", f"paper scene, model {s['model']}", "experiment")
     w = [max(len(r[i]) for r in rows + [head]) for i in range(4)]
     line = lambda r: "  ".join(c.ljust(w[i]) for i, c in enumerate(r))
-    out = [f"model {s['model']}: {s['force_model']}",
+    out = [f"{label or 'model %s' % s['model']}: {s['force_model']}",
            f"status: {s['status']} - {s['message']}",
            "", line(head), line(tuple("-" * x for x in w))] + [line(r) for r in rows]
     if not s["radii_final"]:

@@ -111,3 +111,43 @@ def test_missing_frames(tmp_path):
 def test_no_pyplot_state_left():
     import matplotlib.pyplot as plt
     assert plt.get_fignums() == []
+
+
+def test_an_advised_configuration_is_named_by_its_parts_not_its_start_preset(tmp_path):
+    """--model auto applies the advice as [force_model] overrides on [run] model = 4: a run of
+    Stokes drag without added mass with the Stokeslet (no preset) is named by those parts in
+    the figures and the summary, not "model 4"; overrides that make another preset (4 without
+    its disturbance is model 2) name that preset; a folder without case.json keeps its
+    summary's "model N"."""
+    from hybrid import case as casefile
+    from hybrid.report import run_label
+    case = casefile.defaults()
+    assert run_label(case) == f"model {case['run']['model']}"
+    casefile.set_value(case, "run", "model", 4)
+    for key, value in (("drag", "stokes"), ("added_mass", "none"), ("disturbance", "stokeslet")):
+        casefile.set_value(case, "force_model", key, value)
+    assert run_label(case) == "stokes drag, no added mass, Stokeslet disturbance"
+    d = write_results(tmp_path / "auto", with_frames=False, model=4)
+    assert figures.run_label(d) == "model 4"                        # no case.json: summary's
+    (d / "case.json").write_text(json.dumps(case))
+    assert figures.run_label(d) == "stokes drag, no added mass, Stokeslet disturbance"
+    for key, value in (("drag", "hydrodynamic"), ("added_mass", "preset"), ("disturbance", "none")):
+        casefile.set_value(case, "force_model", key, value)
+    assert run_label(case) == "model 2"
+
+
+def test_summary_table_heads_with_the_runs_name():
+    """The table printed after a run starts with the run's name (run_label), else "model N"."""
+    from hybrid.report import summary_table
+    features = {k: {"yes": False, "value": 0.1} for k in ("bouncing", "concentration_faster",
+                                                           "wall_effect")}
+    times = {"T1": 0.3, "T2": 0.6, "T2-T1": 0.3, "radius_all": 0.03, "radius_90": 0.02}
+    s = {"model": 4, "force_model": "drag=stokes", "status": "settled", "message": "settled",
+         "features": features, "radii_final": True, "wall_seconds": 9.0, "simulated_time": 0.6,
+         "steps": 1000, "particle_steps_per_second": 1e5, **times,
+         "paper": {**times, "bouncing": False, "concentration_faster": True, "wall_effect": True},
+         "experiment": {**times, "radius_all": [0.03, 0.04], "radius_90": [0.02, 0.03],
+                        "bouncing": False, "concentration_faster": True, "wall_effect": True}}
+    named = "stokes drag, no added mass, Stokeslet disturbance"
+    assert summary_table(s, named).splitlines()[0] == f"{named}: drag=stokes"
+    assert summary_table(s).splitlines()[0] == "model 4: drag=stokes"

@@ -10,13 +10,15 @@ its family's module, and docs/decisions.md ("Registries").
 from hybrid.forces.added_mass import ADDED_MASS_LAWS, AddedMass
 from hybrid.forces.disturbance import DisturbanceDiverged, StokesletDisturbance
 from hybrid.forces.drag import DRAG_LAWS, HydrodynamicDrag, StokesDrag
-from hybrid.forces.model import (PRESETS, FluidForces, ForceModel, Preset, models_text,
-                                 numbers_text, presets_with)
+from hybrid.forces.model import (PRESETS, FluidForces, ForceModel, Preset, composition,
+                                 models_text, numbers_text, parts_of, preset_number,
+                                 presets_with, run_name)
 from hybrid.forces.oseenlet import OseenletDisturbance
 from hybrid.forces.source import FLUID_VELOCITY_SOURCES
 from hybrid.forces.update_clock import HoldRejected, UpdateClock
 
 __all__ = ["ADDED_MASS_LAWS", "AddedMass", "DisturbanceDiverged", "StokesletDisturbance",
            "DRAG_LAWS", "HydrodynamicDrag", "StokesDrag", "PRESETS", "FluidForces", "ForceModel",
-           "Preset", "models_text", "numbers_text", "presets_with", "FLUID_VELOCITY_SOURCES",
+           "Preset", "composition", "models_text", "numbers_text", "parts_of", "preset_number",
+           "presets_with", "run_name", "FLUID_VELOCITY_SOURCES",
            "HoldRejected", "UpdateClock", "OseenletDisturbance"]

@@ -51,6 +51,35 @@ PRESETS: dict[int, Preset] = {
 }
 
 
+def parts_of(number: int, overrides) -> Preset:
+    """The parts a case runs: preset ``number``'s, each replaced by its [force_model]
+    override (``overrides[part]``; "preset": the preset's own)."""
+    return Preset(**{part: name if overrides[part] == "preset" else overrides[part]
+                     for part, name in PRESETS[number]._asdict().items()})
+
+
+def preset_number(parts: Preset) -> int | None:
+    """The number of the preset (paper Table 2) with exactly these parts, None for none."""
+    return next((number for number, preset in PRESETS.items() if preset == parts), None)
+
+
+def composition(parts: Preset) -> str:
+    """Parts in words, e.g. "stokes drag, no added mass, Stokeslet disturbance": the name of
+    a composition that is no preset (an advised or hand-made configuration)."""
+    return (f"{parts.drag} drag, "
+            + ("no added mass" if parts.added_mass == "none" else f"added mass {parts.added_mass}")
+            + (", no disturbance" if parts.disturbance == "none"
+               else f", {parts.disturbance.capitalize()} disturbance"))
+
+
+def run_name(parts: Preset) -> str:
+    """How figures and reports name a run of these parts: "model N" for preset N, else the
+    composition (a run of ``--model auto``'s advice keeps [run] model = 4 only as the preset
+    its overrides start from: it is not model 4)."""
+    number = preset_number(parts)
+    return composition(parts) if number is None else f"model {number}"
+
+
 def presets_with(drag: str | None = None, added_mass: str | None = None,
                  disturbance: str | None = None, disturbed: bool | None = None) -> tuple[int, ...]:
     """The preset numbers whose parts are those named (None: any); disturbed: with a

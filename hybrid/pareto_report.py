@@ -34,11 +34,80 @@ def _marker(pt) -> str:
     return "s" if pt["tight"] else "^" if pt["fluid"] == "reference" else "o"
 
 
-def _panel(ax, report, panel, q, labels: str) -> None:
+def _colour(pt) -> str:
+    return COLOURS.get(pt["model"] if pt["fluid"] != "reference" else None)
+
+
+def key_numbers(report: dict) -> dict[str, int]:
+    """The number that stands for each configuration on the charts (1, 2, ... in the
+    order of report["points"]), listed with its name in the key below them and in
+    report.md's table: a name beside every point overprinted its neighbours'."""
+    return {name: k for k, name in enumerate(report["points"], start=1)}
+
+
+#: Offsets (points) tried for a point's number, nearest first: rings of eight directions.
+LABEL_OFFSETS = tuple((r * dx, r * dy) for r in (6, 11, 17, 24, 32)
+                      for dx, dy in ((1, 1), (1, -1), (-1, 1), (-1, -1), (1, 0), (-1, 0),
+                                     (0, 1), (0, -1)))
+#: Font size (pt) of the numbers at the points.
+NUMBER_SIZE = 7
+
+
+def _overlap(a, b) -> float:
+    """Area (pixels^2) common to two matplotlib Bboxes."""
+    w = min(a.x1, b.x1) - max(a.x0, b.x0)
+    h = min(a.y1, b.y1) - max(a.y0, b.y0)
+    return max(w, 0.0) * max(h, 0.0)
+
+
+def place_numbers(ax, marks: list[tuple[float, float, str, str]], renderer) -> None:
+    """Write each (x, y, text, colour) of ``marks`` beside its point at the first of
+    LABEL_OFFSETS where it covers no number placed before and no point's marker and stays
+    inside ``ax`` (else where it covers least); a thin leader line joins a number set off
+    beyond the nearest ring to its point.  The axes' limits and position must be final."""
+    from matplotlib.transforms import Bbox
+    inside = ax.get_window_extent(renderer)
+    px = ax.figure.dpi / 72.0                              # pixels per point
+    half = 3.5 * px                                        # a marker's half width
+    avoid = [Bbox.from_extents(u - half, v - half, u + half, v + half)
+             for u, v in ax.transData.transform([(x, y) for x, y, *_ in marks])]
+    for x, y, text, colour in marks:
+        best = None
+        for n, (dx, dy) in enumerate(LABEL_OFFSETS):
+            t = ax.annotate(text, (x, y), xytext=(dx, dy), textcoords="offset points",
+                            fontsize=NUMBER_SIZE, color=colour, ha="left" if dx > 0 else
+                            "right" if dx < 0 else "center", va="bottom" if dy > 0 else
+                            "top" if dy < 0 else "center")
+            box = t.get_window_extent(renderer).expanded(1.0, 1.0).padded(1.5 * px)
+            t.remove()
+            cost = sum(_overlap(box, b) for b in avoid) + box.width * box.height - _overlap(
+                box, inside)
+            if best is None or cost < best[0]:
+                best = (cost, n, box)
+            if cost == 0:
+                break
+        _, n, box = best
+        dx, dy = LABEL_OFFSETS[n]
+        ax.annotate(text, (x, y), xytext=(dx, dy), textcoords="offset points",
+                    fontsize=NUMBER_SIZE, color=colour,
+                    ha="left" if dx > 0 else "right" if dx < 0 else "center",
+                    va="bottom" if dy > 0 else "top" if dy < 0 else "center",
+                    arrowprops=None if n < 8 else {"arrowstyle": "-", "lw": 0.4,
+                                                    "color": colour, "shrinkA": 0,
+                                                    "shrinkB": 3})
+        avoid.append(box)
+
+
+def _panel(ax, report, panel, q, labels: str) -> list[tuple[float, float, str, str]]:
     """One subplot: every configuration at (mean cost, mean error) with seed min-max bars;
-    the Pareto front; failed configurations at FAILED_Y. labels: "all" or "front"."""
+    the Pareto front; failed configurations at FAILED_Y.  Returns the marks for
+    place_numbers, once the layout is final: the key number of every point (labels "all")
+    or of the front's points ("front")."""
+    from matplotlib.ticker import NullFormatter
     pts = report["points"]
     front = report["fronts"][panel][q]
+    number = key_numbers(report)
+    marks = []
     for name, pt in pts.items():
         c = pt["cost"]
         if c["mean"] is None:
@@ -46,8 +115,7 @@ def _panel(ax, report, panel, q, labels: str) -> None:
         xerr = [[c["mean"] - c["min"]], [c["max"] - c["mean"]]]
         if pt["status"] == "failed":
             ax.scatter([c["mean"]], [FAILED_Y], marker="x", s=60, color="crimson", zorder=4)
-            ax.annotate(f"{name} (failed)", (c["mean"], FAILED_Y), fontsize=6, color="crimson",
-                        textcoords="offset points", xytext=(4, -9), rotation=-20)
+            marks.append((c["mean"], FAILED_Y, str(number[name]), "crimson"))
             continue
         e = pt["errors"].get(panel, {}).get(q)
         if e is None or e["mean"] is None:
@@ -55,30 +123,25 @@ def _panel(ax, report, panel, q, labels: str) -> None:
         y = max(e["mean"], ERROR_FLOOR)
         yerr = [[y - max(e["min"], ERROR_FLOOR)], [max(e["max"], ERROR_FLOOR) - y]]
         ax.errorbar([c["mean"]], [y], xerr=xerr, yerr=yerr, fmt=_marker(pt), ms=6,
-                    color=COLOURS.get(pt["model"] if pt["fluid"] != "reference" else None),
-                    mfc="white" if name not in front else None, capsize=2, lw=0.8, zorder=3)
+                    color=_colour(pt), mfc="white" if name not in front else None, capsize=2,
+                    lw=0.8, zorder=3)
         if labels == "all" or name in front:
-            ax.annotate(name, (c["mean"], y), fontsize=6, textcoords="offset points",
-                        xytext=(4, 3))
+            marks.append((c["mean"], y, str(number[name]), "black"))
     xy = [(pts[n]["cost"]["mean"], max(pts[n]["errors"][panel][q]["mean"], ERROR_FLOOR))
           for n in front]
     if xy:
         xs, ys = zip(*xy)
-        ax.step(xs, ys, where="post", color="k", lw=1.2, alpha=0.6, zorder=2,
-                label="Pareto front")
-    good = report["good_enough"]
-    ax.axhline(good, color="0.5", ls="--", lw=0.8, label=f"{good:.0%}")
+        ax.step(xs, ys, where="post", color="k", lw=1.2, alpha=0.6, zorder=2)
+    ax.axhline(report["good_enough"], color="0.5", ls="--", lw=0.8)
     ax.axhline(FAILED_Y / 1.6, color="crimson", lw=0.5, alpha=0.4)
     exp = experiment_line(report, panel, q)
     if exp is not None:
-        ax.axhline(max(exp, ERROR_FLOOR), color="tab:olive", ls="-.", lw=1.2,
-                   label="the reference against the experiment")
-        ax.annotate("the experiment: the reference's error against it", (0.01, max(exp, ERROR_FLOOR)),
-                    xycoords=("axes fraction", "data"), textcoords="offset points",
-                    xytext=(0, 3), fontsize=7, color="tab:olive")
+        ax.axhline(max(exp, ERROR_FLOOR), color="tab:olive", ls="-.", lw=1.2)
     ax.set_xscale("log")
     ax.set_yscale("log")
+    ax.xaxis.set_minor_formatter(NullFormatter())  # over a narrow range they overprint
     ax.grid(True, which="both", alpha=0.25)
+    return marks
 
 
 def experiment_line(report: dict, panel: str, q: str) -> float | None:
@@ -87,36 +150,81 @@ def experiment_line(report: dict, panel: str, q: str) -> float | None:
     return report.get("reference_vs_experiment", {}).get(q) if panel == "b" else None
 
 
-def chart(report: dict, path: Path) -> Path:
-    """pareto.png: outcome error against cost, one panel per reference (a)-(c)."""
-    import matplotlib
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
-    fig, axes = plt.subplots(1, 3, figsize=(19, 6.5))
+def _keys(fig, report, bottom: float) -> None:
+    """Below the panels: the numbered key (each configuration's number, marker and colour)
+    and the marker and line key."""
+    from matplotlib.lines import Line2D
+    number = key_numbers(report)
+    handles = []
+    for name, pt in report["points"].items():
+        failed = pt["status"] == "failed"
+        handles.append(Line2D([], [], ls="none", marker="x" if failed else _marker(pt), ms=6,
+                              color="crimson" if failed else _colour(pt), mfc="white",
+                              label=f"{number[name]}  {name}" + (" (failed)" if failed else "")))
+    grey = {"ls": "none", "color": "0.3", "ms": 6}
+    what = [Line2D([], [], marker="o", mfc="white", label="a model run (open: off the front)", **grey),
+            Line2D([], [], marker="o", label="filled: on the Pareto front", **grey),
+            Line2D([], [], marker="s", mfc="white", label="tight run", **grey),
+            Line2D([], [], marker="^", mfc="white", label="resolved reference", **grey),
+            Line2D([], [], ls="none", marker="x", color="crimson", ms=6,
+                   label="failed (drawn on top)"),
+            Line2D([], [], color="k", lw=1.2, alpha=0.6, label="Pareto front"),
+            Line2D([], [], color="0.5", ls="--", lw=0.8, label=f"{report['good_enough']:.0%} error"),
+            Line2D([], [], color="tab:olive", ls="-.", lw=1.2,
+                   label="(b): the reference's own error against the experiment")]
+    fig.legend(handles=handles, loc="upper left", bbox_to_anchor=(0.04, bottom), ncol=5,
+               fontsize=8, frameon=False, handletextpad=0.3, columnspacing=1.2,
+               title="configurations (the numbers at the points)", title_fontsize=8,
+               alignment="left")
+    fig.legend(handles=what, loc="upper right", bbox_to_anchor=(0.995, bottom), ncol=1,
+               fontsize=8, frameon=False, handletextpad=0.3)
+
+
+def _figure(width: float, height: float):
+    from matplotlib.backends.backend_agg import FigureCanvasAgg
+    from matplotlib.figure import Figure
+    fig = Figure(figsize=(width, height))
+    FigureCanvasAgg(fig)
+    return fig
+
+
+def chart_figure(report: dict):
+    """The Figure of pareto.png: outcome error against cost, one panel per reference
+    (a)-(c), each point numbered (key_numbers), the keys below."""
+    fig = _figure(19, 8.6)
+    axes = fig.subplots(1, 3)
+    fig.subplots_adjust(left=0.05, right=0.99, top=0.91, bottom=0.33, wspace=0.17)
+    marks = []
     for ax, (panel, what) in zip(axes, report["panels"].items()):
-        _panel(ax, report, panel, OUTCOME, "all")
+        marks.append(_panel(ax, report, panel, OUTCOME, "all"))
         ax.set_title(f"({panel}) against the {what}", fontsize=10)
         ax.set_xlabel("cost: wall seconds per simulated second (one core)")
-    axes[0].set_ylabel(f"error: {LABELS[OUTCOME]}, relative\n(mean of seeds, bars min-max; "
-                       f"0 drawn at {ERROR_FLOOR:g}; failed on top)")
-    axes[0].legend(loc="lower left", fontsize=8)
+        ax.set_ylabel(f"{LABELS[OUTCOME]}: relative error")
+    renderer = fig.canvas.get_renderer()
+    for ax, m in zip(axes, marks):
+        place_numbers(ax, m, renderer)
+    _keys(fig, report, 0.25)
     fig.suptitle(f"Speed against accuracy: {report['case']}, {report['grains']} grains, "
-                 f"seeds {report['seeds'][0]}-{report['seeds'][-1]} (filled: on the front; "
-                 f"squares: tight runs, triangles: resolved reference)", fontsize=11)
-    fig.tight_layout()
-    fig.savefig(path, dpi=120)
-    plt.close(fig)
+                 f"seeds {report['seeds'][0]}-{report['seeds'][-1]}; errors: mean of the seeds, "
+                 f"bars min-max, 0 drawn at {ERROR_FLOOR:g}", fontsize=11)
+    return fig
+
+
+def chart(report: dict, path: Path) -> Path:
+    """pareto.png (chart_figure)."""
+    chart_figure(report).savefig(path, dpi=120)
     return path
 
 
-def quantities_chart(report: dict, path: Path) -> Path:
-    """pareto_quantities.png: rows (a)-(c), a column per quantity; front points labelled."""
-    import matplotlib
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
+def quantities_figure(report: dict):
+    """The Figure of pareto_quantities.png: rows (a)-(c), a column per quantity; the front's
+    points numbered (key_numbers), the keys below."""
     quantities = _quantities(report)
-    fig, axes = plt.subplots(len(report["panels"]), len(quantities), figsize=(24, 13),
-                             squeeze=False)
+    rows = len(report["panels"])
+    fig = _figure(24, 15.5)
+    axes = fig.subplots(rows, len(quantities), squeeze=False)
+    fig.subplots_adjust(left=0.05, right=0.99, top=0.97, bottom=0.18, wspace=0.22, hspace=0.3)
+    marks = []
     for row, (panel, what) in zip(axes, report["panels"].items()):
         for ax, q in zip(row, quantities):
             if panel == "c" and q == FLUID:
@@ -124,14 +232,21 @@ def quantities_chart(report: dict, path: Path) -> Path:
                         ha="center", va="center", transform=ax.transAxes)
                 ax.set_axis_off()
                 continue
-            _panel(ax, report, panel, q, "front")
+            marks.append((ax, _panel(ax, report, panel, q, "front")))
             ax.set_title(f"({panel}) {LABELS[q]}", fontsize=9)
-        row[0].set_ylabel(f"relative error against the\n{what}", fontsize=8)
+            ax.set_ylabel(f"relative error against the\n{what}", fontsize=7)
     for ax in axes[-1]:
         ax.set_xlabel("wall s per simulated s")
-    fig.tight_layout()
-    fig.savefig(path, dpi=100)
-    plt.close(fig)
+    renderer = fig.canvas.get_renderer()
+    for ax, m in marks:
+        place_numbers(ax, m, renderer)
+    _keys(fig, report, 0.13)
+    return fig
+
+
+def quantities_chart(report: dict, path: Path) -> Path:
+    """pareto_quantities.png (quantities_figure)."""
+    quantities_figure(report).savefig(path, dpi=100)
     return path
 
 
@@ -231,13 +346,15 @@ def markdown(r: dict) -> str:
                  else f"all {p['seeds']} finished") for p in flagged]
         L.append("")
     L += ["## Configurations", "",
-          "| configuration | settings | cost (s/s) | (a) outcome | (b) outcome | (c) outcome | "
-          "(b) fluid velocity |", "|---|---|---|---|---|---|---|"]
+          "The key: each configuration's number at its points on the charts.", "",
+          "| key | configuration | settings | cost (s/s) | (a) outcome | (b) outcome | "
+          "(c) outcome | (b) fluid velocity |", "|---|---|---|---|---|---|---|---|"]
+    number = key_numbers(r)
     for n, p in pts.items():
         cost = "-" if p["cost"]["mean"] is None else (f"{_g(p['cost']['mean'])} "
                                                       f"({_g(p['cost']['min'])}-{_g(p['cost']['max'])})")
         tag = f" (failed: {p['failed_seeds']}/{p['seeds']})" if p["status"] == "failed" else ""
-        L.append(f"| {n}{tag} | {p['overrides']} | {cost} | {_err(p, 'a', OUTCOME)} | "
+        L.append(f"| {number[n]} | {n}{tag} | {p['overrides']} | {cost} | {_err(p, 'a', OUTCOME)} | "
                  f"{_err(p, 'b', OUTCOME)} | {_err(p, 'c', OUTCOME)} | {_err(p, 'b', FLUID)} |")
     L += ["", "## Every quantity", "",
           "Mean relative error over the seeds (smallest-largest). '-': not defined (a tight "

@@ -219,3 +219,58 @@ def test_bad_arguments_get_a_message_naming_them(tmp_path, capsys):
     assert cli.main(["pareto", str(tmp_path / "tiny.toml"), "--workers", "0"]) == 2
     assert "--workers 0: at least one worker process" in capsys.readouterr().err
     assert not (tmp_path / "beds").exists()                 # refused before any work
+
+
+def _crowded_report():
+    """A pareto.json dict by hand: eight configurations, five of them crowded within a few
+    per cent of one another in cost and error (names as long as the real ones), two failed
+    side by side, one on the front alone."""
+    def stats(v):
+        return {"mean": v, "min": 0.9 * v, "max": 1.1 * v, "n": 2}
+    crowd = [(3.0, 0.60), (3.1, 0.61), (3.2, 0.60), (3.05, 0.62), (3.15, 0.59)]
+    points = {}
+    for k, (cost, err) in enumerate(crowd + [(1.5, 0.02)]):
+        points[f"model {k % 6 + 1}, coupling {10 * k} and dt 0.3 T_R"] = {
+            "model": k % 6 + 1, "fluid": "model", "tight": k == 2, "status": "ok",
+            "cost": stats(cost),
+            "errors": {p: {P.OUTCOME: stats(err * f)} for p, f in (("a", 1), ("b", 1.2), ("c", 1.5))}}
+    for k in range(2):
+        points[f"model 4, lagged {k}"] = {"model": 4, "fluid": "model", "tight": False,
+                                          "status": "failed", "cost": stats(20.0 + k),
+                                          "errors": {}}
+    names = list(points)
+    return {"case": "crowded", "grains": 9, "seeds": [1, 2], "good_enough": 0.05,
+            "panels": dict(P.PANELS), "quantities": [P.OUTCOME],
+            "reference_vs_experiment": {P.OUTCOME: 0.3},
+            "fronts": {p: {P.OUTCOME: [names[5]]} for p in "abc"}, "points": points}
+
+
+def test_chart_numbers_do_not_overprint_and_every_panel_has_a_y_label():
+    """pareto.png: each point carries its key number (hybrid.pareto_report.key_numbers),
+    placed so that no two numbers overlap and none leaves its panel, even in a crowd of
+    five points; every panel has a y label; the key below names every configuration and
+    what each marker means (before: names overprinted each other and ran into the next
+    panel, only panel (a) had a y label, the markers were explained in the title only)."""
+    from matplotlib.text import Text
+
+    from hybrid.pareto_report import chart_figure, key_numbers
+    report = _crowded_report()
+    fig = chart_figure(report)
+    renderer = fig.canvas.get_renderer()
+    number = key_numbers(report)
+    assert sorted(number.values()) == list(range(1, len(report["points"]) + 1))
+    for ax in fig.axes:
+        assert ax.get_ylabel()
+        # the numbers' own boxes (an Annotation's extent includes its leader line)
+        for t in ax.texts:
+            t.update_positions(renderer)
+        boxes = [Text.get_window_extent(t, renderer) for t in ax.texts]
+        assert sorted(int(t.get_text()) for t in ax.texts) == sorted(number.values())
+        frame = ax.get_window_extent(renderer)
+        for i, a in enumerate(boxes):
+            assert frame.x0 <= a.x0 and a.x1 <= frame.x1 and frame.y0 <= a.y0 and a.y1 <= frame.y1
+            assert not any(a.overlaps(b) for b in boxes[i + 1:])
+    key = " ".join(t.get_text() for legend in fig.legends for t in legend.get_texts())
+    for name, k in number.items():
+        assert f"{k}  {name}" in key
+    assert "tight run" in key and "failed" in key and "Pareto front" in key

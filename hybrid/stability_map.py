@@ -447,14 +447,22 @@ def _case_dt(result: dict) -> float:
 
 
 def figure(result: dict, path: Path) -> None:
-    """stability.png: one panel per (solve, kernel) over solid fraction x interval, measured
-    cells (marker: outcome; ring: the prediction disagrees) beside the predicted boundary;
-    the drag factor against h; the contact restitution against dt / T_R."""
+    """stability.png (stability_figure)."""
+    stability_figure(result).savefig(path)
+
+
+def stability_figure(result: dict):
+    """The Figure of stability.png: one panel per (solve, kernel) over solid fraction x
+    interval, measured cells (marker: outcome; ring: the prediction disagrees) beside the
+    predicted boundary; the drag factor against h; the contact restitution against dt / T_R.
+    The four maps share one legend, below the panels: the lattice fills each map, so a
+    legend inside covered its rows."""
     from matplotlib.backends.backend_agg import FigureCanvasAgg
     from matplotlib.figure import Figure
-    fig = Figure(figsize=(15.0, 8.6), dpi=100)
+    fig = Figure(figsize=(15.0, 9.6), dpi=100)
     FigureCanvasAgg(fig)
     axes = fig.subplots(2, 3)
+    key = {}                                      # the maps' legend: label -> handle
     lattice = [c for c in result["cells"] if c["scene"] == "lattice"]
     scenes = [s for s in result["scenes"] if s["scene"] == "lattice"]
     phi = np.array([s["solid_fraction"] for s in scenes])
@@ -478,7 +486,8 @@ def figure(result: dict, path: Path) -> None:
             for c in bed:
                 marker, color = _MARK[c["outcome"]]
                 ax.scatter([c["solid_fraction"]], [c["interval"]], marker="D" if marker == "o"
-                           else marker, color=color, s=30, zorder=3)
+                           else marker, color=color, s=30, zorder=3,
+                           label="the case's bed (diamond: stable)")
             if bed and bed[0]["hold_max"]:
                 ax.plot(bed[0]["solid_fraction"] * np.array([0.8, 1.25]),
                         [bed[0]["hold_max"]] * 2, "-", color="tab:red", lw=2.5)
@@ -502,7 +511,8 @@ def figure(result: dict, path: Path) -> None:
         ax.set_xlabel("lattice solid fraction")
         ax.set_ylabel("update interval D (s)")
         ax.set_title(f"{solve}, {kernel}", fontsize=10)
-        ax.legend(fontsize=6.5, loc="best")
+        for handle, label in zip(*ax.get_legend_handles_labels()):
+            key.setdefault(label, handle)
     ax = axes.flat[4]
     drag = result["drag"]
     h = np.array([r["h"] for r in drag])
@@ -533,8 +543,12 @@ def figure(result: dict, path: Path) -> None:
     ax.legend(fontsize=7)
     fig.suptitle(f"stability map, model {result['model']}: {MAP_COLUMNS} x {MAP_ROWS} hex "
                  f"lattice, {result['plan']['duration'] * 1e3:g} ms runs", fontsize=11)
-    fig.tight_layout()
-    fig.savefig(path)
+    fig.tight_layout(rect=(0.0, 0.07, 1.0, 1.0))
+    fig.legend(list(key.values()), list(key), loc="lower left", bbox_to_anchor=(0.01, 0.0),
+               ncol=4, fontsize=8, frameon=False,
+               title="the four stability maps (lagged / self-consistent x oseen / rpy)",
+               title_fontsize=8, alignment="left")
+    return fig
 
 
 def _fmt(x, scale=1.0, digits=3):

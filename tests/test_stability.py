@@ -206,3 +206,55 @@ def test_boundaries_say_plainly_that_nothing_failed():
     assert all("3 d: stable to 1 ms, diverged from 4 ms, no D_max predicted" in line for line in sc)
     lag = [line for line in one if "lagged" in line]
     assert all("a failure at spacings up to 3 d" in line for line in lag)
+
+
+def _full_map_result():
+    """A stability_map result by hand shaped like the docs' (11 spacings x 6 intervals, both
+    solves and kernels, the case's bed, the drag and contact sweeps): the lagged update
+    diverges above phi 0.01, the self-consistent solve fails above 0.6, the hold bound
+    is inside the intervals at the densest lattices."""
+    from hybrid.stability_map import KERNELS, MAP_INTERVALS, MAP_SPACINGS, SOLVES
+    phi = {s: 0.9069 / s ** 2 for s in MAP_SPACINGS}
+    scenes = [{"scene": "lattice", "spacing": s, "solid_fraction": phi[s],
+               **{k: {"spectral_radius": 100 * phi[s], "lambda_min": 0.6 - phi[s],
+                      "hold_max": 2e-3 / phi[s] if phi[s] > 0.3 else None} for k in KERNELS}}
+              for s in MAP_SPACINGS]
+
+    def outcome(solve, s, i):
+        if solve == "lagged":
+            return "diverged" if phi[s] > 0.012 else "stable"
+        return "diverged" if phi[s] > 0.6 else "stable"
+    cells = [{"scene": "lattice", "solve": solve, "kernel": k, "spacing": s, "interval": i,
+              "solid_fraction": phi[s], "outcome": outcome(solve, s, i), "agrees": True}
+             for solve in SOLVES for k in KERNELS for s in MAP_SPACINGS for i in MAP_INTERVALS]
+    cells += [{"scene": "bed", "solve": "self-consistent", "kernel": k, "dt": 1e-5,
+               "interval": i, "solid_fraction": 0.55, "outcome": "stable", "agrees": True,
+               "hold_max": 3e-4} for k in KERNELS for i in (1e-4, 2.5e-4)]
+    drag = [{"h": h, "measured_factor": (1 - h) / (1 + h)} for h in (0.1, 0.5, 1, 2, 5, 20, 100)]
+    contacts = [{"speed": v, "dt_over_rayleigh": x, "restitution": 0.5 * (1 + v * x ** 2),
+                 "verlet_limit_over_rayleigh": 2.0 - v / 2, "target": 0.5}
+                for v in (0.1, 0.5, 1.7) for x in (0.1, 0.3, 0.5, 1.0, 1.5, 2.0, 3.0)]
+    return {"model": 4, "cells": cells, "scenes": scenes, "drag": drag, "contacts": contacts,
+            "plan": {"intervals": list(MAP_INTERVALS), "duration": 0.04}}
+
+
+def test_stability_figure_legends_cover_no_data():
+    """stability.png: no legend covers a measured cell or point of any panel (before, the
+    legends inside the maps hid their lowest rows), and the maps' shared legend names every
+    marker they use."""
+    from hybrid.stability_map import stability_figure
+    fig = stability_figure(_full_map_result())
+    renderer = fig.canvas.get_renderer()
+    legends = [ax.get_legend() for ax in fig.axes if ax.get_legend()] + list(fig.legends)
+    boxes = [legend.get_window_extent(renderer) for legend in legends]
+    points = 0
+    for ax in fig.axes:
+        xy = [c.get_offsets() for c in ax.collections if len(c.get_offsets())]
+        xy += [line.get_xydata() for line in ax.lines if line.get_marker() not in ("None", "")]
+        for pixel in ax.transData.transform(np.concatenate(xy)):
+            points += 1
+            assert not any(b.contains(*pixel) for b in boxes), pixel
+    assert points > 4 * 66
+    names = {t.get_text() for t in fig.legends[0].get_texts()}
+    assert {"measured stable", "measured diverged", "the case's bed (diamond: stable)",
+            "predicted hold bound D_max"} <= names

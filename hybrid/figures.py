@@ -201,25 +201,36 @@ def _phi_of(frame) -> np.ndarray | None:
         return None
 
 
-def _view(pos, radius, base_pos, base_radius) -> tuple[tuple, tuple]:
-    """x and y limits (m) around the cloud, down to the base if it is near, with width/height
-    _VIEW_ASPECT so that the equal-aspect panel fills its box."""
+def _extent(pos, radius, base_pos, base_radius) -> tuple[tuple, tuple, bool]:
+    """x and y limits (m) around the cloud with a margin of three diameters, down to the
+    base if it is near, and whether they reach the base."""
     d = 2.0 * float(np.max(radius))
     x0, x1 = float(np.min(pos[:, 0] - radius)), float(np.max(pos[:, 0] + radius))
     y0, y1 = float(np.min(pos[:, 1] - radius)), float(np.max(pos[:, 1] + radius))
     m = 3.0 * d
     x0, x1, y0, y1 = x0 - m, x1 + m, y0 - m, y1 + m
+    based = False
     if base_pos is not None and len(base_pos):
         base_bottom = float(np.min(base_pos[:, 1] - base_radius))
-        if y0 - base_bottom < max(y1 - y0, 10 * d):       # base close: show it
+        based = y0 - base_bottom < max(y1 - y0, 10 * d)     # base close: show it
+        if based:
             y0 = base_bottom - 0.5 * d
-    w, h = x1 - x0, y1 - y0
-    if w < _VIEW_ASPECT * h:
-        cx = 0.5 * (x0 + x1)
-        x0, x1 = cx - 0.5 * _VIEW_ASPECT * h, cx + 0.5 * _VIEW_ASPECT * h
-    else:
-        y1 = y0 + w / _VIEW_ASPECT
-    return (x0, x1), (y0, y1)
+    return (x0, x1), (y0, y1), based
+
+
+def _views(extents) -> list[tuple[tuple, tuple]]:
+    """The snapshot rows' x and y limits (m) from their _extent: one x range holding every
+    row's, each row as high, width/height _VIEW_ASPECT so that the equal-aspect panels fill
+    their boxes (a row's y range starts at the base when it shows it, else is centred on
+    its cloud)."""
+    x0 = min(e[0][0] for e in extents)
+    x1 = max(e[0][1] for e in extents)
+    h = max(e[1][1] - e[1][0] for e in extents)
+    w = max(x1 - x0, _VIEW_ASPECT * h)
+    cx = 0.5 * (x0 + x1)
+    h = w / _VIEW_ASPECT
+    bottoms = [y0 if based else 0.5 * (y0 + y1 - h) for _, (y0, y1), based in extents]
+    return [((cx - 0.5 * w, cx + 0.5 * w), (b, b + h)) for b in bottoms]
 
 
 def _circles(ax, pos, radius, **kw) -> EllipseCollection:
@@ -238,6 +249,14 @@ def snapshots(results_dir, times=None, path=None) -> Path:
     v_y and local solid fraction against x.  A 3D run: left the side view (x-y, all grains
     projected along z, nearer ones on top), right against the horizontal distance from the
     release axis.  Raises FileNotFoundError without frames."""
+    fig = snapshots_figure(results_dir, times)
+    return _save(fig, path if path is not None else Path(results_dir) / "snapshots.png")
+
+
+def snapshots_figure(results_dir, times=None) -> Figure:
+    """The Figure of snapshots(): every row at the same scale, over one x range (the left
+    panels' views joined, each as high as the widest needs; the right panels' axes shared),
+    so that the spreading reads from row to row (each row framed its own cloud before)."""
     results_dir = Path(results_dir)
     files = frame_files(results_dir)
     if not files:
@@ -276,14 +295,16 @@ def snapshots(results_dir, times=None, path=None) -> Path:
     fig = _new("snapshots", len(frames))
     grid = fig.add_gridspec(len(frames), 2, width_ratios=(1.35, 1.0))
     coll = None
-    left_axes = []
+    left_axes, right_axes = [], []
     three_d = frames[0]["pos"].shape[1] == 3
+    views = _views([_extent(side_view(fr["pos"])[0], fr["radius"], base_pos, base_radius)
+                    for fr in frames])
     for row, fr in enumerate(frames):
         xy, order = side_view(fr["pos"])
         pos, vel, rad = xy[order], fr["vel"][order], fr["radius"][order]
         ax = fig.add_subplot(grid[row, 0])
         left_axes.append(ax)
-        (x0, x1), (y0, y1) = _view(pos, rad, base_pos, base_radius)
+        (x0, x1), (y0, y1) = views[row]
         if base_pos is not None and len(base_pos):
             near = (base_pos[:, 0] > x0 - 0.01) & (base_pos[:, 0] < x1 + 0.01)
             _circles(ax, base_pos[near], np.broadcast_to(base_radius, (len(base_pos),))[near],
@@ -300,13 +321,16 @@ def snapshots(results_dir, times=None, path=None) -> Path:
         if row == len(frames) - 1:
             ax.set_xlabel("x (mm)")
 
-        bx = fig.add_subplot(grid[row, 1])
+        bx = fig.add_subplot(grid[row, 1], sharex=right_axes[0] if right_axes else None)
+        right_axes.append(bx)
         x_mm = (top_view_distance(fr["pos"]) if three_d else fr["pos"][:, 0]) * 1e3
         x_label = "horizontal distance from the axis (mm)" if three_d else "x (mm)"
         bx.scatter(x_mm, fr["vel"][:, 1], s=9, color="tab:blue")
         bx.set_ylabel("v_y (m/s), blue dots", color="tab:blue")
         bx.tick_params(axis="y", colors="tab:blue")
         bx.axhline(0.0, color="0.6", lw=0.7)
+        if not three_d:                           # the left panels' x range, in line
+            bx.set_xlim(x0 * 1e3, x1 * 1e3)
         bx.grid(True, alpha=0.3)
         phi = _phi_of(fr)
         if phi is not None:
@@ -324,7 +348,7 @@ def snapshots(results_dir, times=None, path=None) -> Path:
                       aspect=40)
     cb.set_label("grain v_y (m/s)")
     fig.suptitle(f"Snapshots of {results_dir.name} (paper Figs. 7-8)")
-    return _save(fig, path if path is not None else results_dir / "snapshots.png")
+    return fig
 
 
 # -- top view of a 3D pile ------------------------------------------------------------

@@ -151,3 +151,22 @@ def test_summary_table_heads_with_the_runs_name():
     named = "stokes drag, no added mass, Stokeslet disturbance"
     assert summary_table(s, named).splitlines()[0] == f"{named}: drag=stokes"
     assert summary_table(s).splitlines()[0] == "model 4: drag=stokes"
+
+
+def test_snapshot_rows_share_one_x_range_and_scale(tmp_path):
+    """snapshots.png: a cloud spreading from row to row (write_results: x grows with the
+    frame) is drawn over one x range in every row, left (the grains, equal aspect, every
+    row as high) and right (v_y against x, the same range in 2D), so the spreading shows;
+    the range holds the widest row's grains (before, each row framed its own cloud)."""
+    d = write_results(tmp_path / "run")
+    fig = figures.snapshots_figure(d)
+    left = [ax for ax in fig.axes if ax.get_aspect() == 1.0]
+    right = [ax for ax in fig.axes if ax.get_ylabel().startswith("v_y")]
+    assert len(left) == len(right) == 3
+    xlims = {tuple(np.round(ax.get_xlim(), 9)) for ax in left + right}
+    assert len(xlims) == 1
+    (x0, x1), = xlims
+    widest = 0.003 * (1 + 5) * 1e3                 # frame 5 (0.25 s): x * 6, in mm
+    assert x0 < -widest and x1 > widest
+    heights = {round(float(np.diff(ax.get_ylim())[0]), 9) for ax in left}
+    assert len(heights) == 1

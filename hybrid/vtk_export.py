@@ -37,9 +37,10 @@ Reads RESULTS/frames/ (hybrid.frames lists their arrays) and writes RESULTS/vtk/
   the frame's grains file (0) and base.vtu (1).
 * ``open_in_paraview.py``: ``paraview --script=`` (or ``pvpython``) it to open grains.pvd
   framed on the mobile grains (mobile_bounds), not on the base, the grains as spheres of
-  their diameter, the base grey, the contact lines coloured by normal_force from 0 to the
-  NORMAL_FORCE_PERCENTILE-th percentile of all frames' contact forces (normal_force_range:
-  the peak of one impact would make every other contact the colour of zero).
+  their diameter coloured by speed, the base grey, the contact lines by normal_force, each
+  colour range from 0 to the COLOUR_PERCENTILE-th percentile of all frames' values pooled
+  (normal_force_range, speed_range: the peak of one impact would make every other contact
+  the colour of zero; ParaView's own range is the first frame's, all grains at rest).
 
 Vorticity omega = dv/dx - du/dy at the cell centres: the face values are averaged to the
 centres and differentiated there with ``numpy.gradient`` (central differences inside,
@@ -77,18 +78,21 @@ ACTIVE = {"PointData": {"Scalars": "speed", "Vectors": "velocity"},
 BASE_FILE = "base.vtu"
 #: the pvpython / ParaView script that opens the export framed on the mobile grains
 VIEW_FILE = "open_in_paraview.py"
-#: the percentile of all frames' contact normal forces that tops the script's colour range
-NORMAL_FORCE_PERCENTILE = 99.0
-#: open_in_paraview.py; str.format fills in bounds, force_range, dimension, percentile
+#: the percentile of all frames' values (contact normal forces, grain speeds) that tops the
+#: script's colour ranges
+COLOUR_PERCENTILE = 99.0
+#: open_in_paraview.py; str.format fills in bounds, force_range, speed_range, dimension,
+#: percentile
 VIEW_SCRIPT = '''"""Open this export in ParaView, framed on the mobile grains (written by hybrid export).
 
     paraview --script=open_in_paraview.py      the GUI
     pvpython open_in_paraview.py [view.png]    no GUI: the last frame saved to view.png
+                                               (xvfb-run -a pvpython ... without a display)
 
 grains.pvd: the mobile grains as spheres of their diameter coloured by speed, the fixed
 base grains (base.vtu, part 1 at every time of grains.pvd) as grey points, the contact
-lines coloured by normal_force from 0 to the {percentile:g}th percentile of all frames'
-contact forces (so that one impact does not set the range); the camera frames the mobile
+lines coloured by normal_force; each colour range from 0 to the {percentile:g}th percentile
+of all frames' values (so that one impact does not set it); the camera frames the mobile
 grains of every frame, not the base (hybrid's docs/vtk.md).
 """
 import os
@@ -101,8 +105,9 @@ from paraview.simple import (ColorBy, ExtractCellsByType, GetActiveViewOrCreate,
 HERE = os.path.dirname(os.path.abspath(__file__))
 #: (xmin, xmax, ymin, ymax, zmin, zmax) in m: the mobile grains of all frames
 MOBILE_BOUNDS = {bounds!r}
-#: the colour range of normal_force (N)
+#: the colour ranges of normal_force (N) and speed (m/s)
 NORMAL_FORCE_RANGE = {force_range!r}
+SPEED_RANGE = {speed_range!r}
 #: the scene's dimension: 2 (the x-y plane, seen from +z) or 3 (y up, seen obliquely)
 DIMENSION = {dimension}
 
@@ -126,6 +131,17 @@ shown = Show(spheres, view)
 ColorBy(shown, ("POINTS", "speed"))
 shown.SetScalarBarVisibility(view, True)
 
+
+def fix_range(name, lo_hi):
+    """Colour ``name`` over lo_hi at every time (not over the frame first shown)."""
+    if lo_hi[1] > lo_hi[0]:
+        lut = GetColorTransferFunction(name)
+        lut.AutomaticRescaleRangeMode = "Never"
+        lut.RescaleTransferFunction(*lo_hi)
+
+
+fix_range("speed", SPEED_RANGE)
+
 base = Show(part("base grains", 1), view)
 ColorBy(base, None)
 base.AmbientColor = base.DiffuseColor = [0.6, 0.6, 0.6]
@@ -135,10 +151,7 @@ lines = Show(ExtractCellsByType(registrationName="contacts", Input=grains,
                                 CellTypes=["Line"]), view)
 ColorBy(lines, ("CELLS", "normal_force"))
 lines.LineWidth = 2.0
-force = GetColorTransferFunction("normal_force")
-if NORMAL_FORCE_RANGE[1] > NORMAL_FORCE_RANGE[0]:
-    force.AutomaticRescaleRangeMode = "Never"
-    force.RescaleTransferFunction(*NORMAL_FORCE_RANGE)
+fix_range("normal_force", NORMAL_FORCE_RANGE)
 lines.SetScalarBarVisibility(view, True)
 
 lo, hi = MOBILE_BOUNDS[0::2], MOBILE_BOUNDS[1::2]
@@ -373,25 +386,36 @@ def mobile_bounds(grain_frames) -> tuple[float, ...]:
     return tuple(float(v) for pair in zip(lo, hi) for v in pair)
 
 
-def normal_force_range(grain_frames) -> tuple[float, float]:
-    """The colour range (N) of normal_force in the viewing script: 0 to the
-    NORMAL_FORCE_PERCENTILE-th percentile of the contact forces of all frames pooled, so
-    that one impact's peak does not make every other contact the colour of zero; (0, 0)
-    without contacts."""
-    forces = np.concatenate([f.get("contact_normal_force", np.zeros(0)) for f in grain_frames])
-    forces = forces[np.isfinite(forces)]
-    if not len(forces):
+def colour_range(values: np.ndarray) -> tuple[float, float]:
+    """0 to the COLOUR_PERCENTILE-th percentile of the finite ``values``, (0, 0) for none."""
+    values = values[np.isfinite(values)]
+    if not len(values):
         return 0.0, 0.0
-    return 0.0, float(np.percentile(forces, NORMAL_FORCE_PERCENTILE))
+    return 0.0, float(np.percentile(values, COLOUR_PERCENTILE))
+
+
+def normal_force_range(grain_frames) -> tuple[float, float]:
+    """The colour range (N) of normal_force in the viewing script: colour_range of the
+    contact forces of all frames pooled, so that one impact's peak does not make every
+    other contact the colour of zero."""
+    return colour_range(np.concatenate([f.get("contact_normal_force", np.zeros(0))
+                                        for f in grain_frames]))
+
+
+def speed_range(grain_frames) -> tuple[float, float]:
+    """The colour range (m/s) of speed in the viewing script: colour_range of the mobile
+    grains' speeds of all frames pooled."""
+    return colour_range(np.concatenate([np.linalg.norm(f["vel"], axis=1) for f in grain_frames
+                                        if "vel" in f] + [np.zeros(0)]))
 
 
 def write_view_script(path: Path, bounds: tuple[float, ...], force_range: tuple[float, float],
-                      dimension: int) -> None:
-    """open_in_paraview.py (VIEW_SCRIPT): grains.pvd framed on the mobile grains, with the
-    contact lines coloured over force_range."""
+                      speeds: tuple[float, float], dimension: int) -> None:
+    """open_in_paraview.py (VIEW_SCRIPT): grains.pvd framed on the mobile grains, the
+    grains coloured over ``speeds``, the contact lines over ``force_range``."""
     results.write_text(path, VIEW_SCRIPT.format(bounds=bounds, force_range=force_range,
-                                                dimension=dimension,
-                                                percentile=NORMAL_FORCE_PERCENTILE))
+                                                speed_range=speeds, dimension=dimension,
+                                                percentile=COLOUR_PERCENTILE))
 
 
 def export(results_dir) -> dict:
@@ -434,7 +458,8 @@ def export(results_dir) -> dict:
                     len(grain_files), frames)
     bounds = mobile_bounds(grain_frames.values())
     force_range = normal_force_range(grain_frames.values())
-    write_view_script(out / VIEW_FILE, bounds, force_range, first["pos"].shape[1])
+    speeds = speed_range(grain_frames.values())
+    write_view_script(out / VIEW_FILE, bounds, force_range, speeds, first["pos"].shape[1])
 
     fluid_shape = None
     no_grains_for = []
@@ -467,7 +492,8 @@ def export(results_dir) -> dict:
             "n_base": 0 if base is None else len(base[0]),
             "base_file": None if base is None else out / BASE_FILE,
             "view_script": out / VIEW_FILE, "mobile_bounds": bounds,
-            "normal_force_range": force_range, "max_contacts": n_contacts,
+            "normal_force_range": force_range, "speed_range": speeds,
+            "max_contacts": n_contacts,
             "fluid_frames": len(fluid_entries), "fluid_pvd": fluid_pvd,
             "fluid_files": [out / n for _, n in fluid_entries], "fluid_shape": fluid_shape,
             "time_range": (grains_entries[0][0], grains_entries[-1][0]),

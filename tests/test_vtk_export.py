@@ -341,6 +341,9 @@ def test_view_script_frames_the_mobile_grains_and_clips_one_impact(results):
     compile(script, "open_in_paraview.py", "exec")
     assert f"MOBILE_BOUNDS = {info['mobile_bounds']!r}" in script
     assert f"NORMAL_FORCE_RANGE = {info['normal_force_range']!r}" in script
+    speeds = np.concatenate([np.hypot(*grains_frame(k)["vel"].T) for k in range(3)])
+    assert info["speed_range"] == pytest.approx((0.0, np.percentile(speeds, 99)))
+    assert f"SPEED_RANGE = {info['speed_range']!r}" in script
 
     from hybrid.vtk_export import normal_force_range
     calm = {"contact_normal_force": np.full(999, 1e-3)}

@@ -377,8 +377,11 @@ def write_pvd(path: Path, entries: list[tuple[float, str] | tuple[float, str, in
 
 def mobile_bounds(grain_frames) -> tuple[float, ...]:
     """(xmin, xmax, ymin, ymax, zmin, zmax) in m of the mobile grains over all frames,
-    their centres +- radius (zmin = zmax = 0 in 2D): what the viewing script frames."""
+    their centres +- radius (zmin = zmax = 0 in 2D; all 0 without a grain): what the
+    viewing script frames."""
     held = [f for f in grain_frames if len(f["pos"])]
+    if not held:
+        return (0.0,) * 6
     lo = _xyz(np.min([(f["pos"] - f["radius"][:, None]).min(axis=0) for f in held],
                      axis=0)[None])[0]
     hi = _xyz(np.max([(f["pos"] + f["radius"][:, None]).max(axis=0) for f in held],
@@ -451,7 +454,7 @@ def export(results_dir) -> dict:
         write_vtu(out / name, scene_mesh(fr, base, grain_files[k], n_grains))
         grains_entries.append((fr["time"], name))
     write_pvd(out / "grains.pvd", [e for t, name in grains_entries for e in
-                                   [(t, name, 0)] + ([(t, BASE_FILE, 1)] if base else [])])
+                                   [(t, name, 0)] + ([(t, BASE_FILE, 1)] if base is not None else [])])
     if no_contacts:
         log.warning("%d of %d grain frames in %s hold no contact network (written by an "
                     "earlier hybrid): exported without contact lines", len(no_contacts),

@@ -2,6 +2,19 @@
 from __future__ import annotations
 
 
+def time_ratio(cost: float, other_cost: float, other: str) -> str:
+    """One cost (wall s per simulated s) against another's, in words whose number is the
+    ratio above 1: "1.3x faster than OTHER" when it takes less time, "1.12x slower than
+    OTHER" when more, "as fast as OTHER" when the two agree to the 3 digits shown.  Every
+    speed ratio the advice prints goes through here (a speed-up of 0.89 printed as "0.89x
+    faster" meant slower)."""
+    if f"{cost / other_cost:.3g}" == "1":
+        return f"as fast as {other}"
+    if cost < other_cost:
+        return f"{other_cost / cost:.3g}x faster than {other}"
+    return f"{cost / other_cost:.3g}x slower than {other}"
+
+
 def _pct(x) -> str:
     return "-" if x is None else f"{100 * x:.2g} %"
 
@@ -37,7 +50,7 @@ def _dimension_summary(dim: dict, tolerance: float) -> list[str]:
         est = (f": {cost['cost_3d']:.3g} against {cost['cost_2d']:.3g} wall s per simulated s "
                f"({cost['source']}; " + (model["source"] if model["ratio"] is None else
                                          f"the cost model from the paper-scale runs would say "
-                                         f"{model['ratio']:.3g}x") + ")")
+                                         f"{time_ratio(model['ratio'], 1.0, '2D')}") + ")")
     elif "cost_3d_estimate" in cost:
         est = (f": ~{cost['cost_3d_estimate']:.3g} wall s per simulated s against the advised "
                f"configuration's pilot, {cost['cost_2d']:.3g} ({cost['source']})")
@@ -46,11 +59,11 @@ def _dimension_summary(dim: dict, tolerance: float) -> list[str]:
     if cost["ratio"] is None:
         lines.append(f"what 3D costs against 2D is not known ({cost['source']})")
     elif here == 2:
-        lines.append(f"3D costs ~{cost['ratio']:.3g}x 2D{est}")
+        lines.append(f"3D: ~{time_ratio(cost['ratio'], 1.0, '2D')}{est}")
     else:
         saves = (f"2D would save ~{1 - 1 / cost['ratio']:.0%} of the cost" if cost["ratio"] > 1
                  else "2D would save nothing measurable")
-        lines.append(f"{saves}: 3D costs ~{cost['ratio']:.3g}x its 2D counterpart{est}")
+        lines.append(f"{saves}: 3D ~{time_ratio(cost['ratio'], 1.0, 'its 2D counterpart')}{est}")
     if dim["outcomes"]:
         lines.append(f"outcomes measured on {dim['measured_on']}: " + "; ".join(
             f"{r['outcome']} {_value(r, 'value_2d')} (2D, sd {r['sd_2d']:.2g}) against "
@@ -183,7 +196,8 @@ def text(advice: dict) -> str:
            f"  case keys: " + ", ".join(f"[force_model] {k} = {v!r}"
                                        for k, v in ch["case_keys"]["force_model"].items()),
            f"  cost {ch['cost']:.3g} s per simulated s (reference {ch['reference_cost']:.3g}: "
-           f"{ch['speedup']:.2g}x faster), error against the reference {_pct(ch['error'])}",
+           f"{time_ratio(ch['cost'], ch['reference_cost'], 'the reference')}), error against the "
+           f"reference {_pct(ch['error'])}",
            f"  outcome compared: {advice['outcome']}", "",
            "diagnostics:",
            f"  {d['grains']} grains, release {d['release_height_diameters']:.0f} d above the base, "
@@ -220,7 +234,8 @@ def markdown(advice: dict) -> str:
              f"Tolerance {_pct(advice['tolerance'])}; reference: {advice['reference']['label']}.", "",
              f"**Use {ch['label']}**: " + ", ".join(f"`[force_model] {k} = \"{v}\"`"
                                                    for k, v in ch["case_keys"]["force_model"].items())
-             + f". Cost {ch['cost']:.3g} s per simulated s (reference {ch['reference_cost']:.3g}), "
+             + f". Cost {ch['cost']:.3g} s per simulated s (reference {ch['reference_cost']:.3g}: "
+             f"{time_ratio(ch['cost'], ch['reference_cost'], 'the reference')}), "
              f"error {_pct(ch['error'])} ({advice['outcome']}).", "",
              "## Not needed", ""]
     lines += [f"- **{n['part']}**: {n['why']} (decided by the {n['decided_by']})"

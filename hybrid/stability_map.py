@@ -447,14 +447,22 @@ def _case_dt(result: dict) -> float:
 
 
 def figure(result: dict, path: Path) -> None:
-    """stability.png: one panel per (solve, kernel) over solid fraction x interval, measured
-    cells (marker: outcome; ring: the prediction disagrees) beside the predicted boundary;
-    the drag factor against h; the contact restitution against dt / T_R."""
+    """stability.png (stability_figure)."""
+    stability_figure(result).savefig(path)
+
+
+def stability_figure(result: dict):
+    """The Figure of stability.png: one panel per (solve, kernel) over solid fraction x
+    interval, measured cells (marker: outcome; ring: the prediction disagrees) beside the
+    predicted boundary; the drag factor against h; the contact restitution against dt / T_R.
+    The four maps share one legend, below the panels: the lattice fills each map, so a
+    legend inside covered its rows."""
     from matplotlib.backends.backend_agg import FigureCanvasAgg
     from matplotlib.figure import Figure
-    fig = Figure(figsize=(15.0, 8.6), dpi=100)
+    fig = Figure(figsize=(15.0, 9.6), dpi=100)
     FigureCanvasAgg(fig)
     axes = fig.subplots(2, 3)
+    key = {}                                      # the maps' legend: label -> handle
     lattice = [c for c in result["cells"] if c["scene"] == "lattice"]
     scenes = [s for s in result["scenes"] if s["scene"] == "lattice"]
     phi = np.array([s["solid_fraction"] for s in scenes])
@@ -478,7 +486,8 @@ def figure(result: dict, path: Path) -> None:
             for c in bed:
                 marker, color = _MARK[c["outcome"]]
                 ax.scatter([c["solid_fraction"]], [c["interval"]], marker="D" if marker == "o"
-                           else marker, color=color, s=30, zorder=3)
+                           else marker, color=color, s=30, zorder=3,
+                           label="the case's bed (diamond: stable)")
             if bed and bed[0]["hold_max"]:
                 ax.plot(bed[0]["solid_fraction"] * np.array([0.8, 1.25]),
                         [bed[0]["hold_max"]] * 2, "-", color="tab:red", lw=2.5)
@@ -502,7 +511,8 @@ def figure(result: dict, path: Path) -> None:
         ax.set_xlabel("lattice solid fraction")
         ax.set_ylabel("update interval D (s)")
         ax.set_title(f"{solve}, {kernel}", fontsize=10)
-        ax.legend(fontsize=6.5, loc="best")
+        for handle, label in zip(*ax.get_legend_handles_labels()):
+            key.setdefault(label, handle)
     ax = axes.flat[4]
     drag = result["drag"]
     h = np.array([r["h"] for r in drag])
@@ -533,13 +543,25 @@ def figure(result: dict, path: Path) -> None:
     ax.legend(fontsize=7)
     fig.suptitle(f"stability map, model {result['model']}: {MAP_COLUMNS} x {MAP_ROWS} hex "
                  f"lattice, {result['plan']['duration'] * 1e3:g} ms runs", fontsize=11)
-    fig.tight_layout()
-    fig.savefig(path)
+    fig.tight_layout(rect=(0.0, 0.07, 1.0, 1.0))
+    fig.legend(list(key.values()), list(key), loc="lower left", bbox_to_anchor=(0.01, 0.0),
+               ncol=4, fontsize=8, frameon=False,
+               title="the four stability maps (lagged / self-consistent x oseen / rpy)",
+               title_fontsize=8, alignment="left")
+    return fig
 
 
 def _fmt(x, scale=1.0, digits=3):
     return "-" if x is None or (isinstance(x, float) and not math.isfinite(x)) else \
         f"{x * scale:.{digits}g}"
+
+
+def _hold_line(spacing: float, stable: list[float], bad: list[float], dmax) -> str:
+    """What the intervals did at one spacing, beside the predicted hold bound D_max."""
+    parts = [f"stable to {_fmt(max(stable), 1e3)} ms" if stable else "stable at no interval",
+             f"diverged from {_fmt(min(bad), 1e3)} ms" if bad else "diverged at no interval",
+             f"D_max {_fmt(dmax, 1e3)} ms" if dmax is not None else "no D_max predicted"]
+    return f"{spacing:g} d: " + ", ".join(parts)
 
 
 def _boundaries(result: dict) -> list[str]:
@@ -556,9 +578,12 @@ def _boundaries(result: dict) -> list[str]:
                 fails = [s for s in sp if any(c["outcome"] != "stable" for c in row
                                               if c["spacing"] == s)]
                 pred = [s for s in sp if scenes[s][kernel]["spectral_radius"] >= 1]
-                text = (f"measured: a failure at spacings up to {_fmt(max(fails, default=None))} d, "
-                        f"predicted (rho(W) >= 1) up to {_fmt(max(pred, default=None))} d "
-                        f"(rho there {_fmt(scenes[max(pred)][kernel]['spectral_radius']) if pred else '-'})")
+                text = ("measured: " + (f"a failure at spacings up to {_fmt(max(fails))} d"
+                                        if fails else "no failure at any spacing tried")
+                        + ", predicted (rho(W) >= 1) "
+                        + (f"up to {_fmt(max(pred))} d (rho there "
+                           f"{_fmt(scenes[max(pred)][kernel]['spectral_radius'])})" if pred
+                           else "at no spacing tried"))
             else:
                 fails = [s for s in sp if all(c["outcome"] != "stable" for c in row
                                               if c["spacing"] == s)]
@@ -572,13 +597,18 @@ def _boundaries(result: dict) -> list[str]:
                     dmax = scenes[s][kernel]["hold_max"]
                     if bad and stable or (dmax is not None and 0 < dmax < max(
                             result["plan"]["intervals"])):
-                        holds.append(f"{s:g} d: stable to {_fmt(max(stable, default=None), 1e3)} "
-                                     f"ms, diverged from {_fmt(min(bad, default=None), 1e3)} ms, "
-                                     f"D_max {_fmt(dmax, 1e3)} ms")
-                text = (f"every interval fails at spacings up to {_fmt(max(fails, default=None))}"
-                        f" d, predicted (lambda_min <= 0) up to {_fmt(max(pred, default=None))} d;"
-                        f" hold: " + ("; ".join(holds) if holds else
-                                      "no bound inside the intervals mapped, no failure seen"))
+                        holds.append(_hold_line(s, stable, bad, dmax))
+                if fails:
+                    measured = f"every interval fails at spacings up to {_fmt(max(fails))} d"
+                elif any(c["outcome"] != "stable" for c in row):
+                    measured = "no spacing tried fails at every interval"
+                else:
+                    measured = "no interval failed at any spacing tried"
+                text = (f"{measured}, predicted (lambda_min <= 0) "
+                        + (f"up to {_fmt(max(pred))} d" if pred else "at no spacing tried")
+                        + "; hold: "
+                        + ("; ".join(holds) if holds else
+                           "no bound inside the intervals mapped, no failure seen"))
             lines.append(f"- **{solve}, {kernel}** ({ok}/{len(row)} cells as predicted): {text}")
     return lines
 

@@ -172,3 +172,89 @@ def test_predictors_read_the_case_solid_fraction_rule(self_term):
     w = brentq(lambda w: resistance(w) * w - weight, 1e-6, 10.0, xtol=1e-14, rtol=1e-14)
     tau = math.pi / 6 * D ** 3 * (rho_s + 0.5 * rho_f) / resistance(w)
     assert predict(case, bed).tau_min == pytest.approx(tau, rel=1e-9)
+
+
+def _lattice_result(outcome):
+    """A stability-map result by hand: two spacings x two intervals of the 20-grain lattice,
+    every cell's outcome ``outcome(solve, spacing, interval)``, rho(W) < 1 and lambda_min > 0
+    (nothing predicted to fail), no hold bound inside the intervals."""
+    from hybrid.stability_map import KERNELS, SOLVES
+    spacings, intervals = (1.5, 3.0), (1e-3, 4e-3)
+    scenes = [{"scene": "lattice", "spacing": s,
+               **{k: {"spectral_radius": 0.5, "lambda_min": 0.3, "hold_max": None} for k in KERNELS}}
+              for s in spacings]
+    cells = [{"scene": "lattice", "solve": solve, "kernel": k, "spacing": s, "interval": i,
+              "outcome": outcome(solve, s, i), "agrees": outcome(solve, s, i) == "stable"}
+             for solve in SOLVES for k in KERNELS for s in spacings for i in intervals]
+    return {"cells": cells, "scenes": scenes, "plan": {"intervals": list(intervals)}}
+
+
+def test_boundaries_say_plainly_that_nothing_failed():
+    """Where no cell fails, the report's boundary lines say so in words, not "up to - d"
+    (a missing value printed as "-"); a failure at one interval of the larger spacing is
+    reported as such, not as every interval failing."""
+    from hybrid.stability_map import _boundaries
+    calm = _boundaries(_lattice_result(lambda solve, s, i: "stable"))
+    assert len(calm) == 4 and not any("- d" in line or "up to" in line for line in calm)
+    assert all("predicted (" in line and "at no spacing tried" in line for line in calm)
+    assert sum("no interval failed at any spacing tried" in line for line in calm) == 2
+    assert sum("no failure at any spacing tried" in line for line in calm) == 2
+    one = _boundaries(_lattice_result(
+        lambda solve, s, i: "diverged" if (s, i) == (3.0, 4e-3) else "stable"))
+    sc = [line for line in one if "self-consistent" in line]
+    assert all("no spacing tried fails at every interval" in line for line in sc)
+    assert all("3 d: stable to 1 ms, diverged from 4 ms, no D_max predicted" in line for line in sc)
+    lag = [line for line in one if "lagged" in line]
+    assert all("a failure at spacings up to 3 d" in line for line in lag)
+
+
+def _full_map_result():
+    """A stability_map result by hand shaped like the docs' (11 spacings x 6 intervals, both
+    solves and kernels, the case's bed, the drag and contact sweeps): the lagged update
+    diverges above phi 0.01, the self-consistent solve fails above 0.6, the hold bound
+    is inside the intervals at the densest lattices."""
+    from hybrid.stability_map import KERNELS, MAP_INTERVALS, MAP_SPACINGS, SOLVES
+    phi = {s: 0.9069 / s ** 2 for s in MAP_SPACINGS}
+    scenes = [{"scene": "lattice", "spacing": s, "solid_fraction": phi[s],
+               **{k: {"spectral_radius": 100 * phi[s], "lambda_min": 0.6 - phi[s],
+                      "hold_max": 2e-3 / phi[s] if phi[s] > 0.3 else None} for k in KERNELS}}
+              for s in MAP_SPACINGS]
+
+    def outcome(solve, s, i):
+        if solve == "lagged":
+            return "diverged" if phi[s] > 0.012 else "stable"
+        return "diverged" if phi[s] > 0.6 else "stable"
+    cells = [{"scene": "lattice", "solve": solve, "kernel": k, "spacing": s, "interval": i,
+              "solid_fraction": phi[s], "outcome": outcome(solve, s, i), "agrees": True}
+             for solve in SOLVES for k in KERNELS for s in MAP_SPACINGS for i in MAP_INTERVALS]
+    cells += [{"scene": "bed", "solve": "self-consistent", "kernel": k, "dt": 1e-5,
+               "interval": i, "solid_fraction": 0.55, "outcome": "stable", "agrees": True,
+               "hold_max": 3e-4} for k in KERNELS for i in (1e-4, 2.5e-4)]
+    drag = [{"h": h, "measured_factor": (1 - h) / (1 + h)} for h in (0.1, 0.5, 1, 2, 5, 20, 100)]
+    contacts = [{"speed": v, "dt_over_rayleigh": x, "restitution": 0.5 * (1 + v * x ** 2),
+                 "verlet_limit_over_rayleigh": 2.0 - v / 2, "target": 0.5}
+                for v in (0.1, 0.5, 1.7) for x in (0.1, 0.3, 0.5, 1.0, 1.5, 2.0, 3.0)]
+    return {"model": 4, "cells": cells, "scenes": scenes, "drag": drag, "contacts": contacts,
+            "plan": {"intervals": list(MAP_INTERVALS), "duration": 0.04}}
+
+
+def test_stability_figure_legends_cover_no_data():
+    """stability.png: no legend covers a measured cell or point of any panel (before, the
+    legends inside the maps hid their lowest rows), and the maps' shared legend names every
+    marker they use."""
+    from hybrid.stability_map import stability_figure
+    fig = stability_figure(_full_map_result())
+    renderer = fig.canvas.get_renderer()
+    legends = [ax.get_legend() for ax in fig.axes if ax.get_legend()] + list(fig.legends)
+    boxes = [legend.get_window_extent(renderer) for legend in legends]
+    points = 0
+    for ax in fig.axes:
+        xy = [c.get_offsets() for c in ax.collections if len(c.get_offsets())]
+        xy += [line.get_xydata() for line in ax.lines if line.get_marker() not in ("None", "")]
+        for pixel in ax.transData.transform(np.concatenate(xy)):
+            points += 1
+            assert not any(b.contains(*pixel) for b in boxes), pixel
+    assert points > 4 * 66
+    names = {t.get_text() for t in fig.legends[0].get_texts()}
+    assert {"measured stable", "measured diverged", "the case's bed (diamond: stable)",
+            "predicted hold bound D_max"} <= names

@@ -53,13 +53,15 @@ from typing import Callable
 import numpy as np
 
 from hybrid import case as casefile
-from hybrid import cloud_model, dimension, finite_re
+from hybrid import cloud_model, dimension, finite_re, results
 from hybrid.forces import PRESETS, HydrodynamicDrag, StokesDrag, models_text, presets_with
 from hybrid.forces.drag import terminal_resistance
 from hybrid.forces.solid_fraction import SolidFraction
+from hybrid.layout import AdviceFolder, RunFolder, default_out
 from hybrid.runner import _jsonable
 from hybrid.scene import make_bed
 from hybrid.stability import disturbance_matrix, impact_speed_bound, predict
+from hybrid.status import FINISHED
 
 log = logging.getLogger(__name__)
 
@@ -447,7 +449,7 @@ def pilot(case, bed, config: Configuration, t_end: float, stop_at_t1: bool) -> P
 
 def pilot_error(p: Pilot, ref: Pilot) -> float:
     """Largest relative difference of fall, xrange and T1 (when both reached it) (-)."""
-    if p.status not in ("settled", "t_end"):
+    if p.status not in FINISHED:
         return math.inf
     errs = [abs(p.fall / ref.fall - 1.0), abs(p.xrange / ref.xrange - 1.0)]
     if ref.t1 is not None:
@@ -490,7 +492,7 @@ def advise(case, bed: np.ndarray, tolerance: float = DEFAULT_TOLERANCE,
     progress(f"pilot of the reference ({REFERENCE.label}) to {t_pilot:.3g} s"
              + ("" if single else " or its T1"))
     ref = pilot(case, bed, REFERENCE, t_pilot, stop_at_t1=not single)
-    if ref.status not in ("settled", "t_end"):
+    if ref.status not in FINISHED:
         raise casefile.CaseError(f"the reference configuration ({REFERENCE.label}) failed in its "
                                  f"pilot run: {ref.message}. Fix the case (hybrid stability CASE "
                                  f"maps where each method fails) before asking for advice.")
@@ -569,7 +571,7 @@ def _dimension_pilots(case_2d, bed_2d, case_3d, bed_3d, config: Configuration, t
         p2.append(pilot(case_2d, bed_2d, config, t_end, stop_at_t1))
         t_end, stop_at_t1 = p2[-1].simulated, False
         p3.append(pilot(case_3d, bed_3d, config, t_end, False))
-    failed = [p for p in p2 + p3 if p.status not in ("settled", "t_end")]
+    failed = [p for p in p2 + p3 if p.status not in FINISHED]
     if failed:
         return model | {"source": f"{model['source']} (the pilots of {config.label} failed: "
                                   f"{failed[0].message})"}
@@ -631,7 +633,7 @@ def advice_key(case, tolerance: float) -> str:
 
 def cached(out_dir: Path, case, tolerance: float) -> dict | None:
     """The advice in out_dir/advice.json if it was made for this case and tolerance."""
-    path = Path(out_dir) / "advice.json"
+    path = AdviceFolder(out_dir).advice
     if not path.is_file():
         return None
     try:
@@ -650,23 +652,23 @@ def write(advice: dict, out_dir: Path, case, case_name: str) -> list[Path]:
     """advice.json (with its cache key), advice.md and the counterpart's case file
     (counterpart3d.toml, or counterpart2d.toml for a 3D case) in out_dir."""
     from hybrid.advise_report import markdown
-    out_dir = Path(out_dir)
-    out_dir.mkdir(parents=True, exist_ok=True)
+    folder = AdviceFolder(out_dir)
+    folder.path.mkdir(parents=True, exist_ok=True)
     advice = advice | {"case": case_name, "key": advice_key(case, advice["tolerance"])}
-    paths = [out_dir / "advice.json", out_dir / "advice.md"]
+    paths = [folder.advice, folder.report]
     dim = advice.get("dimension", {})
     if "counterpart_case" in dim:
         other = dim["counterpart_case"]
-        toml = out_dir / f"counterpart{other['scene']['dimension']}d.toml"
-        toml.write_text(f"# {case_name}'s counterpart in {other['scene']['dimension']}D, "
-                        f"written by hybrid advise (docs/advise.md, \"Dimension\")\n\n"
-                        + dimension.case_toml(other))
+        toml = folder.counterpart(other['scene']['dimension'])
+        results.write_text(toml, f"# {case_name}'s counterpart in {other['scene']['dimension']}"
+                                 f"D, written by hybrid advise (docs/advise.md, \"Dimension\")"
+                                 f"\n\n" + dimension.case_toml(other))
         dim = {k: v for k, v in dim.items() if k != "counterpart_case"} | {
             "counterpart_file": toml.name}
         advice = advice | {"dimension": dim}
         paths.append(toml)
-    paths[0].write_text(json.dumps(_jsonable(advice), indent=2))
-    paths[1].write_text(markdown(advice))
+    results.write_text(paths[0], json.dumps(_jsonable(advice), indent=2))
+    results.write_text(paths[1], markdown(advice))
     return paths
 
 
@@ -686,7 +688,7 @@ def parse_tolerance(text: str) -> float:
 
 def default_dir(case_path: Path) -> Path:
     """Where `hybrid advise` writes, and `hybrid run --model auto` looks for, the advice."""
-    return Path("results") / f"{Path(case_path).stem}-advice"
+    return default_out(case_path, "advice")
 
 
 def advised_case(case, bed: np.ndarray, case_path: Path, tolerance: float,
@@ -705,11 +707,12 @@ def advised_case(case, bed: np.ndarray, case_path: Path, tolerance: float,
 
 def record_choice(out_dir: Path, advice: dict, reused: bool) -> None:
     """Add the advised configuration to the run's summary.json under "advice"."""
-    path = Path(out_dir) / "summary.json"
+    path = RunFolder(out_dir).summary
     summary = json.loads(path.read_text())
     ch = advice["chosen"]
     summary["advice"] = {"chosen": ch["label"], "preset": ch["preset"],
                          "case_keys": ch["case_keys"], "tolerance": advice["tolerance"],
                          "error": ch["error"], "pilot_cost": ch["cost"],
-                         "source": "cached advice.json" if reused else "computed for this run"}
-    path.write_text(json.dumps(_jsonable(summary), indent=2))
+                         "source": f"cached {AdviceFolder.ADVICE}" if reused else
+                                   "computed for this run"}
+    results.write_text(path, json.dumps(_jsonable(summary), indent=2))

@@ -1,6 +1,8 @@
 """The advice of :mod:`hybrid.advise` as text (stdout) and Markdown (advice.md)."""
 from __future__ import annotations
 
+from hybrid.layout import AdviceFolder
+
 
 def _pct(x) -> str:
     return "-" if x is None else f"{100 * x:.2g} %"
@@ -59,7 +61,7 @@ def _dimension_text(advice: dict) -> list[str]:
     out = ["", "dimension (2D against 3D):"]
     out += [f"  {line}" for line in _dimension_summary(dim, advice["tolerance"])]
     if dim.get("counterpart_file"):
-        out.append(f"  the counterpart's case file: {dim['counterpart_file']} (beside advice.json)")
+        out.append(f"  the counterpart's case file: {dim['counterpart_file']} (beside {AdviceFolder.ADVICE})")
     return out
 
 

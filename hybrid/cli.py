@@ -30,6 +30,10 @@ from dem.timestep import TimeStepError                                 # noqa: E
 from hybrid import case as casefile                                    # noqa: E402
 from hybrid import discharge                                           # noqa: E402
 from hybrid.forces import PRESETS, numbers_text                        # noqa: E402
+from hybrid.layout import (RENDER_EXAMPLE, RENDER_SUFFIX, CloudFolder, CompareFolder,  # noqa: E402
+                           ParetoFolder, RunFolder, StabilityFolder, StudyFolder, SweepFolder,
+                           crash_report, default_out, sweep_out)
+from hybrid.status import FINISHED, Status                             # noqa: E402
 from hybrid.runner import (CHECKPOINT_INTERVAL, FIRST_CHECKPOINT, PROGRESS,  # noqa: E402
                            STATUS_LINE)
 
@@ -256,7 +260,6 @@ def _extend(run, t_end: float) -> None:
 
 
 def cmd_run(args) -> int:
-    from hybrid import results
     from hybrid.report import summary_table
     from hybrid.runner import SceneRun, continue_run
     if args.resume:
@@ -284,8 +287,8 @@ def cmd_run(args) -> int:
           reference_run=not auto and args.fluid == "reference")
     tag = "-reference" if args.fluid == "reference" else ""
     name = "auto" if auto else f"model{case['run']['model']}"
-    out = Path(args.out) if args.out else Path("results") / f"{case_path.stem}-{name}{tag}"
-    results.check_claim(out, args.overwrite)  # refused before the bed, claimed after it
+    out = Path(args.out) if args.out else default_out(case_path, f"{name}{tag}")
+    RunFolder(out).check_claim(args.overwrite, resumable=True)  # refused before the bed, claimed after it
     if args.check:
         return _checks_passed(args, case, _bed_to_check(case, case_path),
                               reference=args.fluid == "reference")
@@ -297,7 +300,7 @@ def cmd_run(args) -> int:
         print("\ninterrupted during the bed preparation; the bed was not cached and no run "
               "started: run the same command again to prepare it anew", file=sys.stderr)
         return EXIT_INTERRUPTED
-    out = results.claim(out, args.overwrite)
+    out = RunFolder(out).claim(args.overwrite, resumable=True).path
     advice = None
     if args.model == AUTO:
         case, advice, reused = _advised(case, bed, case_path, args)
@@ -320,15 +323,16 @@ def cmd_run(args) -> int:
 
 def _run_to_end(run, out: Path, args, summary_table, continue_run) -> int:
     """Continue ``run`` into ``out`` with SIGINT/SIGTERM stopping it at an output boundary."""
-    from hybrid.results import CHECKPOINT, ResultsWriteError
+    from hybrid.results import ResultsWriteError
+    checkpoint = RunFolder(out).checkpoint
     try:
         with StopSignals() as stop:           # also while the outputs are written
             result = continue_run(run, out, show_progress=not args.quiet,
                                   checkpoint_every=args.checkpoint_interval, stop_request=stop)
             return _finish_run(result, out, summary_table, args.vtk)
     except ResultsWriteError as exc:
-        kept = (f"the last checkpoint, {out / CHECKPOINT}, is intact: free space and continue "
-                f"with hybrid run --resume {out}" if (out / CHECKPOINT).is_file() else
+        kept = (f"the last checkpoint, {checkpoint}, is intact: free space and continue "
+                f"with hybrid run --resume {out}" if checkpoint.is_file() else
                 "no checkpoint was written yet: free space and run the case again")
         print(f"error: {exc} (the file it replaces is intact); {kept}", file=sys.stderr)
         return EXIT_WRITE_FAILED
@@ -385,12 +389,12 @@ def _path_option(text: str) -> str:
 def _png_option(text: str) -> str:
     """render --out: a new or existing .png file (not a folder)."""
     path = Path(_path_option(text))
-    if path.suffix.lower() != ".png":
+    if path.suffix.lower() != RENDER_SUFFIX:
         raise argparse.ArgumentTypeError(f"{text!r} must name a .png file, e.g. "
-                                         f"--out {path.with_suffix('.png').name}")
+                                         f"--out {path.with_suffix(RENDER_SUFFIX).name}")
     if path.is_dir():
         raise argparse.ArgumentTypeError(f"{text!r} is a folder; name a .png file in it, e.g. "
-                                         f"--out {path / 'render.png'}")
+                                         f"--out {path / RENDER_EXAMPLE}")
     return text
 
 
@@ -438,18 +442,18 @@ def cmd_cloud(args) -> int:
     case_path = Path(args.case)
     if args.check:
         return _checks_passed(args, case, _bed_to_check(case, case_path))
-    out = _claim_report_folder(args, case_path, "cloud")
+    out = _claim_report_folder(args, case_path, "cloud", CloudFolder)
     bed = _bed(case, case_path)
     pred = predict(case, bed)
     beside = {name: {k: paper.values(name)[k] for k in ("T1", "radius_all", "radius_90")}
               for name in ("experiment", case["run"]["model"])}
-    results.write_text(out / "summary.json", json.dumps(_jsonable(
+    results.write_text(CloudFolder(out).summary, json.dumps(_jsonable(
         pred | {"case": case_path.stem, "command": "hybrid cloud",
                 "experiment": beside["experiment"],
                 "paper": beside[case["run"]["model"]] | {"model": case["run"]["model"]}}),
         indent=2))
     print(report_text(pred, case, case_path.stem))
-    print(f"\nresults: {out}/summary.json")
+    print(f"\nresults: {CloudFolder(out).summary}")
     return 0
 
 
@@ -486,10 +490,9 @@ def _finish_run(result, out: Path, summary_table, vtk: bool = False) -> int:
         info = export(out)
         print(f"VTK: {info['grains_pvd']} (open in ParaView)")
     status = result.summary["status"]
-    ok = status in ("settled", "t_end")
-    print(f"\nresults: {out}/ (series.csv, summary.json, frames/, checkpoint.npz, "
-          f"{'final_state' if ok else 'last_good_state'}.npz)")
-    if status == "interrupted":
+    ok = status in FINISHED
+    print(f"\nresults: {out}/ ({RunFolder.listing(status)})")
+    if status == Status.INTERRUPTED:
         print(f"continue with: hybrid run --resume {out}")
         return EXIT_INTERRUPTED
     return code if ok else EXIT_RUN_FAILED
@@ -512,12 +515,12 @@ def _model_list(text: str) -> list[int]:
     return models
 
 
-def _claim_report_folder(args, case_path: Path, tag: str) -> Path:
-    """--out (default results/<case>-<tag>) for hybrid study or compare, claimed before any
-    work as hybrid run claims its folder: new, empty, or an earlier one with --overwrite."""
-    from hybrid import results
-    out = Path(args.out) if args.out else Path("results") / f"{case_path.stem}-{tag}"
-    return results.claim(out, args.overwrite, resumable=False)
+def _claim_report_folder(args, case_path: Path, tag: str, kind) -> Path:
+    """--out (default results/<case>-<tag>) for hybrid study, compare or cloud (``kind``, a
+    hybrid.layout folder class), claimed before any work as hybrid run claims its folder:
+    new, empty, free, or an earlier one with --overwrite."""
+    out = Path(args.out) if args.out else default_out(case_path, tag)
+    return kind(out).claim(args.overwrite).path
 
 
 def cmd_study(args) -> int:
@@ -533,15 +536,17 @@ def cmd_study(args) -> int:
                                  "study over K beds, on Dask); add --seeds or drop them")
     if args.check:
         return _checks_passed(args, case, _bed_to_check(case, case_path))
-    out = _claim_report_folder(args, case_path, "study")
+    out = _claim_report_folder(args, case_path, "study", StudyFolder)
     bed = _bed(case, case_path)
     print(f"study of {case_path}, models {','.join(map(str, models))}; results in {out}/",
           file=sys.stderr)
     report = run_study(case, bed, out, models=models, t_end=args.t_end,
                        show_progress=not args.quiet, case_name=case_path.stem)
-    print((out / "report.md").read_text())
-    print(f"report: {out}/report.md, report.json, fig5.png, fig6.png; runs in {out}/model<N>/")
-    ok = all(r["status"] in ("settled", "t_end") for r in report["runs"].values())
+    folder = StudyFolder(out)
+    print(folder.report.read_text())
+    print(f"report: {folder.report}, {folder.REPORT_DATA}, {folder.fig5.name}, "
+          f"{folder.fig6.name}; runs in {folder.run('<N>')}/")
+    ok = all(r["status"] in FINISHED for r in report["runs"].values())
     return 0 if ok else 3
 
 
@@ -551,7 +556,8 @@ def cmd_sweep(args) -> int:
     sweep = sw.load(args.case)
     if args.check:
         return _checks_passed(args)
-    out = Path(args.out) if args.out else Path("results") / sweep.name
+    out = Path(args.out) if args.out else sweep_out(sweep.name)
+    folder = SweepFolder(out)
     say = (lambda msg: None) if args.quiet else (
         lambda msg: print(f"[sweep] {msg}", file=sys.stderr, flush=True))
     runs = len(sweep.points()) * len(sweep.seeds)
@@ -563,11 +569,11 @@ def cmd_sweep(args) -> int:
             report = sw.run_sweep(sweep, out, executor, workers, args.overwrite, say,
                                   args.extend)
     except KeyboardInterrupt:
-        print(f"\ninterrupted; the finished runs are kept in {out}/runs/: the same command "
+        print(f"\ninterrupted; the finished runs are kept in {folder.runs}/: the same command "
               f"continues from them", file=sys.stderr)
         return EXIT_INTERRUPTED
-    print((out / "report.md").read_text())
-    print(f"table: {out}/sweep.csv; report: {out}/report.md; plots: "
+    print(folder.report.read_text())
+    print(f"table: {folder.table}; report: {folder.report}; plots: "
           f"{', '.join(report['figures']) or 'none'}")
     return EXIT_OK if not report["failed"] else EXIT_RUN_FAILED
 
@@ -581,7 +587,8 @@ def _seed_study(args, case, models, case_path: Path) -> int:
     sweep = seeds_sweep(case, case_path, models, args.seeds)
     if args.check:
         return _checks_passed(args)
-    out = Path(args.out) if args.out else Path("results") / f"{case_path.stem}-study-seeds"
+    out = Path(args.out) if args.out else default_out(case_path, "study-seeds")
+    folder = SweepFolder(out)
     print(f"study of {case_path}, models {','.join(map(str, models))}, beds 1-{args.seeds}; "
           f"results in {out}/", file=sys.stderr)
     say = (lambda msg: None) if args.quiet else (
@@ -590,11 +597,11 @@ def _seed_study(args, case, models, case_path: Path) -> int:
         with dask_executor(args.scheduler, args.workers) as (executor, workers):
             report = run_seed_study(sweep, out, executor, workers, args.overwrite, say)
     except KeyboardInterrupt:
-        print(f"\ninterrupted; the finished runs are kept in {out}/runs/: the same command "
+        print(f"\ninterrupted; the finished runs are kept in {folder.runs}/: the same command "
               f"continues from them", file=sys.stderr)
         return EXIT_INTERRUPTED
-    print((out / "report.md").read_text())
-    print(f"report: {out}/report.md, report.json, sweep.csv; runs in {out}/runs/")
+    print(folder.report.read_text())
+    print(f"report: {folder.report}, {folder.REPORT_DATA}, {folder.TABLE}; runs in {folder.runs}/")
     ok = all(not x["failed"] for x in report["runs"].values())
     return EXIT_OK if ok else EXIT_RUN_FAILED
 
@@ -611,13 +618,14 @@ def cmd_compare(args) -> int:
     case_path = Path(args.case)
     if args.check:
         return _checks_passed(args, case, _bed_to_check(case, case_path), reference=True)
-    out = _claim_report_folder(args, case_path, "compare")
+    out = _claim_report_folder(args, case_path, "compare", CompareFolder)
     bed = _bed(case, case_path)
     report = run_compare(case, bed, models, out, args.snapshot_interval,
                          show_progress=not args.quiet, case_name=case_path.stem)
-    print((out / "report.md").read_text())
-    print(f"report: {out}/report.md, report.json, accuracy_vs_cost.png")
-    return 0 if report["outcomes"]["reference"]["status"] in ("settled", "t_end") else 3
+    folder = CompareFolder(out)
+    print(folder.report.read_text())
+    print(f"report: {folder.report}, {folder.REPORT_DATA}, {folder.CHART}")
+    return 0 if report["outcomes"]["reference"]["status"] in FINISHED else 3
 
 
 def cmd_pareto(args) -> int:
@@ -631,8 +639,9 @@ def cmd_pareto(args) -> int:
                 for seed in range(1, args.seeds + 1)}
         check_reference_beds(case, QUICK_GRID if args.quick else GRID, beds)
         return _checks_passed(args, case, beds[1])
-    tag = "-pareto-quick" if args.quick else "-pareto"
-    out = Path(args.out) if args.out else Path("results") / f"{case_path.stem}{tag}"
+    tag = "pareto-quick" if args.quick else "pareto"
+    out = Path(args.out) if args.out else default_out(case_path, tag)
+    folder = ParetoFolder(out)
     print(f"speed-accuracy chart of {case_path}, seeds 1-{args.seeds}; results in {out}/",
           file=sys.stderr)
     say = (lambda msg: None) if args.quiet else (
@@ -642,12 +651,12 @@ def cmd_pareto(args) -> int:
                             grid=QUICK_GRID if args.quick else GRID, case_name=case_path.stem,
                             workers=args.workers, progress=say)
     except KeyboardInterrupt:
-        print(f"\ninterrupted; the finished runs are kept in {out}/runs/: the same command "
-              f"continues from them", file=sys.stderr)
+        print(f"\ninterrupted; the finished runs are kept in {folder.runs}/: "
+              f"the same command continues from them", file=sys.stderr)
         return 130
-    text = (out / "report.md").read_text()
+    text = folder.report.read_text()
     print(text.split("## Configurations")[0].rstrip())
-    print(f"\nchart: {out}/pareto.png, pareto_quantities.png, pareto.csv, pareto.json, report.md "
+    print(f"\nchart: {folder.chart}, {folder.QUANTITIES}, {folder.TABLE}, {folder.DATA}, {folder.REPORT} "
           f"({report['wall_seconds']:.0f} s)")
     return 0
 
@@ -660,13 +669,13 @@ def cmd_stability(args) -> int:
     if args.check:
         return _checks_passed(args, case, _bed_to_check(case, case_path))
     bed = _bed(case, case_path)
-    out = Path(args.out) if args.out else Path("results") / f"{case_path.stem}-stability"
+    out = Path(args.out) if args.out else default_out(case_path, "stability")
     print(f"stability map of {case_path}{' (quick)' if args.quick else ''}; results in {out}/",
           file=sys.stderr)
     result = measure_map(case, bed, quick=args.quick, progress=lambda msg: print(
         f"[stability] {msg}", file=sys.stderr, flush=True))
     paths = write_map(result, out, case_path.stem)
-    print((out / "report.md").read_text().split("## The lattice map")[0].rstrip())
+    print(StabilityFolder(out).report.read_text().split("## The lattice map")[0].rstrip())
     print(f"\nmap: {', '.join(str(p) for p in paths)} ({result['seconds']:.0f} s)")
     return 0
 
@@ -832,7 +841,8 @@ def build_parser() -> argparse.ArgumentParser:
     v.add_argument("--frames", default="0,-1", help="frame numbers, e.g. 0,10,20 (-1: last)")
     v.add_argument("--field", default="speed",
                    choices=("speed", "vel_y", "solid_fraction", "contacts", "fluid_speed"))
-    v.add_argument("--out", type=_png_option, help="PNG path (default RESULTS/render_<field>.png)")
+    v.add_argument("--out", type=_png_option,
+                   help=f"PNG path (default RESULTS/{RunFolder.RENDER.format('<field>')})")
     v.set_defaults(func=cmd_render)
     ad = sub.add_parser("advise", help="the cheapest force-model configuration within a "
                                        "tolerance of the fullest one, and whether the scene "
@@ -932,10 +942,9 @@ def _stopped(args) -> int:
 def _crashed(args, exc: Exception) -> int:
     """A bug (an exception no error path expected): one line on stderr, the traceback in a
     file for the report, exit 3."""
-    import tempfile
     import time
     import traceback
-    path = Path(tempfile.gettempdir()) / f"hybrid-crash-{time.strftime('%Y%m%d-%H%M%S')}-{os.getpid()}.txt"
+    path = crash_report(time.strftime('%Y%m%d-%H%M%S'), os.getpid())
     try:
         path.write_text(f"hybrid {' '.join(sys.argv[1:])}\n\n{traceback.format_exc()}")
         where = f"the traceback is in {path}"

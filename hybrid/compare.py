@@ -27,6 +27,7 @@ import numpy as np
 from hybrid import paper, results
 from hybrid.fluid_errors import GROUPS, STILL_FLUID, STOKESLET, SnapshotComparer, reference_mobility
 from hybrid.forces import PRESETS
+from hybrid.layout import CompareFolder
 from hybrid.runner import PROGRESS, _jsonable, run_scene
 
 OUTCOMES = ("T1", "T2", "radius_all", "radius_90")
@@ -40,9 +41,9 @@ def run_compare(case, bed, models, out_dir: Path, snapshot_interval: float = 0.0
                 cell_size: float | None = None, show_progress: bool = True,
                 case_name: str = "case") -> dict:
     """Run the comparison and write report.md, report.json and accuracy_vs_cost.png into
-    out_dir, which becomes a results folder (hybrid.results.open_folder: a non-empty folder
-    that is not one is refused, DataFileError); ``hybrid compare`` claims it first."""
-    out_dir = results.open_folder(Path(out_dir))
+    out_dir, which becomes a results folder (hybrid.layout.CompareFolder.open: a non-empty
+    folder that is not one is refused, DataFileError); ``hybrid compare`` claims it first."""
+    folder = CompareFolder(out_dir).open()
     g = case["grains"]
     ref_model = case["run"]["model"]
     mobility = reference_mobility(case, cell_size, ref_model)
@@ -87,9 +88,9 @@ def run_compare(case, bed, models, out_dir: Path, snapshot_interval: float = 0.0
                                    "fall_time": t_fall, "grain_diameter": g["diameter"],
                                    "cloud_width": width,
                                    "cloud_diffusion_time": width ** 2 / nu}
-    results.write_text(out_dir / "report.json", json.dumps(_jsonable(report), indent=2))
-    results.write_text(out_dir / "report.md", _markdown(report))
-    _chart(report, out_dir / "accuracy_vs_cost.png")
+    results.write_text(folder.report_data, json.dumps(_jsonable(report), indent=2))
+    results.write_text(folder.report, _markdown(report))
+    _chart(report, folder.chart)
     return report
 
 

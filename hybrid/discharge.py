@@ -277,16 +277,15 @@ class Discharge:
         self.rows = [tuple(r) for r in np.asarray(state["rows"]).tolist()]
 
     # -- files ----------------------------------------------------------------
-    def write(self, out_dir: Path, write_text) -> list[Path]:
-        """discharge.csv and discharge.png (pile height and radii, the plume's widths, mass
-        delivered against the set rate, in time) in out_dir; write_text(path, text) writes a
-        file atomically."""
+    def write(self, csv: Path, png: Path, write_text) -> list[Path]:
+        """The table ``csv`` and the figure ``png`` (pile height and radii, the plume's widths,
+        mass delivered against the set rate, in time; a run folder's discharge.csv and
+        discharge.png, hybrid.layout); write_text(path, text) writes a file atomically."""
         s = self.series()
         text = io.StringIO()
         np.savetxt(text, s, delimiter=",", header=",".join(COLUMNS), comments="", fmt="%.9g")
-        csv = Path(out_dir) / "discharge.csv"
-        write_text(csv, text.getvalue())
-        return [csv, self._figure(s, Path(out_dir) / "discharge.png")]
+        write_text(Path(csv), text.getvalue())
+        return [Path(csv), self._figure(s, Path(png))]
 
     def _figure(self, s: np.ndarray, path: Path) -> Path:
         import matplotlib

@@ -37,14 +37,15 @@ from functools import lru_cache
 from pathlib import Path
 from typing import Any, Callable
 
+from hybrid import results
+from hybrid.layout import ChartRunFolder
+
 log = logging.getLogger(__name__)
 
 #: Environment of each worker process: one numba thread per worker (the
 #: workers themselves fill the cores).  It must be in place before numba is
 #: imported, which happens while the worker imports the parent's main module.
 WORKER_ENVIRONMENT = {"NUMBA_NUM_THREADS": "1", "OMP_NUM_THREADS": "1", "OPENBLAS_NUM_THREADS": "1"}
-#: File, in each task's folder, that marks the task finished and holds its result.
-TASK_FILE = "task.json"
 #: Statuses (a result's "status") counted as failed in the progress line ("refused": the
 #: pre-run stability check refused the run's case).
 FAILED = ("error", "failed", "crashed", "refused")
@@ -135,7 +136,7 @@ def cached_outcome(task: Task, root: Path) -> Outcome | None:
 def _record(task: Task, root: Path) -> dict | None:
     """root/key/task.json if it holds a result of ``task``'s arguments (of any code)."""
     try:
-        record = json.loads((Path(root) / task.key / TASK_FILE).read_text())
+        record = json.loads(ChartRunFolder(Path(root) / task.key).task.read_text())
     except (OSError, ValueError):
         return None
     return record if record.get("kwargs") == _jsonable(task.kwargs) else None
@@ -153,14 +154,12 @@ def _call(fn, out_dir: str, kwargs: dict) -> tuple[dict, float]:
 
 
 def _store(task: Task, root: Path, result: dict, wall: float) -> None:
-    folder = Path(root) / task.key
-    folder.mkdir(parents=True, exist_ok=True)
-    tmp = folder / (TASK_FILE + ".tmp")
-    tmp.write_text(json.dumps({"key": task.key, "group": task.group,
-                               "kwargs": _jsonable(task.kwargs), "code": code_digest(),
-                               "result": result,
-                               "wall_seconds": wall}, indent=1))
-    os.replace(tmp, folder / TASK_FILE)
+    folder = ChartRunFolder(Path(root) / task.key)
+    folder.path.mkdir(parents=True, exist_ok=True)
+    results.write_text(folder.task, json.dumps({"key": task.key, "group": task.group,
+                                                "kwargs": _jsonable(task.kwargs),
+                                                "code": code_digest(), "result": result,
+                                                "wall_seconds": wall}, indent=1))
 
 
 def _clock(seconds: float) -> str:

@@ -27,6 +27,7 @@ from matplotlib.figure import Figure
 
 from hybrid import results
 from hybrid.frames import side_view
+from hybrid.layout import RunFolder
 from hybrid.metrics import SERIES_COLUMNS, SPREAD_COLUMN, pile_radii, series_columns
 from hybrid.metrics import top_view_distance
 
@@ -39,8 +40,6 @@ _VIEW_ASPECT = 2.0                     # width / height of the grain view (data 
 _TOP_VIEW = (6.4, 5.6)                 # inches of the top view
 #: colours of the top view's circles (all grains, 90 %), pure so a test can find them
 CIRCLE_COLOURS = {"radius_all": "#ff0000", "radius_90": "#0000ff"}
-#: the final state a top view is drawn from, in order of preference
-FINAL_STATES = ("final_state.npz", "last_good_state.npz")
 
 
 # -- sizes --------------------------------------------------------------------
@@ -167,8 +166,7 @@ def fig6(runs, path) -> Path:
 # -- frames ---------------------------------------------------------------------
 def frame_files(results_dir) -> list[Path]:
     """The frames/grains_*.npz files of a results folder, in order (empty if none)."""
-    d = Path(results_dir) / "frames"
-    return sorted(d.glob("grains_*.npz")) if d.is_dir() else []
+    return RunFolder(results_dir).grains_frames()
 
 
 def _frame_times(files) -> np.ndarray:
@@ -241,7 +239,7 @@ def snapshots(results_dir, times=None, path=None) -> Path:
     results_dir = Path(results_dir)
     files = frame_files(results_dir)
     if not files:
-        raise FileNotFoundError(f"{results_dir}/frames/ holds no grains_*.npz frames; "
+        raise FileNotFoundError(f"{RunFolder(results_dir).frames}/ holds no grains frames; "
                                 f"no snapshots to draw")
     ft = _frame_times(files)
     if times is None:
@@ -259,7 +257,7 @@ def snapshots(results_dir, times=None, path=None) -> Path:
         if len(fr.get("pos", ())) == 0:
             raise ValueError(f"frame {files[i].name} holds no grains")
     base_pos = base_radius = None
-    base_file = results_dir / "frames" / "base.npz"
+    base_file = RunFolder(results_dir).base_frame
     if base_file.exists():
         b = _load_frame(base_file)
         base_pos, base_radius = b.get("base_pos"), b.get("base_radius")
@@ -324,7 +322,7 @@ def snapshots(results_dir, times=None, path=None) -> Path:
                       aspect=40)
     cb.set_label("grain v_y (m/s)")
     fig.suptitle(f"Snapshots of {results_dir.name} (paper Figs. 7-8)")
-    return _save(fig, path if path is not None else results_dir / "snapshots.png")
+    return _save(fig, path if path is not None else RunFolder(results_dir).snapshots)
 
 
 # -- top view of a 3D pile ------------------------------------------------------------
@@ -370,8 +368,7 @@ def top_view_figure(pos, radius, title: str = "") -> Figure:
 
 def load_final_state(results_dir) -> tuple[Path, dict] | None:
     """(path, arrays) of the results folder's final (else last good) state, None without one."""
-    for name in FINAL_STATES:
-        path = Path(results_dir) / name
+    for path in RunFolder(results_dir).states:
         if path.is_file():
             arrays, _meta = results.load_npz(path, results.STATE_FORMAT, "hybrid state file",
                                              "Run the case again to write it anew.",
@@ -387,13 +384,14 @@ def top_view(results_dir, path=None, state=None) -> Path:
     results_dir = Path(results_dir)
     state = state or load_final_state(results_dir)
     if state is None:
-        raise FileNotFoundError(f"{results_dir} holds no {' or '.join(FINAL_STATES)}; no top "
-                                f"view to draw")
+        raise FileNotFoundError(f"{results_dir} holds no "
+                                f"{' or '.join(p.name for p in RunFolder(results_dir).states)}; "
+                                f"no top view to draw")
     name, st = state
     fig = top_view_figure(st["pos"], st["radius"],
                           f"{results_dir.name}: top view of the pile ({name.name}, t = "
                           f"{float(st['time']):.3f} s)")
-    return _save(fig, path if path is not None else results_dir / "top_view.png")
+    return _save(fig, path if path is not None else RunFolder(results_dir).top_view)
 
 
 # -- one results folder -------------------------------------------------------------
@@ -408,7 +406,7 @@ def load_series(path) -> np.ndarray:
 
 def run_label(results_dir) -> str:
     """'model N' from summary.json, else the folder's name."""
-    p = Path(results_dir) / "summary.json"
+    p = RunFolder(results_dir).summary
     if p.exists():
         try:
             s = json.loads(p.read_text())
@@ -424,17 +422,17 @@ def run_figures(results_dir) -> list[Path]:
     top_view.png in results_dir.  Returns the paths written; a figure without data (no
     series rows, no frames, no final state) is skipped."""
     results_dir = Path(results_dir)
+    folder = RunFolder(results_dir)
     written = []
-    series_file = results_dir / "series.csv"
-    if series_file.exists():
-        s = load_series(series_file)
+    if folder.series.exists():
+        s = load_series(folder.series)
         if len(s):
             runs = [(run_label(results_dir), s)]
-            written.append(fig5(runs, results_dir / "fig5.png"))
-            written.append(fig6(runs, results_dir / "fig6.png"))
+            written.append(fig5(runs, folder.fig5))
+            written.append(fig6(runs, folder.fig6))
     if frame_files(results_dir):
-        written.append(snapshots(results_dir, path=results_dir / "snapshots.png"))
+        written.append(snapshots(results_dir, path=folder.snapshots))
     state = load_final_state(results_dir)
     if state is not None and np.shape(state[1].get("pos"))[1:] == (3,):
-        written.append(top_view(results_dir, path=results_dir / "top_view.png", state=state))
+        written.append(top_view(results_dir, path=folder.top_view, state=state))
     return written

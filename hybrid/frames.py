@@ -19,15 +19,14 @@ return.  Every reader checks shapes and raises ValueError naming the file.
 """
 from __future__ import annotations
 
-import re
 from pathlib import Path
 
 import numpy as np
 
+from hybrid.layout import RunFolder
 from hybrid.results import FRAME_FORMAT
 from hybrid.results import load_npz as load_data_file
 
-FRAME_RE = re.compile(r"^(grains|fluid)_(\d{6})\.npz$")
 GRAIN_VECTORS = ("vel", "fluid_velocity", "drag")
 GRAIN_SCALARS = ("omega", "radius", "solid_fraction", "contacts")
 #: the dimensions a scene may have (D = pos.shape[1])
@@ -49,20 +48,21 @@ def side_view(pos: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
 def find_frames(results_dir) -> tuple[Path, dict[int, Path], dict[int, Path]]:
     """(frames folder, {index: grains npz}, {index: fluid npz}); ValueError if there are none."""
     results = Path(results_dir)
-    frames = results / "frames"
+    frames = RunFolder(results).frames
     if not results.is_dir():
         raise ValueError(f"results folder {results} does not exist")
     if not frames.is_dir():
-        raise ValueError(f"results folder {results} has no frames/ folder (expected "
-                         f"{frames}/grains_000000.npz, ...): was the run written with frame "
-                         f"output?")
+        raise ValueError(f"results folder {results} has no {frames.name}/ folder (expected "
+                         f"{RunFolder(results).grains_frame(0)}, ...): was the run written "
+                         f"with frame output?")
     grains, fluid = {}, {}
     for f in frames.iterdir():
-        m = FRAME_RE.match(f.name)
+        m = RunFolder.FRAME_NAME.match(f.name)
         if m:
             (grains if m.group(1) == "grains" else fluid)[int(m.group(2))] = f
     if not grains:
-        raise ValueError(f"{frames} holds no grain frames (grains_000000.npz, ...)")
+        raise ValueError(f"{frames} holds no grain frames "
+                         f"({RunFolder.GRAINS_FRAME.format(0)}, ...)")
     return frames, dict(sorted(grains.items())), dict(sorted(fluid.items()))
 
 
@@ -89,7 +89,7 @@ def points(a, path: Path, key: str) -> np.ndarray:
 
 def load_base(frames: Path) -> tuple[np.ndarray, np.ndarray] | None:
     """(base_pos (m, D) m, base_radius (m,) m) of frames/base.npz, or None without it."""
-    path = Path(frames) / "base.npz"
+    path = Path(frames) / RunFolder.BASE_FRAME
     if not path.exists():
         return None
     b = load_npz(path)

@@ -47,17 +47,17 @@ from typing import Callable
 import numpy as np
 
 from hybrid import case as casefile
-from hybrid import paper
+from hybrid import paper, results
 from hybrid.ensemble import Executor, Outcome, Task, run_tasks
 from hybrid.forces import presets_with
+from hybrid.layout import ChartRunFolder, ParetoFolder
 from hybrid.pareto_report import FLUID, OUTCOME, write_report
+from hybrid.status import FINISHED
 
 log = logging.getLogger(__name__)
 
 #: Configuration.fluid of runs two-way coupled with the resolved fluid.
 REFERENCE_FLUID = "reference"
-#: Run statuses that give numbers (runner: settled, or t_end reached first).
-FINISHED = ("settled", "t_end")
 #: Outcome quantities (summary.json keys) and the fluid velocity at the grains.
 OUTCOMES = ("T1", "T2", "radius_all", "radius_90")
 QUANTITIES = OUTCOMES + (FLUID,)
@@ -70,8 +70,6 @@ PHYSICS_NAMES = {"stokes": "Stokes/Brinkman", "navier-stokes": "Navier-Stokes"}
 GOOD_ENOUGH = 0.05
 #: Simulated time between two records of the fluid velocity at the grains (s).
 SNAPSHOT_INTERVAL = 0.01
-#: File, in a run's folder, with the fluid velocity at the grains during the fall.
-FLUID_FILE = "fluid_at_grains.npz"
 
 
 @dataclass(frozen=True)
@@ -241,7 +239,7 @@ def warm_up(case: dict, pos: np.ndarray, model: int, fluid: str, case_name: str)
 
 def simulate(out_dir: str, case: dict, bed: str, model: int, fluid: str, case_name: str) -> dict:
     """Worker: one run of the chart into out_dir (series.csv, summary.json, case.json, final
-    or last good state, FLUID_FILE); returns the summary's status, message and numbers.
+    or last good state, ChartRunFolder.fluid_at_grains); returns the summary's status, message and numbers.
 
     The first run of a (model, fluid) in a worker process is preceded by :func:`warm_up`.
     """
@@ -255,7 +253,7 @@ def simulate(out_dir: str, case: dict, bed: str, model: int, fluid: str, case_na
     recorder = _FluidRecorder(run, mobility, case["reference"]["grain_depth"])
     run.advance(on_sample=recorder)
     summary = run.result(out).summary
-    recorder.save(out / FLUID_FILE)
+    recorder.save(ChartRunFolder(out).fluid_at_grains)
     keep = ("status", "message", "simulated_time", "wall_seconds", "seconds_per_simulated_second",
             "force_model") + OUTCOMES
     findings = (summary.get("preflight") or {}).get("findings", [])
@@ -282,8 +280,8 @@ def range_error(value: float | None, lo: float, hi: float) -> float | None:
 def fluid_velocity_error(run: dict, ref: dict, window_end: float) -> float | None:
     """Pooled relative L2 error of the fluid velocity at the grains (-).
 
-    run, ref: {"index": (m,), "time": (m,), "u": (m, n, 2)} records (FLUID_FILE); snapshots
-    pair by index (the same grain by its row: both start from the same bed) and count while
+    run, ref: {"index": (m,), "time": (m,), "u": (m, n, 2)} records (a run's
+    ChartRunFolder.fluid_at_grains); snapshots pair by index (the same grain by its row: both start from the same bed) and count while
     both records' times are before window_end (s), the end of the fall.  Error:
     sqrt(sum |u_run - u_ref|^2) / sqrt(sum |u_ref|^2) over the paired snapshots and grains;
     None if nothing pairs or the reference velocity is zero throughout.
@@ -380,7 +378,7 @@ class _Run:
         return self.result.get("status") in FINISHED
 
     def fluid(self) -> dict | None:
-        path = self.folder / FLUID_FILE
+        path = ChartRunFolder(self.folder).fluid_at_grains
         if not path.is_file():
             return None
         with np.load(path) as z:
@@ -394,7 +392,7 @@ def _tasks(case, grid, beds, case_name) -> list[Task]:
         for cfg in sorted(grid, key=weight, reverse=True):      # costliest first, per seed
             run_case = configuration_case(case, cfg, seed)
             model = run_case["run"]["model"] if cfg.model is None else cfg.model
-            tasks.append(Task(f"runs/{cfg.slug}/seed{seed}", cfg.name, simulate,
+            tasks.append(Task(ParetoFolder.task_key(cfg.slug, seed), cfg.name, simulate,
                               {"case": run_case, "bed": str(bed), "model": model,
                                "fluid": cfg.fluid, "case_name": case_name}))
     return tasks
@@ -479,8 +477,9 @@ def run_pareto(case: dict, case_dir: Path, out_dir: Path, seeds: int = 5,
     report["wall_seconds"] = time.perf_counter() - t0
     report["run_wall_seconds"] = sum(o.wall_seconds for o in outcomes if not o.cached)
     report["all_runs_wall_seconds"] = sum(o.wall_seconds for o in outcomes)
-    _write_csv(out_dir / "pareto.csv", report["runs"])
-    (out_dir / "pareto.json").write_text(json.dumps(report, indent=1))
+    folder = ParetoFolder(out_dir)
+    _write_csv(folder.table, report["runs"])
+    results.write_text(folder.data, json.dumps(report, indent=1))
     write_report(report, out_dir)
     return report
 

@@ -8,7 +8,9 @@ from __future__ import annotations
 
 from pathlib import Path
 
+from hybrid import results
 from hybrid.forces import presets_with
+from hybrid.layout import ParetoFolder
 
 #: Errors of exactly 0 are drawn at this value on the logarithmic error axes.
 ERROR_FLOOR = 1e-4
@@ -197,8 +199,8 @@ def markdown(r: dict) -> str:
          f"s in the workers. Cost: wall seconds per simulated second of a run on one core (workers run "
          f"side by side). Error: relative, mean over the seeds (bars: smallest and largest "
          f"seed); the outcome error is the largest of the errors in T1, T2 and both radii.", "",
-         "![chart](pareto.png)", "",
-         "Every quantity on its own: [pareto_quantities.png](pareto_quantities.png).", ""]
+         f"![chart]({ParetoFolder.CHART})", "",
+         f"Every quantity on its own: [{ParetoFolder.QUANTITIES}]({ParetoFolder.QUANTITIES}).", ""]
     if r["preparation_method"] != "pour":
         L += [f"The case prepares its bed by '{r['preparation_method']}', which ignores the seed: "
               f"all seeds give the same bed, so the bars show no seed spread.", ""]
@@ -275,8 +277,7 @@ def markdown(r: dict) -> str:
 
 def write_report(report: dict, out_dir: Path) -> list[Path]:
     """pareto.png, pareto_quantities.png and report.md in out_dir."""
-    out_dir = Path(out_dir)
-    written = [chart(report, out_dir / "pareto.png"),
-               quantities_chart(report, out_dir / "pareto_quantities.png")]
-    (out_dir / "report.md").write_text(markdown(report))
-    return written + [out_dir / "report.md"]
+    folder = ParetoFolder(out_dir)
+    written = [chart(report, folder.chart), quantities_chart(report, folder.quantities)]
+    results.write_text(folder.report, markdown(report))
+    return written + [folder.report]

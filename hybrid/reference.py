@@ -29,6 +29,7 @@ from pathlib import Path
 import numpy as np
 
 from hybrid import results
+from hybrid.layout import RunFolder
 from hybrid.forces.update_clock import UpdateClock
 
 log = logging.getLogger(__name__)
@@ -172,8 +173,8 @@ def write_fluid_history(out_dir: Path, solver) -> Path | None:
     Raises ValueError naming a frame of another grid than ``solver``'s."""
     from fluid_ref.output import write_history
     from hybrid.frames import find_frames, load_fluid
-    out_dir = Path(out_dir)
-    if not (out_dir / "frames").is_dir():
+    folder = RunFolder(out_dir)
+    if not folder.frames.is_dir():
         return None
     _, _, fluid_files = find_frames(out_dir)
     if not fluid_files:
@@ -190,10 +191,10 @@ def write_fluid_history(out_dir: Path, solver) -> Path | None:
 
     info = {"source": "hybrid reference fluid (fluid_ref.StokesBrinkman)",
             "hybrid": results.code_version(), "top": solver.top,
-            "frames": "frames/fluid_XXXXXX.npz"}
+            "frames": folder.FLUID_FRAMES}
     t0 = time.perf_counter()
     path = results.write_atomic_path(
-        out_dir / results.FLUID_HISTORY,
+        folder.fluid_history,
         lambda tmp: write_history(tmp, g, states(), solver.top, solver.lid_velocity, info))
     log.debug("%s: %d fluid frames in %.2f s", path, len(fluid_files), time.perf_counter() - t0)
     return path

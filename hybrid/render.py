@@ -13,6 +13,7 @@ from pathlib import Path
 import numpy as np
 
 from hybrid.frames import find_frames, load_base, load_grains, side_view
+from hybrid.layout import RunFolder
 from hybrid.results import write_atomic
 
 FIELDS = {
@@ -156,7 +157,7 @@ def render(results_dir, frames, field: str = "speed", out_png=None,
         cb.set_ticks(np.arange(0, int(norm.boundaries[-1] + 0.5)))
     view = " (3D scene, side view: x-y, projected along z)" if three_d else ""
     fig.suptitle(f"{results.name}: grains coloured by {field}{view}", fontsize=13)
-    out_png = Path(out_png) if out_png else results / f"render_{field}.png"
+    out_png = Path(out_png) if out_png else RunFolder(results).render(field)
     try:                                   # closed also when the PNG cannot be written
         out_png.parent.mkdir(parents=True, exist_ok=True)
         write_atomic(out_png, lambda fh: fig.savefig(fh, dpi=dpi, format="png"))

@@ -1,4 +1,4 @@
-"""The results folder and hybrid's data files: written atomically, data only, read back safely.
+"""hybrid's data files: written atomically, data only, read back safely.
 
 Every npz file hybrid writes (checkpoint, frames, states, cached beds) holds plain arrays
 (never pickled objects) and one more entry, ``meta``: a JSON string with the file's
@@ -6,14 +6,14 @@ Every npz file hybrid writes (checkpoint, frames, states, cached beds) holds pla
 code that wrote it), plus, in a checkpoint, every scalar of the run.  So a user reads any of
 them with numpy alone (docs/formats.md)::
 
-    z = np.load("checkpoint.npz")            # allow_pickle stays False
+    z = np.load(RunFolder(path).checkpoint)  # allow_pickle stays False
     meta = json.loads(str(z["meta"]))
 
 Writes go to a temporary file in the same folder, are flushed and fsynced, and then
 replace the target (os.replace): a kill or a full disk leaves the previous file intact.
 
-A results folder carries MARKER; hybrid writes only into a new or empty folder or one with
-the marker, and ``--overwrite`` removes only the files of OUTPUTS.
+Which files a results folder holds, their names, and the rules for writing into a folder
+again live in hybrid.layout.
 """
 from __future__ import annotations
 
@@ -38,27 +38,6 @@ log = logging.getLogger(__name__)
 FORMAT_VERSION = 1
 #: the entry of an npz file holding its JSON metadata
 META_KEY = "meta"
-#: the file that makes a folder a results folder
-MARKER = "hybrid-results.json"
-CHECKPOINT = "checkpoint.npz"
-#: the reference fluid's frames as py-pde fields in py-pde's HDF5 storage (docs/formats.md)
-FLUID_HISTORY = "fluid.h5"
-#: the checkpoint of hybrid before FORMAT_VERSION 1: a pickle, never read (it can run code)
-LEGACY_CHECKPOINT = "checkpoint.pkl"
-#: what hybrid writes into a results folder (globs relative to it): all ``--overwrite`` removes
-#: (report.md, report.json: hybrid study and hybrid compare; accuracy_vs_cost.png: compare;
-#: discharge.csv, discharge.png: a run with a [source], hybrid.discharge)
-OUTPUTS = ("series.csv", "summary.json", "case.json", "final_state.npz", "last_good_state.npz",
-           CHECKPOINT, LEGACY_CHECKPOINT, "crash.txt", "fig5.png", "fig6.png", "snapshots.png", "top_view.png",
-           "render_*.png", "frames/grains_*.npz", "frames/fluid_*.npz", "frames/base.npz",
-           FLUID_HISTORY, "vtk/grains_*.vtu", "vtk/fluid_*.vtr", "vtk/*.pvd", "vtk/grains_*.vtp",
-           "vtk/base.vtp", ".*.tmp", "frames/.*.tmp", "vtk/.*.tmp", "vtk/.*.tmp.vtr", "report.md", "report.json",
-           "accuracy_vs_cost.png", "discharge.csv", "discharge.png")
-#: sub-folders of OUTPUTS, removed once empty
-OUTPUT_FOLDERS = ("frames", "vtk")
-#: results folders of single runs inside a results folder (hybrid study's model<N>/):
-#: cleared with it, their marker too, and removed once empty
-RUN_FOLDERS = "model*"
 #: the per-grain arrays of a grains frame (docs/vtk.md); a frame also holds the contact
 #: network, ``contact_pairs`` and ``contact_normal_force`` (frames before it lack them, and
 #: ``omega``)
@@ -128,17 +107,21 @@ def write_atomic_path(path: Path, write: Callable[[Path], None], keep_suffix: bo
 
 def _replace(path: Path, fill: Callable[[int, Path], None], suffix: str = ".tmp") -> Path:
     """Make a temporary file beside ``path``, ``fill(fd, tmp)`` it (closing fd), rename it
-    over ``path``; on an OSError remove it and raise ResultsWriteError."""
+    over ``path``.  On any failure the temporary file is removed and ``path`` left as it
+    was; an OSError is raised as ResultsWriteError, anything else (a writer's own error,
+    Ctrl-C) as it is."""
     tmp = None
     try:
         fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}.", suffix=suffix)
         os.chmod(tmp, _file_mode())
         fill(fd, Path(tmp))
         os.replace(tmp, path)
-    except OSError as exc:
+    except BaseException as exc:
         if tmp is not None and os.path.exists(tmp):
             os.unlink(tmp)
-        raise ResultsWriteError(path, exc) from exc
+        if isinstance(exc, OSError):
+            raise ResultsWriteError(path, exc) from exc
+        raise
     return path
 
 
@@ -242,87 +225,3 @@ def unflatten(tree, arrays: dict):
     if isinstance(tree, list):
         return [unflatten(v, arrays) for v in tree]
     return tree
-
-
-# -- the results folder ----------------------------------------------------------
-def is_results_folder(folder: Path) -> bool:
-    return (Path(folder) / MARKER).is_file()
-
-
-def open_folder(folder: Path) -> Path:
-    """Create ``folder`` if needed and mark it as a results folder; refuse (DataFileError) a
-    folder that is neither empty nor marked, or that is a file."""
-    folder = check_claim(folder, overwrite=True)
-    if is_results_folder(folder):
-        return folder
-    try:
-        folder.mkdir(parents=True, exist_ok=True)
-        write_text(folder / MARKER, json.dumps({"format": "hybrid-results",
-                                                "version": FORMAT_VERSION,
-                                                "hybrid": code_version()}, indent=2))
-    except OSError as exc:
-        raise DataFileError(f"results folder {folder} cannot be created or written "
-                            f"({exc.strerror or exc}); give --out a folder you can write") from None
-    return folder
-
-
-def check_claim(folder: Path, overwrite: bool, resumable: bool = True) -> Path:
-    """Refuse (DataFileError), touching nothing, a folder that claim() would refuse: a
-    results folder without ``overwrite``, a file, a non-empty folder that is not a results
-    folder, one that cannot be created (under a file, or in a folder that may not be
-    written).  ``resumable``: the refusal names hybrid run --resume too."""
-    folder = Path(folder)
-    if is_results_folder(folder):
-        if not overwrite:
-            resume = f", continue it with hybrid run --resume {folder}" if resumable else ""
-            raise DataFileError(f"{folder} already holds the results of a run; add --overwrite "
-                                f"to replace them{resume}, or give --out a new folder")
-        return folder
-    if folder.exists() and not folder.is_dir():
-        raise DataFileError(f"results folder {folder} is a file; give --out a folder path")
-    if folder.is_dir() and any(folder.iterdir()):
-        raise DataFileError(f"{folder} is not empty and is not a hybrid results folder (it has "
-                            f"no {MARKER}): hybrid never writes into such a folder; give --out "
-                            f"a new or empty folder")
-    parent = next(p for p in (folder.absolute(), *folder.absolute().parents) if p.exists())
-    if not parent.is_dir() or not os.access(parent, os.W_OK | os.X_OK):
-        why = "is a file" if not parent.is_dir() else "may not be written"
-        raise DataFileError(f"results folder {folder} cannot be created: {parent} {why}; give "
-                            f"--out a folder you can write")
-    return folder
-
-
-def claim(folder: Path, overwrite: bool, resumable: bool = True) -> Path:
-    """The folder for a new run (or study, comparison): new, empty, or (with ``overwrite``) a
-    results folder whose hybrid files are removed first; anything else is refused
-    (DataFileError, check_claim)."""
-    folder = check_claim(folder, overwrite, resumable)
-    if is_results_folder(folder):
-        removed = clear(folder)
-        log.info("removed %d files of the earlier run in %s", removed, folder)
-    return open_folder(folder)
-
-
-def clear(folder: Path) -> int:
-    """Remove the files hybrid writes (OUTPUTS) from ``folder``, and its OUTPUT_FOLDERS once
-    empty, and so from its RUN_FOLDERS that are results folders (with their MARKER, and the
-    folder once empty); the number of files removed.  Nothing else is touched (MARKER stays)."""
-    folder = Path(folder)
-    removed = 0
-    for run in folder.glob(RUN_FOLDERS):
-        if run.is_dir() and is_results_folder(run):
-            removed += clear(run)
-            (run / MARKER).unlink()
-            removed += 1
-            if not any(run.iterdir()):
-                run.rmdir()
-    for pattern in OUTPUTS:
-        for path in folder.glob(pattern):
-            if path.is_file():
-                path.unlink()
-                removed += 1
-    for sub in OUTPUT_FOLDERS:
-        path = folder / sub
-        if path.is_dir() and not any(path.iterdir()):
-            path.rmdir()
-    return removed

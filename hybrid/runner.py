@@ -20,6 +20,8 @@ import numpy as np
 from dem import Simulation
 from dem.elastic import contact_state
 from hybrid import discharge, paper, results, stability
+from hybrid.layout import RunFolder
+from hybrid.status import FINISHED, RESUMABLE
 from hybrid.case import CaseError
 from hybrid.forces import DisturbanceDiverged, HoldRejected
 from hybrid.metrics import Recorder, pile_radii, series_columns
@@ -39,8 +41,6 @@ STATUS_LINE = "status_line"
 CHECKPOINT_INTERVAL = 10.0
 #: wall time (s) to the first checkpoint, so that a kill early in a run loses little
 FIRST_CHECKPOINT = 2.0
-#: statuses a checkpoint is written for (a failed or crashed run keeps its last good one)
-RESUMABLE = ("t_end", "settled", "interrupted")
 _FIX_CHECKPOINT = ("It may have been cut short by a kill or a full disk while it was written "
                    "(hybrid writes it atomically, so that only happens to a file copied or "
                    "edited by hand), or come from another program. Start the run again with "
@@ -273,7 +273,7 @@ class SceneRun:
 
     @property
     def done(self) -> bool:
-        return self.status not in ("t_end", "settled") or self.sim.step >= self.n_end or (
+        return self.status not in FINISHED or self.sim.step >= self.n_end or (
             self.status == "settled" and self.stop_when_settled)
 
     def advance(self, until_step: int | None = None, out_dir: Path | None = None,
@@ -379,21 +379,21 @@ class SceneRun:
         with the first); absent arrays are left out, so no file needs pickle to read.  The
         grains frame also holds the contact network of that moment (``Simulation.contacts``:
         pairs of grain indices, the base's after the n mobile grains, and F_n in N)."""
-        frames = results.open_folder(out_dir) / "frames"
-        frames.mkdir(exist_ok=True)
+        folder = RunFolder(out_dir).open()
+        folder.frames.mkdir(exist_ok=True)
         st = self.last_good
         if self.frames == 0:
-            results.save_npz(frames / "base.npz", results.FRAME_FORMAT,
+            results.save_npz(folder.base_frame, results.FRAME_FORMAT,
                              {"base_pos": st["base_pos"], "base_radius": st["base_radius"]})
         pairs, normal_force = self.sim.contacts()
-        results.save_npz(frames / f"grains_{self.frames:06d}.npz", results.FRAME_FORMAT,
+        results.save_npz(folder.grains_frame(self.frames), results.FRAME_FORMAT,
                          {**{k: st[k] for k in results.FRAME_GRAIN_KEYS},
                           "contact_pairs": pairs, "contact_normal_force": normal_force},
                          compressed=True)
         solver = getattr(self.forces.model.disturbance, "solver", None)
         if solver is not None:
             g = solver.grid
-            results.save_npz(frames / f"fluid_{self.frames:06d}.npz", results.FRAME_FORMAT,
+            results.save_npz(folder.fluid_frame(self.frames), results.FRAME_FORMAT,
                              {"time": self.sim.time, "x_range": np.array(g.x_range),
                               "y_range": np.array(g.y_range), "shape": np.array([g.nx, g.ny]),
                               "u": solver.u, "v": solver.v, "p": solver.p}, compressed=True)
@@ -446,7 +446,7 @@ class SceneRun:
         t0 = time.perf_counter()
         arrays = {}
         tree = results.flatten(self.to_state(), arrays)
-        path = results.save_npz(results.open_folder(out_dir) / results.CHECKPOINT,
+        path = results.save_npz(RunFolder(out_dir).open().checkpoint,
                                 results.CHECKPOINT_FORMAT, arrays, {"state": tree})
         log.debug("checkpoint %s at t = %.4f s in %.3f s", path, self.sim.time,
                   time.perf_counter() - t0)
@@ -457,19 +457,7 @@ class SceneRun:
         """The run checkpointed in out_dir, ready to continue; an interrupted run continues
         from where it stopped, a failed or crashed one from its last checkpoint.  Refuses
         (results.DataFileError) a missing, damaged or foreign checkpoint; never unpickles."""
-        folder = Path(out_dir)
-        path = folder / results.CHECKPOINT
-        if not path.is_file():
-            legacy = folder / results.LEGACY_CHECKPOINT
-            if legacy.is_file():
-                raise results.DataFileError(
-                    f"{legacy} is a checkpoint in the pickle format of earlier versions of "
-                    f"hybrid, which is never loaded (a pickle can run any code); start the run "
-                    f"again with hybrid run CASE --out NEW_FOLDER (or --overwrite)")
-            raise results.DataFileError(
-                f"no checkpoint in {folder}: 'hybrid run --resume' needs the results folder of a "
-                f"run (it holds {results.CHECKPOINT}); give that folder, or start a run with "
-                f"hybrid run CASE")
+        path = RunFolder(out_dir).check_resume()
         arrays, meta = results.load_npz(path, results.CHECKPOINT_FORMAT, "hybrid checkpoint",
                                         _FIX_CHECKPOINT)
         try:
@@ -498,12 +486,13 @@ class SceneRun:
         if out_dir is not None:
             write_outputs(Path(out_dir), self.case, summary, series, self.last_good, self.status)
             if self.source is not None:
-                self.source.write(Path(out_dir), results.write_text)
+                folder = RunFolder(out_dir)
+                self.source.write(folder.discharge_table, folder.discharge_figure, results.write_text)
             solver = getattr(self.forces.model.disturbance, "solver", None)
             if solver is not None:
                 write_fluid_history(Path(out_dir), solver)
             if getattr(self, "traceback", None):
-                results.write_text(Path(out_dir) / "crash.txt", self.traceback)
+                results.write_text(RunFolder(out_dir).crash, self.traceback)
         return RunResult(summary, series, self.last_good, None if out_dir is None else Path(out_dir))
 
 
@@ -620,12 +609,11 @@ def _jsonable(x):
 def write_outputs(out_dir: Path, case, summary, series, state, status) -> None:
     """series.csv, summary.json, case.json and the final (or last good) state as npz, each
     written atomically (results.ResultsWriteError if one cannot be)."""
-    results.open_folder(out_dir)
+    folder = RunFolder(out_dir).open()
     text = io.StringIO()
     np.savetxt(text, series, delimiter=",", header=",".join(series_columns(state["pos"].shape[1])), comments="",
                fmt="%.9g")
-    results.write_text(out_dir / "series.csv", text.getvalue())
-    results.write_text(out_dir / "summary.json", json.dumps(_jsonable(summary), indent=2))
-    results.write_text(out_dir / "case.json", json.dumps(case, indent=2))
-    name = "final_state.npz" if status in ("settled", "t_end") else "last_good_state.npz"
-    results.save_npz(out_dir / name, results.STATE_FORMAT, state)
+    results.write_text(folder.series, text.getvalue())
+    results.write_text(folder.summary, json.dumps(_jsonable(summary), indent=2))
+    results.write_text(folder.case, json.dumps(case, indent=2))
+    results.save_npz(folder.end_state(status), results.STATE_FORMAT, state)

@@ -15,6 +15,7 @@ from dem.timestep import check_time_step
 from dem.walls import Walls
 from hybrid import discharge, results
 from hybrid.case import CaseError
+from hybrid.layout import bed_cache
 from hybrid.forces import (DRAG_LAWS, FLUID_VELOCITY_SOURCES, PRESETS, AddedMass, FluidForces,
                            ForceModel, numbers_text)
 from hybrid.forces.solid_fraction import SolidFraction
@@ -117,7 +118,7 @@ def _bed_recipe(case) -> dict:
 def bed_path(case, case_dir: Path) -> Path:
     """Where the prepared bed of this case is cached: beds/ beside the case file."""
     key = hashlib.sha256(json.dumps(_bed_recipe(case), sort_keys=True).encode()).hexdigest()[:12]
-    return Path(case_dir) / "beds" / f"bed-{key}.npz"
+    return bed_cache(case_dir, key)
 
 
 def lattice_bed(n: int, diameter: float, columns: int, spacing: float = 1.0,

@@ -20,6 +20,7 @@ Library code: progress goes to a callback, logging for the rest.
 from __future__ import annotations
 
 import csv
+import io
 import json
 import logging
 import math
@@ -32,6 +33,8 @@ import numpy as np
 
 from dem import Grains, Simulation
 from hybrid import case as casefile
+from hybrid import results
+from hybrid.layout import StabilityFolder
 from hybrid.scene import lattice_bed, material
 from dem.timestep import RAYLEIGH_FRACTION
 from hybrid.forces.update_clock import hold_stability_limit
@@ -654,16 +657,16 @@ def report(result: dict, case_name: str) -> str:
 
 def write_map(result: dict, out_dir: Path, case_name: str) -> list[Path]:
     """stability.png, stability.csv, stability.json and report.md in out_dir."""
-    out_dir = Path(out_dir)
-    out_dir.mkdir(parents=True, exist_ok=True)
-    paths = [out_dir / n for n in ("stability.png", "stability.csv", "stability.json",
-                                   "report.md")]
+    folder = StabilityFolder(out_dir)
+    folder.path.mkdir(parents=True, exist_ok=True)
+    paths = folder.files()
     figure(result, paths[0])
-    with open(paths[1], "w", newline="") as fh:
-        w = csv.writer(fh)
-        w.writerow(CSV_COLUMNS)
-        for c in result["cells"]:
-            w.writerow(["" if c[k] is None else c[k] for k in CSV_COLUMNS])
-    paths[2].write_text(json.dumps(_clean(result), indent=1, default=_json_default))
-    paths[3].write_text(report(result, case_name))
+    table = io.StringIO(newline="")
+    w = csv.writer(table)
+    w.writerow(CSV_COLUMNS)
+    for c in result["cells"]:
+        w.writerow(["" if c[k] is None else c[k] for k in CSV_COLUMNS])
+    results.write_text(paths[1], table.getvalue())
+    results.write_text(paths[2], json.dumps(_clean(result), indent=1, default=_json_default))
+    results.write_text(paths[3], report(result, case_name))
     return paths

@@ -27,15 +27,16 @@ import numpy as np
 from hybrid import paper, results
 from hybrid.figures import fig5, fig6, frame_files, run_figures
 from hybrid.forces import PRESETS, numbers_text
+from hybrid.layout import RunFolder, StudyFolder, SweepFolder
 from hybrid.metrics import RADII_MEASURE
 from hybrid.runner import PROGRESS
+from hybrid.status import FINISHED
 
 TIMES = ("T1", "T2", "T2-T1")
 FEATURES = (("bouncing", "bouncing"),
             ("concentration_faster", "higher concentration moves faster"),
             ("wall_effect", "wall effect"))
 RADII = (("radius_all", "all grains"), ("radius_90", "90 % of the grains"))
-GOOD = ("settled", "t_end")
 
 
 def _num(v):
@@ -59,7 +60,7 @@ def _outside(v, rng):
 
 
 def _run_one(case, bed, m, out_dir, t_end, show_progress, case_name) -> dict:
-    run_dir = out_dir / f"model{m}"
+    run_dir = StudyFolder(out_dir).run(m).path
     from hybrid.runner import run_scene          # looked up per call (tests replace it)
     try:
         result = run_scene(case, bed, model=m, out_dir=run_dir, t_end=t_end,
@@ -82,7 +83,8 @@ def _figures_of(run: dict) -> tuple[list[str], str | None]:
         written = [p.name for p in run_figures(d)]
     except Exception as exc:                      # noqa: BLE001 - a figure must not end a study
         return [], f"figures failed: {type(exc).__name__}: {exc}"
-    note = None if frame_files(d) else "no frames/ folder in the results, so no snapshots"
+    note = None if frame_files(d) else (f"no {RunFolder.FRAMES}/ folder in the results, so no "
+                                        f"snapshots")
     return written, note
 
 
@@ -122,9 +124,10 @@ def run_study(case: dict, bed: np.ndarray, out_dir, models=tuple(PRESETS),
     """Run ``models`` from the same bed into out_dir/model<N>/ and write the study report
     (report.md, report.json, fig5.png, fig6.png) into out_dir.  Returns the report dict.
 
-    out_dir becomes a results folder (hybrid.results.open_folder: a non-empty folder that is
-    not one is refused, DataFileError); ``hybrid study`` claims it first (--overwrite)."""
-    out_dir = results.open_folder(Path(out_dir))
+    out_dir becomes a results folder (hybrid.layout.StudyFolder.open: a non-empty folder that
+    is not one is refused, DataFileError); ``hybrid study`` claims it first (--overwrite)."""
+    folder = StudyFolder(out_dir).open()
+    out_dir = folder.path
     models = [int(m) for m in models]
     for m in models:
         if m not in PRESETS:
@@ -135,14 +138,14 @@ def run_study(case: dict, bed: np.ndarray, out_dir, models=tuple(PRESETS),
         if interrupted is not None:
             runs.append({"model": m, "status": "skipped", "summary": None, "series": None,
                          "message": f"not run: the study was interrupted during model {interrupted}",
-                         "dir": str(out_dir / f"model{m}")})
+                         "dir": str(folder.run(m).path)})
             continue
         if show_progress:
             PROGRESS.info("[study] model %s", m)
         run = _run_one(case, bed, m, out_dir, t_end, show_progress, case_name)
         run["figures"], run["snapshots_note"] = (_figures_of(run) if run["status"] != "error"
                                                  else ([], "the run raised an error"))
-        if show_progress and run["status"] not in GOOD:
+        if show_progress and run["status"] not in FINISHED:
             PROGRESS.info("[study] model %s: %s: %s", m, run["status"], run["message"])
         if run["status"] == "interrupted":
             interrupted = m
@@ -152,8 +155,8 @@ def run_study(case: dict, bed: np.ndarray, out_dir, models=tuple(PRESETS),
                if r["series"] is not None and len(r["series"])]
     figures = []
     if plotted:
-        figures.append(fig5(plotted, out_dir / "fig5.png").name)
-        figures.append(fig6(plotted, out_dir / "fig6.png").name)
+        figures.append(fig5(plotted, folder.fig5).name)
+        figures.append(fig6(plotted, folder.fig6).name)
 
     report = {
         "case": case_name, "grains": case["grains"]["count"], "models": models,
@@ -172,8 +175,8 @@ def run_study(case: dict, bed: np.ndarray, out_dir, models=tuple(PRESETS),
         } for r in runs},
     }
     report.update({k: {str(m): v for m, v in t.items()} for k, t in _tables(runs).items()})
-    results.write_text(out_dir / "report.json", json.dumps(report, indent=2))
-    results.write_text(out_dir / "report.md", markdown(report))
+    results.write_text(folder.report_data, json.dumps(report, indent=2))
+    results.write_text(folder.report, markdown(report))
     return report
 
 
@@ -197,7 +200,7 @@ def _yn(v):
 
 def _label(report, m):
     st = report["runs"][m]["status"]
-    return f"{m}" if st in GOOD else f"{m} ({st})"
+    return f"{m}" if st in FINISHED else f"{m} ({st})"
 
 
 def markdown(r: dict) -> str:
@@ -220,7 +223,7 @@ def markdown(r: dict) -> str:
         L.append(f"| {m} | {x['force_model'] or '-'} | {x['status']} | {msg} | "
                  f"{_f(x['simulated_time'])} | {_f(x['wall_seconds'])} | "
                  f"{_f(x['seconds_per_simulated_second'])} |")
-    bad = [m for m in ms if r["runs"][m]["status"] not in GOOD]
+    bad = [m for m in ms if r["runs"][m]["status"] not in FINISHED]
     if bad:
         L += ["", "Runs marked failed, error, interrupted or skipped did not finish: their numbers "
               "below are what they measured before stopping (or none), not results."]
@@ -228,15 +231,15 @@ def markdown(r: dict) -> str:
     L += ["", "## Figures", ""]
     if r["figures"]:
         L += ["Fig. 5 (all models): horizontal spread, mean height and mean vertical velocity "
-              "against time.", "", "![Fig. 5](fig5.png)", "",
+              "against time.", "", f"![Fig. 5]({RunFolder.FIG5})", "",
               "Fig. 6: highest (thick) and lowest (thin) grain centre against time, one panel "
-              "per model.", "", "![Fig. 6](fig6.png)", ""]
+              "per model.", "", f"![Fig. 6]({RunFolder.FIG6})", ""]
     else:
         L += ["No run produced a time series, so there are no figures.", ""]
     L += ["Per model (Figs. 7-8 style snapshots where the run wrote frames):", ""]
     for m in ms:
         x = r["runs"][m]
-        d = f"model{m}"
+        d = StudyFolder.RUN.format(m)
         figs = ", ".join(f"[{n}]({d}/{n})" for n in x["figures"]) or "none"
         note = f" ({x['snapshots_note']})" if x["snapshots_note"] else ""
         L.append(f"- model {m}: {figs}{note}")
@@ -318,13 +321,13 @@ def _seed_tables(rows: list[dict], models) -> dict:
     out = {"runs": {}, "table3": {}, "table4": {}, "table5": {}}
     for m in models:
         mine = [r for r in rows if r["run.model"] == m]
-        ok = [r for r in mine if r.get("status") in GOOD]
+        ok = [r for r in mine if r.get("status") in FINISHED]
         p = paper.values(m)
         out["runs"][str(m)] = {
             "runs": len(mine), "finished": len(ok),
             "cost": stats(r.get("seconds_per_simulated_second") for r in ok),
             "failed": [{"seed": r["seed"], "status": r.get("status"), "message": r.get("message")}
-                       for r in mine if r.get("status") not in GOOD]}
+                       for r in mine if r.get("status") not in FINISHED]}
         out["table3"][str(m)] = {k: {**stats(r.get(k) for r in ok), "paper": p[k],
                                      "experiment": exp[k]} for k in TIMES}
         out["table4"][str(m)] = {k: {"yes": sum(r.get(k) is True for r in ok),
@@ -347,12 +350,13 @@ def run_seed_study(sweep, out_dir, executor, workers: int, overwrite: bool = Fal
     rows = run_rows(sweep, out_dir, executor, workers, overwrite,
                     progress or (lambda msg: PROGRESS.info("[study] %s", msg)))
     models = sweep.grid["run.model"]
-    write_csv(out_dir / "sweep.csv", sweep.varied, rows)
+    folder = SweepFolder(out_dir)
+    write_csv(folder.table, sweep.varied, rows)
     report = {"case": sweep.case_path.stem, "grains": sweep.base["grains"]["count"],
               "models": models, "seeds": list(sweep.seeds), "t_end": sweep.base["run"]["t_end"],
               "figures": plot(sweep, rows, out_dir), **_seed_tables(rows, models)}
-    (out_dir / "report.json").write_text(json.dumps(report, indent=2))
-    (out_dir / "report.md").write_text(seeds_markdown(report))
+    results.write_text(folder.report_data, json.dumps(report, indent=2))
+    results.write_text(folder.report, seeds_markdown(report))
     return report
 
 
@@ -372,7 +376,7 @@ def seeds_markdown(r: dict) -> str:
          f"released from the beds of seeds {r['seeds'][0]}..{r['seeds'][-1]} and run to settling "
          f"or t_end = {_f(r['t_end'])} s. Each number is the mean +- the sample standard "
          f"deviation over the finished runs, with their count in brackets (T2: the runs that "
-         f"settled). One row per run: sweep.csv. The paper's numbers are for its 450-grain "
+         f"settled). One row per run: {SweepFolder.TABLE}. The paper's numbers are for its 450-grain "
          f"scene (docs/study.md).", "",
          "## Runs", "", "| model | finished | wall s per simulated s | failed (seed: reason) |",
          "|---|---|---|---|"]

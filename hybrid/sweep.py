@@ -41,16 +41,13 @@ from dem.timestep import TimeStepError
 from hybrid import case as casefile
 from hybrid import results
 from hybrid.ensemble import Task, run_tasks
+from hybrid.layout import SweepFolder
 
 log = logging.getLogger(__name__)
 
 #: the tables of a sweep file, and its top-level keys
 TABLES = ("grid", "ensemble", "vary", "set")
 TOP_KEYS = ("case", "seeds") + TABLES
-#: the sweep's record in its results folder: what it is (a rerun of the same sweep continues)
-SWEEP_FILE = "sweep.json"
-#: run statuses that give numbers (runner: settled, or t_end reached first)
-FINISHED = ("settled", "t_end")
 #: outcome numbers of a run (summary.json keys) and its Table 4 features
 OUTCOMES = ("T1", "T2", "T2-T1", "radius_all", "radius_90")
 FEATURES = ("bouncing", "concentration_faster", "wall_effect")
@@ -135,7 +132,7 @@ class Sweep:
         return case
 
     def record(self) -> dict:
-        """What the sweep is, as stored in SWEEP_FILE (a rerun with the same record continues)."""
+        """What the sweep is, as stored in its SweepFolder.record (a rerun with the same record continues)."""
         record = {"format": "hybrid-sweep", "case": str(self.case_path.resolve()),
                   "base": self.base, "seeds": list(self.seeds), "grid": self.grid,
                   "ensemble": self.ensemble, "set": self.fixed}
@@ -341,19 +338,20 @@ def claim(out: Path, sweep: Sweep, overwrite: bool, extend: bool = False) -> boo
     continues: True), with ``extend`` the folder of another sweep (its tables are removed, its
     runs kept for reuse: True), or with ``overwrite`` a results folder whose earlier contents
     hybrid wrote are removed.  Anything else is refused (DataFileError)."""
-    out = Path(out)
+    folder = SweepFolder(out)
     record = None
-    if results.is_results_folder(out):
+    if folder.is_marked():
+        folder.format_version()
         try:
-            record = json.loads((out / SWEEP_FILE).read_text())
+            record = json.loads(folder.record.read_text())
         except (OSError, ValueError):
             record = None
         if record == json.loads(json.dumps(sweep.record())):
             return True
         if record is not None and extend and not overwrite:
-            _remove_tables(out)
+            _remove_tables(folder)
             return True
-        if not overwrite:
+        if not overwrite and folder.holds_results():
             what = ("the results of a run, not of a sweep" if record is None else
                     "another sweep (a different sweep file, base case or values)")
             fix = "" if record is None else ("--extend to reuse its finished runs that this "
@@ -361,19 +359,17 @@ def claim(out: Path, sweep: Sweep, overwrite: bool, extend: bool = False) -> boo
             raise results.DataFileError(f"{out} already holds {what}; add {fix}--overwrite to "
                                         f"replace it, or give --out a new folder")
         if record is not None:
-            shutil.rmtree(out / "runs", ignore_errors=True)
-            _remove_tables(out)
-        results.clear(out)
-    results.open_folder(out)
+            folder.remove_runs()
+            _remove_tables(folder)
+        folder.clear()
+    folder.open()
     return False
 
 
-def _remove_tables(out: Path) -> None:
+def _remove_tables(folder: SweepFolder) -> None:
     """Remove a sweep folder's tables, plots, report and sweep record (not its runs)."""
-    from hybrid.sweep_report import OUTPUTS
-    for name in OUTPUTS + (SWEEP_FILE,):
-        for p in out.glob(name):
-            p.unlink()
+    for p in folder.tables():
+        p.unlink()
 
 
 def prune_runs(out: Path, todo: list[Task]) -> list[str]:
@@ -381,12 +377,12 @@ def prune_runs(out: Path, todo: list[Task]) -> list[str]:
     sweep an --extend replaced that this one lacks); their keys."""
     keep = {t.key for t in todo}
     gone = []
-    for folder in sorted(Path(out).glob("runs/*/seed*")):
+    for folder in SweepFolder(out).run_folders():
         key = folder.relative_to(out).as_posix()
         if key not in keep and folder.is_dir():
             shutil.rmtree(folder)
             gone.append(key)
-    for point in Path(out).glob("runs/*"):
+    for point in SweepFolder(out).points():
         if point.is_dir() and not any(point.iterdir()):
             point.rmdir()
     return gone
@@ -438,7 +434,7 @@ def tasks(sweep: Sweep, beds: dict) -> list[Task]:
     for point in sweep.points():
         s = slug(sweep.shown(point))
         for seed in sweep.seeds:
-            out.append(Task(f"runs/{s}/seed{seed}", s, simulate_run,
+            out.append(Task(SweepFolder.task_key(s, seed), s, simulate_run,
                             {"case": sweep.case_of(point, seed), "bed": str(beds[s, seed]),
                              "case_name": sweep.case_path.stem}))
     return out
@@ -464,7 +460,7 @@ def run_rows(sweep: Sweep, out: Path, executor: Executor, workers: int,
     out = Path(out)
     if claim(out, sweep, overwrite, extend):
         progress(f"continuing the sweep in {out}/: finished runs are reused")
-    results.write_text(out / SWEEP_FILE, json.dumps(sweep.record(), indent=1))
+    results.write_text(SweepFolder(out).record, json.dumps(sweep.record(), indent=1))
     beds = prepare_beds(sweep, progress, executor)
     todo = tasks(sweep, beds)
     gone = prune_runs(out, todo)

@@ -21,9 +21,9 @@ from pathlib import Path
 import numpy as np
 
 from hybrid import results
+from hybrid.layout import SweepFolder
+from hybrid.status import FINISHED
 
-#: what the report writes into the sweep folder (globs; --overwrite removes them)
-OUTPUTS = ("sweep.csv", "sweep_*.png", "report.md", "report.json")
 #: the quantities plotted and averaged (row keys) with their label and scale to the unit shown
 PLOTTED = (("T1", "T1 (s)", 1.0), ("T2", "T2 (s)", 1.0), ("radius_all", "radius, all (mm)", 1e3),
            ("radius_90", "radius, 90 % (mm)", 1e3),
@@ -66,7 +66,7 @@ def stats(values) -> dict:
 def summarise(sweep, rows: list[dict]) -> list[dict]:
     """Per point: runs, failed runs, and mean / sd / n over the finished seeds of PLOTTED and
     the count of each feature's yes."""
-    from hybrid.sweep import FEATURES, FINISHED, describe, slug
+    from hybrid.sweep import FEATURES, describe, slug
     out = []
     for point in sweep.points():
         mine = [r for r in rows if all(r.get(k) == v for k, v in point.items())]
@@ -84,7 +84,7 @@ def plot(sweep, rows: list[dict], out: Path) -> list[str]:
     import matplotlib
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
-    from hybrid.sweep import FINISHED, slug
+    from hybrid.sweep import slug
     base = sweep.vary_base
     written = []
     for key in sweep.varied:
@@ -121,8 +121,9 @@ def plot(sweep, rows: list[dict], out: Path) -> list[str]:
         fig.suptitle(f"{sweep.name}: outcomes against {key} (mean +- sd over seeds; dots: "
                      f"seeds)", fontsize=9)
         fig.tight_layout()
-        name = f"sweep_{slug({key: ''}).rstrip('=')}.png"
-        fig.savefig(out / name, dpi=110)
+        path = SweepFolder(out).plot(slug({key: ''}).rstrip('='))
+        name = path.name
+        fig.savefig(path, dpi=110)
         plt.close(fig)
         written.append(name)
     return written
@@ -141,7 +142,7 @@ def markdown(report: dict) -> str:
          f"{', '.join(f'{k} = {v!r}' for k, v in report['set'].items()) or 'nothing'}.", "",
          f"{report['runs']} runs: {report['finished']} finished, {len(report['failed'])} "
          f"failed, {report['reused']} reused from an earlier call; {report['seconds']:.0f} s "
-         f"wall time for this call. One row per run: sweep.csv.", ""]
+         f"wall time for this call. One row per run: {SweepFolder.TABLE}.", ""]
     if report["numba_threads"] not in ([], [1]):
         L += [f"**Numba threads per worker: {report['numba_threads']}** (expected 1: start "
               f"hand-made workers with NUMBA_NUM_THREADS=1; docs/sweep.md).", ""]
@@ -172,9 +173,10 @@ def markdown(report: dict) -> str:
 
 def write(sweep, rows: list[dict], out: Path, seconds: float) -> dict:
     """sweep.csv, the plots, report.md and report.json in ``out``; the report dict."""
-    from hybrid.sweep import FINISHED, describe
+    from hybrid.sweep import describe
     out = Path(out)
-    write_csv(out / "sweep.csv", sweep.varied, rows)
+    folder = SweepFolder(out)
+    write_csv(folder.table, sweep.varied, rows)
     figures = plot(sweep, rows, out)
     report = {"name": sweep.name, "case": str(sweep.case_path), "seeds": list(sweep.seeds),
               "varied": list(sweep.varied), "set": sweep.fixed, "runs": len(rows),
@@ -187,6 +189,6 @@ def write(sweep, rows: list[dict], out: Path, seconds: float) -> dict:
                                        if r.get("numba_threads") is not None}),
               "seconds": seconds, "figures": figures, "points": summarise(sweep, rows),
               "not_applicable": [describe(sweep.shown(p)) for p in sweep.not_applicable()]}
-    results.write_text(out / "report.json", json.dumps(report, indent=1))
-    results.write_text(out / "report.md", markdown(report))
+    results.write_text(folder.report_data, json.dumps(report, indent=1))
+    results.write_text(folder.report, markdown(report))
     return report

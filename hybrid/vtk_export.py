@@ -55,6 +55,7 @@ import numpy as np
 from hybrid import results
 from hybrid.frames import CONTACT_KEYS, GRAIN_SCALARS, GRAIN_VECTORS, find_frames, load_base
 from hybrid.frames import load_fluid, load_grains
+from hybrid.layout import RunFolder
 
 log = logging.getLogger(__name__)
 
@@ -62,8 +63,6 @@ log = logging.getLogger(__name__)
 #: their speed, the contact lines by their normal force
 ACTIVE = {"PointData": {"Scalars": "speed", "Vectors": "velocity"},
           "CellData": {"Scalars": "normal_force"}}
-#: files of an earlier export (or of hybrid before the .vtu grains files) replaced by export
-STALE = ("grains_*.vtu", "grains_*.vtp", "fluid_*.vtr", "base.vtp")
 
 
 def _xyz(a: np.ndarray) -> np.ndarray:
@@ -84,7 +83,7 @@ def scene_mesh(fr: dict, base: tuple[np.ndarray, np.ndarray] | None, source: Pat
     n, dim = fr["pos"].shape
     base_pos, base_r = base if base is not None else (np.zeros((0, dim)), np.zeros(0))
     if base_pos.shape[1] != dim:
-        raise ValueError(f"grain frame {source} holds {dim}D grains but base.npz "
+        raise ValueError(f"grain frame {source} holds {dim}D grains but {RunFolder.BASE_FRAME} "
                          f"{base_pos.shape[1]}D base grains: the frames are of two runs")
     m = len(base_pos)
     total = n + m
@@ -112,7 +111,7 @@ def scene_mesh(fr: dict, base: tuple[np.ndarray, np.ndarray] | None, source: Pat
     pairs = fr.get("contact_pairs", np.zeros((0, 2), np.int64))
     if len(pairs) and (pairs.min() < 0 or pairs.max() >= total):
         raise ValueError(f"grain frame {source}: contact_pairs name grain {int(pairs.max())}, "
-                         f"but the frame holds {n} grains and base.npz {m} base grains")
+                         f"but the frame holds {n} grains and {RunFolder.BASE_FRAME} {m} base grains")
     if "contacts" in fr:
         per_base = np.bincount(pairs.ravel(), minlength=total)[n:]
         pd["contacts"] = np.concatenate([fr["contacts"], per_base]).astype(np.int64)
@@ -217,11 +216,11 @@ def export(results_dir) -> dict:
     """
     results_dir = Path(results_dir)
     frames, grain_files, fluid_files = find_frames(results_dir)
-    out = results_dir / "vtk"
+    vtk = RunFolder(results_dir).vtk
+    out = vtk.path
     out.mkdir(parents=True, exist_ok=True)
-    for pattern in STALE:                   # frames of an earlier export that may be gone now
-        for old in out.glob(pattern):
-            old.unlink()
+    for old in vtk.stale():                 # frames of an earlier export that may be gone now
+        old.unlink()
     base = load_base(frames)
 
     grains_entries, fluid_entries, grain_frames = [], [], {}
@@ -235,10 +234,10 @@ def export(results_dir) -> dict:
             no_contacts.append(k)
         n_grains = max(n_grains, len(fr["pos"]))
         n_contacts = max(n_contacts, len(fr.get("contact_pairs", ())))
-        name = f"grains_{k:06d}.vtu"
-        write_vtu(out / name, scene_mesh(fr, base, f))
+        name = vtk.grains(k).name
+        write_vtu(vtk.grains(k), scene_mesh(fr, base, f))
         grains_entries.append((fr["time"], name))
-    write_pvd(out / "grains.pvd", grains_entries)
+    write_pvd(vtk.grains_series, grains_entries)
     if no_contacts:
         log.warning("%d of %d grain frames in %s hold no contact network (written by an "
                     "earlier hybrid): exported without contact lines", len(no_contacts),
@@ -257,19 +256,19 @@ def export(results_dir) -> dict:
                 grad = np.concatenate([grad, base[1]])
         else:
             no_grains_for.append(k)
-        name = f"fluid_{k:06d}.vtr"
+        name = vtk.fluid(k).name
         grid = fluid_grid(fl, cell_fields(fl, gpos, grad))
-        results.write_atomic_path(out / name, grid.save, keep_suffix=True)
+        results.write_atomic_path(vtk.fluid(k), grid.save, keep_suffix=True)
         fluid_entries.append((fl["time"], name))
     fluid_pvd = None
     if fluid_entries:
-        fluid_pvd = out / "fluid.pvd"
+        fluid_pvd = vtk.fluid_series
         write_pvd(fluid_pvd, fluid_entries)
-    elif (out / "fluid.pvd").exists():
-        (out / "fluid.pvd").unlink()
+    elif vtk.fluid_series.exists():
+        vtk.fluid_series.unlink()
 
     return {"vtk_dir": out,
-            "grains_frames": len(grains_entries), "grains_pvd": out / "grains.pvd",
+            "grains_frames": len(grains_entries), "grains_pvd": vtk.grains_series,
             "grains_files": [out / n for _, n in grains_entries], "n_grains": n_grains,
             "n_base": 0 if base is None else len(base[0]), "max_contacts": n_contacts,
             "fluid_frames": len(fluid_entries), "fluid_pvd": fluid_pvd,

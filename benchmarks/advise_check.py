@@ -27,6 +27,7 @@ from hybrid.advise import (CANDIDATES, COST_TIE, MODEL_3, REFERENCE, Configurati
                            chosen_configuration)
 from hybrid.runner import run_scene
 from hybrid.scene import load_or_prepare_bed
+from hybrid.status import FINISHED
 
 ROOT = Path(__file__).resolve().parent.parent
 OUTCOMES = ("T1", "T2", "radius_all", "radius_90")
@@ -84,7 +85,7 @@ def check_scene(name: str, tol: float) -> dict:
               f"{runs[config]['wall']:.0f} s", file=sys.stderr, flush=True)
     ref = runs[REFERENCE]["outcomes"]
     for r in runs.values():
-        r["error"] = error(r["outcomes"], ref) if r["status"] in ("settled", "t_end") else math.inf
+        r["error"] = error(r["outcomes"], ref) if r["status"] in FINISHED else math.inf
     within = [c for c, r in runs.items() if r["error"] < tol]
     cheapest = min(runs[c]["cost"] for c in within)
     best = min((c for c in within if runs[c]["cost"] <= cheapest * (1 + COST_TIE)),

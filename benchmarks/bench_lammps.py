@@ -56,9 +56,11 @@ def main() -> None:
              f"point --peer at the folder of the LAMMPS peer")
     import numpy as np
     from hybrid import case as casefile
+    from hybrid.layout import bed_cache
     # the peer releases the one bed of the paper's size in cases/beds/
     grains = casefile.load(ROOT / "cases" / "paper.toml")["grains"]["count"]
-    paper_size = [p for p in sorted(ROOT.glob("cases/beds/bed-*.npz"))
+    beds = bed_cache(ROOT / "cases", "*")          # every cached bed, as a glob
+    paper_size = [p for p in sorted(beds.parent.glob(beds.name))
                   if len(np.load(p)["pos"]) == grains]
     if not paper_size:
         fail("no prepared bed in cases/beds/: run 'hybrid prepare cases/paper.toml' first")

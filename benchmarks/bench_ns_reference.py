@@ -21,6 +21,8 @@ import sys
 import tempfile
 from pathlib import Path
 
+from hybrid.layout import RunFolder
+
 ROOT = Path(__file__).resolve().parents[1]
 CASE = ROOT / "cases" / "experiment3d.toml"
 BUDGET_SECONDS, BUDGET_BYTES = 15 * 60, 2 * 2**30
@@ -61,7 +63,7 @@ def main() -> None:
         wall_text = t["Elapsed (wall clock) time (h:mm:ss or m:ss)"].split(":")
         wall = sum(float(x) * 60 ** i for i, x in enumerate(reversed(wall_text)))
         peak = int(t["Maximum resident set size (kbytes)"]) * 1024
-        s = json.loads((out / "summary.json").read_text())
+        s = json.loads(RunFolder(out).summary.read_text())
     d = s["disturbance"]
     print(f"{d['source']}; status {s['status']} at {s['simulated_time']:.3f} s simulated")
     print(f"wall {wall:.0f} s, CPU {cpu:.0f} s (budget {BUDGET_SECONDS} s on 2 cores), "

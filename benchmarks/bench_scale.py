@@ -96,6 +96,7 @@ CHILD = """
 import json, pathlib, resource, sys, time
 from hybrid import case as c
 from hybrid.scene import load_or_prepare_bed, make_bed
+from hybrid.layout import RunFolder
 from hybrid.runner import run_scene
 path, out = pathlib.Path(sys.argv[1]), pathlib.Path(sys.argv[2])
 k = c.load(path)
@@ -108,7 +109,7 @@ else:
     bed = load_or_prepare_bed(k, path.parent)
     w, p = time.perf_counter(), time.process_time()
     run_scene(k, bed, out_dir=out, show_progress=False, stop_when_settled=False)
-    res["summary"] = json.loads((out / "summary.json").read_text())
+    res["summary"] = json.loads(RunFolder(out).summary.read_text())
 res.update(wall=time.perf_counter() - w, cpu=time.process_time() - p,
            peak_mib=resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024.0)
 print(json.dumps(res))

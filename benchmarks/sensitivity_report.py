@@ -31,7 +31,9 @@ from pathlib import Path
 import numpy as np
 
 from hybrid import paper
-from hybrid.sweep import FINISHED, describe, load, slug
+from hybrid.layout import RunFolder, SweepFolder
+from hybrid.status import FINISHED
+from hybrid.sweep import describe, load, slug
 from hybrid.sweep_report import stats
 
 ROOT = Path(__file__).resolve().parent.parent
@@ -70,7 +72,7 @@ def rows_by_point(sweep, table: Path) -> dict[str, list[dict]]:
     bound = speed_bound(sweep.base)
     with open(table, newline="") as fh:
         for r in csv.DictReader(fh):
-            series = table.parent / r["folder"] / "series.csv"
+            series = RunFolder(table.parent / r["folder"]).series
             if series.is_file():
                 speeds = np.genfromtxt(series, delimiter=",", names=True)["max_speed"]
                 r["max_speed"] = float(np.nanmax(speeds))
@@ -208,7 +210,7 @@ def main(argv=None) -> int:
     sweeps, seeds = [], 0
     for path in args.sweeps:
         sweep = load(path)
-        table = args.results / sweep.name / "sweep.csv"
+        table = SweepFolder(args.results / sweep.name).table
         if not table.is_file():
             print(f"{table} is missing: run hybrid sweep {path} first", file=sys.stderr)
             return 2

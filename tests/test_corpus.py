@@ -27,6 +27,7 @@ import numpy as np
 import pytest
 
 from hybrid import cli, results
+from hybrid.layout import RunFolder
 from test_faults import CASE
 from subprocesses import wait_for
 
@@ -254,7 +255,7 @@ def test_checkpoint_of_later_version_or_other_kind(world, tmp_path, capsys, chan
     import shutil
     out = tmp_path / "run"
     shutil.copytree(world / "run", out)
-    path = out / results.CHECKPOINT
+    path = out / RunFolder.CHECKPOINT
     with np.load(path) as z:
         arrays = {k: z[k] for k in z.files}
     meta = json.loads(str(arrays.pop("meta"))) | change

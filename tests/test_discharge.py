@@ -17,7 +17,7 @@ import pytest
 from scipy.optimize import brentq
 
 from hybrid import case as casefile
-from hybrid import results
+from hybrid.layout import RunFolder
 from hybrid.cli import EXIT_INTERRUPTED, EXIT_USER_ERROR
 from hybrid.runner import SceneRun
 from hybrid.scene import load_or_prepare_bed
@@ -238,7 +238,7 @@ def test_sigint_mid_discharge_resumes_bit_for_bit(tmp_path):
     proc = hybrid("run", path, "--out", out, "--checkpoint-interval", "0.2")
     head = wait_for(proc.stderr, "t = ")
     deadline = time.monotonic() + TIMEOUT
-    while not (out / results.CHECKPOINT).is_file() and proc.poll() is None:
+    while not (out / RunFolder.CHECKPOINT).is_file() and proc.poll() is None:
         assert time.monotonic() < deadline
         time.sleep(0.01)
     proc.send_signal(signal.SIGINT)

@@ -20,6 +20,7 @@ import numpy as np
 import pytest
 
 from hybrid import results
+from hybrid.layout import RunFolder
 from hybrid.cli import EXIT_INTERRUPTED, EXIT_USER_ERROR, EXIT_WRITE_FAILED, main
 from hybrid.runner import SceneRun
 from scenes import LATTICE_40
@@ -98,7 +99,7 @@ def test_interrupted_run_resumes_bit_for_bit(cases, tmp_path, model, how, seed):
     head = wait_for(proc.stderr, "t = ")
     if how == "SIGKILL":
         deadline = time.monotonic() + TIMEOUT
-        while not (out / results.CHECKPOINT).is_file() and proc.poll() is None:
+        while not (out / RunFolder.CHECKPOINT).is_file() and proc.poll() is None:
             assert time.monotonic() < deadline
             time.sleep(0.01)
         time.sleep(delay)
@@ -167,9 +168,9 @@ def damage(kind: str, target: Path, tmp_path: Path) -> None:
 
 
 @pytest.mark.parametrize("file,kind", [
-    (results.CHECKPOINT, "truncated"), (results.CHECKPOINT, "garbage"),
-    (results.CHECKPOINT, "foreign"), (results.CHECKPOINT, "empty"),
-    (results.CHECKPOINT, "pickle"), (results.LEGACY_CHECKPOINT, "pickle"),
+    (RunFolder.CHECKPOINT, "truncated"), (RunFolder.CHECKPOINT, "garbage"),
+    (RunFolder.CHECKPOINT, "foreign"), (RunFolder.CHECKPOINT, "empty"),
+    (RunFolder.CHECKPOINT, "pickle"), (RunFolder.LEGACY_CHECKPOINT, "pickle"),
     ("frames/grains_000001.npz", "truncated"), ("frames/grains_000001.npz", "garbage"),
     ("frames/grains_000001.npz", "pickle"), ("frames/base.npz", "foreign"),
 ])
@@ -179,8 +180,8 @@ def test_damaged_or_crafted_files_are_refused(finished_run, tmp_path, capsys, fi
     _, run = finished_run
     out = tmp_path / "run"
     shutil.copytree(run, out)
-    if file == results.LEGACY_CHECKPOINT:
-        (out / results.CHECKPOINT).unlink()
+    if file == RunFolder.LEGACY_CHECKPOINT:
+        (out / RunFolder.CHECKPOINT).unlink()
     damage(kind, out / file, tmp_path)
     commands = ([["run", "--resume", str(out), "--quiet"]] if "checkpoint" in file else
                 [["export", str(out)], ["render", str(out), "--frames", "0,1"]])
@@ -244,7 +245,7 @@ def test_full_disk_keeps_the_last_checkpoint(finished_run, tmp_path, capsys, mon
     real_sync = results._sync
 
     def full_disk(fh, target):
-        if target.name == results.CHECKPOINT and target.exists():
+        if target.name == RunFolder.CHECKPOINT and target.exists():
             raise OSError(errno.ENOSPC, os.strerror(errno.ENOSPC))
         real_sync(fh, target)
 
@@ -254,7 +255,7 @@ def test_full_disk_keeps_the_last_checkpoint(finished_run, tmp_path, capsys, mon
                  "--checkpoint-interval", "0.05"])
     err = capsys.readouterr().err
     assert code == EXIT_WRITE_FAILED, err
-    assert str(out / results.CHECKPOINT) in err and "intact" in err and "Traceback" not in err
+    assert str(out / RunFolder.CHECKPOINT) in err and "intact" in err and "Traceback" not in err
     assert not list(out.glob(".*.tmp"))
     monkeypatch.setattr(results, "_sync", real_sync)
     assert SceneRun.resume(out).sim.step > 0

@@ -12,7 +12,7 @@ import json
 
 import pytest
 
-from hybrid import results
+from hybrid.layout import Folder
 from hybrid.cli import EXIT_USER_ERROR, main
 
 from scenes import TINY_REFERENCE
@@ -39,10 +39,10 @@ def command(kind, case, out, models="1,5", *extra):
 def test_report_folder_is_marked_refused_again_and_overwritten_cleanly(kind, case, tmp_path, capsys):
     out = tmp_path / kind
     assert command(kind, case, out) == 0
-    assert results.is_results_folder(out)
+    assert Folder(out).is_marked()
     first = (out / "report.json").read_bytes()
     if kind == "study":
-        assert results.is_results_folder(out / "model1") and results.is_results_folder(out / "model5")
+        assert Folder(out / "model1").is_marked() and Folder(out / "model5").is_marked()
     capsys.readouterr()
 
     assert command(kind, case, out) == EXIT_USER_ERROR
@@ -58,7 +58,7 @@ def test_report_folder_is_marked_refused_again_and_overwritten_cleanly(kind, cas
     assert (out / "notes.txt").read_text() == "mine"
     if kind == "study":
         assert not (out / "model5").exists()             # the earlier study's run is gone
-        assert results.is_results_folder(out / "model1")
+        assert Folder(out / "model1").is_marked()
         assert set(report["runs"]) == {"1"}
     else:
         assert set(report["outcomes"]) == {"reference", "model 1"}

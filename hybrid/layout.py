@@ -540,19 +540,13 @@ class RunFolder(Folder):
                 f"the run again with hybrid run CASE --out NEW_FOLDER (or --overwrite)")
         if self.is_marked() and not self.holds_results():
             raise DataFileError(
-                f"no checkpoint in {self.path}: its run stopped before its first checkpoint "
-                f"(it comes {_first_checkpoint()} s into a run), so there is nothing to resume; "
-                f"start it anew with hybrid run CASE --out {self.path} (the folder is free)")
+                f"no checkpoint in {self.path}: its run stopped before it wrote its first "
+                f"checkpoint, so there is nothing to resume; start it anew with hybrid run "
+                f"CASE --out {self.path} (the folder is free)")
         raise DataFileError(
             f"no checkpoint in {self.path}: 'hybrid run --resume' needs the results folder of a "
             f"run (it holds {self.CHECKPOINT}); give that folder, or start a run with "
             f"hybrid run CASE")
-
-
-def _first_checkpoint() -> str:
-    """hybrid.runner.FIRST_CHECKPOINT as text, without importing the runner at start-up."""
-    runner = sys.modules.get("hybrid.runner")
-    return f"{getattr(runner, 'FIRST_CHECKPOINT', 2.0):g}"
 
 
 class VtkFolder(Folder):

@@ -62,7 +62,7 @@ def test_no_module_but_the_layout_spells_a_results_file_name():
     suffix = re.compile(r"^\.(npz|vtu|vtr|vtp|pvd|h5)$")      # of f"grains_{k:06d}.vtu"
     found = []
     for path in sorted((ROOT / "hybrid").rglob("*.py")) + sorted((ROOT / "benchmarks").rglob("*.py")):
-        if path == ROOT / "hybrid" / "layout.py":
+        if path.resolve() == Path(layout.__file__).resolve():
             continue
         for line, text in _code_strings(path):
             if word.search(text) or suffix.search(text):

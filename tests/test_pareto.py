@@ -19,6 +19,7 @@ import pytest
 from hybrid import case as casefile
 from hybrid import cli, paper
 from hybrid import pareto as P
+from hybrid.status import FINISHED
 from scenes import TINY_POUR
 
 TINY = TINY_POUR + """
@@ -148,7 +149,7 @@ def test_chart_has_a_row_per_run_with_the_runs_numbers(chart):
                                  .read_text()) for r in rows}
     exp = paper.values("experiment")
     for r in rows:
-        if r["status"] not in P.FINISHED:
+        if r["status"] not in FINISHED:
             continue
         slug = P.Configuration(r["configuration"], None).slug
         s = json.loads((out / "runs" / slug / f"seed{r['seed']}" / "summary.json").read_text())
@@ -209,7 +210,7 @@ def test_rerun_redoes_no_finished_run(chart):
     assert {p: p.stat().st_mtime_ns for p in mtimes} == mtimes
     rep = json.loads((out / "pareto.json").read_text())
     assert rep["run_wall_seconds"] == 0.0
-    assert all(r["cached"] for r in rep["runs"] if r["status"] in P.FINISHED + ("failed",))
+    assert all(r["cached"] for r in rep["runs"] if r["status"] in FINISHED | {"failed"})
 
 
 def test_bad_arguments_get_a_message_naming_them(tmp_path, capsys):

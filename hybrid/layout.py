@@ -1,6 +1,7 @@
 """The results layout: every file hybrid writes, by the folder it belongs to, and the rules
-for writing into a folder again.  No other module spells a file name (tests/test_run_folder.py
-scans hybrid/ and benchmarks/ for them); each asks a folder for its paths::
+for writing into a folder again.  No other module spells a file name in its code (docstrings may
+name them for the reader; tests/test_run_folder.py scans hybrid/ and benchmarks/); each asks
+a folder for its paths::
 
     run = RunFolder("results/quick-model4")
     run.summary, run.series, run.checkpoint, run.grains_frame(3), run.end_state(status)

@@ -1,6 +1,8 @@
 """The advice of :mod:`hybrid.advise` as text (stdout) and Markdown (advice.md)."""
 from __future__ import annotations
 
+from hybrid.layout import AdviceFolder
+
 
 def time_ratio(cost: float, other_cost: float, other: str) -> str:
     """One cost (wall s per simulated s) against another's, in words whose number is the
@@ -79,7 +81,7 @@ def _dimension_text(advice: dict) -> list[str]:
     out = ["", "dimension (2D against 3D):"]
     out += [f"  {line}" for line in _dimension_summary(dim, advice["tolerance"])]
     if dim.get("counterpart_file"):
-        out.append(f"  the counterpart's case file: {dim['counterpart_file']} (beside advice.json)")
+        out.append(f"  the counterpart's case file: {dim['counterpart_file']} (beside {AdviceFolder.ADVICE})")
     return out
 
 
@@ -193,7 +195,7 @@ def text(advice: dict) -> str:
     ch, d = advice["chosen"], advice["diagnostics"]
     out = [f"advice for {advice.get('case', 'the case')} (tolerance {_pct(advice['tolerance'])}):",
            f"  use {ch['label']}",
-           f"  case keys: " + ", ".join(f"[force_model] {k} = {v!r}"
+           "  case keys: " + ", ".join(f"[force_model] {k} = {v!r}"
                                        for k, v in ch["case_keys"]["force_model"].items()),
            f"  cost {ch['cost']:.3g} s per simulated s (reference {ch['reference_cost']:.3g}: "
            f"{time_ratio(ch['cost'], ch['reference_cost'], 'the reference')}), error against the "

@@ -67,6 +67,7 @@ import numpy as np
 from hybrid import results
 from hybrid.frames import CONTACT_KEYS, GRAIN_SCALARS, GRAIN_VECTORS, find_frames, load_base
 from hybrid.frames import load_fluid, load_grains
+from hybrid.layout import RunFolder, VtkFolder
 
 log = logging.getLogger(__name__)
 
@@ -74,10 +75,6 @@ log = logging.getLogger(__name__)
 #: their speed, the contact lines by their normal force
 ACTIVE = {"PointData": {"Scalars": "speed", "Vectors": "velocity"},
           "CellData": {"Scalars": "normal_force"}}
-#: the fixed base grains, written once per export: part 1 of every time of grains.pvd
-BASE_FILE = "base.vtu"
-#: the pvpython / ParaView script that opens the export framed on the mobile grains
-VIEW_FILE = "open_in_paraview.py"
 #: the percentile of all frames' values (contact normal forces, grain speeds) that tops the
 #: script's colour ranges
 COLOUR_PERCENTILE = 99.0
@@ -172,8 +169,6 @@ if len(sys.argv) > 1:
 else:
     Render(view)
 '''
-#: files of an earlier export (or of hybrid before the .vtu grains files) replaced by export
-STALE = ("grains_*.vtu", "grains_*.vtp", "fluid_*.vtr", "base.vtp", BASE_FILE, VIEW_FILE)
 
 
 def _xyz(a: np.ndarray) -> np.ndarray:
@@ -218,7 +213,7 @@ def same_dimension(fr: dict, base_pos: np.ndarray, source: Path) -> None:
     frame's grains (files of two runs mixed)."""
     dim = fr["pos"].shape[1]
     if base_pos.shape[1] != dim:
-        raise ValueError(f"grain frame {source} holds {dim}D grains but base.npz "
+        raise ValueError(f"grain frame {source} holds {dim}D grains but {RunFolder.BASE_FRAME} "
                          f"{base_pos.shape[1]}D base grains: the frames are of two runs")
 
 
@@ -252,7 +247,8 @@ def scene_mesh(fr: dict, base: tuple[np.ndarray, np.ndarray] | None, source: Pat
     pairs = fr.get("contact_pairs", np.zeros((0, 2), np.int64))
     if len(pairs) and (pairs.min() < 0 or pairs.max() >= n + m):
         raise ValueError(f"grain frame {source}: contact_pairs name grain {int(pairs.max())}, "
-                         f"but the frame holds {n} grains and base.npz {m} base grains")
+                         f"but the frame holds {n} grains and {RunFolder.BASE_FRAME} {m} base "
+                         f"grains")
     touched = np.unique(pairs[pairs >= n]) - n          # base grains at a contact line's end
     k = len(touched)
     ends = np.arange(n + m, dtype=np.int64)             # frame id -> point of this file
@@ -429,11 +425,11 @@ def export(results_dir) -> dict:
     """
     results_dir = Path(results_dir)
     frames, grain_files, fluid_files = find_frames(results_dir)
-    out = results_dir / "vtk"
+    vtk = RunFolder(results_dir).vtk
+    out = vtk.path
     out.mkdir(parents=True, exist_ok=True)
-    for pattern in STALE:                   # frames of an earlier export that may be gone now
-        for old in out.glob(pattern):
-            old.unlink()
+    for old in vtk.stale():                 # frames of an earlier export that may be gone now
+        old.unlink()
     base = load_base(frames)
 
     grain_frames = {k: load_grains(f) for k, f in grain_files.items()}
@@ -441,7 +437,7 @@ def export(results_dir) -> dict:
     k0, first = next(iter(grain_frames.items()))
     if base is not None:
         same_dimension(first, base[0], grain_files[k0])
-        write_vtu(out / BASE_FILE, base_mesh(base, first, n_grains))
+        write_vtu(vtk.base, base_mesh(base, first, n_grains))
     grains_entries = []
     missing, no_contacts = set(), []
     n_contacts = 0
@@ -450,11 +446,11 @@ def export(results_dir) -> dict:
         if "contact_pairs" not in fr:
             no_contacts.append(k)
         n_contacts = max(n_contacts, len(fr.get("contact_pairs", ())))
-        name = f"grains_{k:06d}.vtu"
-        write_vtu(out / name, scene_mesh(fr, base, grain_files[k], n_grains))
+        name = vtk.grains(k).name
+        write_vtu(vtk.grains(k), scene_mesh(fr, base, grain_files[k], n_grains))
         grains_entries.append((fr["time"], name))
-    write_pvd(out / "grains.pvd", [e for t, name in grains_entries for e in
-                                   [(t, name, 0)] + ([(t, BASE_FILE, 1)] if base is not None else [])])
+    write_pvd(vtk.grains_series, [e for t, name in grains_entries for e in [(t, name, 0)] +
+                                  ([(t, VtkFolder.BASE, 1)] if base is not None else [])])
     if no_contacts:
         log.warning("%d of %d grain frames in %s hold no contact network (written by an "
                     "earlier hybrid): exported without contact lines", len(no_contacts),
@@ -462,7 +458,7 @@ def export(results_dir) -> dict:
     bounds = mobile_bounds(grain_frames.values())
     force_range = normal_force_range(grain_frames.values())
     speeds = speed_range(grain_frames.values())
-    write_view_script(out / VIEW_FILE, bounds, force_range, speeds, first["pos"].shape[1])
+    write_view_script(vtk.view_script, bounds, force_range, speeds, first["pos"].shape[1])
 
     fluid_shape = None
     no_grains_for = []
@@ -478,23 +474,23 @@ def export(results_dir) -> dict:
                 grad = np.concatenate([grad, base[1]])
         else:
             no_grains_for.append(k)
-        name = f"fluid_{k:06d}.vtr"
+        name = vtk.fluid(k).name
         grid = fluid_grid(fl, cell_fields(fl, gpos, grad))
-        results.write_atomic_path(out / name, grid.save, keep_suffix=True)
+        results.write_atomic_path(vtk.fluid(k), grid.save, keep_suffix=True)
         fluid_entries.append((fl["time"], name))
     fluid_pvd = None
     if fluid_entries:
-        fluid_pvd = out / "fluid.pvd"
+        fluid_pvd = vtk.fluid_series
         write_pvd(fluid_pvd, fluid_entries)
-    elif (out / "fluid.pvd").exists():
-        (out / "fluid.pvd").unlink()
+    elif vtk.fluid_series.exists():
+        vtk.fluid_series.unlink()
 
     return {"vtk_dir": out,
-            "grains_frames": len(grains_entries), "grains_pvd": out / "grains.pvd",
+            "grains_frames": len(grains_entries), "grains_pvd": vtk.grains_series,
             "grains_files": [out / n for _, n in grains_entries], "n_grains": n_grains,
             "n_base": 0 if base is None else len(base[0]),
-            "base_file": None if base is None else out / BASE_FILE,
-            "view_script": out / VIEW_FILE, "mobile_bounds": bounds,
+            "base_file": None if base is None else vtk.base,
+            "view_script": vtk.view_script, "mobile_bounds": bounds,
             "normal_force_range": force_range, "speed_range": speeds,
             "max_contacts": n_contacts,
             "fluid_frames": len(fluid_entries), "fluid_pvd": fluid_pvd,

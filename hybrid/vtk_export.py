@@ -78,16 +78,16 @@ ACTIVE = {"PointData": {"Scalars": "speed", "Vectors": "velocity"},
 #: the percentile of all frames' values (contact normal forces, grain speeds) that tops the
 #: script's colour ranges
 COLOUR_PERCENTILE = 99.0
-#: open_in_paraview.py; str.format fills in bounds, force_range, speed_range, dimension,
-#: percentile
+#: the view script; str.format fills in bounds, force_range, speed_range, dimension,
+#: percentile and the file names (script, series, base)
 VIEW_SCRIPT = '''"""Open this export in ParaView, framed on the mobile grains (written by hybrid export).
 
-    paraview --script=open_in_paraview.py      the GUI
-    pvpython open_in_paraview.py [view.png]    no GUI: the last frame saved to view.png
+    paraview --script={script}      the GUI
+    pvpython {script} [view.png]    no GUI: the last frame saved to view.png
                                                (xvfb-run -a pvpython ... without a display)
 
-grains.pvd: the mobile grains as spheres of their diameter coloured by speed, the fixed
-base grains (base.vtu, part 1 at every time of grains.pvd) as grey points, the contact
+{series}: the mobile grains as spheres of their diameter coloured by speed, the fixed
+base grains ({base}, part 1 at every time of {series}) as grey points, the contact
 lines coloured by normal_force; each colour range from 0 to the {percentile:g}th percentile
 of all frames' values (so that one impact does not set it); the camera frames the mobile
 grains of every frame, not the base (hybrid's docs/vtk.md).
@@ -108,12 +108,12 @@ SPEED_RANGE = {speed_range!r}
 #: the scene's dimension: 2 (the x-y plane, seen from +z) or 3 (y up, seen obliquely)
 DIMENSION = {dimension}
 
-grains = PVDReader(registrationName="grains.pvd", FileName=os.path.join(HERE, "grains.pvd"))
+grains = PVDReader(registrationName="{series}", FileName=os.path.join(HERE, "{series}"))
 view = GetActiveViewOrCreate("RenderView")
 
 
 def part(name, base):
-    """The grains of grains.pvd with base == 0 (mobile) or 1 (base) as a Threshold."""
+    """The grains of {series} with base == 0 (mobile) or 1 (base) as a Threshold."""
     return Threshold(registrationName=name, Input=grains, Scalars=["POINTS", "base"],
                      LowerThreshold=base, UpperThreshold=base)
 
@@ -414,7 +414,10 @@ def write_view_script(path: Path, bounds: tuple[float, ...], force_range: tuple[
     grains coloured over ``speeds``, the contact lines over ``force_range``."""
     results.write_text(path, VIEW_SCRIPT.format(bounds=bounds, force_range=force_range,
                                                 speed_range=speeds, dimension=dimension,
-                                                percentile=COLOUR_PERCENTILE))
+                                                percentile=COLOUR_PERCENTILE,
+                                                script=VtkFolder.VIEW_SCRIPT,
+                                                series=VtkFolder.GRAINS_SERIES,
+                                                base=VtkFolder.BASE))
 
 
 def export(results_dir) -> dict:

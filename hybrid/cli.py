@@ -30,8 +30,8 @@ from dem.timestep import TimeStepError                                 # noqa: E
 from hybrid import case as casefile                                    # noqa: E402
 from hybrid import discharge                                           # noqa: E402
 from hybrid.forces import PRESETS, numbers_text                        # noqa: E402
-from hybrid.runner import (CHECKPOINT_INTERVAL, FIRST_CHECKPOINT, PROGRESS,  # noqa: E402
-                           STATUS_LINE)
+from hybrid.observers.checkpoint import CHECKPOINT_INTERVAL, FIRST_CHECKPOINT  # noqa: E402
+from hybrid.observers.progress import PROGRESS, STATUS_LINE            # noqa: E402
 
 if _PROGRAM:
     for _s, _h in _startup_handlers.items():
@@ -58,7 +58,7 @@ STOP_SIGNALS = (signal.SIGINT, signal.SIGTERM)
 class StopSignals:
     """While active, SIGINT and SIGTERM set ``requested`` (the signal's name) instead of
     interrupting: the run stops at its next output boundary and checkpoints there
-    (hybrid.runner.SceneRun.advance).  A repeated signal only says that the run is stopping.
+    (hybrid.observers.stops.StopRequest).  A repeated signal only says that the run is stopping.
     The handler writes to the stderr descriptor directly, never through sys.stderr's buffer,
     which the interrupted code may be writing to."""
 
@@ -875,8 +875,9 @@ LOGGED_PACKAGES = ("hybrid", "dem", "fluid_ref")
 
 class Console(logging.Handler):
     """The library's log on stderr, as bare messages: warnings and errors of LOGGED_PACKAGES
-    and the progress lines of hybrid.runner.PROGRESS.  On a terminal the run's status line
-    (records with STATUS_LINE) is rewritten in place and ended by its "final" record."""
+    and the progress lines of hybrid.observers.progress.PROGRESS.  On a terminal the run's
+    status line (records with STATUS_LINE) is rewritten in place and ended by its "final"
+    record."""
 
     def __init__(self):
         super().__init__()

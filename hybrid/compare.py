@@ -27,7 +27,8 @@ import numpy as np
 from hybrid import paper, results
 from hybrid.fluid_errors import GROUPS, STILL_FLUID, STOKESLET, SnapshotComparer, reference_mobility
 from hybrid.forces import PRESETS
-from hybrid.runner import PROGRESS, _jsonable, run_scene
+from hybrid.observers.progress import PROGRESS
+from hybrid.runner import _jsonable, run_scene
 
 OUTCOMES = ("T1", "T2", "radius_all", "radius_90")
 

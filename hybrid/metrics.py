@@ -182,6 +182,13 @@ class Recorder:
             self._settled_since = None
         return False
 
+    def hold_left(self, time: float) -> float | None:
+        """Simulated time (s) the settling criterion must still hold at ``time`` (s) for T2,
+        while it holds; None before it does, or once T2 is found."""
+        if self.t2 is not None or self._settled_since is None:
+            return None
+        return max(0.0, self.settle_hold - (time - self._settled_since))
+
     def enter(self, n: int, waiting: int) -> None:
         """Grains 0..n-1 are mobile now (a discharge adds them); ``waiting`` more are to come."""
         grow = n - len(self._touched)

@@ -1,4 +1,9 @@
-"""Run one scene with one force model: progress, health checks, metrics, outputs.
+"""Run one scene with one force model: the scene's state, its intervals, its outputs.
+
+SceneRun holds a run's state (the simulation, the force model, the metrics, the counters;
+what a checkpoint holds) and advances it one output interval at a time; the run loop
+(hybrid.run_loop) calls it and the observers (hybrid.observers: health checks, series,
+frames, progress, checkpoints, ...) in their order (hybrid.observers.ORDER).
 
 A run ends when the pile has settled (T2 criterion held for settle_hold) or
 at t_end.  A run that goes wrong (NaN, energy blow-up, a grain leaving the
@@ -11,7 +16,6 @@ import io
 import json
 import logging
 import time
-import traceback
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -19,36 +23,22 @@ import numpy as np
 
 from dem import Simulation
 from dem.elastic import contact_state
-from hybrid import discharge, paper, results, stability
+from hybrid import discharge, observers, paper, results, stability
 from hybrid.case import CaseError
-from hybrid.forces import DisturbanceDiverged, HoldRejected
+from hybrid.forces import HoldRejected
 from hybrid.metrics import Recorder, pile_radii, series_columns
+from hybrid.observers.checkpoint import CHECKPOINT_INTERVAL
+from hybrid.observers.health import Health
 from hybrid.reference import FluidDomainError, write_fluid_history
+from hybrid.run_loop import RunLoop
 from hybrid.reference_checks import check_reference
 from hybrid.scene import fluid_forces, gravity_vector, material, release, release_walls
 
 log = logging.getLogger(__name__)
-#: the progress of long commands: the run's status line, the model compare and study are at.
-#: The CLI shows it on stderr; a library user sees it by configuring logging.
-PROGRESS = logging.getLogger("hybrid.progress")
-#: the ``extra`` key marking a record of the rewritable status line ("update" or "final")
-STATUS_LINE = "status_line"
-
-#: wall time (s) between periodic checkpoints, by default: a SIGKILL loses at most this
-#: much work (plus one output interval)
-CHECKPOINT_INTERVAL = 10.0
-#: wall time (s) to the first checkpoint, so that a kill early in a run loses little
-FIRST_CHECKPOINT = 2.0
-#: statuses a checkpoint is written for (a failed or crashed run keeps its last good one)
-RESUMABLE = ("t_end", "settled", "interrupted")
 _FIX_CHECKPOINT = ("It may have been cut short by a kill or a full disk while it was written "
                    "(hybrid writes it atomically, so that only happens to a file copied or "
                    "edited by hand), or come from another program. Start the run again with "
                    "hybrid run CASE --out NEW_FOLDER (or --overwrite).")
-
-
-class RunFailure(RuntimeError):
-    """The simulation left the physically meaningful regime."""
 
 
 @dataclass
@@ -57,38 +47,6 @@ class RunResult:
     series: np.ndarray
     final: dict           # arrays of the final (or last good) state
     out_dir: Path | None
-
-
-class Progress:
-    """One status line about every ``every`` seconds of wall time, logged to PROGRESS with
-    ``extra={STATUS_LINE: "update"}`` (the last one, from ``done``, with "final"): the CLI
-    rewrites it in place on a terminal."""
-
-    def __init__(self, enabled: bool, t_end: float, every: float = 1.0):
-        self.enabled = enabled
-        self.t_end = t_end
-        self.every = every
-        self.start = time.perf_counter()
-        self._last = -np.inf
-
-    def __call__(self, sim, recorder, force: bool = False, final: bool = False) -> None:
-        now = time.perf_counter()
-        if not self.enabled or (now - self._last < self.every and not force):
-            return
-        self._last = now
-        wall = now - self.start
-        rate = sim.time / wall if wall > 0 else 0.0
-        eta = (self.t_end - sim.time) / rate if rate > 0 else float("nan")
-        row = recorder.rows[-1] if recorder.rows else None
-        extra = "" if row is None else f" | xrange {row[1] * 1e3:6.1f} mm | min y {row[5] * 1e3:6.1f} mm"
-        t1 = "" if recorder.t1 is None else f" | T1 {recorder.t1:.3f} s"
-        PROGRESS.info("t = %6.3f / %g s | %8.0f steps/s | at most %5.0f s left%s%s", sim.time,
-                      self.t_end, sim.step / wall, eta, extra, t1,
-                      extra={STATUS_LINE: "final" if final else "update"})
-
-    def done(self, sim, recorder) -> None:
-        """The last status line, whatever the time since the one before."""
-        self(sim, recorder, force=True, final=True)
 
 
 def _snapshot(sim, forces, active, n, phi) -> dict:
@@ -104,58 +62,6 @@ def _snapshot(sim, forces, active, n, phi) -> dict:
             "drag": None if st is None else forces.drag_force(sim),
             "contacts": sim.n_contacts[:k].copy(),
             "base_pos": g.pos[n:].copy(), "base_radius": g.radius[n:].copy()}
-
-
-#: a grain faster than this many times the free-fall speed from the bed's top to the base
-#: (in vacuum: no grain of a fall through water can reach it) fails the run.  Measured over
-#: 392 runs of the sweeps (docs/sensitivity.md, docs/section5.md): every sound run stays
-#: below 1.0 x (1.78 m/s at most, 1.75 m/s free fall), every blown-up model-4 run above
-#: 4.7 x (8.3-45 m/s), while its kinetic energy stayed below the energy check's limit
-SPEED_LIMIT_FACTOR = 3.0
-
-
-class _Health:
-    """Checks at every output sample that the state is still meaningful."""
-
-    def __init__(self, sim, n, case, top: float | None = None):
-        """top (m): the height above the base the grains start from (default: the released
-        bed's top, release_height + its height)."""
-        g = sim.grains
-        rho_f = case["fluid"]["density"]
-        fluid_mass = rho_f * 4.0 / 3.0 * np.pi * g.radius[:n] ** 3
-        if top is None:
-            top = case["scene"]["release_height"] + float(np.ptp(g.pos[:n, 1]))
-        drop = top + 0.01
-        self.energy_limit = 10.0 * float(np.sum((g.mass[:n] - fluid_mass) * sim.gravity[1] * -1.0)) * drop
-        self.free_fall = float(np.sqrt(2.0 * np.linalg.norm(sim.gravity) * drop))
-        self.speed_limit = SPEED_LIMIT_FACTOR * self.free_fall
-        self.half_width = 0.5 * case["scene"]["base_width"]
-        self.floor = float(np.min(g.pos[n:, 1] - g.radius[n:])) if g.count > n else -np.inf
-        self.n = n
-
-    def check(self, sim) -> None:
-        g = sim.grains
-        n = self.n
-        if not (np.all(np.isfinite(g.pos[:n])) and np.all(np.isfinite(g.vel[:n]))):
-            raise RunFailure(f"non-finite grain positions or velocities at t = {sim.time:.5f} s")
-        ke = 0.5 * float(np.sum(g.mass[:n] * np.sum(g.vel[:n] ** 2, axis=1)))
-        if ke > self.energy_limit:
-            raise RunFailure(f"energy blow-up at t = {sim.time:.5f} s: kinetic energy {ke:.3g} J is "
-                             f"over 10x all the potential energy the fall can release "
-                             f"({self.energy_limit / 10:.3g} J)")
-        fastest = float(np.sqrt(np.max(np.sum(g.vel[:n] ** 2, axis=1)))) if n else 0.0
-        if fastest > self.speed_limit:
-            raise RunFailure(f"speed blow-up at t = {sim.time:.5f} s: a grain moves at "
-                             f"{fastest:.3g} m/s, over {SPEED_LIMIT_FACTOR:g}x the free-fall speed "
-                             f"from the bed's top to the base ({self.free_fall:.3g} m/s): the "
-                             f"coupled fluid force went unstable. With the hydrodynamic drag and "
-                             f"the disturbance (model 4) refresh the drag more often: [run] "
-                             f"coupling_steps = 2 (docs/stability.md)")
-        lateral = g.pos[:n, [0] + ([2] if g.pos.shape[1] == 3 else [])]   # x; and z in 3D
-        if np.any(np.abs(lateral) > self.half_width) or np.any(g.pos[:n, 1] < self.floor):
-            where = "|x|" if g.pos.shape[1] == 2 else "|x| or |z|"
-            raise RunFailure(f"a grain left the base ({where} > {self.half_width} m) at t = "
-                             f"{sim.time:.4f} s; raise [scene] base_width")
 
 
 class SceneRun:
@@ -180,7 +86,7 @@ class SceneRun:
         self.stop_when_settled = stop_when_settled
         self.fluid, self.cell_size = fluid, cell_size
         self.bed_pos = np.array(bed_pos, dtype=np.float64)
-        self._torn = False          # True after a KeyboardInterrupt inside an interval
+        self.torn = False           # True after a KeyboardInterrupt inside an interval
         r = case["run"]
         n = self.n = case["grains"]["count"]
         if len(bed_pos) != n:
@@ -213,7 +119,7 @@ class SceneRun:
             raise CaseError(f"at the release, {exc}") from None
         self.recorder = Recorder(self.active, case["grains"]["diameter"], r["settle_speed"],
                                  r["settle_hold"])
-        self.health = _Health(self.sim, n, case, None if self.source is None else
+        self.health = Health(self.sim, n, case, None if self.source is None else
                               self.source.height + self.source.exit_speed ** 2
                               / (2.0 * case["scene"]["gravity"]))
         if self.source is not None:
@@ -223,17 +129,14 @@ class SceneRun:
         self.per_output = max(chunk, int(round(r["output_interval"] / r["dt"] / chunk)) * chunk)
         self.frame_every = max(1, int(round(r["frame_interval"] / (self.per_output * r["dt"]))))
         self.n_end = int(round(self.t_end / r["dt"]))
-        phi = self._phi()
-        self.recorder.sample(self.sim, phi)
-        if self.source is not None:
-            self.source.sample(self.sim)
-        self.last_good = _snapshot(self.sim, self.forces, self.active, n, phi)
+        self.sample()
         self.samples = 0
         self.frames = 0
         self._mark = None
         self.status = "t_end"
         self.message = f"reached t_end = {self.t_end:g} s before the pile settled"
         self.wall = 0.0
+        self.clock_start = None     # wall clock (s) the last account_wall counted to
         self.setup_seconds = time.perf_counter() - t_setup
 
     @property
@@ -271,81 +174,47 @@ class SceneRun:
             return st.solid_fraction
         return self.forces.solid_fraction(self.sim)
 
+    def sample(self) -> None:
+        """A row of the series (and of the discharge's) and the last good state, now."""
+        phi = self._phi()
+        self.recorder.sample(self.sim, phi)
+        if self.source is not None:
+            self.source.sample(self.sim)
+        self.last_good = _snapshot(self.sim, self.forces, self.active, self.n, phi)
+
+    @property
+    def fluid_solver(self):
+        """The resolved fluid's grid solver of a reference run (its frames are written), or
+        None."""
+        return getattr(self.forces.model.disturbance, "solver", None)
+
+    def account_wall(self) -> None:
+        """Add the wall time since the last call (or the loop's start) to ``wall``."""
+        now = time.perf_counter()
+        self.wall += now - self.clock_start
+        self.clock_start = now
+
     @property
     def done(self) -> bool:
         return self.status not in ("t_end", "settled") or self.sim.step >= self.n_end or (
             self.status == "settled" and self.stop_when_settled)
 
     def advance(self, until_step: int | None = None, out_dir: Path | None = None,
-                on_sample=None, progress=None, checkpoint_every: float | None = None,
+                on_sample=None, checkpoint_every: float | None = None,
                 stop_request=None) -> None:
-        """Run output intervals until done (or until ``until_step``), writing frames to
-        out_dir/frames and a checkpoint FIRST_CHECKPOINT s of wall time after the start and
-        then every ``checkpoint_every`` s.
+        """Run output intervals until done (or until ``until_step``) with the observers of
+        hybrid.observers.build: frames to out_dir/frames, a checkpoint FIRST_CHECKPOINT s of
+        wall time after the start and then every ``checkpoint_every`` s.
 
         stop_request: an object whose ``requested`` attribute becomes true (e.g. the name of
         a signal, set by a signal handler) to stop at the next output boundary, a state a
         checkpoint resumes bit for bit from; status "interrupted".  A KeyboardInterrupt
         instead stops at once, inside an interval: that state is not checkpointed.
         """
-        sim, rec = self.sim, self.recorder
-        stop = self.n_end if until_step is None else min(until_step, self.n_end)
-        t0 = time.perf_counter()
-        next_ck = None if checkpoint_every is None else t0 + min(FIRST_CHECKPOINT, checkpoint_every)
-        if out_dir is not None and self.frames == 0:
-            self._write_frame(out_dir)
-        try:
-            while sim.step < stop and not self.done:
-                self._run_steps(min(self.per_output, stop - sim.step))
-                self.health.check(sim)
-                phi = self._phi()
-                rec.sample(sim, phi)
-                if self.source is not None:
-                    self.source.sample(sim)
-                self.last_good = _snapshot(sim, self.forces, self.active, self.n, phi)
-                self.samples += 1
-                if out_dir is not None and self.samples % self.frame_every == 0:
-                    self._write_frame(out_dir)
-                if on_sample is not None:
-                    on_sample(sim, self.forces)
-                if progress is not None:
-                    progress(sim, rec)
-                if rec.t2 is not None:
-                    self.status = "settled"
-                    self.message = f"all grains settled (T2 = {rec.t2:.3f} s)"
-                if stop_request is not None and stop_request.requested and not self.done:
-                    self.status = "interrupted"
-                    self.message = (f"interrupted ({stop_request.requested}) at t = {sim.time:.4f} s, "
-                                    f"an output boundary" + self._resume_hint(out_dir))
-                    break
-                now = time.perf_counter()
-                if out_dir is not None and next_ck is not None and now >= next_ck:
-                    self.wall += now - t0
-                    t0 = now
-                    self.checkpoint(out_dir)
-                    next_ck = time.perf_counter() + checkpoint_every
-        except (RunFailure, DisturbanceDiverged, FluidDomainError) as exc:
-            self.status, self.message = "failed", str(exc)
-        except results.ResultsWriteError:
-            raise
-        except Exception as exc:                      # a bug: keep what we have, say so
-            self.status = "crashed"
-            self.message = (f"crashed at t = {sim.time:.4f} s with {type(exc).__name__}: {exc}; "
-                            f"the series and the last good state are kept")
-            self.traceback = traceback.format_exc()
-        except KeyboardInterrupt:
-            self.status, self._torn = "interrupted", True
-            self.message = (f"interrupted by the user at t = {sim.time:.4f} s, inside an output "
-                            f"interval (not checkpointed)" + self._resume_hint(out_dir))
-        self.wall += time.perf_counter() - t0
+        RunLoop(self, observers.build(self, out_dir, on_sample, checkpoint_every=checkpoint_every,
+                                      stop_request=stop_request), out_dir).advance(until_step)
 
-    @staticmethod
-    def _resume_hint(out_dir) -> str:
-        if out_dir is None:
-            return ""
-        return f"; continue from the last checkpoint with hybrid run --resume {out_dir}"
-
-    def _run_steps(self, steps: int) -> None:
+    def run_interval(self, steps: int) -> None:
         """Advance ``steps`` steps (fewer if the pile settles); an interval the disturbance's
         adaptive clock rejects is redone, shorter, from the state marked after the last
         accepted update (never before the last output sample: see FluidForces)."""
@@ -373,31 +242,6 @@ class SceneRun:
             self._mark = (sim.snapshot(), self.forces.mark(), self.recorder.mark())
             self.forces.mark_due = False
         return settled and self.stop_when_settled
-
-    def _write_frame(self, out_dir: Path) -> None:
-        """frames/grains_XXXXXX.npz (and fluid_XXXXXX.npz with the reference fluid; base.npz
-        with the first); absent arrays are left out, so no file needs pickle to read.  The
-        grains frame also holds the contact network of that moment (``Simulation.contacts``:
-        pairs of grain indices, the base's after the n mobile grains, and F_n in N)."""
-        frames = results.open_folder(out_dir) / "frames"
-        frames.mkdir(exist_ok=True)
-        st = self.last_good
-        if self.frames == 0:
-            results.save_npz(frames / "base.npz", results.FRAME_FORMAT,
-                             {"base_pos": st["base_pos"], "base_radius": st["base_radius"]})
-        pairs, normal_force = self.sim.contacts()
-        results.save_npz(frames / f"grains_{self.frames:06d}.npz", results.FRAME_FORMAT,
-                         {**{k: st[k] for k in results.FRAME_GRAIN_KEYS},
-                          "contact_pairs": pairs, "contact_normal_force": normal_force},
-                         compressed=True)
-        solver = getattr(self.forces.model.disturbance, "solver", None)
-        if solver is not None:
-            g = solver.grid
-            results.save_npz(frames / f"fluid_{self.frames:06d}.npz", results.FRAME_FORMAT,
-                             {"time": self.sim.time, "x_range": np.array(g.x_range),
-                              "y_range": np.array(g.y_range), "shape": np.array([g.nx, g.ny]),
-                              "u": solver.u, "v": solver.v, "p": solver.p}, compressed=True)
-        self.frames += 1
 
     # -- checkpoints --------------------------------------------------------
     def to_state(self) -> dict:
@@ -499,9 +343,8 @@ class SceneRun:
             write_outputs(Path(out_dir), self.case, summary, series, self.last_good, self.status)
             if self.source is not None:
                 self.source.write(Path(out_dir), results.write_text)
-            solver = getattr(self.forces.model.disturbance, "solver", None)
-            if solver is not None:
-                write_fluid_history(Path(out_dir), solver)
+            if self.fluid_solver is not None:
+                write_fluid_history(Path(out_dir), self.fluid_solver)
             if getattr(self, "traceback", None):
                 results.write_text(Path(out_dir) / "crash.txt", self.traceback)
         return RunResult(summary, series, self.last_good, None if out_dir is None else Path(out_dir))
@@ -528,18 +371,18 @@ def run_scene(case: dict, bed_pos: np.ndarray, model: int | None = None,
 def continue_run(run: SceneRun, out_dir: Path | None = None, show_progress: bool = True,
                  on_sample=None, checkpoint_every: float | None = CHECKPOINT_INTERVAL,
                  stop_request=None) -> RunResult:
-    """Advance ``run`` to its end (with progress), checkpoint it, and write its outputs.
+    """Advance ``run`` to its end with its observers (hybrid.observers.build: progress with
+    show_progress; with out_dir frames and checkpoints, the last at the end), finish them,
+    and write its outputs.
 
     A run that failed, crashed or was interrupted inside an interval keeps its last
     periodic checkpoint.  stop_request: see SceneRun.advance.  Raises
     results.ResultsWriteError when a file cannot be written (the previous one intact).
     """
-    progress = Progress(show_progress, run.t_end)
-    run.advance(out_dir=out_dir, on_sample=on_sample, progress=progress,
-                checkpoint_every=checkpoint_every, stop_request=stop_request)
-    progress.done(run.sim, run.recorder)
-    if out_dir is not None and run.status in RESUMABLE and not run._torn:
-        run.checkpoint(out_dir)
+    loop = RunLoop(run, observers.build(run, out_dir, on_sample, show_progress, checkpoint_every,
+                                        stop_request), out_dir)
+    loop.advance()
+    loop.finish()
     return run.result(out_dir)
 
 

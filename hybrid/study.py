@@ -28,7 +28,7 @@ from hybrid import paper, results
 from hybrid.figures import fig5, fig6, frame_files, run_figures
 from hybrid.forces import PRESETS, numbers_text
 from hybrid.metrics import RADII_MEASURE
-from hybrid.runner import PROGRESS
+from hybrid.observers.progress import PROGRESS
 
 TIMES = ("T1", "T2", "T2-T1")
 FEATURES = (("bouncing", "bouncing"),

@@ -298,24 +298,40 @@ def cmd_run(args) -> int:
               "started: run the same command again to prepare it anew", file=sys.stderr)
         return EXIT_INTERRUPTED
     out = results.claim(out, args.overwrite)
-    advice = None
-    if args.model == AUTO:
-        case, advice, reused = _advised(case, bed, case_path, args)
-    run = SceneRun(case, bed, case_name=case_path.stem, fluid=args.fluid)
-    _preflight(run.preflight)
-    if args.fluid == "reference":
-        dist = run.forces.model.disturbance
-        physics = getattr(dist, "why", None)
-        print(f"reference fluid: {dist.describe()}; "
-              + (f"Navier-Stokes because {physics}" if physics is not None
-                 else "Stokes/Brinkman because " + _stokes_why(case)), file=sys.stderr)
-    print(f"running {case_path} with model {case['run']['model']}; results in {out}/",
-          file=sys.stderr)
-    code = _run_to_end(run, out, args, summary_table, continue_run)
+    try:
+        advice = None
+        if args.model == AUTO:
+            case, advice, reused = _advised(case, bed, case_path, args)
+        run = SceneRun(case, bed, case_name=case_path.stem, fluid=args.fluid)
+        _preflight(run.preflight)
+        if args.fluid == "reference":
+            dist = run.forces.model.disturbance
+            physics = getattr(dist, "why", None)
+            print(f"reference fluid: {dist.describe()}; "
+                  + (f"Navier-Stokes because {physics}" if physics is not None
+                     else "Stokes/Brinkman because " + _stokes_why(case)), file=sys.stderr)
+        print(f"running {case_path} with model {case['run']['model']}; results in {out}/",
+              file=sys.stderr)
+        code = _run_to_end(run, out, args, summary_table, continue_run)
+    except BaseException as exc:
+        if not _interrupted(exc) or (out / results.CHECKPOINT).is_file():
+            raise
+        return _released(out)
     if advice:
         from hybrid.advise import record_choice
         record_choice(out, advice, reused)
     return code
+
+
+def _released(out: Path) -> int:
+    """A new run stopped before its first checkpoint (Ctrl-C while it was built, or inside
+    its first intervals): nothing of it can be resumed, so its folder is given back
+    (results.release) and the same command starts it again."""
+    from hybrid import results
+    results.release(out)
+    print(f"\ninterrupted before the run's first checkpoint: nothing was kept, and {out} is "
+          f"free again; run the same command to start the run anew", file=sys.stderr)
+    return EXIT_INTERRUPTED
 
 
 def _run_to_end(run, out: Path, args, summary_table, continue_run) -> int:
@@ -325,6 +341,8 @@ def _run_to_end(run, out: Path, args, summary_table, continue_run) -> int:
         with StopSignals() as stop:           # also while the outputs are written
             result = continue_run(run, out, show_progress=not args.quiet,
                                   checkpoint_every=args.checkpoint_interval, stop_request=stop)
+            if result.summary["status"] == "interrupted" and not (out / CHECKPOINT).is_file():
+                return _released(out)
             return _finish_run(result, out, summary_table, args.vtk)
     except ResultsWriteError as exc:
         kept = (f"the last checkpoint, {out / CHECKPOINT}, is intact: free space and continue "

@@ -326,3 +326,12 @@ def clear(folder: Path) -> int:
         if path.is_dir() and not any(path.iterdir()):
             path.rmdir()
     return removed
+
+
+def release(folder: Path) -> None:
+    """Give back a folder claimed for a run that kept nothing (stopped before its first
+    checkpoint): its hybrid files and MARKER removed, so that the same command is accepted
+    again.  The folder itself stays, empty, and anything else in it is left as it was."""
+    folder = Path(folder)
+    clear(folder)
+    (folder / MARKER).unlink(missing_ok=True)

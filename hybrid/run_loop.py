@@ -25,6 +25,7 @@ from __future__ import annotations
 
 import time
 import traceback
+from pathlib import Path
 from typing import ClassVar, Protocol
 
 from hybrid import results
@@ -77,10 +78,15 @@ class Observer(Protocol):
         """The run is over (status settled, t_end, interrupted, failed or crashed)."""
 
 
-def resume_hint(out_dir) -> str:
-    """The end of a message on a run stopped early: how to continue it (with out_dir)."""
+def resume_hint(out_dir, checkpointed: bool = True) -> str:
+    """The end of a message on a run stopped early: how to continue it (with out_dir).
+    checkpointed: False for a state that gets no checkpoint (stopped inside an interval):
+    then the hint names the last periodic checkpoint only if one was written, and otherwise
+    says that nothing can be resumed."""
     if out_dir is None:
         return ""
+    if not checkpointed and not (Path(out_dir) / results.CHECKPOINT).is_file():
+        return "; no checkpoint was written yet, so nothing can be resumed: start the run again"
     return f"; continue from the last checkpoint with hybrid run --resume {out_dir}"
 
 
@@ -120,7 +126,7 @@ class RunLoop:
         except KeyboardInterrupt:
             run.status, run.torn = "interrupted", True
             run.message = (f"interrupted by the user at t = {sim.time:.4f} s, inside an output "
-                           f"interval (not checkpointed)" + resume_hint(self.out_dir))
+                           f"interval (not checkpointed)" + resume_hint(self.out_dir, False))
         run.account_wall()
 
     def finish(self) -> None:

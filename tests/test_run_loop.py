@@ -1,6 +1,7 @@
 """The run loop and its observers (hybrid.run_loop, hybrid.observers): the status line's
 estimate of the time left on a run that ends by settling, measured against the run's real end
-on a clock the test drives; every observer of the declared order is registered by that name."""
+on a clock the test drives; a new run stopped by Ctrl-C before its first checkpoint gives its
+folder back (and, through the library, says that nothing can be resumed); every observer of the declared order is registered by that name."""
 import itertools
 import logging
 import re
@@ -8,10 +9,11 @@ import re
 import pytest
 
 from hybrid import case as casefile
-from hybrid import observers
+from hybrid import observers, results
+from hybrid.cli import EXIT_INTERRUPTED, main
 from hybrid.observers.progress import PROGRESS, RATE_MIN, RATE_SKIP, Progress, time_left
 from hybrid.run_loop import OBSERVERS, RunLoop
-from hybrid.runner import SceneRun
+from hybrid.runner import SceneRun, continue_run
 from hybrid.scene import make_bed
 
 CASE = """
@@ -119,6 +121,52 @@ def test_estimate_of_a_settling_run_is_honest(tmp_path, caplog):
     assert len(streak) >= 3
     for estimate, real, message in streak:
         assert abs(estimate - real) <= TICK + ROUNDING, message
+
+
+def interrupt(*_a, **_k):
+    """A hook of a run before its first step, raising what Ctrl-C raises there (before
+    hybrid.cli.StopSignals is active, or inside an interval)."""
+    raise KeyboardInterrupt
+
+
+@pytest.mark.parametrize("where", ["while the run is built", "in the first interval"])
+def test_ctrl_c_before_the_first_step_leaves_the_folder_free(tmp_path, capsys, monkeypatch,
+                                                             where):
+    """Ctrl-C after the folder is claimed and before the first checkpoint: exit 130, the
+    folder given back empty (it used to keep only its marker, refused by --resume and by a
+    new run alike) and a message saying to run the same command, which then runs."""
+    path = tmp_path / "tiny.toml"
+    path.write_text(CASE.format(t_end=0.02))
+    out = tmp_path / "res"
+    command = ["run", str(path), "--quiet", "--out", str(out)]
+    with monkeypatch.context() as m:
+        if where == "while the run is built":
+            m.setattr(SceneRun, "__init__", interrupt)
+        else:
+            m.setattr(SceneRun, "run_interval", interrupt)
+        assert main(command) == EXIT_INTERRUPTED
+    err = capsys.readouterr().err
+    assert "run the same command" in err and str(out) in err and "Traceback" not in err
+    assert out.is_dir() and list(out.iterdir()) == []
+    results.check_claim(out, overwrite=False)           # a new run is accepted
+    assert main(command) == 0
+    assert (out / results.CHECKPOINT).is_file() and (out / "summary.json").is_file()
+
+
+def test_ctrl_c_inside_the_first_interval_says_nothing_can_be_resumed(tmp_path, monkeypatch):
+    """Through the library: a KeyboardInterrupt in the first interval, before any checkpoint,
+    leaves none, and the run's message says so instead of pointing to hybrid run --resume."""
+    path = tmp_path / "tiny.toml"
+    path.write_text(CASE.format(t_end=0.02))
+    case = casefile.load(path)
+    run = SceneRun(case, make_bed(case))
+    monkeypatch.setattr(SceneRun, "run_interval", interrupt)
+    summary = continue_run(run, tmp_path / "res", show_progress=False).summary
+    assert summary["status"] == "interrupted"
+    assert "nothing can be resumed" in summary["message"] and "--resume" not in summary["message"]
+    assert not (tmp_path / "res" / results.CHECKPOINT).exists()
+    with pytest.raises(results.DataFileError, match="no checkpoint"):
+        SceneRun.resume(tmp_path / "res")
 
 
 def test_each_observer_of_the_order_is_registered_by_its_name():

@@ -35,8 +35,8 @@ from hybrid.layout import (RENDER_EXAMPLE, RENDER_SUFFIX, CloudFolder, CompareFo
                            ParetoFolder, RunFolder, StabilityFolder, StudyFolder, SweepFolder,
                            crash_report, default_out, sweep_out)
 from hybrid.status import FINISHED, Status                             # noqa: E402
-from hybrid.runner import (CHECKPOINT_INTERVAL, FIRST_CHECKPOINT, PROGRESS,  # noqa: E402
-                           STATUS_LINE)
+from hybrid.observers.checkpoint import CHECKPOINT_INTERVAL, FIRST_CHECKPOINT  # noqa: E402
+from hybrid.observers.progress import PROGRESS, STATUS_LINE            # noqa: E402
 
 if _PROGRAM:
     for _s, _h in _startup_handlers.items():
@@ -67,7 +67,7 @@ STOP_SIGNALS = (signal.SIGINT, signal.SIGTERM)
 class StopSignals:
     """While active, SIGINT and SIGTERM set ``requested`` (the signal's name) instead of
     interrupting: the run stops at its next output boundary and checkpoints there
-    (hybrid.runner.SceneRun.advance).  A repeated signal only says that the run is stopping.
+    (hybrid.observers.stops.StopRequest).  A repeated signal only says that the run is stopping.
     The handler writes to the stderr descriptor directly, never through sys.stderr's buffer,
     which the interrupted code may be writing to."""
 
@@ -305,26 +305,43 @@ def cmd_run(args) -> int:
         print("\ninterrupted during the bed preparation; the bed was not cached and no run "
               "started: run the same command again to prepare it anew", file=sys.stderr)
         return EXIT_INTERRUPTED
-    out = RunFolder(out).claim(args.overwrite, resumable=True).path
-    advice = None
-    if args.model == AUTO:
-        case, advice, reused = _advised(case, bed, case_path, args)
-    run = SceneRun(case, bed, case_name=case_path.stem, fluid=args.fluid)
-    _preflight(run.preflight)
-    if args.fluid == "reference":
-        dist = run.forces.model.disturbance
-        physics = getattr(dist, "why", None)
-        print(f"reference fluid: {dist.describe()}; "
-              + (f"Navier-Stokes because {physics}" if physics is not None
-                 else "Stokes/Brinkman because " + _stokes_why(case)), file=sys.stderr)
-    from hybrid.report import run_label
-    print(f"running {case_path} with {run_label(case)}; results in {out}/",
-          file=sys.stderr)
-    code = _run_to_end(run, out, args, summary_table, continue_run)
+    folder = RunFolder(out).claim(args.overwrite, resumable=True)
+    out = folder.path
+    try:
+        advice = None
+        if args.model == AUTO:
+            case, advice, reused = _advised(case, bed, case_path, args)
+        run = SceneRun(case, bed, case_name=case_path.stem, fluid=args.fluid)
+        _preflight(run.preflight)
+        if args.fluid == "reference":
+            dist = run.forces.model.disturbance
+            physics = getattr(dist, "why", None)
+            print(f"reference fluid: {dist.describe()}; "
+                  + (f"Navier-Stokes because {physics}" if physics is not None
+                     else "Stokes/Brinkman because " + _stokes_why(case)), file=sys.stderr)
+        from hybrid.report import run_label
+        print(f"running {case_path} with {run_label(case)}; results in {out}/",
+              file=sys.stderr)
+        code = _run_to_end(run, out, args, summary_table, continue_run)
+    except BaseException as exc:
+        if not _interrupted(exc) or folder.checkpoint.is_file():
+            raise
+        return _released(folder)
     if advice:
         from hybrid.advise import record_choice
         record_choice(out, advice, reused)
     return code
+
+
+def _released(folder: RunFolder) -> int:
+    """A new run stopped before its first checkpoint (Ctrl-C while it was built, or inside
+    its first intervals): nothing of it can be resumed, so its folder is given back
+    (RunFolder.release) and the same command starts it again."""
+    folder.release()
+    print(f"\ninterrupted before the run's first checkpoint: nothing was kept, and "
+          f"{folder.path} is free again; run the same command to start the run anew",
+          file=sys.stderr)
+    return EXIT_INTERRUPTED
 
 
 def _run_to_end(run, out: Path, args, summary_table, continue_run) -> int:
@@ -335,6 +352,8 @@ def _run_to_end(run, out: Path, args, summary_table, continue_run) -> int:
         with StopSignals() as stop:           # also while the outputs are written
             result = continue_run(run, out, show_progress=not args.quiet,
                                   checkpoint_every=args.checkpoint_interval, stop_request=stop)
+            if result.summary["status"] == Status.INTERRUPTED and not checkpoint.is_file():
+                return _released(RunFolder(out))
             return _finish_run(result, out, summary_table, args.vtk)
     except ResultsWriteError as exc:
         kept = (f"the last checkpoint, {checkpoint}, is intact: free space and continue "
@@ -897,8 +916,9 @@ LOGGED_PACKAGES = ("hybrid", "dem", "fluid_ref")
 
 class Console(logging.Handler):
     """The library's log on stderr, as bare messages: warnings and errors of LOGGED_PACKAGES
-    and the progress lines of hybrid.runner.PROGRESS.  On a terminal the run's status line
-    (records with STATUS_LINE) is rewritten in place and ended by its "final" record."""
+    and the progress lines of hybrid.observers.progress.PROGRESS.  On a terminal the run's
+    status line (records with STATUS_LINE) is rewritten in place and ended by its "final"
+    record."""
 
     def __init__(self):
         super().__init__()

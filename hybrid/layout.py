@@ -317,6 +317,13 @@ class Folder:
                     path.rmdir()
         return removed
 
+    def release(self) -> None:
+        """Give the folder back (a run stopped before its first checkpoint kept nothing):
+        its hybrid files and marker removed, so that the same command is accepted again.
+        The folder itself stays, and anything else in it is left as it was."""
+        self.clear()
+        self.marker.unlink(missing_ok=True)
+
 
 class RunFolder(Folder):
     """The results folder of one run (``hybrid run``; a study's model<N>/, a sweep's runs)."""

@@ -29,7 +29,7 @@ from hybrid.figures import fig5, fig6, frame_files, run_figures
 from hybrid.forces import PRESETS, numbers_text
 from hybrid.layout import RunFolder, StudyFolder, SweepFolder
 from hybrid.metrics import RADII_MEASURE
-from hybrid.runner import PROGRESS
+from hybrid.observers.progress import PROGRESS
 from hybrid.status import FINISHED
 
 TIMES = ("T1", "T2", "T2-T1")

@@ -35,6 +35,7 @@ import numpy as np
 import pytest
 
 from dem import Simulation
+from hybrid.layout import RunFolder
 from hybrid import case as casefile
 from hybrid import results
 from hybrid.discharge import Discharge
@@ -147,7 +148,7 @@ def assert_same(a, b, where="state"):
 
 def stored_state(folder: Path) -> dict:
     """The state tree of folder/checkpoint.npz, arrays in place."""
-    arrays, meta = results.load_npz(folder / results.CHECKPOINT, results.CHECKPOINT_FORMAT,
+    arrays, meta = results.load_npz(RunFolder(folder).checkpoint, results.CHECKPOINT_FORMAT,
                                     "hybrid checkpoint", "")
     return results.unflatten(meta["state"], arrays)
 
@@ -264,7 +265,7 @@ def test_resumed_run_ends_as_the_uninterrupted_one(resumed):
         if (whole / name).is_file():
             assert (out / name).read_bytes() == (whole / name).read_bytes(), name
     files, resumed_files = (sorted(p.relative_to(f).as_posix() for p in f.rglob("*.npz")
-                                   if p.name != results.CHECKPOINT) for f in (whole, out))
+                                   if p.name != RunFolder.CHECKPOINT) for f in (whole, out))
     # the torn run's last_good_state.npz stays beside the resumed run's final_state.npz
     assert sorted(set(resumed_files) - {"last_good_state.npz"}) == files
     assert "final_state.npz" in files and any(f.startswith("frames/grains_") for f in files)

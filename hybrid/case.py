@@ -20,16 +20,20 @@ from pathlib import Path
 from typing import Any, Callable
 
 from dem.bed import RELEASE_STATES
+from dem.bed import PourProtocol as _POUR
 from dem.material import CONTACT_LAWS, RESTITUTION_MODELS
 from dem.material import Material as _HERTZ
 from hybrid import discharge
 from hybrid.cloud_model import (ADDED_MASS_CHOICES, CLOUD_MODELS, ENTRAINMENT, ENTRAINMENT_RANGE,
                                 PLACEMENTS)
 from hybrid.forces.added_mass import ADDED_MASS_LAWS
+from hybrid.forces.added_mass import AddedMass as _ADDED_MASS
 from hybrid.forces.disturbance import EVALUATIONS, KERNELS, SOLVES, WALLS, ZONE_SETTINGS
 from hybrid.forces.disturbance import StokesletDisturbance as _STOKESLET
 from hybrid.forces.drag import BETA_LOGS, CD_FORMS, DRAG_LAWS, REYNOLDS_VELOCITIES
+from hybrid.forces.drag import HydrodynamicDrag as _HYDRO
 from hybrid.forces.model import PRESETS, numbers_text
+from hybrid.forces.model import ForceModel as _FORCE_MODEL
 from hybrid.forces.oseenlet import MAX_CUTOFF_TOLERANCE
 from hybrid.forces.oseenlet import MIN_REYNOLDS as _MIN_REYNOLDS
 from hybrid.forces.oseenlet import OseenletDisturbance as _OSEENLET
@@ -65,19 +69,26 @@ class OptionError(CaseError):
 
 @dataclass(frozen=True)
 class Field:
+    """The one declaration of a case key: its default, type, check, help and SI unit."""
     default: Any
     kind: type                     # float, int, str or bool
     check: Callable[[Any], bool] | None = None
     need: str | Callable[[], str] = ""     # what check demands, for the message (or its maker)
     help: str = ""
+    unit: str = ""                 # SI unit of a number ("-": dimensionless); "" for a name
+
+    @property
+    def about(self) -> str:
+        """The help with the unit, as messages show it: "grain diameter d (m)"."""
+        return f"{self.help} ({self.unit})" if self.unit not in ("", "-") else self.help
 
 
 def _positive(v): return v > 0
 def _non_negative(v): return v >= 0
 
 
-def _f(default, check=_positive, need="a positive number", help=""):
-    return Field(default, float, check, need, help)
+def _f(default, check=_positive, need="a positive number", help="", unit=""):
+    return Field(default, float, check, need, help, unit)
 
 
 def _c(default, options, help=""):
@@ -95,14 +106,14 @@ def _preset_or(registry):
 
 SCHEMA: dict[str, dict[str, Field]] = {
     "grains": {
-        "count": Field(450, int, _positive, "a positive whole number", "number of grains"),
-        "diameter": _f(1.0e-3, help="grain diameter d (m)"),
-        "density": _f(2400.0, help="grain density rho (kg/m^3)"),
-        "youngs_modulus": _f(3.0e7, help="Young's modulus E (Pa)"),
-        "poisson_ratio": _f(0.3, lambda v: 0 <= v < 0.5, "in [0, 0.5)", "Poisson's ratio nu"),
+        "count": Field(450, int, _positive, "a positive whole number", "number of grains", unit="-"),
+        "diameter": _f(1.0e-3, help="grain diameter d", unit="m"),
+        "density": _f(2400.0, help="grain density rho", unit="kg/m^3"),
+        "youngs_modulus": _f(3.0e7, help="Young's modulus E", unit="Pa"),
+        "poisson_ratio": _f(0.3, lambda v: 0 <= v < 0.5, "in [0, 0.5)", "Poisson's ratio nu", unit="-"),
         "restitution": _f(0.5, lambda v: 0.05 < v <= 1, "in (0.05, 1]",
-                          "normal coefficient of restitution (sets alpha of Table 1)"),
-        "friction": _f(0.5, _non_negative, "zero or positive", "Coulomb friction mu^c"),
+                          "normal coefficient of restitution (sets alpha of Table 1)", unit="-"),
+        "friction": _f(0.5, _non_negative, "zero or positive", "Coulomb friction mu^c", unit="-"),
         "contact_law": _c("hertz", CONTACT_LAWS.names, "contact law of eqs. 1-2; 'hertz': "
                           "Hertz normal, Mindlin tangential, Tsuji damping"),
         # defaults: those of dem.material.Material (one home)
@@ -113,123 +124,123 @@ SCHEMA: dict[str, dict[str, Field]] = {
                                 "critical_stokes"),
         "critical_stokes": _f(_HERTZ.critical_stokes, _non_negative, "zero or positive",
                               "impact Stokes number below which a wet collision does not "
-                              "rebound (restitution_model = 'wet')"),
+                              "rebound (restitution_model = 'wet')", unit="-"),
         "rolling_friction": _f(_HERTZ.rolling_friction, lambda v: 0 <= v <= 1, "in [0, 1]",
                                "rolling friction mu_r (LAMMPS 'rolling sds'): the rolling torque "
-                               "is at most mu_r |F_n| R_eff; 0: no rolling resistance"),
+                               "is at most mu_r |F_n| R_eff; 0: no rolling resistance", unit="-"),
     },
     "fluid": {
-        "density": _f(1030.0, help="fluid density rho_f (kg/m^3)"),
-        "viscosity": _f(1.08e-3, help="dynamic viscosity mu (Pa s)"),
+        "density": _f(1030.0, help="fluid density rho_f", unit="kg/m^3"),
+        "viscosity": _f(1.08e-3, help="dynamic viscosity mu", unit="Pa s"),
     },
     "scene": {
         "dimension": Field(2, int, lambda v: v in (2, 3), "2 or 3",
                            "2: grains move in the x-y plane (the paper's scene); 3: in x, y, z "
-                           "(y up), poured into a square container, on a square base"),
-        "gravity": _f(9.81, help="gravitational acceleration g (m/s^2), acting along -y"),
+                           "(y up), poured into a square container, on a square base", unit="-"),
+        "gravity": _f(9.81, help="gravitational acceleration g, acting along -y", unit="m/s^2"),
         "release_height": _f(0.1, _non_negative, "zero or positive",
-                             "gap between the bed's lowest grain and the top of the base (m)"),
-        "base_grain_diameter": _f(2.0e-3, help="diameter of the fixed base grains (m)"),
-        "base_width": _f(0.8, help="width of the bumpy base, centred on the release axis (m; "
-                         "in 3D the side of a square base)"),
+                             "gap between the bed's lowest grain and the top of the base", unit="m"),
+        "base_grain_diameter": _f(2.0e-3, help="diameter of the fixed base grains", unit="m"),
+        "base_width": _f(0.8, help="width of the bumpy base, centred on the release axis ("
+                         "in 3D the side of a square base)", unit="m"),
         "release": _c("instant", RELEASES, "'instant': every grain free at t = 0; "
                       "'sliding-panel': the bed rests on a panel withdrawn along +x at "
                       "panel_speed, each grain falling once the panel's edge has passed it "
                       "(the experiment's release; docs/release.md)"),
         "panel_speed": _f(0.5, help="speed of the withdrawn panel with release = "
-                          "'sliding-panel' (m/s; a hand-pulled panel, 0.5-1 m/s)"),
+                          "'sliding-panel' (a hand-pulled panel, 0.5-1 m/s)", unit="m/s"),
     },
     "preparation": {
         "method": _c("pour", ("pour", "lattice"),
                      "'pour': the protocol of Fig. 4; 'lattice': a hex-packed column, no settling"),
-        "seed": Field(1, int, _non_negative, "a whole number >= 0", "random seed of the pour"),
+        "seed": Field(1, int, _non_negative, "a whole number >= 0", "random seed of the bed's preparation (the pour)", unit="-"),
         "lattice_spacing": _f(1.0, lambda v: v >= 1.0, "at least 1 (touching grains)",
                               "centre distance of the 'lattice' bed in grain diameters; above 1 "
-                              "a dilute cloud"),
-        "container_width": _f(0.01, help="width of the preparation container (m; in 3D its "
-                              "width in x and in z)"),
-        "container_height": _f(0.1, help="height of the container the grains are poured into (m)"),
-        "wall_grain_count": Field(5, int, _positive, "a positive whole number",
+                              "a dilute cloud", unit="d"),
+        "container_width": _f(_POUR.container_width, help="width of the preparation container (in 3D its "
+                              "width in x and in z)", unit="m"),
+        "container_height": _f(_POUR.container_height, help="height of the container the grains are poured into", unit="m"),
+        "wall_grain_count": Field(_POUR.wall_grain_count, int, _positive, "a positive whole number",
                                   "grains across the rigid compression wall (in 3D a square "
-                                  "grid of this many per side)"),
-        "wall_grain_diameter": _f(2.0e-3, help="diameter of the wall grains (m)"),
-        "compression_force": _f(0.05, help="force on the wall that ends compression (N)"),
-        "wall_speed": _f(0.02, help="speed of the descending compression wall (m/s)"),
-        "settle_speed": _f(2e-3, help="settled when every grain is slower than this (m/s)"),
-        "max_settle_time": _f(1.5, help="give up settling after this much simulated time (s)"),
-        "release_state": _c("pressed", RELEASE_STATES, "the pour's bed as stored: 'pressed' "
+                                  "grid of this many per side)", unit="-"),
+        "wall_grain_diameter": _f(_POUR.wall_grain_diameter, help="diameter of the wall grains", unit="m"),
+        "compression_force": _f(_POUR.compression_force, help="force on the wall that ends compression", unit="N"),
+        "wall_speed": _f(_POUR.wall_speed, help="speed of the descending compression wall", unit="m/s"),
+        "settle_speed": _f(_POUR.settle_speed, help="settled when every grain is slower than this", unit="m/s"),
+        "max_settle_time": _f(_POUR.max_settle_time, help="give up settling after this much simulated time", unit="s"),
+        "release_state": _c(_POUR.release_state, RELEASE_STATES, "the pour's bed as stored: 'pressed' "
                             "(resettled under the stopped compression lid) or 'relaxed' (the "
                             "lid lifted off, resettled under gravity alone; docs/release.md)"),
     },
     "run": {
         "model": Field(4, int, lambda v: v in PRESETS,
-                       lambda: numbers_text(through=" to ") + " (paper Table 2)", "force model"),
-        "dt": _f(5.0e-6, help="time step (s)"),
-        "t_end": _f(5.0, help="simulated time at which the run stops if not settled (s)"),
-        "output_interval": _f(2.0e-3, help="time between rows of the time series (s)"),
-        "frame_interval": _f(0.01, help="time between frames for VTK and snapshots (s)"),
+                       lambda: numbers_text(through=" to ") + " (paper Table 2)", "force model", unit="-"),
+        "dt": _f(5.0e-6, help="time step", unit="s"),
+        "t_end": _f(5.0, help="simulated time at which the run stops if not settled", unit="s"),
+        "output_interval": _f(2.0e-3, help="time between rows of the time series", unit="s"),
+        "frame_interval": _f(0.01, help="time between frames for VTK and snapshots", unit="s"),
         "coupling_steps": Field(10, int, _positive, "a positive whole number",
-                                "steps between refreshes of the fluid forces"),
-        "settle_speed": _f(5.0e-3, help="T2 criterion: every grain slower than this (m/s)"),
-        "settle_hold": _f(0.02, help="T2 criterion: for at least this long (s)"),
+                                "steps between refreshes of the fluid forces", unit="-"),
+        "settle_speed": _f(5.0e-3, help="T2 criterion: every grain slower than this", unit="m/s"),
+        "settle_hold": _f(0.02, help="T2 criterion: for at least this long", unit="s"),
     },
     "force_model": {
         "drag": _c("preset", _preset_or(DRAG_LAWS), "drag law (eqs. 8 or 16)"),
         "added_mass": _c("preset", _preset_or(ADDED_MASS_LAWS), "added-mass law"),
-        "added_mass_coefficient": _f(0.5, _non_negative, "zero or positive",
-                                     "C_m of the 'constant' law"),
+        "added_mass_coefficient": _f(_ADDED_MASS.coefficient, _non_negative, "zero or positive",
+                                     "C_m of the 'constant' law", unit="-"),
         "disturbance": _c("preset", _preset_or(FLUID_VELOCITY_SOURCES),
                           "neighbour disturbance: the fluid-velocity source"),
-        "drag_weight": _f(1.0, help="factor on the drag force (paper sect. 5.2)"),
+        "drag_weight": _f(_FORCE_MODEL.drag_weight, help="factor on the drag force (paper sect. 5.2)", unit="-"),
         "solid_fraction_self": _c(_PHI.self_term, SELF_TERMS, "whether a grain counts in its own "
                                   "eq. 3 window ('include': eq. 3 as written)"),
         "solid_fraction_window": _c(_PHI.window, WINDOWS, "'box': eq. 3's window, a grain counts "
                                     "by its centre; 'smooth': by the area of its disc inside"),
     },
     "drag": {
-        "cd_form": _c("paper", CD_FORMS, "eq. 6 as printed, or Dallavalle's squared form"),
-        "beta_log": _c("log10", BETA_LOGS, "logarithm in eq. 9"),
-        "reynolds_velocity": _c("particle", REYNOLDS_VELOCITIES, "velocity in Re, eq. 7"),
-        "re_min": _f(1e-3, help="floor of Re, so that Re -> 0 stays finite"),
-        "min_voidage": _f(0.05, lambda v: 0 < v < 1, "in (0, 1)", "floor of eps = 1 - phi"),
+        "cd_form": _c(_HYDRO.cd_form, CD_FORMS, "eq. 6 as printed, or Dallavalle's squared form"),
+        "beta_log": _c(_HYDRO.beta_log, BETA_LOGS, "logarithm in eq. 9"),
+        "reynolds_velocity": _c(_HYDRO.reynolds_velocity, REYNOLDS_VELOCITIES, "velocity in Re, eq. 7"),
+        "re_min": _f(_HYDRO.re_min, help="floor of Re, so that Re -> 0 stays finite", unit="-"),
+        "min_voidage": _f(_HYDRO.min_voidage, lambda v: 0 < v < 1, "in (0, 1)", "floor of eps = 1 - phi", unit="-"),
     },
     "reference": {
-        "cell_size": _f(2.5e-3, help="grid spacing of the resolved reference fluid (m)"),
-        "dt": _f(1.0e-3, help="time step of the reference fluid; the DEM is sub-cycled (s)"),
-        "height": _f(0.16, help="height of the fluid domain above the base (m); the width is "
-                               "[scene] base_width"),
+        "cell_size": _f(2.5e-3, help="grid spacing of the resolved reference fluid", unit="m"),
+        "dt": _f(1.0e-3, help="time step of the reference fluid; the DEM is sub-cycled", unit="s"),
+        "height": _f(0.16, help="height of the fluid domain above the base; the width is "
+                               "[scene] base_width", unit="m"),
         "top": _c("free-slip", ("free-slip", "no-slip"), "condition at the top of the fluid"),
         "grain_depth": _f(1.0e-3, help="out-of-plane depth over which a grain's force spreads "
-                                       "in the 2D fluid (m); one grain diameter"),
+                                       "in the 2D fluid; one grain diameter", unit="m"),
         # the Navier-Stokes reference (hybrid.ns_reference; docs/navier_stokes_reference.md)
         "physics": _c("auto", ("auto", "stokes", "navier-stokes"), "the reference fluid's "
                       "equations: 'stokes' (unsteady Stokes/Brinkman, 2D), 'navier-stokes' "
                       "(volume-averaged, 2D and 3D), 'auto' (Navier-Stokes where the lone "
                       "grain's Reynolds number exceeds 1)"),
         "cfl": _f(0.5, lambda v: 0 < v <= 1, "in (0, 1]", "Courant number of the "
-                  "Navier-Stokes fluid step; the step is at most [reference] dt"),
-        "tank_x": _f(0.43, help="3D: the tank's length along x (m), centred on the release "
-                                "axis (the paper's tank, 0.43 m)"),
-        "tank_z": _f(0.195, help="3D: the tank's breadth along z (m), centred on the release "
-                                 "axis (the paper's tank, 0.195 m)"),
-        "water_depth": _f(0.145, help="3D: the water's depth above the base (m), the surface "
-                                      "a free-slip lid (the paper's 0.145 m)"),
+                  "Navier-Stokes fluid step; the step is at most [reference] dt", unit="-"),
+        "tank_x": _f(0.43, help="3D: the tank's length along x, centred on the release "
+                                "axis (the paper's tank, 0.43 m)", unit="m"),
+        "tank_z": _f(0.195, help="3D: the tank's breadth along z, centred on the release "
+                                 "axis (the paper's tank, 0.195 m)", unit="m"),
+        "water_depth": _f(0.145, help="3D: the water's depth above the base, the surface "
+                                      "a free-slip lid (the paper's 0.145 m)", unit="m"),
     },
     # a continuous discharge (hybrid.discharge; docs/discharge.md)
     "source": {
-        "rate": _f(0.0, _non_negative, "zero or positive", "mass rate of the discharge (kg/s of "
+        "rate": _f(0.0, _non_negative, "zero or positive", "mass rate of the discharge (of "
                    "the grains' sphere mass; in 2D also kg/s per d of depth); 0: no source, the "
-                   "prepared bed is released"),
-        "duration": _f(1.0, help="time the source delivers for, from t = 0 (s)"),
-        "x": _f(0.0, None, "a number", "x of the opening's centre (m)"),
-        "z": _f(0.0, None, "a number", "z of the opening's centre in 3D (m)"),
-        "height": _f(0.1, help="height of the opening above the base's top (m)"),
-        "width": _f(0.01, help="width of the opening (m; in 3D the diameter of a round pipe)"),
+                   "prepared bed is released", unit="kg/s"),
+        "duration": _f(1.0, help="time the source delivers for, from t = 0", unit="s"),
+        "x": _f(0.0, None, "a number", "x of the opening's centre", unit="m"),
+        "z": _f(0.0, None, "a number", "z of the opening's centre in 3D", unit="m"),
+        "height": _f(0.1, help="height of the opening above the base's top", unit="m"),
+        "width": _f(0.01, help="width of the opening (in 3D the diameter of a round pipe)", unit="m"),
         "exit_speed": _f(0.0, _non_negative, "zero or positive", "downward speed of a grain "
-                         "entering (m/s); 0: the lone grain's terminal speed under the run's "
-                         "force model"),
+                         "entering; 0: the lone grain's terminal speed under the run's "
+                         "force model", unit="m/s"),
         "seed": Field(1, int, _non_negative, "a whole number, zero or more",
-                      "seed of the grains' positions in the opening"),
+                      "seed of the grains' positions in the opening", unit="-"),
     },
     # the cloud-level integral model of hybrid cloud and hybrid advise's zeroth fidelity
     # (hybrid.cloud_model; docs/cloud_model.md)
@@ -240,7 +251,7 @@ SCHEMA: dict[str, dict[str, Field]] = {
         "entrainment": _f(ENTRAINMENT, lambda v: 0 <= v < 1, "in [0, 1)",
                           f"entrainment coefficient alpha = dr/dz of the thermal; "
                           f"{ENTRAINMENT}: particle clouds, Bush et al. 2003 (measured "
-                          f"{ENTRAINMENT_RANGE[0]}-{ENTRAINMENT_RANGE[1]}); 0: no entrainment"),
+                          f"{ENTRAINMENT_RANGE[0]}-{ENTRAINMENT_RANGE[1]}); 0: no entrainment", unit="-"),
         "added_mass": _c("potential", ADDED_MASS_CHOICES, "added mass of the thermal: "
                          "'potential' (k = 1/2 for the 3D sphere, 1 for the 2D cylinder; Lamb "
                          "1932) or 'none'"),
@@ -259,15 +270,15 @@ SCHEMA: dict[str, dict[str, Field]] = {
         "clock": _c(_STOKESLET.clock, CLOCKS, "'adaptive': the update interval follows "
                     "hold_tolerance; 'fixed': an update every interval"),
         "interval": _f(_STOKESLET.interval, help="simulated time between disturbance updates with "
-                       "the fixed clock; the first interval of the adaptive clock (s)"),
+                       "the fixed clock; the first interval of the adaptive clock", unit="s"),
         "hold_tolerance": _f(_STOKESLET.hold_tolerance, lambda v: 0 < v < 1, "in (0, 1)",
                              "error that holding u between updates may put into the grains' "
                              "velocities, relative to their speeds, per interval (adaptive clock; "
-                             "docs/stokeslet.md)"),
+                             "docs/stokeslet.md)", unit="-"),
         "tolerance": _f(_STOKESLET.tolerance, lambda v: 0 <= v < 1, "in [0, 1)",
                         "relative residual of the self-consistent solve; 0: follow the error "
                         "budget (3e-3 x hold_tolerance with the adaptive clock, 1e-5 with the "
-                        "fixed one)"),
+                        "fixed one)", unit="-"),
         "evaluation": _c(_STOKESLET.evaluation, EVALUATIONS, "how the sum over all grains is "
                          "made without a dense W: 'direct' (all pairs), 'single' (all pairs in "
                          "single precision), 'fmm' (fast multipole); 'single' and 'fmm' with "
@@ -275,7 +286,7 @@ SCHEMA: dict[str, dict[str, Field]] = {
                          "single precision below it where the tolerance allows; docs/scale.md)"),
         "fmm_precision": _f(_STOKESLET.fmm_precision, lambda v: 0 <= v < 1, "in [0, 1)",
                             "relative precision requested of the FMM; 0: a tenth of the solve "
-                            "tolerance"),
+                            "tolerance", unit="-"),
     },
     # defaults: those of OseenletDisturbance (one home); docs/oseenlet.md
     "oseenlet": {
@@ -284,11 +295,11 @@ SCHEMA: dict[str, dict[str, Field]] = {
                                f"in [0, {MAX_CUTOFF_TOLERANCE}]",
                                "disturbance = 'oseenlet': pairs whose kernel is below this "
                                "fraction of the self term are dropped (a slow source's: x "
-                               "settle_speed/|its velocity|); 0: every pair summed"),
+                               "settle_speed/|its velocity|); 0: every pair summed", unit="-"),
         "min_reynolds": _f(_MIN_REYNOLDS, _non_negative, "zero or positive",
                            "disturbance = 'oseenlet': floor of each grain's kernel Reynolds "
                            "number, so that the lagged update contracts near rest "
-                           "(docs/oseenlet.md); 0: none"),
+                           "(docs/oseenlet.md); 0: none", unit="-"),
     },
 }
 
@@ -328,14 +339,14 @@ def _coerce(section: str, key: str, value: Any, fld: Field, option: str | None =
           isinstance(value, str))
     if not ok:
         raise error(f"{where} has the wrong type: it must be {_type_name(fld.kind)} "
-                    f"({fld.help}). Example: {example}.")
+                    f"({fld.about}). Example: {example}.")
     if fld.kind is float:
         value = float(value)
         if not math.isfinite(value):
-            raise error(f"{where} must be a finite number ({fld.help}). Example: {example}.")
+            raise error(f"{where} must be a finite number ({fld.about}). Example: {example}.")
     if fld.check is not None and not fld.check(value):
         need = fld.need() if callable(fld.need) else fld.need
-        raise error(f"{where} is out of range: it must be {need} ({fld.help}). "
+        raise error(f"{where} is out of range: it must be {need} ({fld.about}). "
                     f"The default is {fld.default!r}.")
     return value
 

@@ -42,7 +42,7 @@ def outcomes(result, case, single: bool) -> dict:
     """T1, T2, radii; a single grain's speed as it passes mid-fall (interpolated in height)."""
     s = result.summary
     if single:
-        mid = 0.5 * case["scene"]["release_height"] + 0.5 * case["grains"]["diameter"]
+        mid = 0.5 * case.scene.release_height + 0.5 * case.grains.diameter
         y, vy = result.series[:, MEAN_Y], result.series[:, MEAN_VY]
         return {"terminal_speed": float(-np.interp(mid, y[::-1], vy[::-1]))}
     return {k: s[k] for k in OUTCOMES}
@@ -62,7 +62,7 @@ def error(out: dict, ref: dict) -> float:
 def check_scene(name: str, tol: float) -> dict:
     case = casefile.load(ROOT / "cases" / f"{name}.toml")
     bed = load_or_prepare_bed(case, ROOT / "cases")
-    single = case["grains"]["count"] == 1
+    single = case.grains.count == 1
     t0 = time.perf_counter()
     advice = advise(case, bed, tol)
     advice_seconds = time.perf_counter() - t0

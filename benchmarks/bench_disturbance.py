@@ -154,7 +154,7 @@ def main() -> None:
     from hybrid.scene import load_or_prepare_bed, release
 
     case = casefile.load(ROOT / "cases" / "paper.toml")
-    n = case["grains"]["count"]
+    n = case.grains.count
     grains = release(case, load_or_prepare_bed(case, ROOT / "cases"))
     pos, d = grains.pos[:n].copy(), 2.0 * grains.radius[:n]
     v = np.tile([0.0, -0.1], (n, 1)) + np.random.default_rng(0).normal(0.0, 0.01, (n, 2))

@@ -57,7 +57,7 @@ def main() -> None:
     import numpy as np
     from hybrid import case as casefile
     # the peer releases the one bed of the paper's size in cases/beds/
-    grains = casefile.load(ROOT / "cases" / "paper.toml")["grains"]["count"]
+    grains = casefile.load(ROOT / "cases" / "paper.toml").grains.count
     paper_size = [p for p in sorted(ROOT.glob("cases/beds/bed-*.npz"))
                   if len(np.load(p)["pos"]) == grains]
     if not paper_size:

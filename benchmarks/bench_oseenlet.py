@@ -36,9 +36,9 @@ def main() -> None:
     args = ap.parse_args()
     case = casefile.load(CASE)
     bed = np.load(scene.bed_path(case, CASE.parent))["pos"]
-    d = case["grains"]["diameter"]
-    nu = case["fluid"]["viscosity"] / case["fluid"]["density"]
-    floor = case["run"]["settle_speed"]
+    d = case.grains.diameter
+    nu = case.fluid.viscosity / case.fluid.density
+    floor = case.run.settle_speed
     pos = bed + [0.0, 0.1]                                   # released 0.1 m above the base
     n = len(pos)
     rng = np.random.default_rng(1)

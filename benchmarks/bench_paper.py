@@ -106,10 +106,9 @@ def main() -> None:
     case = casefile.load(CASE)
     beds = []
     for seed in range(1, args.seeds + 1):
-        casefile.set_value(case, "preparation", "seed", seed)
-        beds.append(load_or_prepare_bed(case, CASE.parent))
+        beds.append(load_or_prepare_bed(case.replace({"preparation": {"seed": seed}}), CASE.parent))
     bed = beds[0]
-    dt = case["run"]["dt"]
+    dt = case.run.dt
     steps = int(round(1.5 / dt)) if args.full else args.steps
     repeats = args.repeats or (1 if args.full else 3)
     if not args.no_compile:

@@ -12,7 +12,6 @@ default resolution is converged enough for the comparison.
 from __future__ import annotations
 
 import argparse
-import copy
 import tempfile
 import time
 from pathlib import Path
@@ -59,8 +58,7 @@ def main() -> None:
     print(f"{'cell mm':>8} {'cells':>9} {'T1 s':>6} {'mean vy m/s':>12} {'wall s':>7} "
           f"{'err none':>9} {'err Stokeslet core':>19} {'err Stokeslet edge':>19}")
     for h in (float(c) for c in args.cells.split(",")):
-        c = copy.deepcopy(case)
-        c["run"]["t_end"] = args.t_window
+        c = case.replace({"run": {"t_end": args.t_window}})
         with tempfile.TemporaryDirectory() as tmp:
             t0 = time.perf_counter()
             rep = run_compare(c, bed, [], Path(tmp), 0.02, cell_size=h, show_progress=False)

@@ -103,7 +103,7 @@ res = {}
 w, p = time.perf_counter(), time.process_time()
 if sys.argv[3] == "prepare":
     pos = make_bed(k)
-    res["fill_height"] = float(pos[:, 1].max() - pos[:, 1].min()) + k["grains"]["diameter"]
+    res["fill_height"] = float(pos[:, 1].max() - pos[:, 1].min()) + k.grains.diameter
 else:
     bed = load_or_prepare_bed(k, path.parent)
     w, p = time.perf_counter(), time.process_time()

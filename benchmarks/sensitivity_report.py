@@ -47,8 +47,8 @@ SPREAD = 2.0
 #: from the top of the preparation container, sqrt(2 g (release height + container height));
 #: a run whose series shows a faster grain blew up (the tool did not stop it) and is left out
 def speed_bound(case: dict) -> float:
-    return float(np.sqrt(2 * case["scene"]["gravity"] * (case["scene"]["release_height"]
-                                                          + case["preparation"]["container_height"])))
+    return float(np.sqrt(2 * case.scene.gravity * (case.scene.release_height
+                                                   + case.preparation.container_height)))
 
 
 #: the label of the base case (no key changed, nothing [set])
@@ -84,10 +84,8 @@ def rows_by_point(sweep, table: Path) -> dict[str, list[dict]]:
 
 def changed(sweep, point: dict) -> dict:
     """The point's keys (other than the model) whose value is not the base case's."""
-    def base(key):
-        section, name = key.split(".", 1)
-        return sweep.base[section][name]
-    return {k: v for k, v in point.items() if k != "run.model" and v != base(k)}
+    return {k: v for k, v in point.items()
+            if k != "run.model" and v != sweep.base.value(*k.split(".", 1))}
 
 
 def settings(sweeps: list[tuple], model: int) -> list[dict]:

@@ -10,7 +10,6 @@ released bed explain the outcomes (dense eigenvalues, 900 x 900: a few s).
 from __future__ import annotations
 
 import argparse
-import copy
 from pathlib import Path
 
 import numpy as np
@@ -41,7 +40,7 @@ def main() -> None:
     base = casefile.load(CASE)
     bed = load_or_prepare_bed(base, CASE.parent)
     g = release(base, bed)
-    n = base["grains"]["count"]
+    n = base.grains.count
     for kernel in ("oseen", "rpy"):
         rho, lam = spectrum(g.pos[:n], 2 * g.radius[:n], kernel)
         print(f"released bed, kernel {kernel}: spectral radius of W {rho:.1f}, "
@@ -53,15 +52,13 @@ def main() -> None:
     for model in (int(m) for m in args.models.split(",")):
         for solve in ("lagged", "self-consistent"):
             for kernel in ("oseen", "rpy"):
-                case = copy.deepcopy(base)
-                case["disturbance"].update(solve=solve, kernel=kernel)
-                if args.interval:
-                    case["disturbance"]["interval"] = args.interval
+                case = base.replace({"disturbance": {"solve": solve, "kernel": kernel}
+                                     | ({"interval": args.interval} if args.interval else {})})
                 s = run_scene(case, bed, model=model, t_end=args.t_end, show_progress=False).summary
                 d = s["disturbance"]
                 fmt = lambda v, k=1.0: "-" if v is None else f"{v * k:.3g}"
-                vmax = s["validity"]["grain_reynolds_max"] * base["fluid"]["viscosity"] / (
-                    base["fluid"]["density"] * base["grains"]["diameter"])
+                vmax = s["validity"]["grain_reynolds_max"] * base.fluid.viscosity / (
+                    base.fluid.density * base.grains.diameter)
                 reason = "" if s["status"] == "settled" else s["message"][:110]
                 print(f"{model:>5} {solve:>15} {kernel:>6} {s['status']:>8} {fmt(s['T1']):>6} "
                       f"{fmt(s['T2']):>6} {fmt(s['radius_all'], 1e3):>8} {fmt(s['radius_90'], 1e3):>7} "

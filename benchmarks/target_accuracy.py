@@ -65,7 +65,8 @@ def main() -> None:
                for m in models for tight in (False, True)}
     beds = prepare_beds(case, CASE.parent, range(1, args.seeds + 1), print)["beds"]
     tasks = [Task(f"runs/{cfg.slug}/seed{seed}", cfg.name, simulate,
-                  {"case": configuration_case(case, cfg, seed), "bed": str(bed), "model": cfg.model,
+                  {"case": configuration_case(case, cfg, seed).to_dict(), "bed": str(bed),
+                   "model": cfg.model,
                    "fluid": "model", "case_name": "paper"})
              for seed, bed in beds.items() for cfg in sorted(configs.values(), key=lambda c: not c.tight)]
     t0 = time.perf_counter()

@@ -40,7 +40,6 @@ Library code: it logs, never prints (hybrid.cli prints :func:`report_text`).
 """
 from __future__ import annotations
 
-import copy
 import hashlib
 import json
 import logging
@@ -144,21 +143,17 @@ class Configuration:
         return {"force_model": {"drag": self.drag, "added_mass": self.added_mass,
                                 "disturbance": "stokeslet" if self.disturbance else "none"}}
 
-    def apply(self, case: dict) -> dict:
-        """A copy of ``case`` with this composition ([run] model: the preset, else 4)."""
-        out = copy.deepcopy(case)
-        for key, value in self.case_keys()["force_model"].items():
-            casefile.set_value(out, "force_model", key, value)
-        casefile.set_value(out, "run", "model", self.preset or REFERENCE.preset)
-        return out
+    def apply(self, case: casefile.Case) -> casefile.Case:
+        """``case`` with this composition ([run] model: the preset, else 4)."""
+        return case.replace(self.case_keys() | {"run": {"model": self.preset or REFERENCE.preset}})
 
     @classmethod
     def of_case(cls, case) -> "Configuration":
         """The composition ``case`` runs: its [run] model's parts with its [force_model]
         overrides."""
-        fm = case["force_model"]
-        parts = {part: preset if fm[part] == "preset" else fm[part]
-                 for part, preset in PRESETS[case["run"]["model"]]._asdict().items()}
+        fm = case.force_model
+        parts = {part: preset if getattr(fm, part) == "preset" else getattr(fm, part)
+                 for part, preset in PRESETS[case.run.model]._asdict().items()}
         return cls(parts["drag"], parts["added_mass"], parts["disturbance"] != "none")
 
     def as_dict(self) -> dict:
@@ -184,20 +179,20 @@ def _has(config: Configuration, part: str) -> bool:
 # -- diagnostics ---------------------------------------------------------------------------------
 def _terminal_speed(drag, phi: float, case) -> float:
     """Terminal relative speed (m/s) of a grain at solid fraction phi (-) under ``drag``."""
-    g, f = case["grains"], case["fluid"]
-    d = g["diameter"]
-    weight = (g["density"] - f["density"]) * math.pi / 6.0 * d ** 3 * case["scene"]["gravity"]
+    g, f = case.grains, case.fluid
+    d = g.diameter
+    weight = (g.density - f.density) * math.pi / 6.0 * d ** 3 * case.scene.gravity
     c = terminal_resistance(drag, np.array([phi]), np.array([d]), np.array([weight]),
-                            f["density"], f["viscosity"], case["force_model"]["drag_weight"])
+                            f.density, f.viscosity, case.force_model.drag_weight)
     return float(weight / c[0])
 
 
 def diagnostics(case, bed: np.ndarray) -> dict:
     """The cheap numbers of a scene (no runs; units in the keys' names or docs/advise.md)."""
-    g, f, s = case["grains"], case["fluid"], case["scene"]
-    n, d, rho, rho_f, mu = g["count"], g["diameter"], g["density"], f["density"], f["viscosity"]
+    g, f, s = case.grains, case.fluid, case.scene
+    n, d, rho, rho_f, mu = g.count, g.diameter, g.density, f.density, f.viscosity
     hydro = HydrodynamicDrag.from_case(case)
-    rule = SolidFraction.from_case(case)
+    rule = SolidFraction.from_case(case.force_model)
     phi = rule.of(np.ascontiguousarray(bed, dtype=np.float64), np.full(n, d), np.ones(n, np.uint8))
     phi_lone = float(rule.of(np.zeros((1, 2)), np.full(1, d), np.ones(1, np.uint8))[0])
     phi_median = float(np.median(phi))
@@ -208,21 +203,21 @@ def diagnostics(case, bed: np.ndarray) -> dict:
     rho_w = pred.spectral_radius
     # the released grains' own W: for a lone grain its mirror image (yy entry: vertical fall)
     # a lone grain's W is its mirror image's yy entry (vertical fall), taken at mid-fall
-    mid_fall = np.array([[0.0, 0.5 * s["release_height"] + 0.5 * d]])
+    mid_fall = np.array([[0.0, 0.5 * s.release_height + 0.5 * d]])
     self_image = (float(disturbance_matrix(mid_fall, np.array([d]), 0.0,
-                                           case["disturbance"]["zones"],
-                                           case["disturbance"]["kernel"])[1, 1])
+                                           case.disturbance.zones,
+                                           case.disturbance.kernel)[1, 1])
                   if n == 1 else None)
     v_cloud = v_h * (1.0 + rho_w)                 # the collective mode's speed-up (screens)
     v_bound = impact_speed_bound(case, bed)
     v_impact = min(v_cloud, v_bound)
     width = float(np.ptp(bed[:, 0])) + d
-    c_m = case["force_model"]["added_mass_coefficient"]
-    accel = s["gravity"] * (rho - rho_f) / (rho + c_m * rho_f)     # initial, m/s^2
-    fall = s["release_height"] / v_impact + v_impact / accel
+    c_m = case.force_model.added_mass_coefficient
+    accel = s.gravity * (rho - rho_f) / (rho + c_m * rho_f)     # initial, m/s^2
+    fall = s.release_height / v_impact + v_impact / accel
     spacing = (float(np.median(_nearest_distance(bed))) / d) if n > 1 else None
     return {
-        "grains": n, "diameter": d, "release_height_diameters": s["release_height"] / d,
+        "grains": n, "diameter": d, "release_height_diameters": s.release_height / d,
         "solid_fraction_median": phi_median, "solid_fraction_max": float(phi.max()),
         "solid_fraction_lone": phi_lone, "nearest_spacing_diameters": spacing,
         "terminal_speed_hydrodynamic": v_h, "terminal_speed_hydrodynamic_lone": v_h_lone,
@@ -259,8 +254,8 @@ def zeroth_fidelity(case, bed: np.ndarray) -> dict:
     except cloud_model.NoCloud as exc:
         return {"available": False, "why": str(exc)}
     r = pred["result"]
-    f, d = case["fluid"], case["grains"]["diameter"]
-    re_grain = f["density"] * d * pred["lone_settling_speed"] / f["viscosity"]
+    f, d = case.fluid, case.grains.diameter
+    re_grain = f.density * d * pred["lone_settling_speed"] / f.viscosity
     finite_re = re_grain > STOKES_RE_LIMIT
     valid = r["cloud_reynolds"] >= cloud_model.TURBULENT_CLOUD_RE
     notes = []
@@ -312,7 +307,7 @@ def screens(diag: dict, case, tol: float) -> list[Screen]:
     if single:
         est = abs(diag["self_image"])
         why = (f"a single grain has no neighbour; its mirror image (zones "
-               f"{case['disturbance']['zones']!r}) changes its terminal speed by the factor "
+               f"{case.disturbance.zones!r}) changes its terminal speed by the factor "
                f"1 + W_yy = {1 + diag['self_image']:.4f} at mid-fall "
                f"({0.5 * diag['release_height_diameters']:.0f} d above the base)")
     else:
@@ -322,17 +317,17 @@ def screens(diag: dict, case, tol: float) -> list[Screen]:
                f"solid fraction {diag['solid_fraction_median']:.3g}; the 1/r Stokeslet sum grows "
                f"as sqrt(N) / spacing)")
     out.append(Screen("disturbance", est, single, _decide(est, single, tol), why))
-    g, f = case["grains"], case["fluid"]
-    c_m = case["force_model"]["added_mass_coefficient"]
+    g, f = case.grains, case.fluid
+    c_m = case.force_model.added_mass_coefficient
     if single:
         out.append(Screen("added_mass", 0.0, True, "drop",
                           "added mass changes only the acceleration, not the terminal speed"))
     else:
         v = diag["impact_speed"]
-        delay = v * c_m * f["density"] / (case["scene"]["gravity"] * (g["density"] - f["density"]))
+        delay = v * c_m * f.density / (case.scene.gravity * (g.density - f.density))
         est = delay / diag["fall_time_estimate"]
         out.append(Screen("added_mass", est, False, _decide(est, False, tol),
-                          f"inertia (m + C_m m_f)/m = {1 + c_m * f['density'] / g['density']:.3f} "
+                          f"inertia (m + C_m m_f)/m = {1 + c_m * f.density / g.density:.3f} "
                           f"delays reaching the cloud speed {v:.3g} m/s by {delay * 1e3:.3g} ms, "
                           f"of an estimated fall of {diag['fall_time_estimate']:.3g} s"))
     ratio = diag["terminal_speed_stokes"] / diag["terminal_speed_hydrodynamic"]
@@ -374,7 +369,7 @@ def validity(diag: dict, case) -> list[dict]:
          f"Stokeslets are a Stokes-flow construction: grain Re {re_h:.3g}, cloud Re "
          f"{diag['cloud_reynolds']:.3g} (speed {diag['cloud_speed']:.3g} m/s over "
          f"{diag['cloud_width'] * 1e3:.3g} mm); the Oseen length mu/(rho_f v) = "
-         f"{case['fluid']['viscosity'] / (case['fluid']['density'] * diag['terminal_speed_hydrodynamic']) / case['grains']['diameter']:.3g} d "
+         f"{case.fluid.viscosity / (case.fluid.density * diag['terminal_speed_hydrodynamic']) / case.grains.diameter:.3g} d "
          f"bounds where the 1/r decay holds")
     note("lagged disturbance update (the paper's eq. 13)", diag["spectral_radius"], 1.0,
          diag["spectral_radius"] >= 1.0,
@@ -383,9 +378,9 @@ def validity(diag: dict, case) -> list[dict]:
             else "converges"))
     note("self-consistent disturbance solve", diag["lambda_min"], 0.0, diag["lambda_min"] <= 0,
          f"lambda_min(I + W) = {diag['lambda_min']:.3g} with kernel "
-         f"{case['disturbance']['kernel']!r} (must be > 0)")
-    dr = case["drag"]
-    if dr["cd_form"] == "paper":
+         f"{case.disturbance.kernel!r} (must be > 0)")
+    dr = case.drag
+    if dr.cd_form == "paper":
         cd_paper = 0.63 + 4.8 / math.sqrt(re_h)
         note(f"hydrodynamic drag, cd_form 'paper' "
              f"({models_text(presets_with(drag='hydrodynamic'))})", re_h, PAPER_CD_RE_LIMIT,
@@ -395,7 +390,7 @@ def validity(diag: dict, case) -> list[dict]:
     lo, hi = DI_FELICE_RE_RANGE
     note("hydrodynamic drag, voidage exponent (eq. 9)", re_h, lo, not lo <= re_h <= hi,
          f"Di Felice fitted beta for {lo:g} < Re < {hi:g}; here Re = {re_h:.3g}")
-    if dr["reynolds_velocity"] == "particle":
+    if dr.reynolds_velocity == "particle":
         note(f"hydrodynamic drag with the disturbance "
              f"({models_text(presets_with(drag='hydrodynamic', disturbed=True))})", re_h, PAPER_CD_RE_LIMIT,
              re_h < PAPER_CD_RE_LIMIT,
@@ -405,7 +400,7 @@ def validity(diag: dict, case) -> list[dict]:
     lo, hi = WET_STOKES_RANGE
     note("contacts: restitution", st, lo, not lo <= st <= hi,
          f"impact Stokes number St = rho v d / (9 mu) = {st:.3g} at {diag['impact_speed']:.3g} "
-         f"m/s: [grains] restitution = {case['grains']['restitution']} is a wet-collision value "
+         f"m/s: [grains] restitution = {case.grains.restitution} is a wet-collision value "
          f"for {lo:g} < St < {hi:g}"
          + ("; below it real grains do not rebound" if st < lo else
             "; above it collisions are nearly dry (e ~ 0.9)" if st > hi else ""))
@@ -484,9 +479,9 @@ def advise(case, bed: np.ndarray, tolerance: float = DEFAULT_TOLERANCE,
     rows[MODEL_3] = {"verdict": "not piloted", "why": "model 2's parts with C_m from phi: never "
                      "cheaper than model 2 and departs from the reference's C_m = 0.5"}
     if single:
-        t_pilot = min(SINGLE_PILOT_TIME, case["run"]["t_end"])
+        t_pilot = min(SINGLE_PILOT_TIME, case.run.t_end)
     else:
-        t_pilot = min(case["run"]["t_end"], PILOT_FALL_CAP * diag["fall_time_estimate"])
+        t_pilot = min(case.run.t_end, PILOT_FALL_CAP * diag["fall_time_estimate"])
     progress(f"pilot of the reference ({REFERENCE.label}) to {t_pilot:.3g} s"
              + ("" if single else " or its T1"))
     ref = pilot(case, bed, REFERENCE, t_pilot, stop_at_t1=not single)
@@ -520,7 +515,7 @@ def advise(case, bed: np.ndarray, tolerance: float = DEFAULT_TOLERANCE,
                            terminal_speed=rows[chosen].get("terminal_speed"))
     if _pilots_dimension(dim):
         other = dim["counterpart_case"]
-        progress(f"pilots of {chosen.label} in 2D and 3D ({other['grains']['count']} grains) "
+        progress(f"pilots of {chosen.label} in 2D and 3D ({other.grains.count} grains) "
                  f"to {ref.simulated:.3g} s")
         dim["cost"] = _dimension_pilots(case, bed, other, make_bed(other), chosen,
                                         ref.simulated, False, dim["cost"])
@@ -544,7 +539,7 @@ def advise_3d(case, bed: np.ndarray, tolerance: float = DEFAULT_TOLERANCE) -> di
     if _pilots_dimension(dim):
         other = dim["counterpart_case"]
         dim["cost"] = _dimension_pilots(other, make_bed(other), case, bed, config,
-                                        case["run"]["t_end"], True, dim["cost"])
+                                        case.run.t_end, True, dim["cost"])
     return {"tolerance": tolerance, "configuration": config.as_dict(), "dimension": dim,
             "cloud_model": zeroth_fidelity(case, bed), "wall_seconds": time.perf_counter() - t0}
 
@@ -554,7 +549,7 @@ def _pilots_dimension(dim: dict) -> bool:
     small (DIMENSION_PILOT_MAX_GRAINS in 3D) and the counterpart's bed a lattice (built at
     once; a pour would be prepared for minutes)."""
     return (dim.get("available", False) and dim["grains_3d"] <= DIMENSION_PILOT_MAX_GRAINS
-            and dim["counterpart_case"]["preparation"]["method"] == "lattice")
+            and dim["counterpart_case"].preparation.method == "lattice")
 
 
 def _dimension_pilots(case_2d, bed_2d, case_3d, bed_3d, config: Configuration, t_end: float,
@@ -623,7 +618,7 @@ def _assemble(case, tol, diag, scr, rows, chosen, ref, v_ref, wall) -> dict:
 def advice_key(case, tolerance: float) -> str:
     """Hash of the resolved case (without [run] model, which the advice ignores) and the
     tolerance: a cached advice.json is reused only for the same key."""
-    resolved = copy.deepcopy(case)
+    resolved = case.to_dict()
     del resolved["run"]["model"]
     text = json.dumps({"case": resolved, "tolerance": tolerance}, sort_keys=True)
     return hashlib.sha256(text.encode()).hexdigest()[:16]
@@ -657,8 +652,8 @@ def write(advice: dict, out_dir: Path, case, case_name: str) -> list[Path]:
     dim = advice.get("dimension", {})
     if "counterpart_case" in dim:
         other = dim["counterpart_case"]
-        toml = out_dir / f"counterpart{other['scene']['dimension']}d.toml"
-        toml.write_text(f"# {case_name}'s counterpart in {other['scene']['dimension']}D, "
+        toml = out_dir / f"counterpart{other.scene.dimension}d.toml"
+        toml.write_text(f"# {case_name}'s counterpart in {other.scene.dimension}D, "
                         f"written by hybrid advise (docs/advise.md, \"Dimension\")\n\n"
                         + dimension.case_toml(other))
         dim = {k: v for k, v in dim.items() if k != "counterpart_case"} | {

@@ -12,11 +12,13 @@ exact and lower case ("rpy", not "RPY").
 """
 from __future__ import annotations
 
+import dataclasses
 import difflib
 import math
 import tomllib
 from dataclasses import dataclass
 from pathlib import Path
+from types import SimpleNamespace
 from typing import Any, Callable
 
 from dem.bed import RELEASE_STATES
@@ -69,7 +71,8 @@ class OptionError(CaseError):
 
 @dataclass(frozen=True)
 class Field:
-    """The one declaration of a case key: its default, type, check, help and SI unit."""
+    """The one declaration of a case key: its default, type, check, help and SI unit; the
+    Case's attribute and the validation read it."""
     default: Any
     kind: type                     # float, int, str or bool
     check: Callable[[Any], bool] | None = None
@@ -352,152 +355,256 @@ def _coerce(section: str, key: str, value: Any, fld: Field, option: str | None =
 
 
 def defaults() -> dict[str, dict[str, Any]]:
+    """The declared defaults as a plain dict of sections, the raw form a case file has (to
+    edit before validate; a Case of them is ``validate({})``)."""
     return {s: {k: f.default for k, f in fields.items()} for s, fields in SCHEMA.items()}
 
 
-def validate(raw: dict[str, Any]) -> dict[str, dict[str, Any]]:
-    """Merge ``raw`` (parsed TOML) over the defaults, checking every key, type and range."""
-    case = defaults()
-    for section, table in raw.items():
-        if section not in SCHEMA:
-            near = difflib.get_close_matches(section, SCHEMA, n=1)
-            hint = f" Did you mean [{near[0]}]?" if near else ""
-            raise CaseError(f"unknown section [{section}].{hint} Known sections: "
-                            + ", ".join(f"[{s}]" for s in SCHEMA) + ".")
-        if not isinstance(table, dict):
+# -- the case object ---------------------------------------------------------------------------
+class Section:
+    """Base of a case section: a frozen dataclass whose fields are SCHEMA[section]'s keys,
+    typed with their kind and defaulting to their declared default (generated below)."""
+    __slots__ = ()
+
+    def to_dict(self) -> dict[str, Any]:
+        """The section as a plain dict, in declaration order."""
+        return {f.name: getattr(self, f.name) for f in dataclasses.fields(self)}
+
+
+class _CaseMethods:
+    """What a Case does beside holding its sections (the Case class is generated below)."""
+    __slots__ = ()
+
+    def to_dict(self) -> dict[str, dict[str, Any]]:
+        """The case as a plain dict of sections in declaration order: case.json, checkpoints
+        and every cache key are made of it."""
+        return {s: getattr(self, s).to_dict() for s in SCHEMA}
+
+    def value(self, section: str, key: str) -> Any:
+        """The value of [section] key named by strings (a sweep's "section.key"); CaseError
+        naming the nearest known one if there is none."""
+        _known(section, key)
+        return getattr(getattr(self, section), key)
+
+    @classmethod
+    def from_dict(cls, stored: dict[str, dict[str, Any]]) -> "Case":
+        """The case of a ``to_dict()`` (case.json, a checkpoint, a sweep record), checked
+        again as a case file is (every key is there, [grains] count too)."""
+        return _build(stored, stored=True)
+
+    def replace(self, changes: dict[str, dict[str, Any]], option: str | None = None) -> "Case":
+        """A new case with ``changes`` ({section: {key: value}}) over this one's values, each
+        checked as the case file's and the whole case again; ``option`` (e.g. "--t-end") is
+        the command-line flag the values came from, named in the message (OptionError)."""
+        draft = _draft(self.to_dict())
+        for section, table in changes.items():
+            for key, value in table.items():
+                _known(section, key)
+                setattr(getattr(draft, section), key,
+                        _coerce(section, key, value, SCHEMA[section][key], option))
+        try:
+            _check_consistency(draft)
+        except CaseError as exc:
+            if option is None:
+                raise
+            shown = next(iter(next(iter(changes.values())).values()))
+            raise OptionError(f"{option} {shown!r}: {exc}") from None
+        return _freeze(draft)
+
+
+def _class_name(section: str) -> str:
+    return "".join(w.title() for w in section.split("_")) + "Section"
+
+
+def _section_class(section: str) -> type:
+    cls = dataclasses.make_dataclass(
+        _class_name(section),
+        [(k, f.kind, dataclasses.field(default=f.default)) for k, f in SCHEMA[section].items()],
+        bases=(Section,), frozen=True, slots=True)
+    cls.__module__ = __name__
+    cls.__doc__ = f"[{section}] of a case file (hybrid keys {section}; docs/case_keys.md)."
+    return cls
+
+
+#: the frozen section classes by section name, made from SCHEMA
+SECTIONS: dict[str, type] = {s: _section_class(s) for s in SCHEMA}
+globals().update({cls.__name__: cls for cls in SECTIONS.values()})      # so that they pickle
+
+Case = dataclasses.make_dataclass("Case", list(SECTIONS.items()), bases=(_CaseMethods,),
+                                  frozen=True, slots=True)
+Case.__module__ = __name__
+Case.__doc__ = """A validated case: frozen, one attribute per section (``case.grains.diameter``),
+each section a frozen dataclass of its declared keys.  Made by validate / load / from_dict,
+never by hand; a changed case is ``case.replace({"grains": {"count": 10}})``, checked again."""
+
+
+def _draft(table: dict[str, dict[str, Any]]) -> SimpleNamespace:
+    """A mutable case being checked: a namespace of section namespaces (attribute access as
+    the Case has, so the checks and the laws they call read it alike)."""
+    return SimpleNamespace(**{s: SimpleNamespace(**table[s]) for s in SCHEMA})
+
+
+def _freeze(draft: SimpleNamespace) -> Case:
+    return Case(**{s: SECTIONS[s](**vars(getattr(draft, s))) for s in SCHEMA})
+
+
+def _known(section: str, key: str | None = None) -> None:
+    """Refuse an unknown section (or key in it), naming the nearest known one."""
+    if section not in SCHEMA:
+        near = difflib.get_close_matches(section, SCHEMA, n=1)
+        hint = f" Did you mean [{near[0]}]?" if near else ""
+        raise CaseError(f"unknown section [{section}].{hint} Known sections: "
+                        + ", ".join(f"[{s}]" for s in SCHEMA) + ".")
+    fields = SCHEMA[section]
+    if key is not None and key not in fields:
+        near = difflib.get_close_matches(key, fields, n=1)
+        hint = f" Did you mean '{near[0]}'?" if near else ""
+        raise CaseError(f"unknown key '{key}' in [{section}].{hint} Known keys: "
+                        + ", ".join(fields) + ".")
+
+
+def validate(raw: dict[str, Any]) -> Case:
+    """The Case of ``raw`` (parsed TOML) merged over the defaults, checking every key, type
+    and range."""
+    return _build(raw)
+
+
+def _build(raw: dict[str, Any], stored: bool = False) -> Case:
+    """``stored``: ``raw`` is a whole case's to_dict(), whose [grains] count a [source] set."""
+    table = defaults()
+    for section, values in raw.items():
+        _known(section)
+        if not isinstance(values, dict):
             raise CaseError(f"'{section}' must be a table: write it as [{section}] followed by "
                             f"key = value lines.")
-        for key, value in table.items():
-            fields = SCHEMA[section]
-            if key not in fields:
-                near = difflib.get_close_matches(key, fields, n=1)
-                hint = f" Did you mean '{near[0]}'?" if near else ""
-                raise CaseError(f"unknown key '{key}' in [{section}].{hint} Known keys: "
-                                + ", ".join(fields) + ".")
-            case[section][key] = _coerce(section, key, value, fields[key])
-    if discharge.active(case) and "count" in raw.get("grains", {}):
+        for key, value in values.items():
+            _known(section, key)
+            table[section][key] = _coerce(section, key, value, SCHEMA[section][key])
+    case = _draft(table)
+    if not stored and discharge.active(case) and "count" in raw.get("grains", {}):
         raise CaseError(f"[grains] count = {raw['grains']['count']} is given with a [source]: the "
                         f"source sets the run's grains (rate x duration / grain mass). Remove "
                         f"count, or the [source] section.")
     _check_consistency(case)
-    return case
+    return _freeze(case)
 
 
-def _check_consistency(case: dict[str, dict[str, Any]]) -> None:
-    g, f, p, r = case["grains"], case["fluid"], case["preparation"], case["run"]
-    if f["density"] >= g["density"]:
-        raise CaseError(f"[fluid] density = {f['density']} is not below [grains] density = "
-                        f"{g['density']}: the grains would not sink. Lower the fluid density or "
+def _check_consistency(case: SimpleNamespace) -> None:
+    """The checks across keys, on a draft (_draft) of the case."""
+    g, f, p, r = case.grains, case.fluid, case.preparation, case.run
+    if f.density >= g.density:
+        raise CaseError(f"[fluid] density = {f.density} is not below [grains] density = "
+                        f"{g.density}: the grains would not sink. Lower the fluid density or "
                         f"raise the grain density.")
-    if p["method"] == "pour" and p["container_width"] < 2 * g["diameter"]:
-        raise CaseError(f"[preparation] container_width = {p['container_width']} m is narrower "
-                        f"than two grains (d = {g['diameter']} m); widen it.")
-    ds = case["disturbance"]
-    if ds["clock"] == "fixed" and ds["hold_tolerance"] != SCHEMA["disturbance"]["hold_tolerance"].default:
-        raise CaseError(f"[disturbance] hold_tolerance = {ds['hold_tolerance']} is set, but clock = "
-                        f"\"fixed\" updates every interval = {ds['interval']} s whatever the error; "
+    if p.method == "pour" and p.container_width < 2 * g.diameter:
+        raise CaseError(f"[preparation] container_width = {p.container_width} m is narrower "
+                        f"than two grains (d = {g.diameter} m); widen it.")
+    ds = case.disturbance
+    if ds.clock == "fixed" and ds.hold_tolerance != SCHEMA["disturbance"]["hold_tolerance"].default:
+        raise CaseError(f"[disturbance] hold_tolerance = {ds.hold_tolerance} is set, but clock = "
+                        f"\"fixed\" updates every interval = {ds.interval} s whatever the error; "
                         f"remove hold_tolerance or set clock = \"adaptive\".")
-    if ds["evaluation"] in ("single", "fmm") and ds["wall"] != "mirror":
-        raise CaseError(f"[disturbance] evaluation = \"{ds['evaluation']}\" sums the mirror wall's images, and "
-                        f"wall = \"{ds['wall']}\" is set: Blake's image system keeps the direct "
+    if ds.evaluation in ("single", "fmm") and ds.wall != "mirror":
+        raise CaseError(f"[disturbance] evaluation = \"{ds.evaluation}\" sums the mirror wall's images, and "
+                        f"wall = \"{ds.wall}\" is set: Blake's image system keeps the direct "
                         f"sum. Set evaluation = \"auto\" (or \"direct\"), or wall = \"mirror\".")
     _check_oseenlet(case)
-    if r["output_interval"] < r["dt"]:
-        raise CaseError(f"[run] output_interval = {r['output_interval']} s is shorter than the time "
-                        f"step dt = {r['dt']} s; make it at least dt.")
-    if r["t_end"] < r["dt"]:
-        raise CaseError(f"[run] t_end = {r['t_end']} s is shorter than one time step dt = "
-                        f"{r['dt']} s, so the run would do nothing; make it at least dt.")
-    if r["output_interval"] / r["dt"] > MAX_STEPS_PER_OUTPUT or r["t_end"] / r["dt"] > MAX_STEPS:
-        raise CaseError(f"[run] dt = {r['dt']} s makes one output interval ({r['output_interval']} "
-                        f"s) {r['output_interval'] / r['dt']:.3g} steps and t_end "
-                        f"{r['t_end'] / r['dt']:.3g} steps; at most {MAX_STEPS_PER_OUTPUT:.0e} "
+    if r.output_interval < r.dt:
+        raise CaseError(f"[run] output_interval = {r.output_interval} s is shorter than the time "
+                        f"step dt = {r.dt} s; make it at least dt.")
+    if r.t_end < r.dt:
+        raise CaseError(f"[run] t_end = {r.t_end} s is shorter than one time step dt = "
+                        f"{r.dt} s, so the run would do nothing; make it at least dt.")
+    if r.output_interval / r.dt > MAX_STEPS_PER_OUTPUT or r.t_end / r.dt > MAX_STEPS:
+        raise CaseError(f"[run] dt = {r.dt} s makes one output interval ({r.output_interval} "
+                        f"s) {r.output_interval / r.dt:.3g} steps and t_end "
+                        f"{r.t_end / r.dt:.3g} steps; at most {MAX_STEPS_PER_OUTPUT:.0e} "
                         f"steps per output interval (the run would never report or stop on "
                         f"Ctrl-C). Use the paper's dt = {SCHEMA['run']['dt'].default} s or "
                         f"shorten [run] output_interval.")
-    if discharge.active(case) and case["scene"]["release"] != "instant":
-        raise CaseError(f"[scene] release = \"{case['scene']['release']}\" lets a bed go, and "
+    if discharge.active(case) and case.scene.release != "instant":
+        raise CaseError(f"[scene] release = \"{case.scene.release}\" lets a bed go, and "
                         f"this case has a [source], whose grains enter through its opening; "
                         f"remove release, or the [source] section.")
     if discharge.active(case):           # no bed is prepared: the source's grains enter
         _check_source(case)
     else:
-        _check_pour_fits(g, p, case["scene"]["dimension"])
+        _check_pour_fits(g, p, case.scene.dimension)
 
 
-def _check_oseenlet(case: dict) -> None:
+def _check_oseenlet(case: SimpleNamespace) -> None:
     """The Oseenlet superposition: the plane scene, and no [disturbance] key it would ignore."""
-    fm = case["force_model"]["disturbance"]
-    name = PRESETS[case["run"]["model"]].disturbance if fm == "preset" else fm
+    fm = case.force_model.disturbance
+    name = PRESETS[case.run.model].disturbance if fm == "preset" else fm
     if name != "oseenlet":
         return
-    if case["scene"]["dimension"] != 2:
+    if case.scene.dimension != 2:
         raise CaseError(f"[force_model] disturbance = \"oseenlet\" is written for the plane scene, "
-                        f"and [scene] dimension = {case['scene']['dimension']}; set dimension = 2, "
+                        f"and [scene] dimension = {case.scene.dimension}; set dimension = 2, "
                         f"or disturbance = \"stokeslet\" in 3D.")
-    ds = case["disturbance"]
-    if ds["solve"] == "self-consistent" and case["drag"]["reynolds_velocity"] != "particle":
-        raise CaseError(f"[drag] reynolds_velocity = \"{case['drag']['reynolds_velocity']}\" with "
+    ds = case.disturbance
+    if ds.solve == "self-consistent" and case.drag.reynolds_velocity != "particle":
+        raise CaseError(f"[drag] reynolds_velocity = \"{case.drag.reynolds_velocity}\" with "
                         f"disturbance = \"oseenlet\" and [disturbance] solve = \"self-consistent\": "
                         f"with the slip the Oseenlet's kernel depends on u and the solve is not "
                         f"linear. Set reynolds_velocity = \"particle\" or solve = \"lagged\".")
     for key in OSEENLET_UNUSED:
         default = SCHEMA["disturbance"][key].default
-        if ds[key] != default:
-            raise CaseError(f"[disturbance] {key} = {ds[key]!r} is set, but disturbance = "
+        if getattr(ds, key) != default:
+            raise CaseError(f"[disturbance] {key} = {getattr(ds, key)!r} is set, but disturbance = "
                             f"\"oseenlet\" has no use for it (a matrix-free sum with the paper's "
                             f"mirror wall, cut off by [oseenlet] cutoff_tolerance; "
                             f"docs/oseenlet.md). Remove {key}, or use disturbance = "
                             f"\"stokeslet\".")
 
 
-def _check_source(case: dict) -> None:
+def _check_source(case: SimpleNamespace) -> None:
     """A [source]'s opening inside the scene, a model it supports; the run's grain count is
     the source's (set here: [grains] count is not given with a source)."""
-    src, g, r = case["source"], case["grains"], case["run"]
-    d = g["diameter"]
-    if src["width"] < d:
-        raise CaseError(f"[source] width = {src['width']} m is narrower than a grain (d = {d} m); "
+    src, g, r = case.source, case.grains, case.run
+    d = g.diameter
+    if src.width < d:
+        raise CaseError(f"[source] width = {src.width} m is narrower than a grain (d = {d} m); "
                         f"widen the opening.")
-    if src["height"] < d:
-        raise CaseError(f"[source] height = {src['height']} m puts the opening within a grain of "
+    if src.height < d:
+        raise CaseError(f"[source] height = {src.height} m puts the opening within a grain of "
                         f"the base (d = {d} m); raise it.")
-    half = 0.5 * case["scene"]["base_width"]
-    axes = ("x", "z") if case["scene"]["dimension"] == 3 else ("x",)
+    half = 0.5 * case.scene.base_width
+    axes = ("x", "z") if case.scene.dimension == 3 else ("x",)
     for axis in axes:                    # in 3D the disc lies within the square base patch
-        if abs(src[axis]) + 0.5 * src["width"] > half:
-            raise CaseError(f"[source] {axis} = {src[axis]} m and width = {src['width']} m put "
+        if abs(getattr(src, axis)) + 0.5 * src.width > half:
+            raise CaseError(f"[source] {axis} = {getattr(src, axis)} m and width = {src.width} m put "
                             f"the opening beyond the base (|{axis}| up to {half} m); move it in "
                             f"or raise [scene] base_width.")
     count = discharge.grain_count(case)
     if count < 1:
-        raise CaseError(f"[source] rate = {src['rate']} kg/s for duration = {src['duration']} s "
-                        f"delivers {src['rate'] * src['duration']:.3g} kg, less than one grain "
+        raise CaseError(f"[source] rate = {src.rate} kg/s for duration = {src.duration} s "
+                        f"delivers {src.rate * src.duration:.3g} kg, less than one grain "
                         f"({discharge.grain_mass(case):.3g} kg); raise the rate or the duration.")
-    fm = case["force_model"]["disturbance"]
-    disturbance = PRESETS[r["model"]].disturbance if fm == "preset" else fm
+    fm = case.force_model.disturbance
+    disturbance = PRESETS[r.model].disturbance if fm == "preset" else fm
     if disturbance != "none":
-        raise CaseError(discharge.disturbance_refusal(r["model"], disturbance))
-    g["count"] = count
+        raise CaseError(discharge.disturbance_refusal(r.model, disturbance))
+    g.count = count
 
 
-def _check_pour_fits(g: dict, p: dict, dimension: int) -> None:
+def _check_pour_fits(g: SimpleNamespace, p: SimpleNamespace, dimension: int) -> None:
     """Refuse a pour of more grains than the container can hold (POUR_JAMMING_FRACTION, in 3D
     POUR_JAMMING_FRACTION_3D)."""
-    if p["method"] != "pour":
+    if p.method != "pour":
         return
-    w, h = p["container_width"], p["container_height"]
+    w, h = p.container_width, p.container_height
     if dimension == 2:
-        fraction = g["count"] * math.pi / 4.0 * g["diameter"] ** 2 / (w * h)
+        fraction = g.count * math.pi / 4.0 * g.diameter ** 2 / (w * h)
         jam, box, what = POUR_JAMMING_FRACTION, f"{w} x {h} m", "area"
         packing = "disks"
     else:
-        fraction = g["count"] * math.pi / 6.0 * g["diameter"] ** 3 / (w * w * h)
+        fraction = g.count * math.pi / 6.0 * g.diameter ** 3 / (w * w * h)
         jam, box, what = POUR_JAMMING_FRACTION_3D, f"{w} x {w} x {h} m", "volume"
         packing = "spheres"
     if fraction > jam:
         need = h * fraction / jam
-        raise CaseError(f"[grains] count = {g['count']} grains of diameter {g['diameter']} m "
+        raise CaseError(f"[grains] count = {g.count} grains of diameter {g.diameter} m "
                         f"would cover {fraction:.3g} times the {what} of the "
                         f"{box} container; a random "
                         f"pour jams at {jam} of it (random sequential packing "
@@ -506,25 +613,13 @@ def _check_pour_fits(g: dict, p: dict, dimension: int) -> None:
                         f"{need:.3g} m (or container_width).")
 
 
-def set_value(case: dict, section: str, key: str, value: Any, option: str | None = None) -> None:
-    """Set one value from the command line, with the same checks as the file; ``option``
-    (e.g. "--t-end") is the flag the value came from, named in the message (OptionError)."""
-    case[section][key] = _coerce(section, key, value, SCHEMA[section][key], option)
-    try:
-        _check_consistency(case)
-    except CaseError as exc:
-        if option is None:
-            raise
-        raise OptionError(f"{option} {value!r}: {exc}") from None
-
-
 def check_option(section: str, key: str, value: Any, option: str) -> Any:
     """``value`` of command-line ``option`` checked as the case file's [section] key is
     (OptionError naming the option)."""
     return _coerce(section, key, value, SCHEMA[section][key], option)
 
 
-def load(path: str | Path) -> dict[str, dict[str, Any]]:
+def load(path: str | Path) -> Case:
     """Read and validate a case file (UTF-8 TOML)."""
     path = Path(path)
     if path.is_dir():

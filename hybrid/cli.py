@@ -3,7 +3,6 @@ from __future__ import annotations
 
 import argparse
 import contextlib
-import copy
 import logging
 import os
 import signal
@@ -144,11 +143,11 @@ def _bed_to_check(case, case_path: Path):
     from hybrid.scene import _cached_bed, bed_path, load_or_prepare_bed, make_bed
     if discharge.active(case):
         return load_or_prepare_bed(case, case_path.parent)      # no bed: nothing prepared
-    if case["preparation"]["method"] == "lattice":
+    if case.preparation.method == "lattice":
         return make_bed(case)
     try:
-        return _cached_bed(bed_path(case, case_path.parent), case["grains"]["count"],
-                           case["scene"]["dimension"])
+        return _cached_bed(bed_path(case, case_path.parent), case.grains.count,
+                           case.scene.dimension)
     except (OSError, results.DataFileError):
         return None
 
@@ -165,26 +164,24 @@ def _checks_passed(args, case=None, bed=None, reference: bool = False) -> int:
     return EXIT_OK
 
 
-def _load(args) -> dict:
+def _load(args) -> casefile.Case:
     """The validated case of ``args.case`` with --seed, --model and --t-end applied (each
     checked as the case file's value is, the option named in the message)."""
     from hybrid.scene import check_time_step_of
     case = casefile.load(args.case)
     if getattr(args, "seed", None) is not None:
-        casefile.set_value(case, "preparation", "seed", args.seed, "--seed")
+        case = case.replace({"preparation": {"seed": args.seed}}, "--seed")
     if getattr(args, "model", None) not in (None, AUTO):
-        casefile.set_value(case, "run", "model", args.model, "--model")
+        case = case.replace({"run": {"model": args.model}}, "--model")
     if getattr(args, "t_end", None) is not None:
-        casefile.set_value(case, "run", "t_end", args.t_end, "--t-end")
+        case = case.replace({"run": {"t_end": args.t_end}}, "--t-end")
     check_time_step_of(case)
     return case
 
 
-def _with_seed(case, seed: int) -> dict:
-    """A copy of ``case`` with [preparation] seed = ``seed``."""
-    case = copy.deepcopy(case)
-    casefile.set_value(case, "preparation", "seed", seed)
-    return case
+def _with_seed(case, seed: int) -> casefile.Case:
+    """``case`` with [preparation] seed = ``seed``."""
+    return case.replace({"preparation": {"seed": seed}})
 
 
 def _fits(case, models=(), disturbed: bool = False, reference: bool = False,
@@ -196,16 +193,16 @@ def _fits(case, models=(), disturbed: bool = False, reference: bool = False,
     Navier-Stokes physics (the comparisons built on the reference stay 2D)."""
     from hybrid.memory import check_fits
     from hybrid.scene import force_model
-    if reference_run and case["scene"]["dimension"] == 3:
+    if reference_run and case.scene.dimension == 3:
         from hybrid.ns_reference import check_case, choose_physics
         if choose_physics(case)[0] == "stokes":
             raise casefile.CaseError(
                 "[reference] physics = \"stokes\" in a 3D scene: the Stokes/Brinkman reference "
                 "is 2D only; set physics = \"navier-stokes\" (or \"auto\")")
         check_case(case)
-    elif reference and case["scene"]["dimension"] != 2:
+    elif reference and case.scene.dimension != 2:
         raise casefile.CaseError(
-            f"[scene] dimension = {case['scene']['dimension']}: hybrid compare and "
+            f"[scene] dimension = {case.scene.dimension}: hybrid compare and "
             f"--model auto need a 2D scene (their per-grain comparison with the reference is "
             f"2D, and in 3D the Navier-Stokes reference alone takes ~500 CPU s to settling); "
             f"run the 3D reference on its own with `hybrid run CASE --fluid reference` beside "
@@ -243,8 +240,7 @@ def _refuse_with_resume(args) -> None:
 
 def _extend(run, t_end: float) -> None:
     """Move a resumed run's end to ``t_end`` (s), checked like the case file's [run] t_end."""
-    checked = copy.deepcopy(run.case)
-    casefile.set_value(checked, "run", "t_end", t_end, "--t-end")
+    checked = run.case.replace({"run": {"t_end": t_end}}, "--t-end")
     if t_end < run.sim.time:
         raise casefile.OptionError(f"--t-end {t_end:g} s is before the resumed run's time "
                                    f"t = {run.sim.time:.4f} s; give a later end or drop --t-end")
@@ -279,11 +275,11 @@ def cmd_run(args) -> int:
         raise casefile.OptionError("--tolerance applies only with --model auto (the tolerance "
                                    "of the advised configuration); add --model auto or drop it")
     auto = args.model == AUTO                 # advise: the fullest model and the reference
-    _fits(case, [case["run"]["model"]], disturbed=auto,
+    _fits(case, [case.run.model], disturbed=auto,
           reference=auto or args.fluid == "reference",
           reference_run=not auto and args.fluid == "reference")
     tag = "-reference" if args.fluid == "reference" else ""
-    name = "auto" if auto else f"model{case['run']['model']}"
+    name = "auto" if auto else f"model{case.run.model}"
     out = Path(args.out) if args.out else Path("results") / f"{case_path.stem}-{name}{tag}"
     results.check_claim(out, args.overwrite)  # refused before the bed, claimed after it
     if args.check:
@@ -309,7 +305,7 @@ def cmd_run(args) -> int:
         print(f"reference fluid: {dist.describe()}; "
               + (f"Navier-Stokes because {physics}" if physics is not None
                  else "Stokes/Brinkman because " + _stokes_why(case)), file=sys.stderr)
-    print(f"running {case_path} with model {case['run']['model']}; results in {out}/",
+    print(f"running {case_path} with model {case.run.model}; results in {out}/",
           file=sys.stderr)
     code = _run_to_end(run, out, args, summary_table, continue_run)
     if advice:
@@ -406,7 +402,7 @@ def cmd_advise(args) -> int:
     from hybrid.advise import DEFAULT_TOLERANCE, advise, advise_3d, default_dir, write
     from hybrid.advise_report import text
     case = _load(args)
-    three_d = case["scene"]["dimension"] == 3        # the dimension only: no pilots
+    three_d = case.scene.dimension == 3        # the dimension only: no pilots
     if not three_d:
         _fits(case, disturbed=True, reference=True)  # it runs the fullest model and the reference
     case_path = Path(args.case)
@@ -442,11 +438,11 @@ def cmd_cloud(args) -> int:
     bed = _bed(case, case_path)
     pred = predict(case, bed)
     beside = {name: {k: paper.values(name)[k] for k in ("T1", "radius_all", "radius_90")}
-              for name in ("experiment", case["run"]["model"])}
+              for name in ("experiment", case.run.model)}
     results.write_text(out / "summary.json", json.dumps(_jsonable(
         pred | {"case": case_path.stem, "command": "hybrid cloud",
                 "experiment": beside["experiment"],
-                "paper": beside[case["run"]["model"]] | {"model": case["run"]["model"]}}),
+                "paper": beside[case.run.model] | {"model": case.run.model}}),
         indent=2))
     print(report_text(pred, case, case_path.stem))
     print(f"\nresults: {out}/summary.json")
@@ -607,7 +603,7 @@ def cmd_compare(args) -> int:
                                    "--reference")
     case = _load(args)
     models = _model_list(args.models)
-    _fits(case, models + [case["run"]["model"]], reference=True)
+    _fits(case, models + [case.run.model], reference=True)
     case_path = Path(args.case)
     if args.check:
         return _checks_passed(args, case, _bed_to_check(case, case_path), reference=True)
@@ -703,7 +699,7 @@ def cmd_prepare(args) -> int:
     from hybrid.scene import bed_path
     case = _load(args)
     if discharge.active(case):
-        print(f"{args.case} has a [source]: its {case['grains']['count']} grains enter through "
+        print(f"{args.case} has a [source]: its {case.grains.count} grains enter through "
               f"the opening during the run, so there is no bed to prepare; nothing was written "
               f"(hybrid run {args.case} starts the discharge)")
         return 0
@@ -717,7 +713,7 @@ def cmd_prepare(args) -> int:
 
 def cmd_models(_args) -> int:
     from hybrid.scene import force_model
-    case = casefile.defaults()
+    case = casefile.validate({})
     for k in PRESETS:
         print(f"model {k}: {force_model(case, k).describe()}")
     print("\nregistered laws (case-file names; docs/decisions.md, Registries):")

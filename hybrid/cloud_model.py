@@ -278,26 +278,26 @@ class EntrainingThermal:
         as a sphere or a cylinder of that volume, placed by [cloud_model] placement; the
         grains' settling speed from the case's drag law; ``entrainment`` overrides
         [cloud_model] entrainment (the literature's range)."""
-        cm, g, f, s = case["cloud_model"], case["grains"], case["fluid"], case["scene"]
+        cm, g, f, s = case.cloud_model, case.grains, case.fluid, case.scene
         check_cloud(case)
-        check_choice("[cloud_model] added_mass", cm["added_mass"], ADDED_MASS_CHOICES)
-        check_choice("[cloud_model] placement", cm["placement"], PLACEMENTS)
-        dim, d = s["dimension"], g["diameter"]
+        check_choice("[cloud_model] added_mass", cm.added_mass, ADDED_MASS_CHOICES)
+        check_choice("[cloud_model] placement", cm.placement, PLACEMENTS)
+        dim, d = s.dimension, g.diameter
         bed = np.asarray(bed, dtype=np.float64)
-        depth = 1.0 if dim == 3 else case["reference"]["grain_depth"]
+        depth = 1.0 if dim == 3 else case.reference.grain_depth
         grain_volume = len(bed) * math.pi / 6.0 * d ** 3 / depth
         extent = np.ptp(bed, axis=0) + d                  # edge to edge in each direction
         bulk = float(np.prod(extent))                     # m^3, or m^2 per depth in 2D
         shape = shape_constant(dim)
         radius0 = max((bulk / shape) ** (1.0 / dim), (grain_volume / shape) ** (1.0 / dim))
         bottom = bed[:, 1].min() - 0.5 * d
-        centroid = s["release_height"] + float(bed[:, 1].mean()) - bottom
-        height0 = centroid if cm["placement"] == "centroid" else s["release_height"] + radius0
-        k = POTENTIAL_ADDED_MASS[dim] if cm["added_mass"] == "potential" else 0.0
+        centroid = s.release_height + float(bed[:, 1].mean()) - bottom
+        height0 = centroid if cm.placement == "centroid" else s.release_height + radius0
+        k = POTENTIAL_ADDED_MASS[dim] if cm.added_mass == "potential" else 0.0
         table = settling_table(*_drag_of(case), grain_volume / (shape * radius0 ** dim),
                                *_grain_fluid(case))
-        return cls(dim, grain_volume, g["density"], f["density"], s["gravity"], radius0, height0,
-                   cm["entrainment"] if entrainment is None else entrainment, k, f["viscosity"],
+        return cls(dim, grain_volume, g.density, f.density, s.gravity, radius0, height0,
+                   cm.entrainment if entrainment is None else entrainment, k, f.viscosity,
                    table)
 
 
@@ -310,7 +310,7 @@ def check_cloud(case) -> None:
     if discharge.active(case):
         raise NoCloud("a case with a [source] (a discharge) releases no cloud: its grains "
                       "enter one by one")
-    if case["grains"]["count"] < 2:
+    if case.grains.count < 2:
         raise NoCloud("a single grain is no cloud: its fall is the drag law's terminal speed "
                       "(hybrid run, hybrid advise)")
 
@@ -331,17 +331,17 @@ def fallout_height(case, settling_speed: float) -> tuple[float, float]:
     """Bush et al. 2003's measured fallout height (m) of the case's cloud and its spread (m):
     Z_f = a (11 +- 2) (Q^(1/2) / (w_s a))^0.83 (3D: the grains' total reduced weight Q =
     g' N V_p, a the grain radius)."""
-    g, f = case["grains"], case["fluid"]
-    a = 0.5 * g["diameter"]
-    q = (case["scene"]["gravity"] * (g["density"] - f["density"]) / f["density"]
-         * g["count"] * 4.0 / 3.0 * math.pi * a ** 3)
+    g, f = case.grains, case.fluid
+    a = 0.5 * g.diameter
+    q = (case.scene.gravity * (g.density - f.density) / f.density
+         * g.count * 4.0 / 3.0 * math.pi * a ** 3)
     scale = a * (math.sqrt(q) / (settling_speed * a)) ** FALLOUT_EXPONENT
     return FALLOUT_PREFACTOR[0] * scale, FALLOUT_PREFACTOR[1] * scale
 
 
 def cloud_model(case, bed: np.ndarray, entrainment: float | None = None):
     """The [cloud_model] model of a validated case, built from the case and its bed."""
-    return CLOUD_MODELS[case["cloud_model"]["model"]].from_case(case, bed, entrainment)
+    return CLOUD_MODELS[case.cloud_model.model].from_case(case, bed, entrainment)
 
 
 def predict(case, bed: np.ndarray) -> dict:
@@ -357,9 +357,9 @@ def predict(case, bed: np.ndarray) -> dict:
     setup = 1e3 * (time.perf_counter() - t0)
     result, *others = [m.solve() for m in models]
     model = models[0]
-    out = {"model": case["cloud_model"]["model"], "entrainment": model.entrainment,
+    out = {"model": case.cloud_model.model, "entrainment": model.entrainment,
            "added_mass_coefficient": model.added_mass_coefficient,
-           "placement": case["cloud_model"]["placement"], "dimension": model.dimension,
+           "placement": case.cloud_model.placement, "dimension": model.dimension,
            "radius0": model.radius0, "height0": model.height0, "buoyancy": model.buoyancy,
            "T1": result.t1, "radius_all": result.radius, "radius_90": result.radius_90,
            "result": result.as_dict(),
@@ -385,8 +385,8 @@ def _drag_of(case) -> tuple:
 
 
 def _grain_fluid(case) -> tuple:
-    g, f = case["grains"], case["fluid"]
-    return g["diameter"], g["density"], f["density"], f["viscosity"], case["scene"]["gravity"]
+    g, f = case.grains, case.fluid
+    return g.diameter, g.density, f.density, f.viscosity, case.scene.gravity
 
 
 def _mm(x) -> str:
@@ -402,7 +402,7 @@ def report_text(pred: dict, case, case_name: str) -> str:
     (the case's [run] model, Tables 3 and 5), the literature's alpha range, the regime."""
     from hybrid import paper
     r = pred["result"]
-    exp, model = paper.values("experiment"), case["run"]["model"]
+    exp, model = paper.values("experiment"), case.run.model
     pap = paper.values(model)
     shape = "sphere" if pred["dimension"] == 3 else "cylinder (a line thermal, 2D)"
     lines = [f"cloud model of {case_name}: {pred['model']} ({shape}), alpha "
@@ -432,7 +432,7 @@ def report_text(pred: dict, case, case_name: str) -> str:
     if pred["fallout_height"] is not None:
         lines.append(f"  Bush et al. 2003's measured fallout height for this cloud: "
                      f"{_mm(pred['fallout_height'])} +- {_mm(pred['fallout_spread'])} below the "
-                     f"release (the base is {_mm(case['scene']['release_height'])} below it)")
+                     f"release (the base is {_mm(case.scene.release_height)} below it)")
     if r["cloud_reynolds"] < TURBULENT_CLOUD_RE:
         lines.append(f"  outside validity: cloud Re {r['cloud_reynolds']:.3g} < "
                      f"{TURBULENT_CLOUD_RE:g}: the thermal's entrainment is turbulent")

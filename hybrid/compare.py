@@ -43,18 +43,18 @@ def run_compare(case, bed, models, out_dir: Path, snapshot_interval: float = 0.0
     out_dir, which becomes a results folder (hybrid.results.open_folder: a non-empty folder
     that is not one is refused, DataFileError); ``hybrid compare`` claims it first."""
     out_dir = results.open_folder(Path(out_dir))
-    g = case["grains"]
-    ref_model = case["run"]["model"]
+    g = case.grains
+    ref_model = case.run.model
     mobility = reference_mobility(case, cell_size, ref_model)
-    comparer = SnapshotComparer(case["fluid"]["viscosity"], case["reference"]["grain_depth"],
-                                g["diameter"], mobility.value, case_disturbance=case["disturbance"])
+    comparer = SnapshotComparer(case.fluid.viscosity, case.reference.grain_depth,
+                                g.diameter, mobility.value, case_disturbance=case.disturbance)
     next_snap = [snapshot_interval]
 
     def on_sample(sim, forces):
         if sim.time + 1e-12 < next_snap[0] or forces.state is None:
             return
         next_snap[0] += snapshot_interval
-        n = g["count"]
+        n = g.count
         st = forces.state
         comparer.mobility = mobility.at(forces.model.disturbance)
         phi = st.solid_fraction if np.any(st.solid_fraction) else forces.solid_fraction(sim)
@@ -80,11 +80,11 @@ def run_compare(case, bed, models, out_dir: Path, snapshot_interval: float = 0.0
                          "self_mobility": ("m/s per N/m per second of fluid step"
                                            if mobility.physics == "navier-stokes" else "m/s per N/m")}
     report["experiment"] = {k: paper.values("experiment")[k] for k in OUTCOMES}
-    nu = case["fluid"]["viscosity"] / case["fluid"]["density"]
+    nu = case.fluid.viscosity / case.fluid.density
     t_fall = ref.summary["T1"] or ref.summary["simulated_time"]
-    width = float(ref.series[0, 1]) if len(ref.series) else g["diameter"]
+    width = float(ref.series[0, 1]) if len(ref.series) else g.diameter
     report["viscous_diffusion"] = {"length_over_fall": float(np.sqrt(nu * t_fall)),
-                                   "fall_time": t_fall, "grain_diameter": g["diameter"],
+                                   "fall_time": t_fall, "grain_diameter": g.diameter,
                                    "cloud_width": width,
                                    "cloud_diffusion_time": width ** 2 / nu}
     results.write_text(out_dir / "report.json", json.dumps(_jsonable(report), indent=2))

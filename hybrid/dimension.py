@@ -17,7 +17,6 @@ their 3D counterpart (seed 1), docs/three_d.md's table.
 """
 from __future__ import annotations
 
-import copy
 import math
 
 import numpy as np
@@ -110,13 +109,13 @@ def counterpart_count(case, height: float, dimension: int) -> int:
     POUR_VOLUME_FRACTION_3D x width^2 x height over a sphere's volume); a lattice of the
     case's columns (hybrid.scene.make_bed) in as many layers as reach the height.  A lone
     grain stays one."""
-    d, p = case["grains"]["diameter"], case["preparation"]
-    if case["grains"]["count"] == 1:
+    d, p = case.grains.diameter, case.preparation
+    if case.grains.count == 1:
         return 1
-    width = p["container_width"]
-    if p["method"] == "lattice":
-        pitch = p["lattice_spacing"] * d
-        columns = min(max(1, int(width / pitch)), case["grains"]["count"])
+    width = p.container_width
+    if p.method == "lattice":
+        pitch = p.lattice_spacing * d
+        columns = min(max(1, int(width / pitch)), case.grains.count)
         layers = 1 + max(0, round((height - d) / (pitch * LATTICE_LAYER_PITCH[dimension])))
         return columns ** (dimension - 1) * layers
     if dimension == 2:
@@ -129,14 +128,12 @@ def counterpart(case, bed: np.ndarray) -> dict:
     """The validated case of the other dimension that asks ``case``'s question from ``bed``
     (N, D) m: [scene] dimension swapped, [grains] count from :func:`counterpart_count` at the
     bed's height, [preparation] compression_force times the count's ratio; all else as is."""
-    other = 5 - case["scene"]["dimension"]
-    n = case["grains"]["count"]
-    count = counterpart_count(case, bed_height(bed, case["grains"]["diameter"]), other)
-    out = copy.deepcopy(case)
-    out["scene"]["dimension"] = other
-    out["grains"]["count"] = count
-    out["preparation"]["compression_force"] *= count / n
-    return casefile.validate(out)
+    other = 5 - case.scene.dimension
+    n = case.grains.count
+    count = counterpart_count(case, bed_height(bed, case.grains.diameter), other)
+    return case.replace({"scene": {"dimension": other}, "grains": {"count": count},
+                         "preparation": {"compression_force":
+                                         case.preparation.compression_force * count / n}})
 
 
 def case_toml(case) -> str:
@@ -148,7 +145,7 @@ def case_toml(case) -> str:
             return '"' + v.replace("\\", "\\\\").replace('"', '\\"') + '"'
         return repr(v)
     lines = []
-    for section, keys in case.items():
+    for section, keys in case.to_dict().items():
         lines += [f"[{section}]"] + [f"{k} = {value(v)}" for k, v in keys.items()] + [""]
     return "\n".join(lines)
 
@@ -222,7 +219,7 @@ def advice(case, bed: np.ndarray, config, tolerance: float, cost_2d: float | Non
     measured wall s per simulated s, the 3D estimate from it), how much the outcomes differ
     (measured; a lone grain's terminal speed, m/s, is the same in both), which outcomes need
     3D at ``tolerance``."""
-    dim = case["scene"]["dimension"]
+    dim = case.scene.dimension
     if discharge.active(case):
         return {"case_dimension": dim, "available": False,
                 "why": "a case with a [source] (a discharge) has no bed to rebuild in the other "
@@ -233,7 +230,7 @@ def advice(case, bed: np.ndarray, config, tolerance: float, cost_2d: float | Non
         return {"case_dimension": dim, "available": False,
                 "why": f"its counterpart is not a valid case ({exc})"}
     n2, n3 = ((case, other) if dim == 2 else (other, case))
-    n2, n3 = n2["grains"]["count"], n3["grains"]["count"]
+    n2, n3 = n2.grains.count, n3.grains.count
     cost = cost_ratio(config, n2, n3)
     if cost_2d is not None:
         cost |= {"cost_2d": cost_2d, "cost_3d_estimate": cost_2d * cost["ratio"]}
@@ -251,10 +248,10 @@ def advice(case, bed: np.ndarray, config, tolerance: float, cost_2d: float | Non
     needs = [r["outcome"] for r in rows if not r["within"]]
     return {
         "case_dimension": dim, "available": True,
-        "counterpart": {"dimension": other["scene"]["dimension"],
-                        "count": other["grains"]["count"],
-                        "compression_force": other["preparation"]["compression_force"],
-                        "bed_height": bed_height(bed, case["grains"]["diameter"]),
+        "counterpart": {"dimension": other.scene.dimension,
+                        "count": other.grains.count,
+                        "compression_force": other.preparation.compression_force,
+                        "bed_height": bed_height(bed, case.grains.diameter),
                         "rule": _rule_text(case)},
         "grains_2d": n2, "grains_3d": n3,
         "cost": cost,
@@ -268,11 +265,11 @@ def advice(case, bed: np.ndarray, config, tolerance: float, cost_2d: float | Non
 
 
 def _rule_text(case) -> str:
-    p = case["preparation"]
-    if p["method"] == "lattice":
+    p = case.preparation
+    if p.method == "lattice":
         return ("the case's lattice columns in as many layers as reach the bed's height "
                 "(hybrid.scene.lattice_bed)")
-    return (f"a pour in a container of the same width ({p['container_width']:g} m; in 3D a "
+    return (f"a pour in a container of the same width ({p.container_width:g} m; in 3D a "
             f"square) to the bed's height, at the measured packing (2D area fraction "
             f"{POUR_AREA_FRACTION_2D}, 3D volume fraction {POUR_VOLUME_FRACTION_3D}); the "
             f"compression force scaled with the count")

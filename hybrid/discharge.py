@@ -63,7 +63,7 @@ COLUMNS = ("time", "entered", "mass_delivered", "mass_set", "pile_grains", "pile
 
 def active(case) -> bool:
     """Whether the case has a discharge ([source] rate > 0)."""
-    return case.get("source", {}).get("rate", 0.0) > 0
+    return case.source.rate > 0
 
 
 def disturbance_refusal(model: int, disturbance: str) -> str:
@@ -79,14 +79,14 @@ def disturbance_refusal(model: int, disturbance: str) -> str:
 
 def grain_mass(case) -> float:
     """Mass (kg) of one grain of the case, the sphere rho pi d^3 / 6."""
-    g = case["grains"]
-    return float(sphere_mass(0.5 * g["diameter"], g["density"]))
+    g = case.grains
+    return float(sphere_mass(0.5 * g.diameter, g.density))
 
 
 def grain_count(case) -> int:
     """Grains the source delivers: round(rate x duration / grain mass)."""
-    s = case["source"]
-    return int(round(s["rate"] * s["duration"] / grain_mass(case)))
+    s = case.source
+    return int(round(s.rate * s.duration / grain_mass(case)))
 
 
 def parking(count: int, diameter: float, height: float, x: float = 0.0, z: float = 0.0,
@@ -152,12 +152,12 @@ class Discharge:
     def from_case(cls, case, forces, dimension: int = 2) -> "Discharge":
         """The case's [source] (checked by hybrid.case); exit_speed 0: the lone grain's
         terminal speed under the run's force model ``forces``."""
-        s, g = case["source"], case["grains"]
-        v_t = terminal_speed(forces, g["diameter"], g["density"], case["scene"]["gravity"],
+        s, g = case.source, case.grains
+        v_t = terminal_speed(forces, g.diameter, g.density, case.scene.gravity,
                              dimension)
-        centre = (s["x"],) if dimension == 2 else (s["x"], s["z"])
-        return cls(grain_count(case), g["diameter"], grain_mass(case), s["rate"], s["duration"],
-                   centre, s["height"], s["width"], s["exit_speed"] or v_t, s["seed"],
+        centre = (s.x,) if dimension == 2 else (s.x, s.z)
+        return cls(grain_count(case), g.diameter, grain_mass(case), s.rate, s.duration,
+                   centre, s.height, s.width, s.exit_speed or v_t, s.seed,
                    PILE_SPEED_FRACTION * v_t)
 
     @property

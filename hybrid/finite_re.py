@@ -57,8 +57,8 @@ def oseen_lengths(case, diag: dict) -> dict:
     """The validity numbers from advise's diagnostics (m, -): grain Re and Oseen length at the
     lone grain's hydrodynamic terminal speed, spacing (median nearest distance), cloud Re and
     Oseen length at the cloud speed, cloud width; each ``*_outside`` against its limit."""
-    f, d = case["fluid"], case["grains"]["diameter"]
-    nu = f["viscosity"] / f["density"]
+    f, d = case.fluid, case.grains.diameter
+    nu = f.viscosity / f.density
     w = diag["terminal_speed_hydrodynamic_lone"]
     u_cloud = diag["cloud_speed"]
     spacing = (diag["nearest_spacing_diameters"] * d
@@ -84,24 +84,24 @@ def navier_stokes_cost(case, bed: np.ndarray, diag: dict, dem_cost: float | None
         src = ns_reference.source_of(case, "advise's pilot")
     except CaseError as exc:
         return {"available": False, "why": str(exc)}
-    g, r = case["grains"], case["reference"]
+    g, r = case.grains, case.reference
     s, t = src.ns, src.transfer
     dim = s.grid.dim
-    d = g["diameter"]
+    d = g.diameter
     pos = np.ascontiguousarray(bed[:, :dim], dtype=np.float64)
     lower, upper = np.asarray(s.grid.lower), np.asarray(s.grid.upper)
     st = t.stencils(np.clip(pos, lower, upper))
     volume = np.full(len(pos), math.pi / 6.0 * d ** 3) / src.depth
     eps = np.maximum(1.0 - t.solid_fraction(st, volume), ns_reference.FRACTION_FLOOR)
     # each grain's drag coefficient at its terminal speed: c = buoyant weight / w (N s/m)
-    weight = (g["density"] - case["fluid"]["density"]) * math.pi / 6.0 * d ** 3 * case["scene"]["gravity"]
+    weight = (g.density - case.fluid.density) * math.pi / 6.0 * d ** 3 * case.scene.gravity
     beta = t.spread(st, np.full(len(pos), weight / diag["terminal_speed_hydrodynamic"]) / src.depth)
     u = diag["impact_speed"]
     h = s.grid.spacing
-    nu = case["fluid"]["viscosity"] / case["fluid"]["density"]
+    nu = case.fluid.viscosity / case.fluid.density
     # NavierStokesFluid's step at the cloud's speed: cfl x min(advective, viscous), <= dt
     step = min(src.cfl * min(1.0 / (u * sum(1.0 / x for x in h)),
-                             1.0 / (4.0 * nu * sum(x ** -2 for x in h))), r["dt"])
+                             1.0 / (4.0 * nu * sum(x ** -2 for x in h))), r.dt)
     s.step(step, fraction=eps, resistance=beta)
     t0, c0 = time.perf_counter(), time.process_time()
     for _ in range(PILOT_STEPS):
@@ -117,7 +117,7 @@ def navier_stokes_cost(case, bed: np.ndarray, diag: dict, dem_cost: float | None
             "how": f"pilot-calibrated estimate: {PILOT_STEPS} timed fluid steps of the scene's "
                    f"grid with the bed's fraction and resistance, x {1.0 / step:.0f} steps per "
                    f"simulated s (CFL {src.cfl:g} at {u:.3g} m/s, at most [reference] dt "
-                   f"{r['dt']:g} s), "
+                   f"{r.dt:g} s), "
                    + ("+ the DEM's share (the cheapest piloted configuration)" if dem_cost is not None
                       else "the fluid alone (no DEM pilot here: add the DEM's own cost)")}
 

@@ -105,7 +105,7 @@ def reference_mobility(case, cell_size: float | None = None, model: int | None =
     from hybrid import ns_reference
     from hybrid.scene import reference_solver
     physics, why = ns_reference.choose_physics(case, model)
-    point = np.array([0.0, 0.5 * case["reference"]["height"]])
+    point = np.array([0.0, 0.5 * case.reference.height])
     if physics == "stokes":
         return ReferenceMobility(physics, why, self_mobility(lambda: reference_solver(case, cell_size), point))
     probe = ns_reference.source_of(case, why, cell_size)
@@ -183,10 +183,11 @@ class SnapshotComparer:
         self.mu, self.depth, self.diameter = mu, depth, diameter
         self.mobility = mobility
         self.wall_y = wall_y
-        ds = case_disturbance or {}
-        # one solve per snapshot, nothing held: the fixed clock's solve tolerance
-        self._stokeslet = dict(kernel=ds.get("kernel", "rpy"), zones=ds.get("zones", "i"),
-                               tolerance=ds.get("tolerance", 0.0), clock="fixed")
+        # one solve per snapshot, nothing held: the fixed clock's solve tolerance; the
+        # case's [disturbance] kernel, zones and tolerance (None: StokesletDisturbance's own)
+        ds = case_disturbance
+        self._stokeslet = dict(clock="fixed") | ({} if ds is None else dict(
+            kernel=ds.kernel, zones=ds.zones, tolerance=ds.tolerance))
         self.snapshots = []
 
     def __call__(self, time, pos, vel, u_grid, drag, phi):

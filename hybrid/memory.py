@@ -106,11 +106,11 @@ def estimate(case, disturbed: bool = False, reference: bool = False,
     processes at once.  Python integers and floats throughout, so 10**20 grains give a
     number, not an overflow."""
     from hybrid.scene import base_grain_count
-    n = case["grains"]["count"]
-    r = case["run"]
+    n = case.grains.count
+    r = case.run
     parts = {"the interpreter and its libraries": BASELINE_BYTES,
              "the grains' arrays": GRAIN_BYTES * (n + base_grain_count(case)),
-             "the time series": ROW_BYTES * (r["t_end"] / max(r["output_interval"], r["dt"]) + 1)}
+             "the time series": ROW_BYTES * (r.t_end / max(r.output_interval, r.dt) + 1)}
     if disturbed:
         from hybrid.forces.disturbance import DENSE_MAX_GRAINS
         from hybrid.stability import SPECTRUM_MAX_GRAINS
@@ -118,17 +118,17 @@ def estimate(case, disturbed: bool = False, reference: bool = False,
         from hybrid.forces.disturbance import StokesletDisturbance
         free = n > DENSE_MAX_GRAINS
         fmm = free and StokesletDisturbance.from_case(case).evaluation_for(n) == "fmm"
-        dim = case["scene"]["dimension"]                    # W is (D n) x (D n)
+        dim = case.scene.dimension                    # W is (D n) x (D n)
         parts["the disturbance"] = (W_COPIES * 8.0 * (dim * dense) ** 2
                                     + (MATRIX_FREE_GRAIN_BYTES * n if free else 0)
                                     + (FMM_GRAIN_BYTES * n if fmm else 0))
     if reference:
-        h = case["reference"]["cell_size"]
-        if case["scene"]["dimension"] == 3:        # the Navier-Stokes tank
+        h = case.reference.cell_size
+        if case.scene.dimension == 3:        # the Navier-Stokes tank
             from hybrid.ns_reference import domain
             cells = math.prod(domain(case)[2])
         else:
-            cells = max(2, round(case["scene"]["base_width"] / h)) * max(2, round(case["reference"]["height"] / h))
+            cells = max(2, round(case.scene.base_width / h)) * max(2, round(case.reference.height / h))
         parts["the reference fluid's grid"] = CELL_BYTES * cells
     return Estimate(parts, processes)
 

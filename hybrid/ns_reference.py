@@ -216,14 +216,14 @@ def grain_reynolds(case, model: int | None = None) -> float:
     drag_weight c(w) w = (m - m_f) g (hybrid.forces.drag.terminal_resistance)."""
     from hybrid.forces.drag import terminal_resistance
     from hybrid.scene import force_model
-    g, f = case["grains"], case["fluid"]
+    g, f = case.grains, case.fluid
     fm = force_model(case, model)
-    d = g["diameter"]
-    weight = (g["density"] - f["density"]) * math.pi / 6.0 * d ** 3 * case["scene"]["gravity"]
+    d = g.diameter
+    weight = (g.density - f.density) * math.pi / 6.0 * d ** 3 * case.scene.gravity
     c = terminal_resistance(fm.drag, np.zeros(1), np.array([d]), np.array([weight]),
-                            f["density"], f["viscosity"], fm.drag_weight)
+                            f.density, f.viscosity, fm.drag_weight)
     w = weight / (fm.drag_weight * float(c[0]))
-    return f["density"] * d * w / f["viscosity"]
+    return f.density * d * w / f.viscosity
 
 
 def choose_physics(case, model: int | None = None) -> tuple[str, str]:
@@ -233,8 +233,8 @@ def choose_physics(case, model: int | None = None) -> tuple[str, str]:
     drag is already 15 %, Schiller & Naumann 1933, and the Oseen length d / Re reaches the
     grain size)."""
     from hybrid.advise import STOKES_RE_LIMIT
-    chosen = case["reference"]["physics"]
-    dim = case["scene"]["dimension"]
+    chosen = case.reference.physics
+    dim = case.scene.dimension
     if chosen != "auto":
         return chosen, f"[reference] physics = \"{chosen}\""
     if dim == 3:
@@ -250,14 +250,14 @@ def domain(case, cell_size: float | None = None):
     """(lower, upper, shape) of the fluid grid (m, m, cells): in 2D [scene] base_width x
     [reference] height; in 3D the tank, tank_x x water_depth x tank_z, centred on the
     release axis; cells of cell_size (default [reference] cell_size), rounded per axis."""
-    r, s = case["reference"], case["scene"]
-    h = r["cell_size"] if cell_size is None else cell_size
-    if s["dimension"] == 2:
-        half = 0.5 * s["base_width"]
-        lower, upper = (-half, 0.0), (half, r["height"])
+    r, s = case.reference, case.scene
+    h = r.cell_size if cell_size is None else cell_size
+    if s.dimension == 2:
+        half = 0.5 * s.base_width
+        lower, upper = (-half, 0.0), (half, r.height)
     else:
-        lower = (-0.5 * r["tank_x"], 0.0, -0.5 * r["tank_z"])
-        upper = (0.5 * r["tank_x"], r["water_depth"], 0.5 * r["tank_z"])
+        lower = (-0.5 * r.tank_x, 0.0, -0.5 * r.tank_z)
+        upper = (0.5 * r.tank_x, r.water_depth, 0.5 * r.tank_z)
     shape = tuple(max(2, int(round((u - l) / h))) for l, u in zip(lower, upper))
     return lower, upper, shape
 
@@ -268,22 +268,22 @@ def check_case(case, cell_size: float | None = None) -> None:
     at release), a domain that cuts the bed or leaves it no room, a fluid step over the
     output interval."""
     from hybrid.case import CaseError
-    r, s, g, p = case["reference"], case["scene"], case["grains"], case["preparation"]
-    h = r["cell_size"] if cell_size is None else cell_size
+    r, s, g, p = case.reference, case.scene, case.grains, case.preparation
+    h = r.cell_size if cell_size is None else cell_size
     field = "[reference] cell_size" if cell_size is None else "--cell-size"
     from hybrid.reference_checks import check_cell_size
-    d = g["diameter"]
+    d = g.diameter
     check_cell_size(case, h, field)
-    width = p["container_width"]
+    width = p.container_width
     if h > width:
         raise CaseError(f"{field} = {h} m is wider than the bed ([preparation] "
                         f"container_width = {width} m): the cloud would fall inside one "
                         f"column of cells; make it at most {width:g} m (a fifth of it or less "
                         f"resolves the cloud).")
-    if s["dimension"] == 2:
-        extents = {"[scene] base_width": s["base_width"]}
+    if s.dimension == 2:
+        extents = {"[scene] base_width": s.base_width}
     else:
-        extents = {"[reference] tank_x": r["tank_x"], "[reference] tank_z": r["tank_z"]}
+        extents = {"[reference] tank_x": r.tank_x, "[reference] tank_z": r.tank_z}
     margin = width + 2 * KERNEL_HALF_WIDTH * d
     for name, extent in extents.items():
         if extent < margin:
@@ -294,11 +294,11 @@ def check_case(case, cell_size: float | None = None) -> None:
         if extent < 2 * h:
             raise CaseError(f"{name} = {extent} m is under two cells of {h} m; widen it or "
                             f"lower {field}.")
-    top_name = "[reference] height" if s["dimension"] == 2 else "[reference] water_depth"
-    top = r["height"] if s["dimension"] == 2 else r["water_depth"]
-    if top < s["release_height"] + d:
+    top_name = "[reference] height" if s.dimension == 2 else "[reference] water_depth"
+    top = r.height if s.dimension == 2 else r.water_depth
+    if top < s.release_height + d:
         raise CaseError(f"{top_name} = {top} m is below the bed's bottom ([scene] "
-                        f"release_height = {s['release_height']} m plus a grain): the grains "
+                        f"release_height = {s.release_height} m plus a grain): the grains "
                         f"would start out of the water; raise it or lower the release.")
 
 
@@ -309,8 +309,8 @@ def source_of(case, why: str, cell_size: float | None = None) -> NavierStokesFlu
     check_case(case, cell_size)
     lower, upper, shape = domain(case, cell_size)
     grid = UniformGrid(lower, upper, shape)
-    r = case["reference"]
-    solver = NavierStokes(grid, case["fluid"]["density"], case["fluid"]["viscosity"],
-                          walls={"top": r["top"]})
-    transfer = ParticleGrid(grid, KERNEL_HALF_WIDTH * case["grains"]["diameter"])
-    return NavierStokesFluid(solver, transfer, r["cfl"], r["dt"], r["grain_depth"], why)
+    r = case.reference
+    solver = NavierStokes(grid, case.fluid.density, case.fluid.viscosity,
+                          walls={"top": r.top})
+    transfer = ParticleGrid(grid, KERNEL_HALF_WIDTH * case.grains.diameter)
+    return NavierStokesFluid(solver, transfer, r.cfl, r.dt, r.grain_depth, why)

@@ -81,8 +81,8 @@ class RayleighFraction:
 
     def resolve(self, case: dict) -> float:
         from hybrid.scene import material
-        g = case["grains"]
-        return self.fraction * material(case).rayleigh_time(0.5 * g["diameter"], g["density"])
+        g = case.grains
+        return self.fraction * material(case).rayleigh_time(0.5 * g.diameter, g.density)
 
 
 @dataclass(frozen=True)
@@ -165,11 +165,10 @@ def with_tight_runs(grid) -> tuple[Configuration, ...]:
     return tuple(grid) + tuple(t for t in map(tight_configuration, models) if t.name not in names)
 
 
-def configuration_case(base: dict, config: Configuration, seed: int) -> dict:
+def configuration_case(base: casefile.Case, config: Configuration, seed: int) -> casefile.Case:
     """The validated case of one run: ``base`` with the seed and the configuration's overrides
     (CaseError naming the key if an override is not a valid case value)."""
-    case = json.loads(json.dumps(base))
-    casefile.set_value(case, "preparation", "seed", seed)
+    case = base.replace({"preparation": {"seed": seed}})
     for section, values in config.overrides.items():
         if section not in casefile.SCHEMA:
             raise casefile.CaseError(f"configuration '{config.name}' overrides an unknown section "
@@ -181,7 +180,7 @@ def configuration_case(base: dict, config: Configuration, seed: int) -> dict:
                                          + ", ".join(casefile.SCHEMA[section]))
             if isinstance(value, RayleighFraction):
                 value = value.resolve(case)
-            casefile.set_value(case, section, key, value)
+            case = case.replace({section: {key: value}})
     return case
 
 
@@ -242,17 +241,19 @@ def warm_up(case: dict, pos: np.ndarray, model: int, fluid: str, case_name: str)
 def simulate(out_dir: str, case: dict, bed: str, model: int, fluid: str, case_name: str) -> dict:
     """Worker: one run of the chart into out_dir (series.csv, summary.json, case.json, final
     or last good state, FLUID_FILE); returns the summary's status, message and numbers.
+    ``case``: the run's Case as to_dict() (a task's arguments are JSON).
 
     The first run of a (model, fluid) in a worker process is preceded by :func:`warm_up`.
     """
     from hybrid.fluid_errors import reference_mobility
     from hybrid.runner import SceneRun
     out = Path(out_dir)
+    case = casefile.Case.from_dict(case)
     pos = np.load(bed)["pos"]
     warm_up(case, pos, model, fluid, case_name)
     run = SceneRun(case, pos, model=model, fluid=fluid, case_name=case_name)
     mobility = reference_mobility(case, model=model) if fluid == REFERENCE_FLUID else None
-    recorder = _FluidRecorder(run, mobility, case["reference"]["grain_depth"])
+    recorder = _FluidRecorder(run, mobility, case.reference.grain_depth)
     run.advance(on_sample=recorder)
     summary = run.result(out).summary
     recorder.save(out / FLUID_FILE)
@@ -393,9 +394,9 @@ def _tasks(case, grid, beds, case_name) -> list[Task]:
     for seed, bed in beds.items():
         for cfg in sorted(grid, key=weight, reverse=True):      # costliest first, per seed
             run_case = configuration_case(case, cfg, seed)
-            model = run_case["run"]["model"] if cfg.model is None else cfg.model
+            model = run_case.run.model if cfg.model is None else cfg.model
             tasks.append(Task(f"runs/{cfg.slug}/seed{seed}", cfg.name, simulate,
-                              {"case": run_case, "bed": str(bed), "model": model,
+                              {"case": run_case.to_dict(), "bed": str(bed), "model": model,
                                "fluid": cfg.fluid, "case_name": case_name}))
     return tasks
 
@@ -406,8 +407,7 @@ def prepare_beds(case: dict, case_dir: Path, seeds, progress: Callable[[str], No
     from hybrid.scene import bed_path, load_or_prepare_bed
     beds, seconds = {}, {}
     for seed in seeds:
-        c = json.loads(json.dumps(case))
-        casefile.set_value(c, "preparation", "seed", seed)
+        c = case.replace({"preparation": {"seed": seed}})
         path = bed_path(c, case_dir)
         cached = path.is_file()
         t0 = time.perf_counter()
@@ -434,7 +434,7 @@ def check_reference_beds(case: dict, grid, beds: dict) -> None:
             if bed is None:
                 continue
             run_case = configuration_case(case, cfg, seed)
-            pos = (_cached_bed(bed, run_case["grains"]["count"], run_case["scene"]["dimension"])
+            pos = (_cached_bed(bed, run_case.grains.count, run_case.scene.dimension)
                    if isinstance(bed, Path) else bed)
             check_reference(run_case, pos)
 
@@ -552,11 +552,11 @@ def _assemble(case, case_name, grid, runs: list[_Run], prepared, seeds) -> dict:
     from hybrid.ns_reference import choose_physics
     physics, why = choose_physics(case)
     panels = {**PANELS, "b": PANELS["b"].replace("resolved-fluid", f"{PHYSICS_NAMES[physics]}")}
-    return {"case": case_name, "grains": case["grains"]["count"], "seeds": list(range(1, seeds + 1)),
-            "preparation_method": case["preparation"]["method"],
+    return {"case": case_name, "grains": case.grains.count, "seeds": list(range(1, seeds + 1)),
+            "preparation_method": case.preparation.method,
             "bed_seconds": {str(k): v for k, v in prepared["seconds"].items()},
             "tight_settings": {"run": TIGHT_RUN, "disturbance (models 4, 6)": TIGHT_DISTURBANCE},
-            "reference_model": case["run"]["model"], "good_enough": GOOD_ENOUGH,
+            "reference_model": case.run.model, "good_enough": GOOD_ENOUGH,
             "panels": panels, "reference_physics": {"physics": physics, "why": why},
             "reference_vs_experiment": reference_vs_experiment(points), "quantities": list(QUANTITIES) + [OUTCOME],
             "experiment": paper.values("experiment"),

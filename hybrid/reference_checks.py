@@ -41,8 +41,8 @@ def released_extent(case, bed_pos: np.ndarray) -> dict:
     ("half_width"), its bottom and top above the base's top ("bottom", "top") and its width
     in x ("width"), as hybrid.scene.release places it."""
     pos = np.asarray(bed_pos, dtype=np.float64)
-    r = 0.5 * case["grains"]["diameter"]
-    bottom = case["scene"]["release_height"]
+    r = 0.5 * case.grains.diameter
+    bottom = case.scene.release_height
     height = float(np.ptp(pos[:, 1])) + 2.0 * r
     lateral = np.abs(pos[:, [0] + ([2] if pos.shape[1] == 3 else [])])
     return {"half_width": float(np.max(lateral)) + r, "bottom": bottom,
@@ -53,7 +53,7 @@ def released_extent(case, bed_pos: np.ndarray) -> dict:
 def check_cell_size(case, h: float, field: str = "[reference] cell_size") -> None:
     """Refuse (CaseError) a reference cell ``h`` (m) under MIN_CELL_DIAMETERS grain diameters;
     ``field`` names where the value came from."""
-    d = case["grains"]["diameter"]
+    d = case.grains.diameter
     if h < MIN_CELL_DIAMETERS * d:
         raise CaseError(f"{field} = {h:g} m is {h / d:.3g} grain diameters ([grains] diameter = "
                         f"{d:g} m): the reference fluid is an unresolved coupling (a grain is a "
@@ -67,23 +67,23 @@ def check_reference(case, bed_pos: np.ndarray, cell_size: float | None = None) -
     docstring.  ``cell_size`` (m): a grid other than [reference] cell_size (a convergence
     run's)."""
     from hybrid.ns_reference import choose_physics, domain
-    ref, scene, d = case["reference"], case["scene"], case["grains"]["diameter"]
-    h = ref["cell_size"] if cell_size is None else cell_size
+    ref, scene, d = case.reference, case.scene, case.grains.diameter
+    h = ref.cell_size if cell_size is None else cell_size
     cell = "[reference] cell_size" if cell_size is None else "the reference's cell size"
     check_cell_size(case, h, cell)
     # the Stokes reference's bilinear transfer puts a grain within a cell of a boundary onto
     # the boundary's faces; the Navier-Stokes kernel folds back at walls (fluid_ref.
     # particle_grid), so there a grain only has to be inside the water
-    navier_stokes = scene["dimension"] == 3 or choose_physics(case)[0] == "navier-stokes"
+    navier_stokes = scene.dimension == 3 or choose_physics(case)[0] == "navier-stokes"
     margin = 0.0 if navier_stokes else h
     if navier_stokes:
         lower, upper, _ = domain(case, h)       # the Navier-Stokes fluid's box
         depth = upper[1]
         half = min(-lower[0], upper[0], *([-lower[2], upper[2]] if len(lower) == 3 else []))
     else:
-        depth, half = ref["height"], 0.5 * scene["base_width"]
-    depth_name = "[reference] water_depth" if scene["dimension"] == 3 else "[reference] height"
-    side_name = ("[reference] tank_x / tank_z" if scene["dimension"] == 3
+        depth, half = ref.height, 0.5 * scene.base_width
+    depth_name = "[reference] water_depth" if scene.dimension == 3 else "[reference] height"
+    side_name = ("[reference] tank_x / tank_z" if scene.dimension == 3
                  else "[scene] base_width")
     ext = released_extent(case, bed_pos)
     if h > ext["width"] and ext["width"] >= MIN_CELL_DIAMETERS * d:
@@ -96,7 +96,7 @@ def check_reference(case, bed_pos: np.ndarray, cell_size: float | None = None) -
                  f"the released bed's top is within one cell ({cell} = {h:g} m) of the water "
                  f"surface, where the grains' forces would be spread onto the surface")
         raise CaseError(f"{where}: the released bed reaches {ext['top']:.4g} m above the base "
-                        f"([scene] release_height = {scene['release_height']:g} m plus the bed's "
+                        f"([scene] release_height = {scene.release_height:g} m plus the bed's "
                         f"{ext['height']:.4g} m), and the reference fluid is {depth_name} = "
                         f"{depth:g} m deep (the paper's tank held 0.145 m of water). Lower "
                         f"[scene] release_height to at most "

@@ -20,7 +20,7 @@ import numpy as np
 from dem import Simulation
 from dem.elastic import contact_state
 from hybrid import discharge, paper, results, stability
-from hybrid.case import CaseError
+from hybrid.case import Case, CaseError
 from hybrid.forces import DisturbanceDiverged, HoldRejected
 from hybrid.metrics import Recorder, pile_radii, series_columns
 from hybrid.reference import FluidDomainError, write_fluid_history
@@ -121,15 +121,15 @@ class _Health:
         """top (m): the height above the base the grains start from (default: the released
         bed's top, release_height + its height)."""
         g = sim.grains
-        rho_f = case["fluid"]["density"]
+        rho_f = case.fluid.density
         fluid_mass = rho_f * 4.0 / 3.0 * np.pi * g.radius[:n] ** 3
         if top is None:
-            top = case["scene"]["release_height"] + float(np.ptp(g.pos[:n, 1]))
+            top = case.scene.release_height + float(np.ptp(g.pos[:n, 1]))
         drop = top + 0.01
         self.energy_limit = 10.0 * float(np.sum((g.mass[:n] - fluid_mass) * sim.gravity[1] * -1.0)) * drop
         self.free_fall = float(np.sqrt(2.0 * np.linalg.norm(sim.gravity) * drop))
         self.speed_limit = SPEED_LIMIT_FACTOR * self.free_fall
-        self.half_width = 0.5 * case["scene"]["base_width"]
+        self.half_width = 0.5 * case.scene.base_width
         self.floor = float(np.min(g.pos[n:, 1] - g.radius[n:])) if g.count > n else -np.inf
         self.n = n
 
@@ -174,15 +174,15 @@ class SceneRun:
                  cell_size: float | None = None, case_name: str = "case",
                  stop_when_settled: bool = True, check_stability: bool = True):
         self.case = case
-        self.model = case["run"]["model"] if model is None else model
-        self.t_end = case["run"]["t_end"] if t_end is None else t_end
+        self.model = case.run.model if model is None else model
+        self.t_end = case.run.t_end if t_end is None else t_end
         self.case_name = case_name
         self.stop_when_settled = stop_when_settled
         self.fluid, self.cell_size = fluid, cell_size
         self.bed_pos = np.array(bed_pos, dtype=np.float64)
         self._torn = False          # True after a KeyboardInterrupt inside an interval
-        r = case["run"]
-        n = self.n = case["grains"]["count"]
+        r = case.run
+        n = self.n = case.grains.count
         if len(bed_pos) != n:
             raise ValueError(f"the bed holds {len(bed_pos)} grains but [grains] count = {n}")
         t_setup = time.perf_counter()
@@ -202,27 +202,27 @@ class SceneRun:
             if dist is not None:            # the case checks its [run] model; a study runs others
                 raise CaseError(discharge.disturbance_refusal(self.model, dist.describe()))
             self.source = discharge.Discharge.from_case(case, self.forces, grains.pos.shape[1])
-            self.source.enter(grains, 0.0, r["dt"])
+            self.source.enter(grains, 0.0, r.dt)
         try:
-            self.sim = Simulation(grains, material(case), r["dt"],
+            self.sim = Simulation(grains, material(case), r.dt,
                                   gravity=gravity_vector(case), walls=release_walls(case, grains),
                                   provider=self.forces,
-                                  coupling_steps=r["coupling_steps"],
-                                  density=case["grains"]["density"])
+                                  coupling_steps=r.coupling_steps,
+                                  density=case.grains.density)
         except FluidDomainError as exc:       # at the release: the case put it there
             raise CaseError(f"at the release, {exc}") from None
-        self.recorder = Recorder(self.active, case["grains"]["diameter"], r["settle_speed"],
-                                 r["settle_hold"])
+        self.recorder = Recorder(self.active, case.grains.diameter, r.settle_speed,
+                                 r.settle_hold)
         self.health = _Health(self.sim, n, case, None if self.source is None else
                               self.source.height + self.source.exit_speed ** 2
-                              / (2.0 * case["scene"]["gravity"]))
+                              / (2.0 * case.scene.gravity))
         if self.source is not None:
             self.recorder.waiting = self.source.waiting
             self.health.n = self.active
-        chunk = r["coupling_steps"]
-        self.per_output = max(chunk, int(round(r["output_interval"] / r["dt"] / chunk)) * chunk)
-        self.frame_every = max(1, int(round(r["frame_interval"] / (self.per_output * r["dt"]))))
-        self.n_end = int(round(self.t_end / r["dt"]))
+        chunk = r.coupling_steps
+        self.per_output = max(chunk, int(round(r.output_interval / r.dt / chunk)) * chunk)
+        self.frame_every = max(1, int(round(r.frame_interval / (self.per_output * r.dt))))
+        self.n_end = int(round(self.t_end / r.dt))
         phi = self._phi()
         self.recorder.sample(self.sim, phi)
         if self.source is not None:
@@ -405,7 +405,7 @@ class SceneRun:
         that evolves (the simulation's snapshot, the force model's and the recorder's state,
         counters, the last good state, the adaptive clock's redo mark)."""
         mark = None if self._mark is None else dict(zip(("sim", "forces", "recorder"), self._mark))
-        return {"case": self.case, "bed": self.bed_pos, "model": self.model, "t_end": self.t_end,
+        return {"case": self.case.to_dict(), "bed": self.bed_pos, "model": self.model, "t_end": self.t_end,
                 "fluid": self.fluid, "cell_size": self.cell_size, "case_name": self.case_name,
                 "stop_when_settled": self.stop_when_settled,
                 "samples": self.samples, "frames": self.frames, "status": self.status,
@@ -419,7 +419,7 @@ class SceneRun:
     @classmethod
     def from_state(cls, state: dict) -> "SceneRun":
         """The run of ``to_state()``: rebuilt from its case and bed, then its state loaded."""
-        run = cls(state["case"], state["bed"], state["model"], state["t_end"], state["fluid"],
+        run = cls(Case.from_dict(state["case"]), state["bed"], state["model"], state["t_end"], state["fluid"],
                   state["cell_size"], state["case_name"], state["stop_when_settled"],
                   check_stability=False)
         run.preflight = state["preflight"]
@@ -548,11 +548,11 @@ def release_state(case, grains, n: int) -> dict:
     grains under the case's contact law): contacts, stored energy (J), the largest contact
     force (N, and in grain weights m g), how the bed was prepared and stored ("pressed" or
     "relaxed", a pour's [preparation] release_state) and how it is let go ([scene] release)."""
-    g, p = grains, case["preparation"]
-    weight = float(g.mass[0]) * case["scene"]["gravity"]
+    g, p = grains, case.preparation
+    weight = float(g.mass[0]) * case.scene.gravity
     state = contact_state(g.pos[:n], g.radius[:n], material(case), weight)
-    stored = p["release_state"] if p["method"] == "pour" else None
-    return {"preparation": p["method"], "stored": stored, "release": case["scene"]["release"],
+    stored = p.release_state if p.method == "pour" else None
+    return {"preparation": p.method, "stored": stored, "release": case.scene.release,
             **state}
 
 
@@ -560,9 +560,9 @@ def _summary(case, case_name, model, forces, rec, final, series, status, message
              setup_seconds, sim, preflight=None, particle_steps=None) -> dict:
     """summary.json's dict; particle_steps: the grain-steps integrated (default n x steps),
     over wall for particle_steps_per_second."""
-    n = case["grains"]["count"]
-    d = case["grains"]["diameter"]
-    rho_f, mu = case["fluid"]["density"], case["fluid"]["viscosity"]
+    n = case.grains.count
+    d = case.grains.diameter
+    rho_f, mu = case.fluid.density, case.fluid.viscosity
     steps = sim.step
     if particle_steps is None:
         particle_steps = n * steps
@@ -626,6 +626,6 @@ def write_outputs(out_dir: Path, case, summary, series, state, status) -> None:
                fmt="%.9g")
     results.write_text(out_dir / "series.csv", text.getvalue())
     results.write_text(out_dir / "summary.json", json.dumps(_jsonable(summary), indent=2))
-    results.write_text(out_dir / "case.json", json.dumps(case, indent=2))
+    results.write_text(out_dir / "case.json", json.dumps(case.to_dict(), indent=2))
     name = "final_state.npz" if status in ("settled", "t_end") else "last_good_state.npz"
     results.save_npz(out_dir / name, results.STATE_FORMAT, state)

@@ -24,51 +24,51 @@ BED_FORMAT = 1
 
 def check_time_step_of(case) -> None:
     """Refuse an unstable [run] dt before any work is done (dem.timestep.TimeStepError)."""
-    g = case["grains"]
-    check_time_step(case["run"]["dt"], material(case), 0.5 * g["diameter"], g["density"])
+    g = case.grains
+    check_time_step(case.run.dt, material(case), 0.5 * g.diameter, g.density)
 
 
 def gravity_vector(case) -> np.ndarray:
     """The gravity of the [scene] (m/s^2): g along -y, a vector of the [scene] dimension."""
-    g = np.zeros(case["scene"]["dimension"])
-    g[1] = -case["scene"]["gravity"]
+    g = np.zeros(case.scene.dimension)
+    g[1] = -case.scene.gravity
     return g
 
 
 def material(case) -> Material:
     """The [grains] contact_law, built from the [grains] coefficients it names; the wet
     restitution's viscosity is the [fluid] viscosity."""
-    g = case["grains"]
-    return CONTACT_LAWS[g["contact_law"]].from_coefficients(
-        {**g, "restitution_viscosity": case["fluid"]["viscosity"]})
+    g = case.grains
+    return CONTACT_LAWS[g.contact_law].from_coefficients(
+        {**g.to_dict(), "restitution_viscosity": case.fluid.viscosity})
 
 
 def force_model(case, model: int | None = None) -> ForceModel:
     """The force model of preset ``model`` (default [run] model) with the case's overrides:
     each part is the law registered under its name (the preset's, or the [force_model] one)."""
-    number = case["run"]["model"] if model is None else model
+    number = case.run.model if model is None else model
     if number not in PRESETS:
         raise ValueError(f"model {number!r} is not one of the presets {numbers_text()} "
                          f"(paper Table 2)")
-    fm = case["force_model"]
-    name = {part: preset if fm[part] == "preset" else fm[part]
+    fm = case.force_model
+    name = {part: preset if getattr(fm, part) == "preset" else getattr(fm, part)
             for part, preset in PRESETS[number]._asdict().items()}
     return ForceModel(DRAG_LAWS[name["drag"]].from_case(case),
-                      AddedMass(name["added_mass"], fm["added_mass_coefficient"]),
+                      AddedMass.from_case(fm, name["added_mass"]),
                       FLUID_VELOCITY_SOURCES[name["disturbance"]].from_case(case),
-                      fm["drag_weight"])
+                      fm.drag_weight)
 
 
 def reference_solver(case, cell_size: float | None = None):
     """The resolved reference fluid over the tank: base_width x height, grid of cell_size (m)."""
     from fluid_ref import StaggeredGrid, StokesBrinkman
-    r, s = case["reference"], case["scene"]
-    h = r["cell_size"] if cell_size is None else cell_size
-    half = 0.5 * s["base_width"]
-    shape = (max(2, int(round(2 * half / h))), max(2, int(round(r["height"] / h))))
-    grid = StaggeredGrid((-half, half), (0.0, r["height"]), shape)
-    return StokesBrinkman(grid, case["fluid"]["density"], case["fluid"]["viscosity"], r["dt"],
-                          top=r["top"])
+    r, s = case.reference, case.scene
+    h = r.cell_size if cell_size is None else cell_size
+    half = 0.5 * s.base_width
+    shape = (max(2, int(round(2 * half / h))), max(2, int(round(r.height / h))))
+    grid = StaggeredGrid((-half, half), (0.0, r.height), shape)
+    return StokesBrinkman(grid, case.fluid.density, case.fluid.viscosity, r.dt,
+                          top=r.top)
 
 
 def fluid_forces(case, model: int | None = None, fluid: str = "model",
@@ -86,31 +86,31 @@ def fluid_forces(case, model: int | None = None, fluid: str = "model",
         else:
             from hybrid.reference import ReferenceFluid
             fm.disturbance = ReferenceFluid(reference_solver(case, cell_size),
-                                            case["reference"]["grain_depth"])
-    return FluidForces(fm, case["fluid"]["density"], case["fluid"]["viscosity"],
-                       sample_interval=case["run"]["output_interval"],
-                       solid_fraction_rule=SolidFraction.from_case(case))
+                                            case.reference.grain_depth)
+    return FluidForces(fm, case.fluid.density, case.fluid.viscosity,
+                       sample_interval=case.run.output_interval,
+                       solid_fraction_rule=SolidFraction.from_case(case.force_model))
 
 
 # -- the prepared bed --------------------------------------------------------
 def _bed_recipe(case) -> dict:
-    prep = dict(case["preparation"])
+    prep = case.preparation.to_dict()
     if prep["lattice_spacing"] == 1.0:       # beds cached before the key existed keep their hash
         del prep["lattice_spacing"]
     if prep["release_state"] == "pressed":   # likewise: the state every earlier bed was stored in
         del prep["release_state"]
-    grains = dict(case["grains"])
+    grains = case.grains.to_dict()
     if grains["contact_law"] == "hertz":     # likewise
         del grains["contact_law"]
     for key in ("restitution_model", "critical_stokes", "rolling_friction"):     # likewise
         if grains[key] == getattr(Material, key):
             del grains[key]
-    if case["grains"]["restitution_model"] == "wet":     # the law reads the fluid's viscosity
-        grains["restitution_viscosity"] = case["fluid"]["viscosity"]
+    if case.grains.restitution_model == "wet":     # the law reads the fluid's viscosity
+        grains["restitution_viscosity"] = case.fluid.viscosity
     recipe = {"format": BED_FORMAT, "grains": grains, "preparation": prep,
-              "gravity": case["scene"]["gravity"], "dt": case["run"]["dt"]}
-    if case["scene"]["dimension"] != 2:                  # 2D beds keep their hash
-        recipe["dimension"] = case["scene"]["dimension"]
+              "gravity": case.scene.gravity, "dt": case.run.dt}
+    if case.scene.dimension != 2:                  # 2D beds keep their hash
+        recipe["dimension"] = case.scene.dimension
     return recipe
 
 
@@ -145,23 +145,23 @@ def make_bed(case, progress: Callable[[str], None] = lambda s: None,
              stop: Callable[[], bool] = lambda: False) -> np.ndarray:
     """Grain centres (n, D) of a freshly prepared bed of the [scene] dimension D (container
     frame, floor at y = 0); ``stop``: see dem.bed.prepare_bed."""
-    g, p = case["grains"], case["preparation"]
-    dim = case["scene"]["dimension"]
-    if p["method"] == "lattice":
-        spacing = p["lattice_spacing"]
-        columns = max(1, int(p["container_width"] / (spacing * g["diameter"])))
-        return lattice_bed(g["count"], g["diameter"], min(columns, g["count"]), spacing, dim)
-    protocol = PourProtocol(p["container_width"], p["container_height"], p["wall_grain_count"],
-                            p["wall_grain_diameter"], p["compression_force"], p["wall_speed"],
-                            p["settle_speed"], p["max_settle_time"],
-                            release_state=p["release_state"])
+    g, p = case.grains, case.preparation
+    dim = case.scene.dimension
+    if p.method == "lattice":
+        spacing = p.lattice_spacing
+        columns = max(1, int(p.container_width / (spacing * g.diameter)))
+        return lattice_bed(g.count, g.diameter, min(columns, g.count), spacing, dim)
+    protocol = PourProtocol(p.container_width, p.container_height, p.wall_grain_count,
+                            p.wall_grain_diameter, p.compression_force, p.wall_speed,
+                            p.settle_speed, p.max_settle_time,
+                            release_state=p.release_state)
     try:
-        bed = prepare_bed(g["count"], g["diameter"], g["density"], material(case),
-                          case["run"]["dt"], case["scene"]["gravity"], protocol, p["seed"], progress, stop,
+        bed = prepare_bed(g.count, g.diameter, g.density, material(case),
+                          case.run.dt, case.scene.gravity, protocol, p.seed, progress, stop,
                           dimension=dim)
     except PourError as exc:
-        raise CaseError(f"[grains] count = {g['count']}: {exc} ([preparation] container_height "
-                        f"= {p['container_height']} m), or lower the count") from None
+        raise CaseError(f"[grains] count = {g.count}: {exc} ([preparation] container_height "
+                        f"= {p.container_height} m), or lower the count") from None
     return bed.pos
 
 
@@ -172,14 +172,14 @@ def load_or_prepare_bed(case, case_dir: Path, regenerate: bool = False,
     (said through ``progress``) or if ``regenerate``; ``stop``: see dem.bed.prepare_bed.
     A case with a [source] has no bed: its grains' parking places (hybrid.discharge)."""
     if discharge.active(case):
-        src = case["source"]
-        return discharge.parking(case["grains"]["count"], case["grains"]["diameter"],
-                                 src["height"], src["x"], src["z"],
-                                 case["scene"]["dimension"])
+        src = case.source
+        return discharge.parking(case.grains.count, case.grains.diameter,
+                                 src.height, src.x, src.z,
+                                 case.scene.dimension)
     path = bed_path(case, case_dir)
     if path.exists() and not regenerate:
         try:
-            return _cached_bed(path, case["grains"]["count"], case["scene"]["dimension"])
+            return _cached_bed(path, case.grains.count, case.scene.dimension)
         except results.DataFileError as exc:
             progress(f"{exc} Preparing the bed anew.")
     pos = make_bed(case, progress, stop)
@@ -213,25 +213,25 @@ def _cached_bed(path: Path, count: int, dimension: int = 2) -> np.ndarray:
 def base_grain_count(case) -> int:
     """Number of fixed base grains: base_width spanned by grains of base_grain_diameter (in
     3D that many per side of the square base, squared)."""
-    s = case["scene"]
-    per_side = int(np.ceil(s["base_width"] / s["base_grain_diameter"])) + 1
-    return per_side ** (s["dimension"] - 1)
+    s = case.scene
+    per_side = int(np.ceil(s.base_width / s.base_grain_diameter)) + 1
+    return per_side ** (s.dimension - 1)
 
 
 def base_grains(case) -> Grains:
     """Fixed base grains, tops at y = 0 (the mirror plane), spanning base_width centred on the
     release axis: a row in 2D; in 3D a square patch, base_width a side, on a square lattice
     of pitch base_grain_diameter."""
-    s = case["scene"]
-    db = s["base_grain_diameter"]
-    per_side = int(np.ceil(s["base_width"] / db)) + 1
+    s = case.scene
+    db = s.base_grain_diameter
+    per_side = int(np.ceil(s.base_width / db)) + 1
     x = (np.arange(per_side) - 0.5 * (per_side - 1)) * db
-    if s["dimension"] == 2:
+    if s.dimension == 2:
         pos = np.column_stack([x, np.full(per_side, -0.5 * db)])
     else:
         gx, gz = np.meshgrid(x, x, indexing="ij")
         pos = np.column_stack([gx.ravel(), np.full(gx.size, -0.5 * db), gz.ravel()])
-    return Grains.create(pos, 0.5 * db, case["grains"]["density"], fixed=np.ones(len(pos)))
+    return Grains.create(pos, 0.5 * db, case.grains.density, fixed=np.ones(len(pos)))
 
 
 def release_walls(case, grains: Grains) -> Walls | None:
@@ -239,12 +239,12 @@ def release_walls(case, grains: Grains) -> Walls | None:
     released bed (its plane at y = release_height, the bed's bottom), covering it from the
     first grain's centre on (its edge a radius before the lowest x), withdrawn along +x at
     panel_speed (dem.walls.Walls.panel); None for an instant release."""
-    s = case["scene"]
-    if s["release"] == "instant":
+    s = case.scene
+    if s.release == "instant":
         return None
-    n = case["grains"]["count"]
-    edge = float(np.min(grains.pos[:n, 0])) - 0.5 * case["grains"]["diameter"]
-    return Walls.panel(s["release_height"], edge, s["panel_speed"], s["dimension"])
+    n = case.grains.count
+    edge = float(np.min(grains.pos[:n, 0])) - 0.5 * case.grains.diameter
+    return Walls.panel(s.release_height, edge, s.panel_speed, s.dimension)
 
 
 def release(case, bed_pos: np.ndarray) -> Grains:
@@ -254,12 +254,12 @@ def release(case, bed_pos: np.ndarray) -> Grains:
     Mobile grains come first (indices 0..count-1).  With a [source] the "bed" is the
     source's grains, parked (fixed) where they are until they enter (hybrid.discharge).
     """
-    g = case["grains"]
-    r = 0.5 * g["diameter"]
+    g = case.grains
+    r = 0.5 * g.diameter
     pos = np.array(bed_pos, dtype=np.float64)
     if discharge.active(case):
-        bed = Grains.create(pos, r, g["density"], fixed=np.ones(len(pos)))
+        bed = Grains.create(pos, r, g.density, fixed=np.ones(len(pos)))
         return Grains.concatenate([bed, base_grains(case)])
-    pos[:, 1] += case["scene"]["release_height"] + r - pos[:, 1].min()
-    bed = Grains.create(pos, r, g["density"])
+    pos[:, 1] += case.scene.release_height + r - pos[:, 1].min()
+    bed = Grains.create(pos, r, g.density)
     return Grains.concatenate([bed, base_grains(case)])

@@ -165,19 +165,19 @@ def terminal_resistance(case, model: int | None, phi: np.ndarray) -> np.ndarray:
     """Drag resistance c (kg/s) of each grain at its hindered terminal relative velocity
     (drag = net weight at its solid fraction phi (-)), drag weight included."""
     fm = force_model(case, model)
-    g, f = case["grains"], case["fluid"]
-    d = np.full(len(phi), g["diameter"])
-    weight = (g["density"] - f["density"]) * math.pi / 6.0 * d ** 3 * case["scene"]["gravity"]
-    return drag_terminal_resistance(fm.drag, phi, d, weight, f["density"], f["viscosity"],
+    g, f = case.grains, case.fluid
+    d = np.full(len(phi), g.diameter)
+    weight = (g.density - f.density) * math.pi / 6.0 * d ** 3 * case.scene.gravity
+    return drag_terminal_resistance(fm.drag, phi, d, weight, f.density, f.viscosity,
                                     fm.drag_weight)
 
 
 def effective_mass(case, model: int | None, phi: np.ndarray) -> np.ndarray:
     """m* = m + C_m(phi) m_f of each grain (kg)."""
     fm = force_model(case, model)
-    g = case["grains"]
-    volume = math.pi / 6.0 * g["diameter"] ** 3
-    return volume * (g["density"] + fm.added_mass.coefficient_of(phi) * case["fluid"]["density"])
+    g = case.grains
+    volume = math.pi / 6.0 * g.diameter ** 3
+    return volume * (g.density + fm.added_mass.coefficient_of(phi) * case.fluid.density)
 
 
 # -- contacts ----------------------------------------------------------------------------------
@@ -190,11 +190,11 @@ def hertz_verlet_limit(case, speed: float, fixed_partner: bool = False) -> float
     e_eff = getattr(material(case), "e_eff", None)
     if e_eff is None:
         return math.inf
-    g = case["grains"]
-    r = 0.5 * g["diameter"]
-    m = g["density"] * 4.0 / 3.0 * math.pi * r ** 3
+    g = case.grains
+    r = 0.5 * g.diameter
+    m = g.density * 4.0 / 3.0 * math.pi * r ** 3
     if fixed_partner:
-        rb = 0.5 * case["scene"]["base_grain_diameter"]
+        rb = 0.5 * case.scene.base_grain_diameter
         r_eff, m_eff = r * rb / (r + rb), m
     else:
         r_eff, m_eff = 0.5 * r, 0.5 * m
@@ -205,15 +205,15 @@ def hertz_verlet_limit(case, speed: float, fixed_partner: bool = False) -> float
 
 def rayleigh_time(case) -> float:
     """T_R of the grains (s)."""
-    g = case["grains"]
-    return material(case).rayleigh_time(0.5 * g["diameter"], g["density"])
+    g = case.grains
+    return material(case).rayleigh_time(0.5 * g.diameter, g.density)
 
 
 def impact_speed_bound(case, bed_pos: np.ndarray) -> float:
     """Free fall in vacuum from the top of the released bed to the base (m/s): no grain of the
     scene hits anything faster."""
-    drop = case["scene"]["release_height"] + float(np.ptp(bed_pos[:, 1])) + case["grains"]["diameter"]
-    return math.sqrt(2.0 * case["scene"]["gravity"] * drop)
+    drop = case.scene.release_height + float(np.ptp(bed_pos[:, 1])) + case.grains.diameter
+    return math.sqrt(2.0 * case.scene.gravity * drop)
 
 
 # -- the numbers of one case ---------------------------------------------------------------
@@ -263,27 +263,27 @@ def predict(case, bed_pos: np.ndarray, model: int | None = None,
             other_kernel: bool = False) -> Prediction:
     """Every predictor for ``case`` (validated dict) released from ``bed_pos`` (N,2) m with
     force model ``model`` (default [run] model).  < 1 s for 450 grains with a disturbance."""
-    n = case["grains"]["count"]
+    n = case.grains.count
     grains = release(case, bed_pos)
     pos = grains.pos[:n]
-    d = np.full(n, case["grains"]["diameter"])
-    phi = SolidFraction.from_case(case).of(pos, d, np.ones(n, np.uint8))
+    d = np.full(n, case.grains.diameter)
+    phi = SolidFraction.from_case(case.force_model).of(pos, d, np.ones(n, np.uint8))
     tau_i = effective_mass(case, model, phi) / terminal_resistance(case, model, phi)
-    ds, dt = case["disturbance"], case["run"]["dt"]
-    clock = ds["clock"]
+    ds, dt = case.disturbance, case.run.dt
+    clock = ds.clock
     rho = lam = lam_other = hold = None
     disturbed = _disturbed(case, model)
     if disturbed:
-        spec = spectrum(pos, d, 0.0, ds["zones"], ds["kernel"])
+        spec = spectrum(pos, d, 0.0, ds.zones, ds.kernel)
         rho, lam = spec.spectral_radius, spec.lambda_min
         hold = hold_stability_limit(float(tau_i.min()), lam)
         if other_kernel:
-            other = "oseen" if ds["kernel"] == "rpy" else "rpy"
-            lam_other = spectrum(pos, d, 0.0, ds["zones"], other).lambda_min
+            other = "oseen" if ds.kernel == "rpy" else "rpy"
+            lam_other = spectrum(pos, d, 0.0, ds.zones, other).lambda_min
     speed = impact_speed_bound(case, bed_pos)
     return Prediction(
-        grains=n, disturbance=disturbed, solve=ds["solve"], kernel=ds["kernel"], clock=clock,
-        interval=ds["interval"], spectral_radius=rho, lambda_min=lam, lambda_min_other=lam_other,
+        grains=n, disturbance=disturbed, solve=ds.solve, kernel=ds.kernel, clock=clock,
+        interval=ds.interval, spectral_radius=rho, lambda_min=lam, lambda_min_other=lam_other,
         tau_min=float(tau_i.min()), tau_median=float(np.median(tau_i)), hold_max=hold,
         drag_factor=float(np.max(0.5 * dt / tau_i)), dt=dt,
         dt_over_rayleigh=dt / rayleigh_time(case), impact_speed=speed,

@@ -130,7 +130,7 @@ def map_case(case, model: int, n: int, solve: str, kernel: str, interval: float,
     """The case of one map run: ``case`` with n grains, the disturbance on, the given solve,
     kernel and fixed update interval (s), time step (s), duration (s); base wide enough for a
     cloud of ``width`` (m)."""
-    raw = {s: dict(v) for s, v in case.items()}
+    raw = case.to_dict()
     raw["grains"]["count"] = n
     raw["run"].update(model=model, dt=dt, t_end=duration, output_interval=MAP_OUTPUT_INTERVAL)
     raw["force_model"]["disturbance"] = "stokeslet"
@@ -143,7 +143,7 @@ def stored_elastic_energy(case, pos: np.ndarray) -> float:
     """Hertz energy sum 2/5 k_n delta^(5/2) (J) of the overlapping grain pairs at pos (N,2) m:
     what a compressed bed releases at once when it is let go."""
     from scipy.spatial import cKDTree
-    d = case["grains"]["diameter"]
+    d = case.grains.diameter
     pairs = cKDTree(pos).query_pairs(d, output_type="ndarray")
     if len(pairs) == 0:
         return 0.0
@@ -160,8 +160,8 @@ def measure_cell(case, bed, model: int, noise: float, seed: int = 1) -> dict:
     if noise > 0.0:
         run.sim.grains.vel[:n] = np.random.default_rng(seed).normal(0.0, noise, (n, 2))
     start = float(np.max(np.linalg.norm(run.sim.grains.vel[:n], axis=1)))
-    g = case["grains"]
-    mass = g["density"] * math.pi / 6.0 * g["diameter"] ** 3
+    g = case.grains
+    mass = g.density * math.pi / 6.0 * g.diameter ** 3
     start = math.hypot(start, math.sqrt(2.0 * stored_elastic_energy(case, bed) / mass))
     result = continue_run(run, None, show_progress=False, checkpoint_every=None)
     s = result.summary
@@ -174,7 +174,7 @@ def measure_cell(case, bed, model: int, noise: float, seed: int = 1) -> dict:
     elif s["status"] == "crashed":
         outcome, at = "diverged", s["simulated_time"]
     else:
-        fast = np.flatnonzero(speed > case["scene"]["gravity"] * series[:, 0] + start)
+        fast = np.flatnonzero(speed > case.scene.gravity * series[:, 0] + start)
         if len(fast):
             outcome, at = "diverged", float(series[fast[0], 0])
     return {"outcome": outcome, "at": at, "max_speed": float(speed.max(initial=0.0)),
@@ -236,13 +236,13 @@ def lattice_solid_fraction(spacing: float) -> float:
 def _predictors(case, model, pos) -> dict:
     """rho(W), lambda_min(I + W), D_max (s) per kernel and tau_min (s) for mobile grains at pos."""
     n = len(pos)
-    d = np.full(n, case["grains"]["diameter"])
-    phi = SolidFraction.from_case(case).of(pos, d, np.ones(n, np.uint8))
+    d = np.full(n, case.grains.diameter)
+    phi = SolidFraction.from_case(case.force_model).of(pos, d, np.ones(n, np.uint8))
     tau = effective_mass(case, model, phi) / terminal_resistance(case, model, phi)
     out = {"tau_min": float(tau.min()), "phi_max": float(phi.max()),
            "phi_median": float(np.median(phi))}
     for kernel in KERNELS:
-        spec = spectrum(pos, d, 0.0, case["disturbance"]["zones"], kernel)
+        spec = spectrum(pos, d, 0.0, case.disturbance.zones, kernel)
         hold = hold_stability_limit(float(tau.min()), spec.lambda_min)
         out[kernel] = {"spectral_radius": spec.spectral_radius, "lambda_min": spec.lambda_min,
                        "hold_max": None if math.isinf(hold) else hold}
@@ -263,8 +263,8 @@ def disturbance_map(case, bed, model: int, plan: Plan,
     """The lattice cells and the paper-bed cells, with the predictors of each scene."""
     from hybrid.scene import release
     n = MAP_COLUMNS * MAP_ROWS
-    d = case["grains"]["diameter"]
-    dt = case["run"]["dt"]
+    d = case.grains.diameter
+    dt = case.run.dt
     cells, series, scenes = [], [], []
     for spacing in plan.spacings:
         lattice = lattice_bed(n, d, MAP_COLUMNS) * spacing
@@ -290,7 +290,7 @@ def disturbance_map(case, bed, model: int, plan: Plan,
                  f"{time.perf_counter() - t0:.1f} s")
     # the case's own bed
     t0 = time.perf_counter()
-    nb = case["grains"]["count"]
+    nb = case.grains.count
     width = float(np.ptp(bed[:, 0])) + d
     probe = map_case(case, model, nb, "self-consistent", "rpy", plan.paper_intervals[0], dt,
                      plan.paper_duration, width)
@@ -298,12 +298,12 @@ def disturbance_map(case, bed, model: int, plan: Plan,
     scenes.append({"scene": "bed", "spacing": None, "solid_fraction": pred["phi_median"]} | pred)
     runs = [("self-consistent", "rpy", iv, f * dt) for f in plan.paper_dt_factors
             for iv in plan.paper_intervals]
-    runs += [(solve, kernel, case["disturbance"]["interval"], dt)
+    runs += [(solve, kernel, case.disturbance.interval, dt)
              for solve, kernel in (("lagged", "oseen"), ("lagged", "rpy"),
                                    ("self-consistent", "oseen"))]
     for solve, kernel, interval, step in runs:
         c = map_case(case, model, nb, solve, kernel, interval, step, plan.paper_duration, width)
-        c["scene"]["base_width"] = case["scene"]["base_width"]
+        c = c.replace({"scene": {"base_width": case.scene.base_width}})
         m = measure_cell(c, bed, model, 0.0)
         cells.append(_cell("bed", solve, kernel, math.nan, pred["phi_median"], interval, step,
                            m, pred))
@@ -317,11 +317,11 @@ def drag_map(case, factors) -> list[dict]:
     """One grain relaxing from 1 cm/s under resistance c = 2 h m / dt (no gravity, no fluid
     velocity): the measured per-step factor against (1 - h)/(1 + h) and exp(-2h)."""
     from dem.coupling import ViscousDamper
-    g = case["grains"]
-    dt = case["run"]["dt"]
+    g = case.grains
+    dt = case.run.dt
     rows = []
     for h in factors:
-        grain = Grains.create(np.zeros((1, 2)), 0.5 * g["diameter"], g["density"])
+        grain = Grains.create(np.zeros((1, 2)), 0.5 * g.diameter, g.density)
         sim = Simulation(grain, material(case), dt, gravity=(0.0, 0.0),
                          provider=ViscousDamper(dt / (2.0 * h)), coupling_steps=1)
         v0 = 1e-2
@@ -345,17 +345,17 @@ def drag_map(case, factors) -> list[dict]:
 def contact_map(case, ratios, speeds) -> list[dict]:
     """A grain hitting a fixed base grain head-on at each speed (m/s) with dt = ratio x T_R:
     restitution measured against the material's, beside the explicit-Verlet Hertz limit."""
-    g, s = case["grains"], case["scene"]
+    g, s = case.grains, case.scene
     mat = material(case)
     t_r = rayleigh_time(case)
-    r, rb = 0.5 * g["diameter"], 0.5 * s["base_grain_diameter"]
+    r, rb = 0.5 * g.diameter, 0.5 * s.base_grain_diameter
     rows = []
     for speed in speeds:
         limit = hertz_verlet_limit(case, speed, fixed_partner=True)
         for ratio in ratios:
             dt = ratio * t_r
             grains = Grains.create(np.array([[0.0, rb + r], [0.0, 0.0]]), np.array([r, rb]),
-                                   g["density"], fixed=np.array([0, 1]),
+                                   g.density, fixed=np.array([0, 1]),
                                    vel=np.array([[0.0, -speed], [0.0, 0.0]]))
             # built at an allowed step, then past dem.timestep's check on purpose
             sim = Simulation(grains, mat, min(dt, 0.25 * t_r), gravity=(0.0, 0.0))
@@ -390,7 +390,7 @@ def measure_map(case, bed, quick: bool = False,
     case's bed, drag integration and contacts.  The case's [run] model gives the drag and
     added mass; the disturbance is switched on."""
     plan = QUICK if quick else FULL
-    model = case["run"]["model"]
+    model = case.run.model
     t0 = time.perf_counter()
     cells, scenes = disturbance_map(case, bed, model, plan, progress)
     drag = drag_map(case, plan.drag_factors)

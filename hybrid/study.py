@@ -156,9 +156,9 @@ def run_study(case: dict, bed: np.ndarray, out_dir, models=tuple(PRESETS),
         figures.append(fig6(plotted, out_dir / "fig6.png").name)
 
     report = {
-        "case": case_name, "grains": case["grains"]["count"], "models": models,
-        "dimension": case["scene"]["dimension"],
-        "t_end": case["run"]["t_end"] if t_end is None else t_end,
+        "case": case_name, "grains": case.grains.count, "models": models,
+        "dimension": case.scene.dimension,
+        "t_end": case.run.t_end if t_end is None else t_end,
         "interrupted": interrupted, "figures": figures,
         "runs": {str(r["model"]): {
             "status": r["status"], "message": r["message"], "dir": r["dir"],
@@ -348,8 +348,8 @@ def run_seed_study(sweep, out_dir, executor, workers: int, overwrite: bool = Fal
                     progress or (lambda msg: PROGRESS.info("[study] %s", msg)))
     models = sweep.grid["run.model"]
     write_csv(out_dir / "sweep.csv", sweep.varied, rows)
-    report = {"case": sweep.case_path.stem, "grains": sweep.base["grains"]["count"],
-              "models": models, "seeds": list(sweep.seeds), "t_end": sweep.base["run"]["t_end"],
+    report = {"case": sweep.case_path.stem, "grains": sweep.base.grains.count,
+              "models": models, "seeds": list(sweep.seeds), "t_end": sweep.base.run.t_end,
               "figures": plot(sweep, rows, out_dir), **_seed_tables(rows, models)}
     (out_dir / "report.json").write_text(json.dumps(report, indent=2))
     (out_dir / "report.md").write_text(seeds_markdown(report))

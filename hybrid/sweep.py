@@ -80,8 +80,7 @@ class Sweep:
     @property
     def vary_base(self) -> dict[str, Any]:
         """The base case's value of each [vary] key."""
-        return {key: self.base[_split(key, "[vary]")[0]][_split(key, "[vary]")[1]]
-                for key in self.vary}
+        return {key: self.base.value(*_split(key, "[vary]")) for key in self.vary}
 
     def values(self, key: str) -> list:
         """The values a varied key takes, in order (a [vary] key: its base value first)."""
@@ -128,16 +127,15 @@ class Sweep:
 
     def case_of(self, point: dict, seed: int) -> dict:
         """The validated case of one run (CaseError naming the key if a value is refused)."""
-        case = json.loads(json.dumps(self.base))
+        case = self.base
         for key, value in point.items():
-            _set(case, key, value, f"point {describe(self.shown(point))}")
-        casefile.set_value(case, "preparation", "seed", seed)
-        return case
+            case = _set(case, key, value, f"point {describe(self.shown(point))}")
+        return case.replace({"preparation": {"seed": seed}})
 
     def record(self) -> dict:
         """What the sweep is, as stored in SWEEP_FILE (a rerun with the same record continues)."""
         record = {"format": "hybrid-sweep", "case": str(self.case_path.resolve()),
-                  "base": self.base, "seeds": list(self.seeds), "grid": self.grid,
+                  "base": self.base.to_dict(), "seeds": list(self.seeds), "grid": self.grid,
                   "ensemble": self.ensemble, "set": self.fixed}
         return record | ({"vary": self.vary} if self.vary else {})   # earlier records hold
 
@@ -149,10 +147,10 @@ def run_physics(case: dict) -> str:
     from hybrid.forces.solid_fraction import SolidFraction
     from hybrid.scene import force_model
     fm = force_model(case)
-    rest = {s: v for s, v in case.items() if s not in ("force_model", "drag", "disturbance")}
+    rest = {s: v for s, v in case.to_dict().items() if s not in ("force_model", "drag", "disturbance")}
     reads_phi = fm.drag.uses_solid_fraction or fm.added_mass.uses_solid_fraction
     return (json.dumps(rest, sort_keys=True) + repr(fm)
-            + (repr(SolidFraction.from_case(case)) if reads_phi else ""))
+            + (repr(SolidFraction.from_case(case.force_model)) if reads_phi else ""))
 
 
 def describe(point: dict) -> str:
@@ -183,10 +181,11 @@ def _split(key: str, where: str) -> tuple[str, str]:
     return section, name
 
 
-def _set(case: dict, key: str, value: Any, where: str) -> None:
+def _set(case: casefile.Case, key: str, value: Any, where: str) -> casefile.Case:
+    """``case`` with the sweep key "section.key" set to ``value``."""
     section, name = _split(key, where)
     try:
-        casefile.set_value(case, section, name, value)
+        return case.replace({section: {name: value}})
     except casefile.CaseError as exc:
         raise casefile.CaseError(f"{where}: {exc}") from None
 
@@ -260,7 +259,7 @@ def load(path: str | Path) -> Sweep:
             seen[key] = name
     fixed = tables["set"]
     for key, value in fixed.items():
-        _set(base, key, value, f"[set] \"{key}\"")
+        base = _set(base, key, value, f"[set] \"{key}\"")
     for name in ("grid", "ensemble", "vary"):
         for key, values in tables[name].items():
             where = f"[{name}] \"{key}\""
@@ -273,9 +272,9 @@ def load(path: str | Path) -> Sweep:
                 raise casefile.CaseError(f"{where} = {values!r} names a value twice; name each "
                                          f"once")
             for v in values:                       # each value alone, so the message names it
-                _set(json.loads(json.dumps(base)), key, v, f"{where} value {v!r}")
+                _set(base, key, v, f"{where} value {v!r}")
                 section, field_name = _split(key, where)
-                if name == "vary" and json.dumps(v) == json.dumps(base[section][field_name]):
+                if name == "vary" and json.dumps(v) == json.dumps(base.value(section, field_name)):
                     raise casefile.CaseError(f"{where} value {v!r} is the base case's value: "
                                              f"the base point runs it already; list only the "
                                              f"other values")
@@ -310,7 +309,8 @@ def _check_points(sweep: Sweep) -> None:
 
 # -- worker side --------------------------------------------------------------------------
 def simulate_run(out_dir: str, case: dict, bed: str, case_name: str) -> dict:
-    """Worker: the run ``hybrid run`` makes of ``case`` from the bed file ``bed`` (the same
+    """Worker: the run ``hybrid run`` makes of ``case`` (a Case's to_dict(): a task's
+    arguments are JSON) from the bed file ``bed`` (the same
     SceneRun, continued with continue_run into out_dir: series.csv, summary.json, frames,
     final or last good state).  Returns its status, message, outcomes, features (yes and the
     deciding value), costs and the numba thread count of this worker process; a case the
@@ -320,6 +320,7 @@ def simulate_run(out_dir: str, case: dict, bed: str, case_name: str) -> dict:
     from hybrid.pareto import warm_up
     from hybrid.runner import SceneRun, continue_run
     threads = {"numba_threads": int(numba.config.NUMBA_NUM_THREADS)}
+    case = casefile.Case.from_dict(case)
     pos = np.load(bed)["pos"]
     run = SceneRun(case, pos, case_name=case_name)
     refused = [f["message"] for f in (run.preflight or {}).get("findings", [])
@@ -427,7 +428,7 @@ def prepare_beds(sweep: Sweep, progress: Callable[[str], None],
             raise casefile.CaseError(f"the bed {path.name} could not be cached in {path.parent} "
                                      f"(the sweep's workers read it from there); make that "
                                      f"folder writable")
-        progress(f"bed of seed {missing[path]['preparation']['seed']} prepared in "
+        progress(f"bed of seed {missing[path].preparation.seed} prepared in "
                  f"{seconds:.1f} s ({path})")
     return beds
 
@@ -439,7 +440,7 @@ def tasks(sweep: Sweep, beds: dict) -> list[Task]:
         s = slug(sweep.shown(point))
         for seed in sweep.seeds:
             out.append(Task(f"runs/{s}/seed{seed}", s, simulate_run,
-                            {"case": sweep.case_of(point, seed), "bed": str(beds[s, seed]),
+                            {"case": sweep.case_of(point, seed).to_dict(), "bed": str(beds[s, seed]),
                              "case_name": sweep.case_path.stem}))
     return out
 

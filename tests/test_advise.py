@@ -48,10 +48,10 @@ def write_case(tmp_path: Path, mu: float = 1.08e-3, cd_form: str = "paper") -> P
 
 def terminal_speeds(case) -> dict:
     """Independent terminal speeds (m/s) of a lone grain: hydrodynamic (eqs. 6-9), Stokes."""
-    g, f = case["grains"], case["fluid"]
-    d, rho_f, mu = g["diameter"], f["density"], f["viscosity"]
-    weight = (g["density"] - rho_f) * math.pi / 6.0 * d ** 3 * G
-    squared = case["drag"]["cd_form"] == "dallavalle"
+    g, f = case.grains, case.fluid
+    d, rho_f, mu = g.diameter, f.density, f.viscosity
+    weight = (g.density - rho_f) * math.pi / 6.0 * d ** 3 * G
+    squared = case.drag.cd_form == "dallavalle"
 
     def hydro(v):
         re = rho_f * d * v / mu

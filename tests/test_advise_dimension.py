@@ -65,12 +65,13 @@ def test_paper_counterpart_is_the_experiment3d_count():
     height = bed[:, 1].max() + 0.5 * D
     hand = round(0.538 * 0.01 ** 2 * height / (math.pi / 6 * D ** 3))
     other = dimension.counterpart(paper, bed)
-    assert other["grains"]["count"] == hand
-    assert abs(hand / casefile.load(ROOT / "cases" / "experiment3d.toml")["grains"]["count"]
+    assert other.grains.count == hand
+    assert abs(hand / casefile.load(ROOT / "cases" / "experiment3d.toml").grains.count
                - 1) < 0.005
-    assert other["scene"]["dimension"] == 3
-    assert other["preparation"]["compression_force"] == pytest.approx(0.05 * hand / 450)
-    changed = {(s, k) for s in paper for k in paper[s] if paper[s][k] != other[s][k]}
+    assert other.scene.dimension == 3
+    assert other.preparation.compression_force == pytest.approx(0.05 * hand / 450)
+    a, b = paper.to_dict(), other.to_dict()
+    changed = {(s, k) for s in a for k in a[s] if a[s][k] != b[s][k]}
     assert changed == {("scene", "dimension"), ("grains", "count"),
                        ("preparation", "compression_force")}
 
@@ -81,8 +82,8 @@ def test_3d_counterpart_back_to_2d_is_the_paper_count():
     case3 = casefile.load(ROOT / "cases" / "experiment3d.toml")
     bed = np.array([[0.0, 0.045 - 0.5 * D, 0.0]])           # only the top counts
     other = dimension.counterpart(case3, bed)
-    assert other["grains"]["count"] == round(0.786 * 0.01 * 0.045 / (math.pi / 4 * D ** 2)) == 450
-    assert other["scene"]["dimension"] == 2
+    assert other.grains.count == round(0.786 * 0.01 * 0.045 / (math.pi / 4 * D ** 2)) == 450
+    assert other.scene.dimension == 2
 
 
 def test_lattice_counterpart_reaches_the_same_height(tmp_path):
@@ -94,7 +95,7 @@ def test_lattice_counterpart_reaches_the_same_height(tmp_path):
     case = casefile.load(path)
     bed2 = lattice_bed(40, D, 5)
     other = dimension.counterpart(case, bed2)
-    assert other["grains"]["count"] == 250
+    assert other.grains.count == 250
     bed3 = lattice_bed(250, D, 5, dimension=3)
     h2, h3 = (b[:, 1].max() + 0.5 * D for b in (bed2, bed3))
     assert abs(h3 - h2) <= 0.5 * D / math.sqrt(2)
@@ -174,7 +175,7 @@ def test_advise_on_a_2d_cloud_says_what_3d_costs_and_changes(tmp_path):
     assert cost["ratio"] > 1.0          # 6 times the grains
     assert cost["model"]["ratio"] == pytest.approx(dimension.cost_ratio(chosen, 40, 250)["ratio"])
     other = casefile.load(tmp_path / "adv" / dim["counterpart_file"])
-    assert (other["scene"]["dimension"], other["grains"]["count"]) == (3, 250)
+    assert (other.scene.dimension, other.grains.count) == (3, 250)
     assert "## Dimension" in (tmp_path / "adv" / "advice.md").read_text()
 
 
@@ -199,6 +200,6 @@ def test_advise_on_a_3d_case_says_what_2d_would_save(tmp_path):
     assert (f"2D would save ~{1 - 1 / ratio:.0%} of the cost" if ratio > 1 else
             "2D would save nothing measurable") in proc.stdout
     other = casefile.load(tmp_path / "adv" / "counterpart2d.toml")
-    assert (other["scene"]["dimension"], other["grains"]["count"]) == (2, 10)
+    assert (other.scene.dimension, other.grains.count) == (2, 10)
     auto = hybrid("run", "b3.toml", "--model", "auto", cwd=tmp_path)
     assert auto.returncode == 2 and "--model auto need a 2D scene" in auto.stderr

@@ -203,7 +203,7 @@ def test_grand_mobility_is_symmetric_and_positive_definite_near_the_wall():
 
 def test_wall_option_in_the_case_file():
     """[disturbance] wall: default "mirror"; "blake" reaches the source; a wrong name is named."""
-    assert validate({})["disturbance"]["wall"] == "mirror"
+    assert validate({}).disturbance.wall == "mirror"
     case = validate({"disturbance": {"wall": "blake"}, "run": {"model": 4}})
     assert StokesletDisturbance.from_case(case).wall == "blake"
     assert "blake wall" in StokesletDisturbance.from_case(case).describe()

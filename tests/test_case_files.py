@@ -90,7 +90,7 @@ def test_invalid_toml(tmp_path, monkeypatch, capsys):
 def test_shipped_cases_validate(path):
     """Every case in cases/ loads and validates; its model builds."""
     case = casefile.load(path)
-    assert 1 <= case["run"]["model"] <= 6
+    assert 1 <= case.run.model <= 6
     from hybrid.scene import force_model
     force_model(case)
 
@@ -107,22 +107,22 @@ def test_paper_case_holds_the_paper_scene():
     rho_f = 1030, mu = 1.08e-3, g = 9.81, dt = 5 us, 0.1 m release, 0.01 x 0.1 m container,
     five 2 mm wall grains, 2 mm base grains; and it equals the built-in defaults."""
     case = casefile.load(Path(__file__).resolve().parents[1] / "cases" / "paper.toml")
-    g, f, s, p, r = (case[k] for k in ("grains", "fluid", "scene", "preparation", "run"))
-    assert (g["count"], g["diameter"], g["density"]) == (450, 1e-3, 2400.0)
-    assert (g["youngs_modulus"], g["poisson_ratio"]) == (3e7, 0.3)
-    assert (f["density"], f["viscosity"]) == (1030.0, 1.08e-3)
-    assert (s["gravity"], s["release_height"], s["base_grain_diameter"]) == (9.81, 0.1, 2e-3)
-    assert (p["container_width"], p["container_height"]) == (0.01, 0.1)
-    assert (p["wall_grain_count"], p["wall_grain_diameter"]) == (5, 2e-3)
-    assert r["dt"] == 5e-6
-    assert case == casefile.defaults()
+    g, f, s, p, r = case.grains, case.fluid, case.scene, case.preparation, case.run
+    assert (g.count, g.diameter, g.density) == (450, 1e-3, 2400.0)
+    assert (g.youngs_modulus, g.poisson_ratio) == (3e7, 0.3)
+    assert (f.density, f.viscosity) == (1030.0, 1.08e-3)
+    assert (s.gravity, s.release_height, s.base_grain_diameter) == (9.81, 0.1, 2e-3)
+    assert (p.container_width, p.container_height) == (0.01, 0.1)
+    assert (p.wall_grain_count, p.wall_grain_diameter) == (5, 2e-3)
+    assert r.dt == 5e-6
+    assert case == casefile.validate({}) and case.to_dict() == casefile.defaults()
 
 
 def test_preset_models_follow_table2():
     """Paper Table 2: drag (hydrodynamic 1-4, Stokes 5-6), added mass (none 1, 5; constant 0.5 in
     2, 4, 6; concentration-dependent in 3), Stokeslets in 4 and 6."""
     from hybrid.scene import force_model
-    case = casefile.defaults()
+    case = casefile.validate({})
     expect = {1: ("hydrodynamic", "none", False), 2: ("hydrodynamic", "constant", False),
               3: ("hydrodynamic", "paper", False), 4: ("hydrodynamic", "constant", True),
               5: ("stokes", "none", False), 6: ("stokes", "constant", True)}

@@ -241,13 +241,12 @@ def test_a_cloud_model_is_one_registration(lattice):
         def from_case(cls, case, bed, entrainment=None):
             return replace(EntrainingThermal.from_case(case, bed), entrainment=0.0)
     try:
-        casefile.set_value(case, "cloud_model", "model", "rigid")
-        assert cloud_model(case, bed).entrainment == 0.0
+        rigid = case.replace({"cloud_model": {"model": "rigid"}})
+        assert cloud_model(rigid, bed).entrainment == 0.0
     finally:
         CLOUD_MODELS.unregister("rigid")
-        case["cloud_model"]["model"] = "thermal"
     with pytest.raises(casefile.CaseError, match="'thermal'"):
-        casefile.set_value(case, "cloud_model", "model", "rigid")
+        case.replace({"cloud_model": {"model": "rigid"}})
 
 
 def test_hybrid_cloud_writes_its_summary_and_refuses_no_cloud(lattice, tmp_path, capsys):
@@ -285,12 +284,11 @@ def test_advise_zeroth_fidelity_states_the_finite_re_entrainment_where_re_is_hig
     assert rung["grain_reynolds"] == pytest.approx(
         RHO_F * D * hydrodynamic_terminal_speed(0.0) / MU, rel=1e-6)
     viscous = casefile.load(path)
-    casefile.set_value(viscous, "fluid", "viscosity", 2.0)
-    casefile.set_value(viscous, "drag", "cd_form", "dallavalle")
+    viscous = viscous.replace({"fluid": {"viscosity": 2.0}, "drag": {"cd_form": "dallavalle"}})
     slow = zeroth_fidelity(viscous, bed)
     assert slow["available"] and not slow["finite_reynolds"] and not slow["valid"]
     assert "Stokeslet" not in slow["note"] and "outside its validity" in slow["note"]
-    casefile.set_value(viscous, "grains", "count", 1)
+    viscous = viscous.replace({"grains": {"count": 1}})
     assert zeroth_fidelity(viscous, bed[:1])["available"] is False
 
 

@@ -167,9 +167,9 @@ def test_the_case_prepares_a_bed_with_the_registered_law():
     raw["grains"].update(contact_law="linear", youngs_modulus=1.0e5)
     case = casefile.validate(raw)
     pos = make_bed(case)
-    width = case["preparation"]["container_width"]
+    width = case.preparation.container_width
     # no contact carries more than the compression force and every grain's weight
-    load = case["preparation"]["compression_force"] + 10 * MASS * case["scene"]["gravity"]
+    load = case.preparation.compression_force + 10 * MASS * case.scene.gravity
     overlap = load / material(case).stiffness
     assert pos.shape == (10, 2) and np.all(np.isfinite(pos))
     assert pos[:, 1].min() > 0.5 * D - overlap

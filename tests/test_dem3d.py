@@ -373,7 +373,7 @@ def test_the_3d_release_scene_lands_on_its_square_base():
         "grains": {"count": 32}, "scene": {"dimension": 3, "release_height": 0.003,
                                            "base_width": 0.03},
         "preparation": {"method": "lattice", "container_width": 0.004}})
-    d, db = case["grains"]["diameter"], case["scene"]["base_grain_diameter"]
+    d, db = case.grains.diameter, case.scene.base_grain_diameter
     base = base_grains(case)
     assert base.count == 16 ** 2 and np.all(base.fixed == 1)
     np.testing.assert_allclose(base.pos[:, 1] + base.radius, 0.0, atol=1e-15)
@@ -386,7 +386,7 @@ def test_the_3d_release_scene_lands_on_its_square_base():
     grains = release(case, bed)
     mobile = grains.fixed == 0
     low = grains.pos[mobile, 1] - grains.radius[mobile]
-    assert low.min() == pytest.approx(case["scene"]["release_height"], rel=1e-12)
+    assert low.min() == pytest.approx(case.scene.release_height, rel=1e-12)
     np.testing.assert_allclose(grains.pos[mobile][:, [0, 2]].mean(axis=0), 0.0, atol=0.3 * d)
     sim = Simulation(grains, material(case), 5e-6, gravity=gravity_vector(case),
                      coupling_steps=200)
@@ -395,4 +395,4 @@ def test_the_3d_release_scene_lands_on_its_square_base():
     assert np.all(grains.pos[mobile, 1] > nested - 0.01 * d)
     assert np.all(np.abs(grains.pos[mobile][:, [0, 2]]) < 0.015)
     assert np.all(sim.n_contacts[mobile] > 0)
-    assert np.all(grains.pos[mobile, 1] < 0.5 * case["scene"]["release_height"])
+    assert np.all(grains.pos[mobile, 1] < 0.5 * case.scene.release_height)

@@ -40,7 +40,7 @@ def test_navier_stokes_self_mobility_scales_with_the_step_and_stokes_is_unchange
     mob = reference_mobility(case)
     assert mob.physics == "navier-stokes" and "Reynolds number" in mob.why
     from hybrid import ns_reference
-    point = np.array([0.0, 0.5 * case["reference"]["height"]])
+    point = np.array([0.0, 0.5 * case.reference.height])
     at = {dt: self_mobility(lambda: _NavierStokesProbe(ns_reference.source_of(case, mob.why), dt),
                             point) for dt in (2e-4, 8e-4)}
     assert at[2e-4] > 0
@@ -49,7 +49,7 @@ def test_navier_stokes_self_mobility_scales_with_the_step_and_stokes_is_unchange
     # a short step's response is inertial: s / dt = (kept by the projection, ~1/2 in 2D) /
     # (rho x the kernel's area, ~h^2 here where the kernel is narrower than a cell): its order
     h = 0.03 / 10
-    assert 0.05 < mob.value * case["fluid"]["density"] * h * h < 5.0
+    assert 0.05 < mob.value * case.fluid.density * h * h < 5.0
     stokes = casefile.load(_case(tmp_path, CASE + 'physics = "stokes"\n', "stokes.toml"))
     ms = reference_mobility(stokes)
     assert ms.physics == "stokes"
@@ -142,7 +142,8 @@ def test_oseen_lengths_of_a_hand_case():
     0.2 m/s: Re = 1e-3 x 0.1 / nu = 95.4, l = nu / w = 10.5 um < 1.2 mm, nu / U = 5.24 um <
     10 mm; and a syrup 1000x as viscous at 1 mm/s, where every length exceeds its distance."""
     from hybrid.finite_re import oseen_lengths
-    case = {"fluid": {"viscosity": 1.08e-3, "density": 1030.0}, "grains": {"diameter": 1e-3}}
+    case = casefile.validate({"fluid": {"viscosity": 1.08e-3, "density": 1030.0},
+                              "grains": {"diameter": 1e-3}})
     diag = {"terminal_speed_hydrodynamic_lone": 0.1, "cloud_speed": 0.2, "cloud_width": 0.01,
             "nearest_spacing_diameters": 1.2}
     nu = 1.08e-3 / 1030.0
@@ -153,7 +154,7 @@ def test_oseen_lengths_of_a_hand_case():
     assert v["cloud_oseen_length"] == pytest.approx(nu / 0.2)
     assert v["cloud_reynolds"] == pytest.approx(0.01 * 0.2 / nu)
     assert v["grain_reynolds_outside"] and v["spacing_outside"] and v["cloud_outside"]
-    syrup = {"fluid": {"viscosity": 1.08, "density": 1030.0}, "grains": {"diameter": 1e-3}}
+    syrup = case.replace({"fluid": {"viscosity": 1.08}})
     slow = {**diag, "terminal_speed_hydrodynamic_lone": 1e-3, "cloud_speed": 1e-3}
     v = oseen_lengths(syrup, slow)
     assert v["grain_reynolds"] == pytest.approx(1e-6 / (nu * 1e3))        # 9.5e-4

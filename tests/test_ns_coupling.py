@@ -84,13 +84,13 @@ def test_exchange_conserves_momentum(run2d):
 
 def _coupled(case, model, pos, grid, walls=None, max_dt=2e-3, dt=4e-5):
     """A Simulation of free grains at pos coupled to a NavierStokes fluid on ``grid``."""
-    ns = NavierStokes(grid, case["fluid"]["density"], case["fluid"]["viscosity"], walls=walls)
+    ns = NavierStokes(grid, case.fluid.density, case.fluid.viscosity, walls=walls)
     source = NavierStokesFluid(ns, ParticleGrid(grid, KERNEL_HALF_WIDTH * D), 0.5, max_dt,
                                why="test")
     fm = force_model(case, model)
     fm.disturbance = source
     # eq. 3 every 2 ms: the grains move under 0.1 mm in it, and the suspension is homogeneous
-    forces = FluidForces(fm, case["fluid"]["density"], case["fluid"]["viscosity"],
+    forces = FluidForces(fm, case.fluid.density, case.fluid.viscosity,
                          solid_fraction_interval=2e-3)
     grains = Grains.create(pos, 0.5 * D, RHO)
     sim = Simulation(grains, material(case), dt, gravity=gravity_vector(case), provider=forces,

@@ -91,14 +91,14 @@ def test_run_errors_against_a_run_reference():
 
 
 def test_time_step_at_the_stability_limit_and_bad_overrides():
-    base = casefile.defaults()
-    g = base["grains"]
-    shear = g["youngs_modulus"] / (2 * (1 + g["poisson_ratio"]))
-    t_r = math.pi * 0.5e-3 * math.sqrt(g["density"] / shear) / (0.1631 * g["poisson_ratio"] + 0.8766)
+    base = casefile.validate({})
+    g = base.grains
+    shear = g.youngs_modulus / (2 * (1 + g.poisson_ratio))
+    t_r = math.pi * 0.5e-3 * math.sqrt(g.density / shear) / (0.1631 * g.poisson_ratio + 0.8766)
     cfg = P.Configuration("dt", 1, {"run": {"dt": P.RayleighFraction(0.3)}})
     case = P.configuration_case(base, cfg, seed=3)
-    assert case["run"]["dt"] == pytest.approx(0.3 * t_r) and 7.3e-6 < case["run"]["dt"] < 7.4e-6
-    assert case["preparation"]["seed"] == 3 and base["preparation"]["seed"] == 1
+    assert case.run.dt == pytest.approx(0.3 * t_r) and 7.3e-6 < case.run.dt < 7.4e-6
+    assert case.preparation.seed == 3 and base.preparation.seed == 1
     with pytest.raises(casefile.CaseError, match=r"\[run\] dtt"):
         P.configuration_case(base, P.Configuration("typo", 1, {"run": {"dtt": 1e-6}}), 1)
     with pytest.raises(casefile.CaseError, match=r"coupling_steps"):
@@ -112,7 +112,7 @@ def test_every_model_of_the_grid_gets_its_tight_run():
     assert tight[4].overrides["disturbance"] == P.TIGHT_DISTURBANCE
     assert "disturbance" not in tight[1].overrides and tight[1].overrides["run"] == P.TIGHT_RUN
     assert len({c.slug for c in grid}) == len(grid)
-    base = casefile.defaults()
+    base = casefile.validate({})
     for c in grid:                                          # every override is a valid case value
         P.configuration_case(base, c, 1)
 

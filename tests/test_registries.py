@@ -140,11 +140,11 @@ def test_a_registered_drag_law_is_a_case_choice_and_runs(fake_drag):
     case = casefile.validate(raw)
     result = run_scene(case, make_bed(case), show_progress=False, stop_when_settled=False)
     assert result.summary["force_model"].startswith(f"drag={fake_drag},")
-    g, f = case["grains"], case["fluid"]
-    d = g["diameter"]
-    m, m_f = g["density"] * math.pi / 6.0 * d ** 3, f["density"] * math.pi / 6.0 * d ** 3
-    c = FAKE_FACTOR * 3.0 * math.pi * f["viscosity"] * d
-    v_t, tau = (m - m_f) * case["scene"]["gravity"] / c, m / c
+    g, f = case.grains, case.fluid
+    d = g.diameter
+    m, m_f = g.density * math.pi / 6.0 * d ** 3, f.density * math.pi / 6.0 * d ** 3
+    c = FAKE_FACTOR * 3.0 * math.pi * f.viscosity * d
+    v_t, tau = (m - m_f) * case.scene.gravity / c, m / c
     t, vy = result.series[:, 0], result.series[:, 3]
     assert len(t) >= 40 and t[-1] > 8 * tau
     np.testing.assert_allclose(vy, -v_t * -np.expm1(-t / tau), rtol=0, atol=1e-5 * v_t)

@@ -74,7 +74,7 @@ def test_relaxed_bed_stores_less_than_the_pressed_one():
         states[state] = contact_state(pos, np.full(len(pos), 0.5 * D), material(case),
                                       GRAIN_WEIGHT)
     p, r = states["pressed"], states["relaxed"]
-    assert p["max_contact_force"] > 0.5 * _tiny_pour("pressed")["preparation"]["compression_force"] / 2
+    assert p["max_contact_force"] > 0.5 * _tiny_pour("pressed").preparation.compression_force / 2
     assert r["elastic_energy"] < p["elastic_energy"] / 5.0
     assert r["max_contact_force"] < p["max_contact_force"] / 5.0
     assert r["max_contact_force_weights"] < 30.0 + 1.0       # at most the bed's own weight
@@ -150,7 +150,7 @@ def test_sliding_panel_of_a_scene_starts_a_radius_before_the_bed():
     case = casefile.validate(raw)
     run = SceneRun(case, make_bed(case), check_stability=False)
     g = run.sim.grains
-    n = case["grains"]["count"]
+    n = case.grains.count
     motion = run.sim.wall_motion[0]
     assert run.sim.walls.count == 1
     assert motion[0, 0] == pytest.approx(g.pos[:n, 0].min() - 0.5 * D, rel=1e-12)
@@ -169,9 +169,9 @@ def test_cache_key_of_the_old_default_is_the_shipped_beds():
     case = casefile.load(CASES / "paper.toml")
     shipped = bed_path(case, CASES)
     assert shipped.name == "bed-b3dd7a0dfe79.npz" and shipped.is_file()
-    casefile.set_value(case, "preparation", "release_state", "pressed")
+    case = case.replace({"preparation": {"release_state": "pressed"}})
     assert bed_path(case, CASES) == shipped
-    casefile.set_value(case, "scene", "release", "sliding-panel")
+    case = case.replace({"scene": {"release": "sliding-panel"}})
     assert bed_path(case, CASES) == shipped
-    casefile.set_value(case, "preparation", "release_state", "relaxed")
+    case = case.replace({"preparation": {"release_state": "relaxed"}})
     assert bed_path(case, CASES) != shipped

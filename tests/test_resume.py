@@ -58,7 +58,7 @@ def test_resume_through_the_cli(tmp_path, capsys):
     assert main(["run", "--resume", str(out), "--quiet"]) == 0
     summary = json.loads((out / "summary.json").read_text())
     assert summary["simulated_time"] == pytest.approx(0.06, abs=1e-12)
-    assert summary["steps"] == round(0.06 / case["run"]["dt"])
+    assert summary["steps"] == round(0.06 / case.run.dt)
     assert (out / "series.csv").read_bytes() == (whole / "series.csv").read_bytes()
     with np.load(out / "final_state.npz") as za, np.load(whole / "final_state.npz") as zb:
         assert set(za.files) == set(zb.files)

@@ -230,7 +230,7 @@ def test_case_keys_reach_the_force_model():
     """[force_model] solid_fraction_self / _window: defaults eq. 3 as written; set, they reach the
     fluid forces of a run; a wrong value is a CaseError naming the key and its choices."""
     case = validate({})
-    assert (case["force_model"]["solid_fraction_self"], case["force_model"]["solid_fraction_window"]) \
+    assert (case.force_model.solid_fraction_self, case.force_model.solid_fraction_window) \
         == ("include", "box")
     case = validate({"force_model": {"solid_fraction_self": "exclude",
                                      "solid_fraction_window": "smooth"}, "run": {"model": 1}})

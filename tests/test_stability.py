@@ -67,7 +67,7 @@ def test_hold_limit_is_the_root_of_the_hold_amplification():
 def lattice_case(spacing, solve, kernel, interval, t_end, model=6, drag_weight=1.0):
     raw = casefile.defaults()
     raw["force_model"]["drag_weight"] = drag_weight
-    case = map_case(raw, model, 20, solve, kernel, interval, 5e-6, t_end, 4 * spacing * D)
+    case = map_case(casefile.validate(raw), model, 20, solve, kernel, interval, 5e-6, t_end, 4 * spacing * D)
     return case, lattice_bed(20, D, 4) * spacing
 
 
@@ -100,8 +100,8 @@ def test_hold_fails_above_the_predicted_interval_and_not_below():
     assert pred.hold_max == pytest.approx(-tau * math.log(1 - 2 * pred.lambda_min), rel=1e-12)
     outcome = {}
     for factor in (0.7, 1.4):
-        case["disturbance"]["interval"] = factor * pred.hold_max
-        outcome[factor] = measure_cell(case, bed, 6, 1e-3)
+        held = case.replace({"disturbance": {"interval": factor * pred.hold_max}})
+        outcome[factor] = measure_cell(held, bed, 6, 1e-3)
     assert outcome[0.7]["outcome"] == "stable" and outcome[0.7]["max_speed"] < 0.1
     assert outcome[1.4]["max_speed"] > FLUNG_FACTOR * outcome[0.7]["max_speed"]
 
@@ -110,7 +110,7 @@ def test_trapezoidal_drag_factor_matches_its_amplification():
     """One grain under resistance c: per step v - v_terminal is multiplied by (1 - h)/(1 + h)
     (to 1e-9), h = c dt/(2 m*): monotone below h = 1, oscillating beyond, -0.905 at h = 20
     where the exact factor is exp(-40)."""
-    rows = drag_map(casefile.defaults(), (0.5, 2.0, 20.0))
+    rows = drag_map(casefile.validate({}), (0.5, 2.0, 20.0))
     for row in rows:
         assert row["measured_factor"] == pytest.approx(trapezoid_factor(row["h"]), abs=1e-9)
     assert [r["outcome"] for r in rows] == ["monotone", "oscillating", "oscillating"]
@@ -121,7 +121,7 @@ def test_hertz_impact_keeps_restitution_below_the_verlet_limit_and_gains_energy_
     """A grain hits a fixed base grain at 0.5 m/s: at dt = 0.2 T_R it rebounds with the
     material's 0.5 (to 1 %); past 2/omega at the deepest overlap (1.88 T_R) it leaves faster
     than it came (restitution > 1)."""
-    rows = contact_map(casefile.defaults(), (0.2, 2.5), (0.5,))
+    rows = contact_map(casefile.validate({}), (0.2, 2.5), (0.5,))
     assert rows[0]["restitution"] == pytest.approx(0.5, rel=0.01)
     assert rows[0]["dt_over_rayleigh"] < rows[0]["verlet_limit_over_rayleigh"] < 2.5
     assert rows[1]["restitution"] > 1 and rows[1]["outcome"] == "diverged"
@@ -135,11 +135,10 @@ def test_preflight_refuses_the_indefinite_solve_and_warns_the_lagged_update():
     (refusal,) = preflight(case, bed)
     assert refusal.severity == "refuse" and refusal.key == "[disturbance] kernel"
     assert refusal.value < 0 and 'kernel = "rpy"' in refusal.message()
-    case["disturbance"]["solve"] = "lagged"
-    (warning,) = preflight(case, bed)
+    (warning,) = preflight(case.replace({"disturbance": {"solve": "lagged"}}), bed)
     assert warning.severity == "warn" and warning.value > 5
-    case["disturbance"].update(solve="self-consistent", kernel="rpy")
-    assert preflight(case, bed) == []
+    assert preflight(case.replace({"disturbance": {"solve": "self-consistent", "kernel": "rpy"}}),
+                     bed) == []
 
 
 def test_hybrid_run_refuses_with_the_key_and_exit_2(tmp_path, capsys):
@@ -159,7 +158,7 @@ def test_predictors_read_the_case_solid_fraction_rule(self_term):
     here from eqs. 6-9 (c w = buoyant weight, Re = rho_f d w / mu, eps = 1 - phi)."""
     from scipy.optimize import brentq
     case, bed = lattice_case(12.0, "self-consistent", "rpy", 2.5e-4, 0.01, model=4)
-    case["force_model"]["solid_fraction_self"] = self_term
+    case = case.replace({"force_model": {"solid_fraction_self": self_term}})
     phi = math.pi / 400 if self_term == "include" else 0.0
     rho_f, mu, rho_s = 1030.0, 1.08e-3, 2400.0
     weight = (rho_s - rho_f) * math.pi / 6 * D ** 3 * 9.81

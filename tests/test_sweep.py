@@ -195,8 +195,8 @@ def test_grid_is_a_product_and_ensemble_a_zip(tmp_path):
     assert [tuple(p.values()) for p in s.points()] == [(1, 0.1, 0.6), (1, 0.2, 0.6),
                                                         (4, 0.1, 0.6), (4, 0.2, 0.6)]
     case = s.case_of(s.points()[3], 5)
-    assert (case["run"]["model"], case["grains"]["friction"], case["grains"]["restitution"],
-            case["run"]["t_end"], case["preparation"]["seed"]) == (4, 0.2, 0.6, 0.25, 5)
+    assert (case.run.model, case.grains.friction, case.grains.restitution,
+            case.run.t_end, case.preparation.seed) == (4, 0.2, 0.6, 0.25, 5)
     assert len({t.key for t in sweep.tasks(s, {(sweep.slug(p), k): tmp_path / "bed.npz"
                                                for p in s.points() for k in s.seeds})}) == 8
 
@@ -235,7 +235,7 @@ def test_vary_is_one_at_a_time_around_the_base_and_leaves_out_what_a_model_does_
         "run.model=1", "run.model=1_grains.rolling_friction=0.2"]
     assert s.values("grains.rolling_friction") == [0.0, 0.2]
     case = s.case_of(s.points()[2], 1)
-    assert (case["drag"]["cd_form"], case["grains"]["rolling_friction"]) == ("dallavalle", 0.0)
+    assert (case.drag.cd_form, case.grains.rolling_friction) == ("dallavalle", 0.0)
 
 
 def test_vary_sweep_runs_the_base_and_each_change_and_a_left_out_change_is_the_base_run(swept):

@@ -79,6 +79,12 @@ class AddedMass:
             raise ValueError(f"added mass: max_solid_fraction = {self.max_solid_fraction!r} "
                              f"must be in (0, 1)")
 
+    @classmethod
+    def from_case(cls, force_model, law: str) -> "AddedMass":
+        """The added mass of a case's [force_model] section (added_mass_coefficient), of
+        ``law``: the section's added_mass resolved against the run's preset."""
+        return cls(law, force_model.added_mass_coefficient)
+
     @property
     def uses_solid_fraction(self) -> bool:
         return ADDED_MASS_LAWS[self.law].uses_solid_fraction

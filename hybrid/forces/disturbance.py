@@ -762,7 +762,7 @@ class StokesletDisturbance:
     def from_case(cls, case):
         """The source of a case's [disturbance] section (its keys are fields here); the hold
         error is relative to at least the run's settle speed."""
-        return cls(**case["disturbance"], speed_floor=case["run"]["settle_speed"])
+        return cls(**case.disturbance.to_dict(), speed_floor=case.run.settle_speed)
 
     @property
     def solve_tolerance(self) -> float:

@@ -107,7 +107,7 @@ class HydrodynamicDrag:
     @classmethod
     def from_case(cls, case):
         """The law of a case's [drag] section (its keys are this class's fields)."""
-        return cls(**case["drag"])
+        return cls(**case.drag.to_dict())
 
     def resistance(self, vel, fluid_vel, phi, diameter, rho_f, mu, out):
         hydrodynamic_resistance(vel, fluid_vel, phi, diameter, rho_f, mu,

@@ -554,13 +554,13 @@ class OseenletDisturbance:
     def from_case(cls, case):
         """The source of a validated case: [disturbance] kernel, zones and the clock, the
         [fluid]'s kinematic viscosity, [oseenlet] cutoff_tolerance, the run's settle speed."""
-        ds, fl = case["disturbance"], case["fluid"]
-        return cls(fl["viscosity"] / fl["density"], ds["kernel"], case["drag"]["reynolds_velocity"],
-                   ds["solve"], ds["tolerance"], ds["zones"],
-                   clock=ds["clock"], interval=ds["interval"], hold_tolerance=ds["hold_tolerance"],
-                   speed_floor=case["run"]["settle_speed"],
-                   cutoff_tolerance=case["oseenlet"]["cutoff_tolerance"],
-                   min_reynolds=case["oseenlet"]["min_reynolds"])
+        ds, fl = case.disturbance, case.fluid
+        return cls(fl.viscosity / fl.density, ds.kernel, case.drag.reynolds_velocity,
+                   ds.solve, ds.tolerance, ds.zones,
+                   clock=ds.clock, interval=ds.interval, hold_tolerance=ds.hold_tolerance,
+                   speed_floor=case.run.settle_speed,
+                   cutoff_tolerance=case.oseenlet.cutoff_tolerance,
+                   min_reynolds=case.oseenlet.min_reynolds)
 
     def fluid_velocity(self, pos, vel, diameter, u_prev, resistance=None, impulse=None):
         """New disturbance u (N, 2) m/s from the grains' velocities and the held u_prev:

@@ -371,9 +371,9 @@ class SolidFraction:
         check_choice("solid fraction: window", self.window, WINDOWS)
 
     @classmethod
-    def from_case(cls, case):
-        fm = case["force_model"]
-        return cls(fm["solid_fraction_self"], fm["solid_fraction_window"])
+    def from_case(cls, force_model):
+        """The rule of a case's [force_model] section (solid_fraction_self, _window)."""
+        return cls(force_model.solid_fraction_self, force_model.solid_fraction_window)
 
     def of(self, pos, diameter, counted) -> np.ndarray:
         """phi (N,) of grains at pos (N, D) m with diameter (N,) m (see local_solid_fraction)."""

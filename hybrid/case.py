@@ -15,6 +15,7 @@ from __future__ import annotations
 import dataclasses
 import difflib
 import math
+import textwrap
 import tomllib
 from dataclasses import dataclass
 from pathlib import Path
@@ -72,13 +73,18 @@ class OptionError(CaseError):
 @dataclass(frozen=True)
 class Field:
     """The one declaration of a case key: its default, type, check, help and SI unit; the
-    Case's attribute and the validation read it."""
+    Case's attribute, the validation, ``hybrid keys`` and docs/case_keys.md all read it."""
     default: Any
     kind: type                     # float, int, str or bool
     check: Callable[[Any], bool] | None = None
     need: str | Callable[[], str] = ""     # what check demands, for the message (or its maker)
     help: str = ""
     unit: str = ""                 # SI unit of a number ("-": dimensionless); "" for a name
+
+    @property
+    def demand(self) -> str:
+        """What the check demands, in words ("" for a kind alone)."""
+        return self.need() if callable(self.need) else self.need
 
     @property
     def about(self) -> str:
@@ -348,8 +354,7 @@ def _coerce(section: str, key: str, value: Any, fld: Field, option: str | None =
         if not math.isfinite(value):
             raise error(f"{where} must be a finite number ({fld.about}). Example: {example}.")
     if fld.check is not None and not fld.check(value):
-        need = fld.need() if callable(fld.need) else fld.need
-        raise error(f"{where} is out of range: it must be {need} ({fld.about}). "
+        raise error(f"{where} is out of range: it must be {fld.demand} ({fld.about}). "
                     f"The default is {fld.default!r}.")
     return value
 
@@ -611,6 +616,71 @@ def _check_pour_fits(g: SimpleNamespace, p: SimpleNamespace, dimension: int) -> 
                         f"of {packing}). Lower "
                         f"the count, or raise [preparation] container_height to at least "
                         f"{need:.3g} m (or container_width).")
+
+
+# -- the key table (docs/case_keys.md, hybrid keys), from the declarations -------------------------
+#: the command that writes docs/case_keys.md anew
+KEYS_DOC_COMMAND = "python -m hybrid.cli keys --markdown > docs/case_keys.md"
+
+
+def toml_value(value: Any) -> str:
+    """A key's value as a case file (TOML) writes it: true/false, a quoted string, a number."""
+    if isinstance(value, bool):
+        return "true" if value else "false"
+    if isinstance(value, str):
+        return '"' + value.replace("\\", "\\\\").replace('"', '\\"') + '"'
+    return repr(value)
+
+
+def keys_markdown() -> str:
+    """docs/case_keys.md: every case key, section by section, with its default, SI unit,
+    what it must be and its help, as SCHEMA declares them."""
+    def cell(text: str) -> str:                 # a table cell: "|" escaped
+        return text.replace("|", "\\|")
+    out = ["# Case-file keys", "",
+           "Every key of a case file (TOML), as `hybrid/case.py` declares it: default, SI unit "
+           "(`-`: dimensionless; `d`: grain diameters), what a value must be, and what it means. "
+           "A case file names only what it changes; `hybrid keys` prints the same table.", "",
+           f"Generated from the declarations: `{KEYS_DOC_COMMAND}` (a test checks that this file "
+           f"is current).", ""]
+    for section, fields in SCHEMA.items():
+        out += [f"## [{section}]", "", "| key | default | unit | must be | meaning |",
+                "|---|---|---|---|---|"]
+        for key, fld in fields.items():
+            must = fld.demand or _type_name(fld.kind)
+            out.append(f"| `{key}` | `{toml_value(fld.default)}` | {fld.unit} | {cell(must)} | "
+                       f"{cell(fld.help)} |")
+        out.append("")
+    return "\n".join(out)
+
+
+def keys_text(section: str | None = None, width: int = 100) -> str:
+    """The key table as plain text for the terminal, lines of at most ``width`` characters
+    (hybrid keys [SECTION]; "grains" or "[grains]")."""
+    if section is not None:
+        section = section.strip("[]")
+        _known(section)
+    lines = []
+    for name, fields in SCHEMA.items():
+        if section is not None and name != section:
+            continue
+        lines.append(f"[{name}]")
+        for key, fld in fields.items():
+            unit = f" {fld.unit}" if fld.unit not in ("", "-") else ""
+            head = f"  {key} = {toml_value(fld.default)}{unit}"
+            body = fld.help + (f" (must be {fld.demand})" if fld.demand else "")
+            lines.append(head)
+            lines += textwrap.wrap(body, width, initial_indent=" " * 6,
+                                   subsequent_indent=" " * 6)
+        lines.append("")
+    return "\n".join(lines)
+
+
+def option_help(section: str, key: str) -> str:
+    """The --help text of a command-line option that stands for [section] key: the key's
+    declared help and unit (argparse's % escaped)."""
+    fld = SCHEMA[section][key]
+    return f"{fld.about}, instead of the case's [{section}] {key}".replace("%", "%%")
 
 
 def check_option(section: str, key: str, value: Any, option: str) -> Any:

@@ -722,6 +722,19 @@ def cmd_models(_args) -> int:
     return 0
 
 
+def cmd_keys(args) -> int:
+    """Every case key (or one section's): default, unit, what it must be, its help; with
+    --markdown the text of docs/case_keys.md."""
+    print(casefile.keys_markdown() if args.markdown else casefile.keys_text(args.section),
+          end="" if args.markdown else "\n")
+    return 0
+
+
+#: --help of the options that stand for a case key: the key's declaration (hybrid.case.SCHEMA)
+_T_END_HELP = casefile.option_help("run", "t_end")
+_SEED_HELP = casefile.option_help("preparation", "seed")
+
+
 def build_parser() -> argparse.ArgumentParser:
     p = argparse.ArgumentParser(prog="hybrid", description=__doc__)
     sub = p.add_subparsers(dest="command", required=True)
@@ -744,8 +757,8 @@ def build_parser() -> argparse.ArgumentParser:
                    default=CHECKPOINT_INTERVAL, dest="checkpoint_interval", metavar="SECONDS",
                    help=f"wall time between checkpoints (default {CHECKPOINT_INTERVAL:g} s; the "
                         f"first after {FIRST_CHECKPOINT:g} s at most): what a kill can lose")
-    r.add_argument("--t-end", type=float, dest="t_end", help="stop at this simulated time (s)")
-    r.add_argument("--seed", type=int, help="seed of the bed preparation")
+    r.add_argument("--t-end", type=float, dest="t_end", help=_T_END_HELP)
+    r.add_argument("--seed", type=int, help=_SEED_HELP)
     r.add_argument("--quiet", action="store_true", help="no progress lines")
     r.add_argument("--vtk", action="store_true", help="also write VTK files (hybrid export)")
     r.add_argument("--fluid", choices=("model", "reference"), default="model",
@@ -760,8 +773,8 @@ def build_parser() -> argparse.ArgumentParser:
                                  "empty folder, or an earlier report folder with --overwrite")
     c.add_argument("--overwrite", action="store_true",
                    help="replace an earlier comparison in --out (only hybrid's files are removed)")
-    c.add_argument("--t-end", type=float, dest="t_end")
-    c.add_argument("--seed", type=int)
+    c.add_argument("--t-end", type=float, dest="t_end", help=_T_END_HELP)
+    c.add_argument("--seed", type=int, help=_SEED_HELP)
     c.add_argument("--snapshot-interval", type=_seconds_option("--snapshot-interval", 0.02),
                    default=0.02, dest="snapshot_interval",
                    help="time between comparison snapshots (s)")
@@ -775,8 +788,8 @@ def build_parser() -> argparse.ArgumentParser:
                                   "empty folder, or an earlier report folder with --overwrite")
     st.add_argument("--overwrite", action="store_true",
                     help="replace an earlier study in --out (only hybrid's files are removed)")
-    st.add_argument("--t-end", type=float, dest="t_end", help="stop each run at this simulated time (s)")
-    st.add_argument("--seed", type=int, help="seed of the bed preparation")
+    st.add_argument("--t-end", type=float, dest="t_end", help=_T_END_HELP)
+    st.add_argument("--seed", type=int, help=_SEED_HELP)
     st.add_argument("--quiet", action="store_true", help="no progress lines")
     st.add_argument("--seeds", type=int, metavar="K",
                     help="Tables 3-5 as mean +- sd over the beds of seeds 1..K, run on Dask as "
@@ -818,7 +831,7 @@ def build_parser() -> argparse.ArgumentParser:
     sb.set_defaults(func=cmd_stability)
     q = sub.add_parser("prepare", help="(re)generate and cache the prepared bed of a case")
     q.add_argument("case")
-    q.add_argument("--seed", type=int)
+    q.add_argument("--seed", type=int, help=_SEED_HELP)
     q.set_defaults(func=cmd_prepare)
     e = sub.add_parser("export", help="write VTK files of a results folder for ParaView")
     e.add_argument("results", help="results folder (holding frames/)")
@@ -837,7 +850,7 @@ def build_parser() -> argparse.ArgumentParser:
     ad.add_argument("--tolerance", type=_tolerance_option,
                     help="relative tolerance on the outcomes, e.g. 5%% (the default) or 0.1")
     ad.add_argument("--out", type=_path_option, help="advice folder (default results/<case>-advice)")
-    ad.add_argument("--seed", type=int, help="seed of the bed preparation")
+    ad.add_argument("--seed", type=int, help=_SEED_HELP)
     ad.add_argument("--quiet", action="store_true", help="no progress lines")
     ad.set_defaults(func=cmd_advise)
     cl = sub.add_parser("cloud", help="the cloud as one entraining thermal (Morton, Taylor & "
@@ -849,7 +862,7 @@ def build_parser() -> argparse.ArgumentParser:
                     "--overwrite")
     cl.add_argument("--overwrite", action="store_true",
                     help="replace an earlier cloud prediction in --out")
-    cl.add_argument("--seed", type=int, help="seed of the bed preparation")
+    cl.add_argument("--seed", type=int, help=_SEED_HELP)
     cl.set_defaults(func=cmd_cloud)
 
     for command in (r, c, st, sw, pa, sb, q, ad, cl):
@@ -862,6 +875,12 @@ def build_parser() -> argparse.ArgumentParser:
     m = sub.add_parser("models", help="list the preset force models (paper Table 2) and the "
                                       "registered laws of each part")
     m.set_defaults(func=cmd_models)
+    k = sub.add_parser("keys", help="list the case-file keys: default, unit, allowed values, "
+                                    "meaning (docs/case_keys.md)")
+    k.add_argument("section", nargs="?", help="only this section, e.g. grains")
+    k.add_argument("--markdown", action="store_true",
+                   help="print docs/case_keys.md (the same table as Markdown)")
+    k.set_defaults(func=cmd_keys)
     return p
 
 

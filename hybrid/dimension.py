@@ -138,15 +138,10 @@ def counterpart(case, bed: np.ndarray) -> dict:
 
 def case_toml(case) -> str:
     """A validated case as a case file (every key written out)."""
-    def value(v):
-        if isinstance(v, bool):
-            return "true" if v else "false"
-        if isinstance(v, str):
-            return '"' + v.replace("\\", "\\\\").replace('"', '\\"') + '"'
-        return repr(v)
     lines = []
     for section, keys in case.to_dict().items():
-        lines += [f"[{section}]"] + [f"{k} = {value(v)}" for k, v in keys.items()] + [""]
+        lines += ([f"[{section}]"] + [f"{k} = {casefile.toml_value(v)}" for k, v in keys.items()]
+                  + [""])
     return "\n".join(lines)
 
 

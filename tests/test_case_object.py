@@ -1,5 +1,5 @@
 """The typed, frozen Case: one declaration per key (default, kind, check, unit, help) gives the
-attribute and the validation."""
+attribute, the validation, `hybrid keys` and docs/case_keys.md."""
 import dataclasses
 import json
 from pathlib import Path
@@ -7,8 +7,17 @@ from pathlib import Path
 import pytest
 
 from hybrid import case as casefile
+from hybrid.cli import main
 
 ROOT = Path(__file__).resolve().parents[1]
+
+
+def test_the_key_table_in_docs_is_the_declarations():
+    """docs/case_keys.md is generated: equal to keys_markdown() of today's SCHEMA."""
+    committed = (ROOT / "docs" / "case_keys.md").read_text()
+    assert committed == casefile.keys_markdown(), (
+        f"docs/case_keys.md is not the declarations' table; write it anew with "
+        f"{casefile.KEYS_DOC_COMMAND}")
 
 
 def test_every_key_declares_its_help_a_number_its_si_unit_and_a_name_none():
@@ -78,3 +87,31 @@ def test_a_case_pickles_for_worker_processes():
     import pickle
     case = casefile.validate({"grains": {"count": 12}})
     assert pickle.loads(pickle.dumps(case)) == case
+
+
+def test_hybrid_keys_lists_a_section_with_units(capsys):
+    assert main(["keys", "fluid"]) == 0
+    out = capsys.readouterr().out
+    assert out.startswith("[fluid]\n") and "  viscosity = 0.00108 Pa s\n" in out
+    assert "[grains]" not in out
+    assert main(["keys", "fluids"]) == 2
+    assert "Did you mean [fluid]?" in capsys.readouterr().err
+
+
+def test_the_options_that_stand_for_a_case_key_take_its_declared_help():
+    """--t-end and --seed: their --help is the declaration's (help and unit), in every
+    command that has them."""
+    from hybrid.cli import build_parser
+    parser = build_parser()
+    commands = parser._subparsers._group_actions[0].choices
+    expect = {"--t-end": ("run", "t_end"), "--seed": ("preparation", "seed")}
+    seen = 0
+    for sub in commands.values():
+        for action in sub._actions:
+            for flag in set(action.option_strings) & set(expect):
+                section, key = expect[flag]
+                fld = casefile.SCHEMA[section][key]
+                assert action.help == casefile.option_help(section, key)
+                assert action.help.startswith(fld.help) and f"[{section}] {key}" in action.help
+                seen += 1
+    assert seen >= 6                 # run, compare, study carry both; prepare, advise --seed

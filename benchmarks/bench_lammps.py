@@ -58,7 +58,7 @@ def main() -> None:
     from hybrid import case as casefile
     from hybrid.layout import bed_cache
     # the peer releases the one bed of the paper's size in cases/beds/
-    grains = casefile.load(ROOT / "cases" / "paper.toml")["grains"]["count"]
+    grains = casefile.load(ROOT / "cases" / "paper.toml").grains.count
     beds = bed_cache(ROOT / "cases", "*")          # every cached bed, as a glob
     paper_size = [p for p in sorted(beds.parent.glob(beds.name))
                   if len(np.load(p)["pos"]) == grains]

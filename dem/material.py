@@ -106,10 +106,14 @@ class Material:
 
     @classmethod
     def from_case(cls, case) -> "Material":
-        """The law of a validated case: the [contact] sub-models and coefficients, the
-        [grains] material; the wet damping's viscosity is the [fluid] viscosity."""
-        return cls.from_coefficients({**case["grains"], **case["contact"],
-                                      "restitution_viscosity": case["fluid"]["viscosity"]})
+        """The law of a validated case, its sections read by attribute (hybrid's Case, or a
+        draft of one): the [contact] sub-models and coefficients, the [grains] material; the
+        wet damping's viscosity is the [fluid] viscosity."""
+        coefficients = {"restitution_viscosity": case.fluid.viscosity}
+        for section in (case.grains, case.contact):
+            coefficients.update({f.name: getattr(section, f.name) for f in fields(cls)
+                                 if hasattr(section, f.name)})
+        return cls.from_coefficients(coefficients)
 
     def _model(self, kind: str) -> type:
         return SUB_MODELS[kind][getattr(self, kind)]

@@ -3,7 +3,6 @@ from __future__ import annotations
 
 import argparse
 import contextlib
-import copy
 import logging
 import os
 import signal
@@ -153,11 +152,11 @@ def _bed_to_check(case, case_path: Path):
     from hybrid.scene import _cached_bed, bed_path, load_or_prepare_bed, make_bed
     if discharge.active(case):
         return load_or_prepare_bed(case, case_path.parent)      # no bed: nothing prepared
-    if case["preparation"]["method"] == "lattice":
+    if case.preparation.method == "lattice":
         return make_bed(case)
     try:
-        return _cached_bed(bed_path(case, case_path.parent), case["grains"]["count"],
-                           case["scene"]["dimension"])
+        return _cached_bed(bed_path(case, case_path.parent), case.grains.count,
+                           case.scene.dimension)
     except (OSError, results.DataFileError):
         return None
 
@@ -174,26 +173,24 @@ def _checks_passed(args, case=None, bed=None, reference: bool = False) -> int:
     return EXIT_OK
 
 
-def _load(args) -> dict:
+def _load(args) -> casefile.Case:
     """The validated case of ``args.case`` with --seed, --model and --t-end applied (each
     checked as the case file's value is, the option named in the message)."""
     from hybrid.scene import check_time_step_of
     case = casefile.load(args.case)
     if getattr(args, "seed", None) is not None:
-        casefile.set_value(case, "preparation", "seed", args.seed, "--seed")
+        case = case.replace({"preparation": {"seed": args.seed}}, "--seed")
     if getattr(args, "model", None) not in (None, AUTO):
-        casefile.set_value(case, "run", "model", args.model, "--model")
+        case = case.replace({"run": {"model": args.model}}, "--model")
     if getattr(args, "t_end", None) is not None:
-        casefile.set_value(case, "run", "t_end", args.t_end, "--t-end")
+        case = case.replace({"run": {"t_end": args.t_end}}, "--t-end")
     check_time_step_of(case)
     return case
 
 
-def _with_seed(case, seed: int) -> dict:
-    """A copy of ``case`` with [preparation] seed = ``seed``."""
-    case = copy.deepcopy(case)
-    casefile.set_value(case, "preparation", "seed", seed)
-    return case
+def _with_seed(case, seed: int) -> casefile.Case:
+    """``case`` with [preparation] seed = ``seed``."""
+    return case.replace({"preparation": {"seed": seed}})
 
 
 def _fits(case, models=(), disturbed: bool = False, reference: bool = False,
@@ -205,16 +202,16 @@ def _fits(case, models=(), disturbed: bool = False, reference: bool = False,
     Navier-Stokes physics (the comparisons built on the reference stay 2D)."""
     from hybrid.memory import check_fits
     from hybrid.scene import force_model
-    if reference_run and case["scene"]["dimension"] == 3:
+    if reference_run and case.scene.dimension == 3:
         from hybrid.ns_reference import check_case, choose_physics
         if choose_physics(case)[0] == "stokes":
             raise casefile.CaseError(
                 "[reference] physics = \"stokes\" in a 3D scene: the Stokes/Brinkman reference "
                 "is 2D only; set physics = \"navier-stokes\" (or \"auto\")")
         check_case(case)
-    elif reference and case["scene"]["dimension"] != 2:
+    elif reference and case.scene.dimension != 2:
         raise casefile.CaseError(
-            f"[scene] dimension = {case['scene']['dimension']}: hybrid compare and "
+            f"[scene] dimension = {case.scene.dimension}: hybrid compare and "
             f"--model auto need a 2D scene (their per-grain comparison with the reference is "
             f"2D, and in 3D the Navier-Stokes reference alone takes ~500 CPU s to settling); "
             f"run the 3D reference on its own with `hybrid run CASE --fluid reference` beside "
@@ -252,8 +249,7 @@ def _refuse_with_resume(args) -> None:
 
 def _extend(run, t_end: float) -> None:
     """Move a resumed run's end to ``t_end`` (s), checked like the case file's [run] t_end."""
-    checked = copy.deepcopy(run.case)
-    casefile.set_value(checked, "run", "t_end", t_end, "--t-end")
+    checked = run.case.replace({"run": {"t_end": t_end}}, "--t-end")
     if t_end < run.sim.time:
         raise casefile.OptionError(f"--t-end {t_end:g} s is before the resumed run's time "
                                    f"t = {run.sim.time:.4f} s; give a later end or drop --t-end")
@@ -287,11 +283,11 @@ def cmd_run(args) -> int:
         raise casefile.OptionError("--tolerance applies only with --model auto (the tolerance "
                                    "of the advised configuration); add --model auto or drop it")
     auto = args.model == AUTO                 # advise: the fullest model and the reference
-    _fits(case, [case["run"]["model"]], disturbed=auto,
+    _fits(case, [case.run.model], disturbed=auto,
           reference=auto or args.fluid == "reference",
           reference_run=not auto and args.fluid == "reference")
     tag = "-reference" if args.fluid == "reference" else ""
-    name = "auto" if auto else f"model{case['run']['model']}"
+    name = "auto" if auto else f"model{case.run.model}"
     out = Path(args.out) if args.out else default_out(case_path, f"{name}{tag}")
     RunFolder(out).check_claim(args.overwrite, resumable=True)  # refused before the bed, claimed after it
     if args.check:
@@ -435,7 +431,7 @@ def cmd_advise(args) -> int:
     from hybrid.advise import DEFAULT_TOLERANCE, advise, advise_3d, default_dir, write
     from hybrid.advise_report import text
     case = _load(args)
-    three_d = case["scene"]["dimension"] == 3        # the dimension only: no pilots
+    three_d = case.scene.dimension == 3        # the dimension only: no pilots
     if not three_d:
         _fits(case, disturbed=True, reference=True)  # it runs the fullest model and the reference
     case_path = Path(args.case)
@@ -471,11 +467,11 @@ def cmd_cloud(args) -> int:
     bed = _bed(case, case_path)
     pred = predict(case, bed)
     beside = {name: {k: paper.values(name)[k] for k in ("T1", "radius_all", "radius_90")}
-              for name in ("experiment", case["run"]["model"])}
+              for name in ("experiment", case.run.model)}
     results.write_text(CloudFolder(out).summary, json.dumps(_jsonable(
         pred | {"case": case_path.stem, "command": "hybrid cloud",
                 "experiment": beside["experiment"],
-                "paper": beside[case["run"]["model"]] | {"model": case["run"]["model"]}}),
+                "paper": beside[case.run.model] | {"model": case.run.model}}),
         indent=2))
     print(report_text(pred, case, case_path.stem))
     print(f"\nresults: {CloudFolder(out).summary}")
@@ -639,7 +635,7 @@ def cmd_compare(args) -> int:
                                    "--reference")
     case = _load(args)
     models = _model_list(args.models)
-    _fits(case, models + [case["run"]["model"]], reference=True)
+    _fits(case, models + [case.run.model], reference=True)
     case_path = Path(args.case)
     if args.check:
         return _checks_passed(args, case, _bed_to_check(case, case_path), reference=True)
@@ -737,7 +733,7 @@ def cmd_prepare(args) -> int:
     from hybrid.scene import bed_path
     case = _load(args)
     if discharge.active(case):
-        print(f"{args.case} has a [source]: its {case['grains']['count']} grains enter through "
+        print(f"{args.case} has a [source]: its {case.grains.count} grains enter through "
               f"the opening during the run, so there is no bed to prepare; nothing was written "
               f"(hybrid run {args.case} starts the discharge)")
         return 0
@@ -751,13 +747,26 @@ def cmd_prepare(args) -> int:
 
 def cmd_models(_args) -> int:
     from hybrid.scene import force_model
-    case = casefile.defaults()
+    case = casefile.validate({})
     for k in PRESETS:
         print(f"model {k}: {force_model(case, k).describe()}")
     print("\nregistered laws (case-file names; docs/decisions.md, Registries):")
     for (section, key), names in casefile.law_choices().items():
         print(f"  [{section}] {key}: {', '.join(names)}")
     return 0
+
+
+def cmd_keys(args) -> int:
+    """Every case key (or one section's): default, unit, what it must be, its help; with
+    --markdown the text of docs/case_keys.md."""
+    print(casefile.keys_markdown() if args.markdown else casefile.keys_text(args.section),
+          end="" if args.markdown else "\n")
+    return 0
+
+
+#: --help of the options that stand for a case key: the key's declaration (hybrid.case.SCHEMA)
+_T_END_HELP = casefile.option_help("run", "t_end")
+_SEED_HELP = casefile.option_help("preparation", "seed")
 
 
 def build_parser() -> argparse.ArgumentParser:
@@ -784,8 +793,8 @@ def build_parser() -> argparse.ArgumentParser:
                    default=CHECKPOINT_INTERVAL, dest="checkpoint_interval", metavar="SECONDS",
                    help=f"wall time between checkpoints (default {CHECKPOINT_INTERVAL:g} s; the "
                         f"first after {FIRST_CHECKPOINT:g} s at most): what a kill can lose")
-    r.add_argument("--t-end", type=float, dest="t_end", help="stop at this simulated time (s)")
-    r.add_argument("--seed", type=int, help="seed of the bed preparation")
+    r.add_argument("--t-end", type=float, dest="t_end", help=_T_END_HELP)
+    r.add_argument("--seed", type=int, help=_SEED_HELP)
     r.add_argument("--quiet", action="store_true", help="no progress lines")
     r.add_argument("--vtk", action="store_true", help="also write VTK files (hybrid export)")
     r.add_argument("--fluid", choices=("model", "reference"), default="model",
@@ -800,9 +809,8 @@ def build_parser() -> argparse.ArgumentParser:
                                  "empty folder, or an earlier report folder with --overwrite")
     c.add_argument("--overwrite", action="store_true",
                    help="replace an earlier comparison in --out (only hybrid's files are removed)")
-    c.add_argument("--t-end", type=float, dest="t_end",
-                   help="stop every run at this simulated time (s)")
-    c.add_argument("--seed", type=int, help="seed of the bed preparation")
+    c.add_argument("--t-end", type=float, dest="t_end", help=_T_END_HELP)
+    c.add_argument("--seed", type=int, help=_SEED_HELP)
     c.add_argument("--snapshot-interval", type=_seconds_option("--snapshot-interval", 0.02),
                    default=0.02, dest="snapshot_interval",
                    help="time between comparison snapshots (s)")
@@ -816,8 +824,8 @@ def build_parser() -> argparse.ArgumentParser:
                                   "empty folder, or an earlier report folder with --overwrite")
     st.add_argument("--overwrite", action="store_true",
                     help="replace an earlier study in --out (only hybrid's files are removed)")
-    st.add_argument("--t-end", type=float, dest="t_end", help="stop each run at this simulated time (s)")
-    st.add_argument("--seed", type=int, help="seed of the bed preparation")
+    st.add_argument("--t-end", type=float, dest="t_end", help=_T_END_HELP)
+    st.add_argument("--seed", type=int, help=_SEED_HELP)
     st.add_argument("--quiet", action="store_true", help="no progress lines")
     st.add_argument("--seeds", type=int, metavar="K",
                     help="Tables 3-5 as mean +- sd over the beds of seeds 1..K, run on Dask as "
@@ -859,8 +867,7 @@ def build_parser() -> argparse.ArgumentParser:
     sb.set_defaults(func=cmd_stability)
     q = sub.add_parser("prepare", help="(re)generate and cache the prepared bed of a case")
     q.add_argument("case", help="case file (TOML), e.g. cases/paper.toml")
-    q.add_argument("--seed", type=int, help="seed of the bed preparation (default: the case's "
-                                            "[preparation] seed)")
+    q.add_argument("--seed", type=int, help=_SEED_HELP)
     q.set_defaults(func=cmd_prepare)
     e = sub.add_parser("export", help="write VTK files of a results folder for ParaView")
     e.add_argument("results", help="results folder (holding frames/)")
@@ -882,7 +889,7 @@ def build_parser() -> argparse.ArgumentParser:
     ad.add_argument("--tolerance", type=_tolerance_option,
                     help="relative tolerance on the outcomes, e.g. 5%% (the default) or 0.1")
     ad.add_argument("--out", type=_path_option, help="advice folder (default results/<case>-advice)")
-    ad.add_argument("--seed", type=int, help="seed of the bed preparation")
+    ad.add_argument("--seed", type=int, help=_SEED_HELP)
     ad.add_argument("--quiet", action="store_true", help="no progress lines")
     ad.set_defaults(func=cmd_advise)
     cl = sub.add_parser("cloud", help="the cloud as one entraining thermal (Morton, Taylor & "
@@ -894,7 +901,7 @@ def build_parser() -> argparse.ArgumentParser:
                     "--overwrite")
     cl.add_argument("--overwrite", action="store_true",
                     help="replace an earlier cloud prediction in --out")
-    cl.add_argument("--seed", type=int, help="seed of the bed preparation")
+    cl.add_argument("--seed", type=int, help=_SEED_HELP)
     cl.set_defaults(func=cmd_cloud)
 
     for command in (r, c, st, sw, pa, sb, q, ad, cl):
@@ -907,6 +914,12 @@ def build_parser() -> argparse.ArgumentParser:
     m = sub.add_parser("models", help="list the preset force models (paper Table 2) and the "
                                       "registered laws of each part")
     m.set_defaults(func=cmd_models)
+    k = sub.add_parser("keys", help="list the case-file keys: default, unit, allowed values, "
+                                    "meaning (docs/case_keys.md)")
+    k.add_argument("section", nargs="?", help="only this section, e.g. grains")
+    k.add_argument("--markdown", action="store_true",
+                   help="print docs/case_keys.md (the same table as Markdown)")
+    k.set_defaults(func=cmd_keys)
     return p
 
 

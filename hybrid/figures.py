@@ -432,11 +432,12 @@ def run_label(results_dir) -> str:
     """The run's name (hybrid.report.run_label: "model N", or the composition of an advised
     or hand-made configuration) from its case.json; else "model N" from summary.json; else
     the folder's name."""
+    from hybrid.case import Case
     from hybrid.report import run_label as label_of
     folder = RunFolder(results_dir)
     try:
-        return label_of(json.loads(folder.case.read_text()))
-    except (OSError, ValueError, KeyError, TypeError):
+        return label_of(Case.from_dict(json.loads(folder.case.read_text())))
+    except (OSError, ValueError, KeyError, TypeError):      # a CaseError is a ValueError
         pass
     try:
         model = json.loads(folder.summary.read_text()).get("model")

@@ -18,11 +18,11 @@ def _fmt(v, unit="", scale=1.0, digits=3):
     return f"{v * scale:.{digits}g}{unit}"
 
 
-def run_label(case: dict) -> str:
+def run_label(case) -> str:
     """How figures and reports name a run of ``case`` (hybrid.forces.run_name of its parts:
     its [run] model's preset with its [force_model] overrides)."""
     from hybrid.forces import parts_of, run_name
-    return run_name(parts_of(case["run"]["model"], case["force_model"]))
+    return run_name(parts_of(case.run.model, case.force_model))
 
 
 def summary_table(s: dict, label: str | None = None) -> str:

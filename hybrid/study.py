@@ -159,9 +159,9 @@ def run_study(case: dict, bed: np.ndarray, out_dir, models=tuple(PRESETS),
         figures.append(fig6(plotted, folder.fig6).name)
 
     report = {
-        "case": case_name, "grains": case["grains"]["count"], "models": models,
-        "dimension": case["scene"]["dimension"],
-        "t_end": case["run"]["t_end"] if t_end is None else t_end,
+        "case": case_name, "grains": case.grains.count, "models": models,
+        "dimension": case.scene.dimension,
+        "t_end": case.run.t_end if t_end is None else t_end,
         "interrupted": interrupted, "figures": figures,
         "runs": {str(r["model"]): {
             "status": r["status"], "message": r["message"], "dir": r["dir"],
@@ -352,8 +352,8 @@ def run_seed_study(sweep, out_dir, executor, workers: int, overwrite: bool = Fal
     models = sweep.grid["run.model"]
     folder = SweepFolder(out_dir)
     write_csv(folder.table, sweep.varied, rows)
-    report = {"case": sweep.case_path.stem, "grains": sweep.base["grains"]["count"],
-              "models": models, "seeds": list(sweep.seeds), "t_end": sweep.base["run"]["t_end"],
+    report = {"case": sweep.case_path.stem, "grains": sweep.base.grains.count,
+              "models": models, "seeds": list(sweep.seeds), "t_end": sweep.base.run.t_end,
               "figures": plot(sweep, rows, out_dir), **_seed_tables(rows, models)}
     results.write_text(folder.report_data, json.dumps(report, indent=2))
     results.write_text(folder.report, seeds_markdown(report))

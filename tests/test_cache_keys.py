@@ -37,7 +37,7 @@ def changed(value):
 
 
 def numeric_keys(case):
-    return [(s, k) for s, table in case.items() for k, v in table.items()
+    return [(s, k) for s, table in case.to_dict().items() for k, v in table.items()
             if isinstance(v, (int, float)) and not isinstance(v, bool)]
 
 
@@ -51,9 +51,9 @@ def other(value):
 
 
 def with_value(case, section, key, value):
-    out = {s: dict(t) for s, t in case.items()}
-    out[section][key] = value
-    return out
+    """``case`` with [section] key = value, unchecked (the keys below are not validated)."""
+    table = dataclasses.replace(getattr(case, section), **{key: value})
+    return dataclasses.replace(case, **{section: table})
 
 
 # -- the run cache of hybrid sweep ---------------------------------------------------------------
@@ -101,7 +101,7 @@ def test_sweep_rerun_after_a_base_case_change_runs_again(stored_sweep, section, 
     sw, beds, root = stored_sweep
     if (section, key) == ("preparation", "seed") or f"{section}.{key}" in sw.varied:
         pytest.skip("the sweep's seeds or its grid set it")
-    value = changed(sw.base[section][key])
+    value = changed(sw.base.value(section, key))
     casefile.validate({"run": {"model": 5}, section: {key: value}})    # a value a user may write
     base = with_value(sw.base, section, key, value)
     assert hits(dataclasses.replace(sw, base=base), beds, root) == [False] * 4
@@ -156,23 +156,23 @@ NOT_BED_INPUTS = [("run", "t_end"), ("run", "model"), ("run", "output_interval")
 
 
 @pytest.mark.parametrize("section, key", [k for k in all_keys(casefile.defaults())
-                                          if k[0] in ("grains", "preparation")] + BED_INPUTS)
+                                          if k[0] in ("grains", "contact", "preparation")] + BED_INPUTS)
 def test_every_input_of_the_bed_preparation_changes_its_file(tmp_path, section, key):
     case = casefile.validate({})
-    assert bed_path(with_value(case, section, key, other(case[section][key])), tmp_path) != \
+    assert bed_path(with_value(case, section, key, other(case.value(section, key))), tmp_path) != \
         bed_path(case, tmp_path)
 
 
 def test_the_fluid_viscosity_names_another_bed_with_wet_collisions(tmp_path):
-    wet = casefile.validate({"grains": {"restitution_model": "wet"}})
-    more = with_value(wet, "fluid", "viscosity", 2 * wet["fluid"]["viscosity"])
+    wet = casefile.validate({"contact": {"damping": "wet"}})
+    more = with_value(wet, "fluid", "viscosity", 2 * wet.fluid.viscosity)
     assert bed_path(more, tmp_path) != bed_path(wet, tmp_path)
 
 
 @pytest.mark.parametrize("section, key", NOT_BED_INPUTS)
 def test_keys_the_preparation_never_reads_keep_the_bed(tmp_path, section, key):
     case = casefile.validate({})
-    assert bed_path(with_value(case, section, key, other(case[section][key])), tmp_path) == \
+    assert bed_path(with_value(case, section, key, other(case.value(section, key))), tmp_path) == \
         bed_path(case, tmp_path)
 
 
@@ -182,7 +182,7 @@ def test_keys_the_preparation_never_reads_keep_the_bed(tmp_path, section, key):
 def test_every_case_key_but_the_model_changes_the_advice_key(section, key):
     """The advice reads the whole case but [run] model (the model it chooses)."""
     case = casefile.validate({})
-    assert advise.advice_key(with_value(case, section, key, other(case[section][key])), 0.1) \
+    assert advise.advice_key(with_value(case, section, key, other(case.value(section, key))), 0.1) \
         != advise.advice_key(case, 0.1)
 
 

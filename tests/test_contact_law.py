@@ -145,10 +145,10 @@ def test_the_contact_section_chooses_the_built_in_models_with_their_coefficients
     assert isinstance(model.normal, HertzNormal)
     assert isinstance(model.tangential, MindlinTangential)
     assert isinstance(model.damping, WetDamping)
-    alpha = damping_for_restitution(case["grains"]["restitution"])
+    alpha = damping_for_restitution(case.grains.restitution)
     assert (model.damping.alpha, model.damping.restitution_viscosity,
             model.damping.critical_stokes, model.damping.restitution) == (
-        alpha, 2.0e-3, 5.0, case["grains"]["restitution"])
+        alpha, 2.0e-3, 5.0, case.grains.restitution)
     assert model.rolling == SDSRolling(0.3)
 
 
@@ -250,9 +250,9 @@ def test_the_case_prepares_a_bed_with_the_registered_law():
     raw["contact"] = {"normal": "linear"}
     case = casefile.validate(raw)
     pos = make_bed(case)
-    width = case["preparation"]["container_width"]
+    width = case.preparation.container_width
     # no contact carries more than the compression force and every grain's weight
-    load = case["preparation"]["compression_force"] + 10 * MASS * case["scene"]["gravity"]
+    load = case.preparation.compression_force + 10 * MASS * case.scene.gravity
     overlap = load / (material(case).youngs_modulus * D)      # the softest contact's k = E d
     assert pos.shape == (10, 2) and np.all(np.isfinite(pos))
     assert pos[:, 1].min() > 0.5 * D - overlap

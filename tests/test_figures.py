@@ -121,18 +121,17 @@ def test_an_advised_configuration_is_named_by_its_parts_not_its_start_preset(tmp
     summary's "model N"."""
     from hybrid import case as casefile
     from hybrid.report import run_label
-    case = casefile.defaults()
-    assert run_label(case) == f"model {case['run']['model']}"
-    casefile.set_value(case, "run", "model", 4)
-    for key, value in (("drag", "stokes"), ("added_mass", "none"), ("disturbance", "stokeslet")):
-        casefile.set_value(case, "force_model", key, value)
+    case = casefile.validate({})
+    assert run_label(case) == f"model {case.run.model}"
+    case = case.replace({"run": {"model": 4}, "force_model": {
+        "drag": "stokes", "added_mass": "none", "disturbance": "stokeslet"}})
     assert run_label(case) == "stokes drag, no added mass, Stokeslet disturbance"
     d = write_results(tmp_path / "auto", with_frames=False, model=4)
     assert figures.run_label(d) == "model 4"                        # no case.json: summary's
-    (d / "case.json").write_text(json.dumps(case))
+    (d / "case.json").write_text(json.dumps(case.to_dict()))
     assert figures.run_label(d) == "stokes drag, no added mass, Stokeslet disturbance"
-    for key, value in (("drag", "hydrodynamic"), ("added_mass", "preset"), ("disturbance", "none")):
-        casefile.set_value(case, "force_model", key, value)
+    case = case.replace({"force_model": {
+        "drag": "hydrodynamic", "added_mass": "preset", "disturbance": "none"}})
     assert run_label(case) == "model 2"
 
 

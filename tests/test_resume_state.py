@@ -202,7 +202,7 @@ def resumed(request, tmp_path_factory):
         summary = json.loads((out / "summary.json").read_text())
         assert summary["status"] == "interrupted" and "inside an output interval" in summary["message"]
         stored = stored_state(out)
-        assert stored["sim"]["time"] == at and 0 < at < case["run"]["t_end"]
+        assert stored["sim"]["time"] == at and 0 < at < case.run.t_end
         run = SceneRun.resume(out)
         state = copy.deepcopy(run.to_state())     # the run goes on in place
         continue_run(run, out, show_progress=False, checkpoint_every=None)

@@ -53,8 +53,9 @@ PRESETS: dict[int, Preset] = {
 
 def parts_of(number: int, overrides) -> Preset:
     """The parts a case runs: preset ``number``'s, each replaced by its [force_model]
-    override (``overrides[part]``; "preset": the preset's own)."""
-    return Preset(**{part: name if overrides[part] == "preset" else overrides[part]
+    override (``overrides``: the case's force_model section; "preset": the preset's own)."""
+    chosen = {part: getattr(overrides, part) for part in Preset._fields}
+    return Preset(**{part: name if chosen[part] == "preset" else chosen[part]
                      for part, name in PRESETS[number]._asdict().items()})
 
 

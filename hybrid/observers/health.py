@@ -32,16 +32,16 @@ class Health(Observer):
         """top (m): the height above the base the grains start from (default: the released
         bed's top, release_height + its height)."""
         g = sim.grains
-        rho_f = case["fluid"]["density"]
+        rho_f = case.fluid.density
         fluid_mass = rho_f * 4.0 / 3.0 * np.pi * g.radius[:n] ** 3
         if top is None:
-            top = case["scene"]["release_height"] + float(np.ptp(g.pos[:n, 1]))
+            top = case.scene.release_height + float(np.ptp(g.pos[:n, 1]))
         drop = top + DROP_MARGIN
         self.energy_limit = ENERGY_LIMIT_FACTOR * float(
             np.sum((g.mass[:n] - fluid_mass) * sim.gravity[1] * -1.0)) * drop
         self.free_fall = float(np.sqrt(2.0 * np.linalg.norm(sim.gravity) * drop))
         self.speed_limit = SPEED_LIMIT_FACTOR * self.free_fall
-        self.half_width = 0.5 * case["scene"]["base_width"]
+        self.half_width = 0.5 * case.scene.base_width
         self.floor = float(np.min(g.pos[n:, 1] - g.radius[n:])) if g.count > n else -np.inf
         self.n = n
 

@@ -69,7 +69,8 @@ def test_ctrl_c_inside_an_interval_stops_keeping_what_was_computed(tmp_path):
     summary = json.loads((out / "summary.json").read_text())
     assert summary["status"] == "interrupted"
     assert "inside an output interval" in summary["message"]
-    assert "--resume" in summary["message"]
+    # stopped before the first periodic checkpoint (none is written below): it says so
+    assert "nothing can be resumed" in summary["message"] and "--resume" not in summary["message"]
     # the series to the last sample (t = 0 and 2 ms), the state of that sample
     series = np.loadtxt(out / "series.csv", delimiter=",", skiprows=1)
     assert series[:, 0] == pytest.approx([0.0, SAMPLE])

@@ -3,12 +3,12 @@
     python benchmarks/advise_check.py [--scenes single,viscous,dilute,paper] [--tolerance 0.05]
 
 For each scene (cases/<scene>.toml, its prepared bed) it computes the advice, then runs the
-reference (model 4) and every configuration of hybrid.advise (the eight compositions and
+reference (model 4) and every configuration of hybrid.studies.advise (the eight compositions and
 model 3) to settling or t_end, and measures each one's error against the reference (the
 largest relative difference of T1, T2, radius_all, radius_90; a single grain's terminal speed,
 the largest max_speed of its series) and its cost (wall s per simulated s).  It prints one
 table per scene and whether the advised configuration is (a) within the tolerance and (b) the
-cheapest configuration within it (costs within hybrid.advise.COST_TIE of each other are a tie,
+cheapest configuration within it (costs within hybrid.studies.advise.COST_TIE of each other are a tie,
 broken by fewer parts, as the advice does).  Results also go to results/advise-check.json.
 """
 from __future__ import annotations
@@ -22,16 +22,16 @@ from pathlib import Path
 
 import numpy as np
 
-from hybrid import case as casefile
-from hybrid.advise import (CANDIDATES, COST_TIE, MODEL_3, REFERENCE, Configuration, advise,
-                           chosen_configuration)
-from hybrid.runner import run_scene
-from hybrid.scene import load_or_prepare_bed
-from hybrid.status import FINISHED
+from hybrid.core import case as casefile
+from hybrid.studies.advise import (CANDIDATES, COST_TIE, MODEL_3, REFERENCE, Configuration, advise,
+                                   chosen_configuration)
+from hybrid.core.runner import run_scene
+from hybrid.core.scene import load_or_prepare_bed
+from hybrid.core.status import FINISHED
 
 ROOT = Path(__file__).resolve().parent.parent
 OUTCOMES = ("T1", "T2", "radius_all", "radius_90")
-#: series.csv columns of the mean height and the mean vertical speed (hybrid.metrics)
+#: series.csv columns of the mean height and the mean vertical speed (hybrid.core.metrics)
 MEAN_Y, MEAN_VY = 2, 3
 #: Runs shorter than this (s of wall time) are repeated, the fastest kept: a shared machine's
 #: noise is tens of per cent of a 1 s run.

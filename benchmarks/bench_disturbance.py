@@ -65,7 +65,7 @@ def scaling(counts, precisions, chart: str | None, dimension: int = 2) -> None:
     from hybrid.forces.disturbance import SourceSet, stokeslet_sum
     from hybrid.forces.single_sum import SingleSum
     from hybrid.forces.stokes_fmm import FmmSum
-    from hybrid.scene import lattice_bed
+    from hybrid.core.scene import lattice_bed
 
     rng = np.random.default_rng(0)
     d = 1e-3
@@ -149,9 +149,9 @@ def main() -> None:
                 [float(x) for x in args.precisions.split(",")], args.chart, args.dimension)
         return
 
-    from hybrid import case as casefile
+    from hybrid.core import case as casefile
     from hybrid.forces.disturbance import _BLAS, SourceSet, StokesletDisturbance
-    from hybrid.scene import load_or_prepare_bed, release
+    from hybrid.core.scene import load_or_prepare_bed, release
 
     case = casefile.load(ROOT / "cases" / "paper.toml")
     n = case.grains.count

@@ -21,7 +21,7 @@ import time
 import numpy as np
 
 from hybrid.forces.disturbance import StokesletDisturbance
-from hybrid.scene import lattice_bed
+from hybrid.core.scene import lattice_bed
 
 D = 1e-3
 LIFT = 0.1

@@ -55,8 +55,8 @@ def main() -> None:
         fail(f"side_by_side.sh not found in {args.peer or ' or '.join(map(str, PEER_PLACES))}: "
              f"point --peer at the folder of the LAMMPS peer")
     import numpy as np
-    from hybrid import case as casefile
-    from hybrid.layout import bed_cache
+    from hybrid.core import case as casefile
+    from hybrid.core.layout import bed_cache
     # the peer releases the one bed of the paper's size in cases/beds/
     grains = casefile.load(ROOT / "cases" / "paper.toml").grains.count
     beds = bed_cache(ROOT / "cases", "*")          # every cached bed, as a glob

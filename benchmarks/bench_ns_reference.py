@@ -21,7 +21,7 @@ import sys
 import tempfile
 from pathlib import Path
 
-from hybrid.layout import RunFolder
+from hybrid.core.layout import RunFolder
 
 ROOT = Path(__file__).resolve().parents[1]
 CASE = ROOT / "cases" / "experiment3d.toml"

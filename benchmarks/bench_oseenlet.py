@@ -19,8 +19,8 @@ from pathlib import Path
 
 import numpy as np
 
-from hybrid import case as casefile
-from hybrid import scene
+from hybrid.core import case as casefile
+from hybrid.core import scene
 from hybrid.forces.oseenlet import oseenlet_sum, oseenlet_tensor
 
 CASE = Path(__file__).resolve().parent.parent / "cases" / "wide2d.toml"

@@ -35,8 +35,8 @@ CASE = ROOT / "cases" / "paper.toml"
 def cold_compile_seconds() -> float:
     """Wall time of a 10-step model-4 run in a fresh process with an empty numba cache."""
     code = ("import time; t = time.perf_counter();"
-            "from hybrid import case as c; from hybrid.scene import load_or_prepare_bed;"
-            "from hybrid.runner import run_scene; import pathlib;"
+            "from hybrid.core import case as c; from hybrid.core.scene import load_or_prepare_bed;"
+            "from hybrid.core.runner import run_scene; import pathlib;"
             f"k = c.load({str(CASE)!r}); b = load_or_prepare_bed(k, pathlib.Path({str(CASE.parent)!r}));"
             "run_scene(k, b, model=4, t_end=5e-5, show_progress=False);"
             "print(time.perf_counter() - t)")
@@ -53,7 +53,7 @@ class Profile:
     def __init__(self):
         import dem.engine
         from hybrid.forces.model import FluidForces
-        from hybrid.metrics import Recorder
+        from hybrid.core.metrics import Recorder
         self.seconds = defaultdict(float)
         self.calls = defaultdict(int)
         self._wrap(dem.engine.Simulation, "_advance", "DEM kernel (steps, pair-list rebuilds)")
@@ -99,9 +99,9 @@ def main() -> None:
                     help="also print where the wall time of each model goes")
     args = ap.parse_args()
 
-    from hybrid import case as casefile
-    from hybrid.runner import run_scene
-    from hybrid.scene import load_or_prepare_bed
+    from hybrid.core import case as casefile
+    from hybrid.core.runner import run_scene
+    from hybrid.core.scene import load_or_prepare_bed
 
     case = casefile.load(CASE)
     beds = []

@@ -28,10 +28,10 @@ def main() -> None:
     ap.add_argument("--t-window", type=float, default=0.3)
     ap.add_argument("--cells", default="5e-3,2.5e-3,1.25e-3")
     args = ap.parse_args()
-    from hybrid import case as casefile
-    from hybrid.compare import run_compare
-    from hybrid.runner import run_scene
-    from hybrid.scene import load_or_prepare_bed, reference_solver
+    from hybrid.core import case as casefile
+    from hybrid.studies.compare import run_compare
+    from hybrid.core.runner import run_scene
+    from hybrid.core.scene import load_or_prepare_bed, reference_solver
 
     case = casefile.load(CASE)
     bed = load_or_prepare_bed(case, CASE.parent)

@@ -94,10 +94,10 @@ def write_case(folder: Path, n: int, model: int, steps: int, method: str = "latt
 #: bed's preparation, timed by wall and CPU clocks; prints JSON with its peak memory
 CHILD = """
 import json, pathlib, resource, sys, time
-from hybrid import case as c
-from hybrid.scene import load_or_prepare_bed, make_bed
-from hybrid.layout import RunFolder
-from hybrid.runner import run_scene
+from hybrid.core import case as c
+from hybrid.core.scene import load_or_prepare_bed, make_bed
+from hybrid.core.layout import RunFolder
+from hybrid.core.runner import run_scene
 path, out = pathlib.Path(sys.argv[1]), pathlib.Path(sys.argv[2])
 k = c.load(path)
 res = {}

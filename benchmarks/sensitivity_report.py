@@ -8,7 +8,7 @@ writes into --out (default docs/sensitivity/):
 
 * ``tables.md``: per force model, one row per setting (the base case and each change):
   T1, T2, both radii as mean +- sample sd over the beds (n), bouncing beds, the cost, and
-  beside them the paper's Tables 3-5 (hybrid.paper) and the experiment.  A value is marked
+  beside them the paper's Tables 3-5 (hybrid.core.paper) and the experiment.  A value is marked
   ``P`` where it reproduces the paper's and ``E`` the experiment's (criteria: MATCH below);
 * ``model<N>.png``: the same per model, each setting's mean +- sd and its beds' points, the
   paper's value (red) and the experiment's value or range (green);
@@ -30,11 +30,11 @@ from pathlib import Path
 
 import numpy as np
 
-from hybrid import paper
-from hybrid.layout import RunFolder, SweepFolder
-from hybrid.status import FINISHED
-from hybrid.sweep import describe, load, slug
-from hybrid.sweep_report import stats
+from hybrid.core import paper
+from hybrid.core.layout import RunFolder, SweepFolder
+from hybrid.core.status import FINISHED
+from hybrid.studies.sweep import describe, load, slug
+from hybrid.studies.sweep_report import stats
 
 ROOT = Path(__file__).resolve().parent.parent
 #: outcome, label, scale to the unit shown, digits

@@ -33,9 +33,9 @@ def main() -> None:
     ap.add_argument("--t-end", type=float, default=3.0)
     ap.add_argument("--interval", type=float, default=None, help="disturbance interval (s)")
     args = ap.parse_args()
-    from hybrid import case as casefile
-    from hybrid.runner import run_scene
-    from hybrid.scene import load_or_prepare_bed, release
+    from hybrid.core import case as casefile
+    from hybrid.core.runner import run_scene
+    from hybrid.core.scene import load_or_prepare_bed, release
 
     base = casefile.load(CASE)
     bed = load_or_prepare_bed(base, CASE.parent)

@@ -9,7 +9,7 @@ whatever the numerics); the per-seed differences are printed beside it.  The rad
 measured on settled grains resting in the gaps of the base's 2 mm grains, so they come in
 steps of ~1 mm (2.6 % of R_all): a per-seed difference is 0 or a step.
 Every run goes to settling (T2) on its seed's prepared bed, in worker processes through
-hybrid.ensemble (cached in --out: a rerun with more seeds only runs the new ones).  The time
+hybrid.studies.ensemble (cached in --out: a rerun with more seeds only runs the new ones).  The time
 of the full 1.5 s runs is benchmarks/bench_paper.py's (--models 4,6 --full).
 
     python benchmarks/target_accuracy.py [--seeds 5] [--models 4,6] [--workers 2] [--out DIR]
@@ -54,9 +54,9 @@ def main() -> None:
         overrides.setdefault(section, {})[name] = tomllib.loads(f"v = {value}")["v"]
     label = "".join(f", {k}" for k in args.set)
 
-    from hybrid import case as casefile
-    from hybrid.ensemble import Task, run_tasks
-    from hybrid.pareto import OUTCOMES, Configuration, configuration_case, prepare_beds, simulate
+    from hybrid.core import case as casefile
+    from hybrid.studies.ensemble import Task, run_tasks
+    from hybrid.studies.pareto import OUTCOMES, Configuration, configuration_case, prepare_beds, simulate
 
     case = casefile.load(CASE)
     models = [int(m) for m in args.models.split(",")]

@@ -1,6 +1,6 @@
 """The elastic state of a packing at rest: the energy its contacts store and their forces.
 
-A prepared bed is stored as grain centres only (hybrid.scene caches them), so what it holds
+A prepared bed is stored as grain centres only (hybrid.core.scene caches them), so what it holds
 at release is the normal overlaps between its grains: each contact's elastic force and
 energy follow from the normal law (dem.normal: F_e = k_n delta^{3/2}, energy
 2/5 k_n delta^{5/2}).  The tangential springs are not stored (a released bed starts with no

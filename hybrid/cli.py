@@ -27,15 +27,15 @@ if _PROGRAM:
 
 from dem.timestep import TimeStepError                                 # noqa: E402
 from hybrid import __version__                                         # noqa: E402
-from hybrid import case as casefile                                    # noqa: E402
-from hybrid import discharge                                           # noqa: E402
+from hybrid.core import case as casefile                               # noqa: E402
+from hybrid.core import discharge                                      # noqa: E402
 from hybrid.forces import PRESETS, numbers_text                        # noqa: E402
-from hybrid.layout import (RENDER_EXAMPLE, RENDER_SUFFIX, CloudFolder, CompareFolder,  # noqa: E402
-                           ParetoFolder, RunFolder, StabilityFolder, StudyFolder, SweepFolder,
-                           crash_report, default_out, sweep_out)
-from hybrid.status import FINISHED, Status                             # noqa: E402
-from hybrid.observers.checkpoint import CHECKPOINT_INTERVAL, FIRST_CHECKPOINT  # noqa: E402
-from hybrid.observers.progress import PROGRESS, STATUS_LINE            # noqa: E402
+from hybrid.core.layout import (RENDER_EXAMPLE, RENDER_SUFFIX, CloudFolder, CompareFolder,  # noqa: E402
+                                ParetoFolder, RunFolder, StabilityFolder, StudyFolder, SweepFolder,
+                                crash_report, default_out, sweep_out)
+from hybrid.core.status import FINISHED, Status                        # noqa: E402
+from hybrid.core.observers.checkpoint import CHECKPOINT_INTERVAL, FIRST_CHECKPOINT  # noqa: E402
+from hybrid.core.observers.progress import PROGRESS, STATUS_LINE       # noqa: E402
 
 if _PROGRAM:
     for _s, _h in _startup_handlers.items():
@@ -66,7 +66,7 @@ STOP_SIGNALS = (signal.SIGINT, signal.SIGTERM)
 class StopSignals:
     """While active, SIGINT and SIGTERM set ``requested`` (the signal's name) instead of
     interrupting: the run stops at its next output boundary and checkpoints there
-    (hybrid.observers.stops.StopRequest).  A repeated signal only says that the run is stopping.
+    (hybrid.core.observers.stops.StopRequest).  A repeated signal only says that the run is stopping.
     The handler writes to the stderr descriptor directly, never through sys.stderr's buffer,
     which the interrupted code may be writing to."""
 
@@ -95,12 +95,12 @@ class StopSignals:
 
 
 def _bed(case, case_path: Path, regenerate: bool = False):
-    """The case's bed (hybrid.scene.load_or_prepare_bed, progress on stderr), with SIGINT and
+    """The case's bed (hybrid.core.scene.load_or_prepare_bed, progress on stderr), with SIGINT and
     SIGTERM only noted while it is prepared: the pour asks between its 2 ms steps and ends
     with a KeyboardInterrupt there, or right after if the signal came later.  (Raised by the
     signal itself, a KeyboardInterrupt that lands in numba compiling a kernel of the pour can
     be lost, and the pour then ran on to the end.)"""
-    from hybrid.scene import load_or_prepare_bed
+    from hybrid.core.scene import load_or_prepare_bed
     noted: list[int] = []
     previous = {s: signal.signal(s, lambda signum, _f: noted.append(signum)) for s in STOP_SIGNALS}
     try:
@@ -130,7 +130,7 @@ def _interrupted(exc: BaseException) -> bool:
 def _input_error(exc: BaseException) -> BaseException | None:
     """The user error (a CaseError, OptionError, TimeStepError or unreadable data file) that
     caused ``exc``, where one is in its chain of causes; None if none is: then it is a bug."""
-    from hybrid.results import DataFileError
+    from hybrid.core.results import DataFileError
     seen = set()
     while exc is not None and id(exc) not in seen:
         if isinstance(exc, (casefile.CaseError, TimeStepError, DataFileError)):
@@ -148,8 +148,8 @@ def _bed_to_check(case, case_path: Path):
     """--check: the case's bed without preparing or writing one: the cached bed, a lattice
     (built, it costs nothing) or a [source]'s parking places; None if a pour is not cached yet
     (then the checks that need the bed run when it is prepared, before the run)."""
-    from hybrid import results
-    from hybrid.scene import _cached_bed, bed_path, load_or_prepare_bed, make_bed
+    from hybrid.core import results
+    from hybrid.core.scene import _cached_bed, bed_path, load_or_prepare_bed, make_bed
     if discharge.active(case):
         return load_or_prepare_bed(case, case_path.parent)      # no bed: nothing prepared
     if case.preparation.method == "lattice":
@@ -164,7 +164,7 @@ def _bed_to_check(case, case_path: Path):
 def _checks_passed(args, case=None, bed=None, reference: bool = False) -> int:
     """--check: the up-front checks of the command passed (the bed-dependent ones too where
     the bed is at hand); say so and stop before any work (exit 0)."""
-    from hybrid.reference_checks import check_reference
+    from hybrid.core.reference_checks import check_reference
     if reference and bed is not None and not discharge.active(case):   # a source: no bed
         check_reference(case, bed)
     note = ("" if case is None or bed is not None or discharge.active(case) else
@@ -176,7 +176,7 @@ def _checks_passed(args, case=None, bed=None, reference: bool = False) -> int:
 def _load(args) -> casefile.Case:
     """The validated case of ``args.case`` with --seed, --model and --t-end applied (each
     checked as the case file's value is, the option named in the message)."""
-    from hybrid.scene import check_time_step_of
+    from hybrid.core.scene import check_time_step_of
     case = casefile.load(args.case)
     if getattr(args, "seed", None) is not None:
         case = case.replace({"preparation": {"seed": args.seed}}, "--seed")
@@ -195,15 +195,15 @@ def _with_seed(case, seed: int) -> casefile.Case:
 
 def _fits(case, models=(), disturbed: bool = False, reference: bool = False,
           processes: int = 1, reference_run: bool = False) -> None:
-    """Refuse (hybrid.memory.MemoryRefused, exit 2) a command whose runs will not fit the
+    """Refuse (hybrid.core.memory.MemoryRefused, exit 2) a command whose runs will not fit the
     memory available, before anything is allocated; ``models``: the presets it runs (one with
     the Stokeslet disturbance needs W), ``disturbed``: it runs one whatever the models;
     ``reference_run``: a single run with --fluid reference, which 3D allows with the
     Navier-Stokes physics (the comparisons built on the reference stay 2D)."""
-    from hybrid.memory import check_fits
-    from hybrid.scene import force_model
+    from hybrid.core.memory import check_fits
+    from hybrid.core.scene import force_model
     if reference_run and case.scene.dimension == 3:
-        from hybrid.ns_reference import check_case, choose_physics
+        from hybrid.core.ns_reference import check_case, choose_physics
         if choose_physics(case)[0] == "stokes":
             raise casefile.CaseError(
                 "[reference] physics = \"stokes\" in a 3D scene: the Stokes/Brinkman reference "
@@ -221,7 +221,7 @@ def _fits(case, models=(), disturbed: bool = False, reference: bool = False,
 
 
 def _stokes_why(case) -> str:
-    from hybrid.ns_reference import choose_physics
+    from hybrid.core.ns_reference import choose_physics
     return choose_physics(case)[1]
 
 
@@ -261,8 +261,8 @@ def _extend(run, t_end: float) -> None:
 
 
 def cmd_run(args) -> int:
-    from hybrid.report import summary_table
-    from hybrid.runner import SceneRun, continue_run
+    from hybrid.post.report import summary_table
+    from hybrid.core.runner import SceneRun, continue_run
     if args.resume:
         _refuse_with_resume(args)
         out = Path(args.resume)
@@ -315,7 +315,7 @@ def cmd_run(args) -> int:
             print(f"reference fluid: {dist.describe()}; "
                   + (f"Navier-Stokes because {physics}" if physics is not None
                      else "Stokes/Brinkman because " + _stokes_why(case)), file=sys.stderr)
-        from hybrid.report import run_label
+        from hybrid.post.report import run_label
         print(f"running {case_path} with {run_label(case)}; results in {out}/",
               file=sys.stderr)
         code = _run_to_end(run, out, args, summary_table, continue_run)
@@ -324,7 +324,7 @@ def cmd_run(args) -> int:
             raise
         return _released(folder)
     if advice:
-        from hybrid.advise import record_choice
+        from hybrid.studies.advise import record_choice
         record_choice(out, advice, reused)
     return code
 
@@ -342,7 +342,7 @@ def _released(folder: RunFolder) -> int:
 
 def _run_to_end(run, out: Path, args, summary_table, continue_run) -> int:
     """Continue ``run`` into ``out`` with SIGINT/SIGTERM stopping it at an output boundary."""
-    from hybrid.results import ResultsWriteError
+    from hybrid.core.results import ResultsWriteError
     checkpoint = RunFolder(out).checkpoint
     try:
         with StopSignals() as stop:           # also while the outputs are written
@@ -361,7 +361,7 @@ def _run_to_end(run, out: Path, args, summary_table, continue_run) -> int:
 
 def _advised(case, bed, case_path: Path, args):
     """--model auto: the advised configuration (hybrid advise, cached), said on stderr."""
-    from hybrid.advise import DEFAULT_TOLERANCE, advised_case, default_dir
+    from hybrid.studies.advise import DEFAULT_TOLERANCE, advised_case, default_dir
     say = (lambda msg: None) if args.quiet else (
         lambda msg: print(f"[advise] {msg}", file=sys.stderr, flush=True))
     tol = DEFAULT_TOLERANCE if args.tolerance is None else args.tolerance
@@ -420,7 +420,7 @@ def _png_option(text: str) -> str:
 
 
 def _tolerance_option(text: str) -> float:
-    from hybrid.advise import parse_tolerance
+    from hybrid.studies.advise import parse_tolerance
     try:
         return parse_tolerance(text)
     except casefile.CaseError as exc:
@@ -428,8 +428,8 @@ def _tolerance_option(text: str) -> float:
 
 
 def cmd_advise(args) -> int:
-    from hybrid.advise import DEFAULT_TOLERANCE, advise, advise_3d, default_dir, write
-    from hybrid.advise_report import text
+    from hybrid.studies.advise import DEFAULT_TOLERANCE, advise, advise_3d, default_dir, write
+    from hybrid.studies.advise_report import text
     case = _load(args)
     three_d = case.scene.dimension == 3        # the dimension only: no pilots
     if not three_d:
@@ -451,9 +451,9 @@ def cmd_advise(args) -> int:
 
 def cmd_cloud(args) -> int:
     import json
-    from hybrid import paper, results
-    from hybrid.cloud_model import NoCloud, check_cloud, predict, report_text
-    from hybrid.runner import _jsonable
+    from hybrid.core import paper, results
+    from hybrid.core.cloud_model import NoCloud, check_cloud, predict, report_text
+    from hybrid.core.runner import _jsonable
     case = _load(args)
     try:
         check_cloud(case)
@@ -480,7 +480,7 @@ def cmd_cloud(args) -> int:
 
 def _preflight(report: dict | None) -> None:
     """Print the pre-run stability check's warnings; refuse (exit 2) on its refusals."""
-    from hybrid.stability import StabilityRefused
+    from hybrid.core.stability import StabilityRefused
     if report is None:
         return
     for f in report["findings"]:
@@ -493,7 +493,7 @@ def _preflight(report: dict | None) -> None:
 
 
 def _finish_run(result, out: Path, summary_table, vtk: bool = False) -> int:
-    from hybrid.figures import run_figures, run_label
+    from hybrid.post.figures import run_figures, run_label
     print(summary_table(result.summary, run_label(out)))
     code = EXIT_OK
     try:
@@ -507,7 +507,7 @@ def _finish_run(result, out: Path, summary_table, vtk: bool = False) -> int:
     except Exception as exc:          # a plot must not turn a finished run into a crash
         print(f"warning: figures not written ({type(exc).__name__}: {exc})", file=sys.stderr)
     if vtk:
-        from hybrid.vtk_export import export
+        from hybrid.post.vtk_export import export
         info = export(out)
         print(f"VTK: {info['grains_pvd']} (open in ParaView)")
     status = result.summary["status"]
@@ -538,14 +538,14 @@ def _model_list(text: str) -> list[int]:
 
 def _claim_report_folder(args, case_path: Path, tag: str, kind) -> Path:
     """--out (default results/<case>-<tag>) for hybrid study, compare or cloud (``kind``, a
-    hybrid.layout folder class), claimed before any work as hybrid run claims its folder:
+    hybrid.core.layout folder class), claimed before any work as hybrid run claims its folder:
     new, empty, free, or an earlier one with --overwrite."""
     out = Path(args.out) if args.out else default_out(case_path, tag)
     return kind(out).claim(args.overwrite).path
 
 
 def cmd_study(args) -> int:
-    from hybrid.study import run_study
+    from hybrid.studies.study import run_study
     case = _load(args)
     models = _model_list(args.models)
     _fits(case, models)
@@ -572,8 +572,8 @@ def cmd_study(args) -> int:
 
 
 def cmd_sweep(args) -> int:
-    from hybrid import sweep as sw
-    from hybrid.cluster import dask_executor
+    from hybrid.studies import sweep as sw
+    from hybrid.studies.cluster import dask_executor
     sweep = sw.load(args.case)
     if args.check:
         return _checks_passed(args)
@@ -601,8 +601,8 @@ def cmd_sweep(args) -> int:
 
 def _seed_study(args, case, models, case_path: Path) -> int:
     """hybrid study --seeds K: Tables 3-5, mean +- sd over beds 1..K, on Dask (hybrid sweep)."""
-    from hybrid.cluster import dask_executor
-    from hybrid.study import run_seed_study, seeds_sweep
+    from hybrid.studies.cluster import dask_executor
+    from hybrid.studies.study import run_seed_study, seeds_sweep
     if args.seed is not None:
         raise casefile.CaseError("--seed names one bed, --seeds K the beds 1..K: give one of them")
     sweep = seeds_sweep(case, case_path, models, args.seeds)
@@ -628,7 +628,7 @@ def _seed_study(args, case, models, case_path: Path) -> int:
 
 
 def cmd_compare(args) -> int:
-    from hybrid.compare import run_compare
+    from hybrid.studies.compare import run_compare
     if not args.reference:
         raise casefile.OptionError("hybrid compare needs --reference (the resolved fluid to "
                                    "compare against); e.g. hybrid compare cases/quick.toml "
@@ -650,7 +650,7 @@ def cmd_compare(args) -> int:
 
 
 def cmd_pareto(args) -> int:
-    from hybrid.pareto import GRID, QUICK_GRID, check_options, check_reference_beds, run_pareto
+    from hybrid.studies.pareto import GRID, QUICK_GRID, check_options, check_reference_beds, run_pareto
     check_options(args.seeds, args.workers)
     case = _load(args)
     _fits(case, disturbed=True, processes=args.workers or os.cpu_count() or 1)
@@ -683,7 +683,7 @@ def cmd_pareto(args) -> int:
 
 
 def cmd_stability(args) -> int:
-    from hybrid.stability_map import measure_map, write_map
+    from hybrid.studies.stability_map import measure_map, write_map
     case = _load(args)
     _fits(case, disturbed=True)
     case_path = Path(args.case)
@@ -702,7 +702,7 @@ def cmd_stability(args) -> int:
 
 
 def cmd_export(args) -> int:
-    from hybrid.vtk_export import export
+    from hybrid.post.vtk_export import export
     try:
         info = export(args.results)
     except casefile.CaseError:
@@ -716,7 +716,7 @@ def cmd_export(args) -> int:
 
 
 def cmd_render(args) -> int:
-    from hybrid.render import render
+    from hybrid.post.render import render
     try:
         out = render(args.results, args.frames, args.field, args.out)
     except casefile.CaseError:
@@ -730,7 +730,7 @@ def cmd_render(args) -> int:
 def cmd_prepare(args) -> int:
     """Prepare and cache the case's bed; a case with a [source] has none (its grains enter
     through the opening as the run goes): say so, prepare and write nothing, exit 0."""
-    from hybrid.scene import bed_path
+    from hybrid.core.scene import bed_path
     case = _load(args)
     if discharge.active(case):
         print(f"{args.case} has a [source]: its {case.grains.count} grains enter through "
@@ -746,7 +746,7 @@ def cmd_prepare(args) -> int:
 
 
 def cmd_models(_args) -> int:
-    from hybrid.scene import force_model
+    from hybrid.core.scene import force_model
     case = casefile.validate({})
     for k in PRESETS:
         print(f"model {k}: {force_model(case, k).describe()}")
@@ -764,7 +764,7 @@ def cmd_keys(args) -> int:
     return 0
 
 
-#: --help of the options that stand for a case key: the key's declaration (hybrid.case.SCHEMA)
+#: --help of the options that stand for a case key: the key's declaration (hybrid.core.case.SCHEMA)
 _T_END_HELP = casefile.option_help("run", "t_end")
 _SEED_HELP = casefile.option_help("preparation", "seed")
 
@@ -929,7 +929,7 @@ LOGGED_PACKAGES = ("hybrid", "dem", "fluid_ref")
 
 class Console(logging.Handler):
     """The library's log on stderr, as bare messages: warnings and errors of LOGGED_PACKAGES
-    and the progress lines of hybrid.observers.progress.PROGRESS.  On a terminal the run's
+    and the progress lines of hybrid.core.observers.progress.PROGRESS.  On a terminal the run's
     status line (records with STATUS_LINE) is rewritten in place and ended by its "final"
     record."""
 
@@ -1002,7 +1002,7 @@ def _crashed(args, exc: Exception) -> int:
 
 
 def main(argv=None) -> int:
-    from hybrid.results import DataFileError, ResultsWriteError
+    from hybrid.core.results import DataFileError, ResultsWriteError
     args = build_parser().parse_args(argv)
     previous = signal.signal(signal.SIGTERM, _terminate)
     try:

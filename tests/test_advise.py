@@ -12,10 +12,10 @@ from pathlib import Path
 import pytest
 from scipy.optimize import brentq
 
-from hybrid import case as casefile
-from hybrid.advise import CANDIDATES, COST_TIE, advise, chosen_configuration
+from hybrid.core import case as casefile
+from hybrid.studies.advise import CANDIDATES, COST_TIE, advise, chosen_configuration
 from hybrid.cli import main
-from hybrid.scene import load_or_prepare_bed
+from hybrid.core.scene import load_or_prepare_bed
 
 G = 9.81
 PHI_LONE = math.pi / 400.0          # eq. 3: a lone grain counts itself
@@ -155,5 +155,5 @@ def test_bad_options_exit_2_naming_the_option(tmp_path, argv, option):
 def test_time_ratio_says_slower_or_faster_by_the_ratio_above_one(cost, other_cost, words):
     """The advice's one wording of a cost against another: the ratio above 1 with the word
     that fits (before, a 0.89x speed-up was printed as "0.89x faster")."""
-    from hybrid.advise_report import time_ratio
+    from hybrid.studies.advise_report import time_ratio
     assert time_ratio(cost, other_cost, "the reference") == words

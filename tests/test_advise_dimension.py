@@ -17,10 +17,10 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from hybrid import case as casefile
-from hybrid import dimension
-from hybrid.advise import REFERENCE, Configuration
-from hybrid.scene import bed_path, lattice_bed
+from hybrid.core import case as casefile
+from hybrid.studies import dimension
+from hybrid.studies.advise import REFERENCE, Configuration
+from hybrid.core.scene import bed_path, lattice_bed
 from scenes import LATTICE_40
 
 ROOT = Path(__file__).resolve().parents[1]

@@ -20,10 +20,10 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from hybrid import case as casefile
+from hybrid.core import case as casefile
 from hybrid import cli
-from hybrid.reference_checks import MIN_CELL_DIAMETERS, check_reference
-from hybrid.scene import make_bed
+from hybrid.core.reference_checks import MIN_CELL_DIAMETERS, check_reference
+from hybrid.core.scene import make_bed
 
 ROOT = Path(__file__).resolve().parents[1]
 DOCUMENTED = re.compile(r"hybrid ([a-z]+) (cases/[\w.-]+\.toml)((?: --?[\w-]+(?: [\w.,%/-]+)?)*)")

@@ -10,10 +10,10 @@ positive definiteness of the grand mobility.
 import numpy as np
 import pytest
 
-from hybrid.case import CaseError, validate
+from hybrid.core.case import CaseError, validate
 from hybrid.forces import StokesletDisturbance
 from hybrid.forces.disturbance import SourceSet, stokeslet_sum
-from hybrid.scene import lattice_bed
+from hybrid.core.scene import lattice_bed
 
 D = 1.0e-3
 A = 0.5 * D

@@ -3,7 +3,7 @@
 
 hybrid caches three things (grep "cache" in hybrid/):
 
-* the runs of ``hybrid sweep`` (and ``hybrid pareto``): hybrid.ensemble's task.json per run,
+* the runs of ``hybrid sweep`` (and ``hybrid pareto``): hybrid.studies.ensemble's task.json per run,
   reused when the run's arguments (its whole case, bed file, case name) and the code match;
 * the prepared beds: beds/bed-<hash of the recipe>.npz beside the case file (scene.bed_path);
 * the advice of ``hybrid advise``: advice.json, reused for the same advise.advice_key.
@@ -20,9 +20,9 @@ from concurrent.futures import ThreadPoolExecutor
 
 import pytest
 
-from hybrid import advise, ensemble, sweep
-from hybrid import case as casefile
-from hybrid.scene import bed_path
+from hybrid.studies import advise, ensemble, sweep
+from hybrid.core import case as casefile
+from hybrid.core.scene import bed_path
 
 #: the base case of the sweep: model 5 (no disturbance) so that a [source] may be switched on
 BASE = '[run]\nmodel = 5\nt_end = 0.1\n'

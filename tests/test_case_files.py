@@ -5,7 +5,7 @@ from pathlib import Path
 
 import pytest
 
-from hybrid import case as casefile
+from hybrid.core import case as casefile
 from hybrid.cli import main
 
 SHIPPED = sorted((Path(__file__).resolve().parents[1] / "cases").glob("*.toml"))
@@ -91,14 +91,14 @@ def test_shipped_cases_validate(path):
     """Every case in cases/ loads and validates; its model builds."""
     case = casefile.load(path)
     assert 1 <= case.run.model <= 6
-    from hybrid.scene import force_model
+    from hybrid.core.scene import force_model
     force_model(case)
 
 
 @pytest.mark.parametrize("path", SWEEPS, ids=[p.name for p in SWEEPS])
 def test_shipped_sweeps_validate(path):
     """Every sweep file in cases/ loads: its base case and every value validate."""
-    from hybrid import sweep
+    from hybrid.studies import sweep
     assert len(sweep.load(path).points()) >= 2
 
 
@@ -121,7 +121,7 @@ def test_paper_case_holds_the_paper_scene():
 def test_preset_models_follow_table2():
     """Paper Table 2: drag (hydrodynamic 1-4, Stokes 5-6), added mass (none 1, 5; constant 0.5 in
     2, 4, 6; concentration-dependent in 3), Stokeslets in 4 and 6."""
-    from hybrid.scene import force_model
+    from hybrid.core.scene import force_model
     case = casefile.validate({})
     expect = {1: ("hydrodynamic", "none", False), 2: ("hydrodynamic", "constant", False),
               3: ("hydrodynamic", "paper", False), 4: ("hydrodynamic", "constant", True),

@@ -6,7 +6,7 @@ from pathlib import Path
 
 import pytest
 
-from hybrid import case as casefile
+from hybrid.core import case as casefile
 from hybrid.cli import main
 
 ROOT = Path(__file__).resolve().parents[1]

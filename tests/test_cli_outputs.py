@@ -13,10 +13,10 @@ import numpy as np
 import pyvista as pv
 
 from dem.normal import damping_for_restitution
-from hybrid import case as casefile
+from hybrid.core import case as casefile
 from hybrid.cli import main
-from hybrid.runner import run_scene
-from hybrid.scene import make_bed
+from hybrid.core.runner import run_scene
+from hybrid.core.scene import make_bed
 
 CASE = """
 [grains]

@@ -1,4 +1,4 @@
-"""The cloud as one entraining thermal (hybrid.cloud_model) against its exact laws.
+"""The cloud as one entraining thermal (hybrid.core.cloud_model) against its exact laws.
 
 From rest the thermal's momentum is exactly P = B t, and its radius obeys the implicit law
 
@@ -21,12 +21,12 @@ import numpy as np
 import pytest
 from scipy.optimize import brentq
 
-from hybrid import case as casefile
-from hybrid.advise import zeroth_fidelity
+from hybrid.core import case as casefile
+from hybrid.studies.advise import zeroth_fidelity
 from hybrid.cli import main
-from hybrid.cloud_model import (CLOUD_MODELS, ENTRAINMENT_RANGE, EntrainingThermal, cloud_model,
-                                predict, radius_90_fraction)
-from hybrid.scene import load_or_prepare_bed
+from hybrid.core.cloud_model import (CLOUD_MODELS, ENTRAINMENT_RANGE, EntrainingThermal, cloud_model,
+                                     predict, radius_90_fraction)
+from hybrid.core.scene import load_or_prepare_bed
 
 from scenes import hydrodynamic_terminal_speed
 
@@ -302,8 +302,8 @@ def test_advise_3d_reports_the_zeroth_rung_beside_its_unchanged_dimension_advice
     """hybrid advise on a 3D case: the dimension advice as before, and the cloud model's T1
     and radius under "zeroth fidelity" in the text and advice.md (600 grains: the cost model,
     no pilots)."""
-    from hybrid.advise import advise_3d
-    from hybrid.advise_report import markdown, text
+    from hybrid.studies.advise import advise_3d
+    from hybrid.studies.advise_report import markdown, text
     _, case, bed = lattice
     advice = advise_3d(case, bed, 0.05)
     assert set(advice) == {"tolerance", "configuration", "dimension", "cloud_model",

@@ -25,10 +25,10 @@ from dem.normal import HertzNormal, damping_for_restitution
 from dem.rolling import SDSRolling
 from dem.submodels import KINDS, SUB_MODELS, SubModel, register
 from dem.tangential import MindlinTangential
-from hybrid import case as casefile
+from hybrid.core import case as casefile
 from hybrid.cli import main
-from hybrid.runner import SceneRun, continue_run
-from hybrid.scene import make_bed, material
+from hybrid.core.runner import SceneRun, continue_run
+from hybrid.core.scene import make_bed, material
 from scenes import TINY_POUR
 
 D, RHO = 1.0e-3, 2400.0

@@ -26,8 +26,9 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from hybrid import cli, results
-from hybrid.layout import RunFolder
+from hybrid import cli
+from hybrid.core import results
+from hybrid.core.layout import RunFolder
 from test_faults import CASE
 from subprocesses import wait_for
 
@@ -286,11 +287,11 @@ def test_disk_full_when_the_outputs_are_written(world, tmp_path, capsys, monkeyp
             real_sync(fh, path)
         monkeypatch.setattr(results, "_sync", full)
     else:
-        import hybrid.figures
+        import hybrid.post.figures
 
         def full(*_a, **_k):
             raise OSError(errno.ENOSPC, os.strerror(errno.ENOSPC), str(out / target))
-        monkeypatch.setattr(hybrid.figures, "fig5", full)
+        monkeypatch.setattr(hybrid.post.figures, "fig5", full)
     code = call(["run", str(world / "case.toml"), "--quiet", "--out", str(out)])
     text = "".join(capsys.readouterr())
     assert code == E4, text
@@ -305,12 +306,12 @@ def test_a_bug_is_one_line_and_a_traceback_file(tmp_path, capsys, monkeypatch):
     exit 3, one line naming it and the file that holds its traceback, none on stderr."""
     import tempfile
 
-    import hybrid.scene
+    import hybrid.core.scene
 
     def broken(*_a, **_k):
         raise RuntimeError("planted")
     monkeypatch.setattr(tempfile, "tempdir", str(tmp_path))
-    monkeypatch.setattr(hybrid.scene, "force_model", broken)
+    monkeypatch.setattr(hybrid.core.scene, "force_model", broken)
     assert call(["models"]) == cli.EXIT_RUN_FAILED
     err = capsys.readouterr().err
     assert "RuntimeError: planted" in err and "a bug in hybrid" in err and "Traceback" not in err

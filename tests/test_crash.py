@@ -3,10 +3,10 @@ import json
 
 import numpy as np
 
-from hybrid import case as casefile
-from hybrid.metrics import Recorder
-from hybrid.runner import run_scene
-from hybrid.scene import make_bed
+from hybrid.core import case as casefile
+from hybrid.core.metrics import Recorder
+from hybrid.core.runner import run_scene
+from hybrid.core.scene import make_bed
 
 
 def test_crash_keeps_results(tmp_path, monkeypatch):

@@ -369,8 +369,8 @@ def test_the_3d_release_scene_lands_on_its_square_base():
     lower than a grain nested in a hole of the base, whose centre is at
     -d_b/2 + sqrt((d + d_b)^2 / 4 - d_b^2 / 2) (touching four base grains; -0.5 mm here), to
     the Hertz overlap (1 % of d)."""
-    from hybrid import case as case_file
-    from hybrid.scene import base_grains, gravity_vector, make_bed, material, release
+    from hybrid.core import case as case_file
+    from hybrid.core.scene import base_grains, gravity_vector, make_bed, material, release
     case = case_file.validate({
         "grains": {"count": 32}, "scene": {"dimension": 3, "release_height": 0.003,
                                            "base_width": 0.03},

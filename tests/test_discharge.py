@@ -1,4 +1,4 @@
-"""A continuous discharge, [source] (issue 10 item 3; hybrid.discharge, docs/discharge.md).
+"""A continuous discharge, [source] (issue 10 item 3; hybrid.core.discharge, docs/discharge.md).
 
 The numbers the source is held to are computed here: each grain's mass rho pi d^3 / 6, its
 due time k m / rate, the opening's extent, Stokes' terminal speed (rho - rho_f) g d^2 / (18 mu)
@@ -16,11 +16,11 @@ import numpy as np
 import pytest
 from scipy.optimize import brentq
 
-from hybrid import case as casefile
-from hybrid.layout import RunFolder
+from hybrid.core import case as casefile
+from hybrid.core.layout import RunFolder
 from hybrid.cli import EXIT_INTERRUPTED, EXIT_USER_ERROR
-from hybrid.runner import SceneRun
-from hybrid.scene import load_or_prepare_bed
+from hybrid.core.runner import SceneRun
+from hybrid.core.scene import load_or_prepare_bed
 from scenes import LATTICE_40, SOFT_RUN
 from subprocesses import wait_for
 from test_single_grain import M_F, hydrodynamic_drag_force

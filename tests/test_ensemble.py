@@ -1,11 +1,11 @@
-"""hybrid.ensemble with a thread pool (the executor is swappable): a finished task is not run
+"""hybrid.studies.ensemble with a thread pool (the executor is swappable): a finished task is not run
 again, changed arguments are, an exception is reported as "error", is not cached, and does
 not stop the other tasks; the progress lines carry the count and an ETA.
 """
 import json
 from concurrent.futures import ThreadPoolExecutor
 
-from hybrid import ensemble
+from hybrid.studies import ensemble
 
 CALLS = []
 

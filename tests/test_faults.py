@@ -19,10 +19,10 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from hybrid import results
-from hybrid.layout import RunFolder
+from hybrid.core import results
+from hybrid.core.layout import RunFolder
 from hybrid.cli import EXIT_INTERRUPTED, EXIT_USER_ERROR, EXIT_WRITE_FAILED, main
-from hybrid.runner import SceneRun
+from hybrid.core.runner import SceneRun
 from scenes import LATTICE_40
 from subprocesses import wait_for
 
@@ -263,14 +263,14 @@ def test_full_disk_keeps_the_last_checkpoint(finished_run, tmp_path, capsys, mon
 
 def test_ctrl_c_during_bed_preparation(finished_run, tmp_path, capsys, monkeypatch):
     """Ctrl-C while the bed is prepared: exit 130 and a message, no traceback."""
-    import hybrid.scene
+    import hybrid.core.scene
 
     def interrupted(*_a, **_k):
         raise KeyboardInterrupt
 
     path, _ = finished_run
-    monkeypatch.setattr(hybrid.scene, "make_bed", interrupted)
-    monkeypatch.setattr(hybrid.scene, "bed_path", lambda case, d: tmp_path / "no-bed.npz")
+    monkeypatch.setattr(hybrid.core.scene, "make_bed", interrupted)
+    monkeypatch.setattr(hybrid.core.scene, "bed_path", lambda case, d: tmp_path / "no-bed.npz")
     assert main(["run", str(path), "--quiet", "--out", str(tmp_path / "o")]) == EXIT_INTERRUPTED
     err = capsys.readouterr().err
     assert "bed preparation" in err and "Traceback" not in err

@@ -1,4 +1,4 @@
-"""The paper's figures (hybrid.figures) from synthetic series and frames with known values.
+"""The paper's figures (hybrid.post.figures) from synthetic series and frames with known values.
 
 Checks that each PNG is written, is a real PNG of the size the module promises (fixed
 figure sizes, no tight bounding box), that the snapshot rows are the distinct frames nearest
@@ -11,8 +11,8 @@ import struct
 import numpy as np
 import pytest
 
-from hybrid import figures
-from hybrid.metrics import SERIES_COLUMNS
+from hybrid.post import figures
+from hybrid.core.metrics import SERIES_COLUMNS
 
 
 def png_size(path):
@@ -119,8 +119,8 @@ def test_an_advised_configuration_is_named_by_its_parts_not_its_start_preset(tmp
     the figures and the summary, not "model 4"; overrides that make another preset (4 without
     its disturbance is model 2) name that preset; a folder without case.json keeps its
     summary's "model N"."""
-    from hybrid import case as casefile
-    from hybrid.report import run_label
+    from hybrid.core import case as casefile
+    from hybrid.post.report import run_label
     case = casefile.validate({})
     assert run_label(case) == f"model {case.run.model}"
     case = case.replace({"run": {"model": 4}, "force_model": {
@@ -137,7 +137,7 @@ def test_an_advised_configuration_is_named_by_its_parts_not_its_start_preset(tmp
 
 def test_summary_table_heads_with_the_runs_name():
     """The table printed after a run starts with the run's name (run_label), else "model N"."""
-    from hybrid.report import summary_table
+    from hybrid.post.report import summary_table
     features = {k: {"yes": False, "value": 0.1} for k in ("bouncing", "concentration_faster",
                                                            "wall_effect")}
     times = {"T1": 0.3, "T2": 0.6, "T2-T1": 0.3, "radius_all": 0.03, "radius_90": 0.02}

@@ -1,7 +1,7 @@
 """The diagnostic superpositions of hybrid compare, against hand formulas and the DEM's kernel."""
 import numpy as np
 
-from hybrid.fluid_errors import errors, groups, oseen_forces, stokeslet_2d
+from hybrid.studies.fluid_errors import errors, groups, oseen_forces, stokeslet_2d
 from hybrid.forces.disturbance import SourceSet
 
 MU = 1.08e-3

@@ -17,9 +17,9 @@ import math
 import numpy as np
 import pytest
 
-from hybrid import case as casefile
-from hybrid.runner import SceneRun, continue_run
-from hybrid.scene import make_bed
+from hybrid.core import case as casefile
+from hybrid.core.runner import SceneRun, continue_run
+from hybrid.core.scene import make_bed
 
 from scenes import hydrodynamic_terminal_speed
 

@@ -13,9 +13,9 @@ import numpy as np
 import pytest
 
 from dem import Simulation
-from hybrid import case as casefile
-from hybrid.runner import run_scene
-from hybrid.scene import make_bed
+from hybrid.core import case as casefile
+from hybrid.core.runner import run_scene
+from hybrid.core.scene import make_bed
 
 #: twelve grains on a lattice, 3 mm above the base, Stokes drag; 40 steps an output interval,
 #: a coupling refresh every 10 steps: four refreshes an interval, the last at its end

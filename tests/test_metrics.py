@@ -1,4 +1,4 @@
-"""Run metrics (hybrid.metrics): pile radii, T1, T2, bouncing and wall-effect criteria.
+"""Run metrics (hybrid.core.metrics): pile radii, T1, T2, bouncing and wall-effect criteria.
 
 Independent numbers: hand-counted intervals; a synthetic event sequence whose T1/T2 are known
 by construction; a dry grain dropped on a fixed grain (free fall sqrt(2h/g), rebound e^2 h,
@@ -11,7 +11,7 @@ import numpy as np
 import pytest
 
 from dem import Grains, Material, Simulation
-from hybrid.metrics import BOUNCE_HEIGHT, Recorder, enclosing_radius
+from hybrid.core.metrics import BOUNCE_HEIGHT, Recorder, enclosing_radius
 
 
 # -- radii -----------------------------------------------------------------------------

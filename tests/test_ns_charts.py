@@ -1,12 +1,12 @@
 """The charts and the advice against the reference [reference] physics chooses (issue 17, item 4).
 
-* The Navier-Stokes reference's self-mobility (hybrid.fluid_errors.reference_mobility): from
+* The Navier-Stokes reference's self-mobility (hybrid.studies.fluid_errors.reference_mobility): from
   rest, one step's response to a force is exactly proportional to the step (the explicit terms
   vanish at u = 0 and the projection is linear), which is what lets it be measured once per
   second of step and scaled by the step the run last took; the Stokes physics keeps the Stokes
   solver's value unchanged.
 * ``hybrid compare --reference`` on ten grains at Re ~ 120: the report names the Navier-Stokes
-  physics and why, the experiment's row carries hybrid.paper's numbers, each snapshot's
+  physics and why, the experiment's row carries hybrid.core.paper's numbers, each snapshot's
   self-mobility is the per-second value times a fluid step no longer than [reference] dt.
 * In 3D compare is refused (exit 2) naming `hybrid run CASE --fluid reference`.
 * ``hybrid pareto`` (run_pareto on a grid of the reference alone, one seed, in a thread):
@@ -18,11 +18,11 @@ import json
 import numpy as np
 import pytest
 
-from hybrid import case as casefile
-from hybrid import paper
+from hybrid.core import case as casefile
+from hybrid.core import paper
 from hybrid.cli import main
-from hybrid.fluid_errors import _NavierStokesProbe, reference_mobility, self_mobility
-from hybrid.scene import reference_solver
+from hybrid.studies.fluid_errors import _NavierStokesProbe, reference_mobility, self_mobility
+from hybrid.core.scene import reference_solver
 
 from scenes import TINY_REFERENCE
 
@@ -39,7 +39,7 @@ def test_navier_stokes_self_mobility_scales_with_the_step_and_stokes_is_unchange
     case = casefile.load(_case(tmp_path))
     mob = reference_mobility(case)
     assert mob.physics == "navier-stokes" and "Reynolds number" in mob.why
-    from hybrid import ns_reference
+    from hybrid.core import ns_reference
     point = np.array([0.0, 0.5 * case.reference.height])
     at = {dt: self_mobility(lambda: _NavierStokesProbe(ns_reference.source_of(case, mob.why), dt),
                             point) for dt in (2e-4, 8e-4)}
@@ -107,8 +107,8 @@ def test_compare_in_3d_is_refused_naming_the_3d_reference_run(tmp_path, capsys):
 def test_pareto_names_the_navier_stokes_reference_and_draws_the_experiment(root, monkeypatch):
     from concurrent.futures import ThreadPoolExecutor
 
-    from hybrid import pareto as P
-    from hybrid.pareto_report import experiment_line, markdown
+    from hybrid.studies import pareto as P
+    from hybrid.studies.pareto_report import experiment_line, markdown
     # the two figures cost ~10x the runs here; what they draw for the experiment is
     # experiment_line's value, checked below
     monkeypatch.setattr(P, "write_report", lambda report, out: [])
@@ -141,7 +141,7 @@ def test_oseen_lengths_of_a_hand_case():
     """Water (nu = 1.08e-3 / 1030), d = 1 mm, w = 0.1 m/s, spacing 1.2 d, a cloud 10 mm wide at
     0.2 m/s: Re = 1e-3 x 0.1 / nu = 95.4, l = nu / w = 10.5 um < 1.2 mm, nu / U = 5.24 um <
     10 mm; and a syrup 1000x as viscous at 1 mm/s, where every length exceeds its distance."""
-    from hybrid.finite_re import oseen_lengths
+    from hybrid.studies.finite_re import oseen_lengths
     case = casefile.validate({"fluid": {"viscosity": 1.08e-3, "density": 1030.0},
                               "grains": {"diameter": 1e-3}})
     diag = {"terminal_speed_hydrodynamic_lone": 0.1, "cloud_speed": 0.2, "cloud_width": 0.01,
@@ -167,7 +167,7 @@ def test_advise_names_the_finite_re_alternatives_with_their_costs(tmp_path, monk
     validity at the lone grain's Re, the Navier-Stokes reference's cost is its timed step over
     the step the CFL rule gives at the impact speed, plus the cheapest piloted configuration's
     cost; the oseenlet law is named exactly when it is registered."""
-    from hybrid import finite_re
+    from hybrid.studies import finite_re
     from scenes import TINY_POUR
     path = _case(tmp_path, TINY_POUR + "[run]\nt_end = 0.4\n", "adv.toml")
     assert main(["advise", str(path), "--out", str(tmp_path / "adv")]) == 0

@@ -1,4 +1,4 @@
-"""The Navier-Stokes reference coupled two ways to the DEM (hybrid.ns_reference), against
+"""The Navier-Stokes reference coupled two ways to the DEM (hybrid.core.ns_reference), against
 numbers computed here.
 
 * The exchange conserves momentum (a 2D scene of 12 grains through SceneRun, before any grain
@@ -25,11 +25,11 @@ from dem.engine import Simulation
 from dem.grains import Grains
 from fluid_ref import NavierStokes, UniformGrid
 from fluid_ref.particle_grid import ParticleGrid
-from hybrid import case as casefile
+from hybrid.core import case as casefile
 from hybrid.forces.model import FluidForces
-from hybrid.ns_reference import KERNEL_HALF_WIDTH, NavierStokesFluid
-from hybrid.runner import SceneRun, continue_run
-from hybrid.scene import force_model, gravity_vector, make_bed, material
+from hybrid.core.ns_reference import KERNEL_HALF_WIDTH, NavierStokesFluid
+from hybrid.core.runner import SceneRun, continue_run
+from hybrid.core.scene import force_model, gravity_vector, make_bed, material
 
 RHO, D, RHO_F, G = 2400.0, 1.0e-3, 1030.0, 9.81
 VOLUME = math.pi / 6.0 * D ** 3

@@ -24,10 +24,10 @@ import numpy as np
 import pytest
 from scipy.integrate import quad
 
-from hybrid.case import CaseError, validate
+from hybrid.core.case import CaseError, validate
 from hybrid.forces import FLUID_VELOCITY_SOURCES, OseenletDisturbance
 from hybrid.forces.oseenlet import OseenletOperator, oseenlet_sum, oseenlet_tensor
-from hybrid.scene import lattice_bed
+from hybrid.core.scene import lattice_bed
 
 D = 1e-3                      # m, the paper's grain
 NU = 1.08e-3 / 1030.0         # m^2/s, the paper's fluid
@@ -273,8 +273,8 @@ def test_run_with_it_resumes_bit_for_bit(tmp_path):
     and validity numbers included), and it reports the Oseen length against the spacing."""
     import tomllib
 
-    from hybrid.runner import SceneRun, continue_run, run_scene
-    from hybrid.scene import make_bed
+    from hybrid.core.runner import SceneRun, continue_run, run_scene
+    from hybrid.core.scene import make_bed
     from scenes import LATTICE_40, SOFT_RUN
     text = (LATTICE_40.format(base_width=0.04) + SOFT_RUN.format(model=4, t_end=0.04)
             + '\n[force_model]\ndisturbance = "oseenlet"\n')

@@ -24,8 +24,9 @@ import numpy as np
 import pytest
 import pyvista as pv
 
-from hybrid import figures, metrics, report
-from hybrid.metrics import Recorder, pile_radii, series_columns, settled_now
+from hybrid.post import figures, report
+from hybrid.core import metrics
+from hybrid.core.metrics import Recorder, pile_radii, series_columns, settled_now
 
 D = 1.0e-3                                    # grain diameter (m)
 CENTRE = (0.004, -0.003)                      # pile centre (x, z) (m), off the axis on purpose

@@ -16,10 +16,11 @@ import math
 import numpy as np
 import pytest
 
-from hybrid import case as casefile
-from hybrid import cli, paper
-from hybrid import pareto as P
-from hybrid.status import FINISHED
+from hybrid.core import case as casefile
+from hybrid import cli
+from hybrid.core import paper
+from hybrid.studies import pareto as P
+from hybrid.core.status import FINISHED
 from scenes import TINY_POUR
 
 TINY = TINY_POUR + """
@@ -247,14 +248,14 @@ def _crowded_report():
 
 
 def test_chart_numbers_do_not_overprint_and_every_panel_has_a_y_label():
-    """pareto.png: each point carries its key number (hybrid.pareto_report.key_numbers),
+    """pareto.png: each point carries its key number (hybrid.studies.pareto_report.key_numbers),
     placed so that no two numbers overlap and none leaves its panel, even in a crowd of
     five points; every panel has a y label; the key below names every configuration and
     what each marker means (before: names overprinted each other and ran into the next
     panel, only panel (a) had a y label, the markers were explained in the title only)."""
     from matplotlib.text import Text
 
-    from hybrid.pareto_report import chart_figure, key_numbers
+    from hybrid.studies.pareto_report import chart_figure, key_numbers
     report = _crowded_report()
     fig = chart_figure(report)
     renderer = fig.canvas.get_renderer()

@@ -22,11 +22,11 @@ import numpy as np
 import pytest
 
 from dem import Grains, Material, Simulation
-from hybrid import case as casefile
+from hybrid.core import case as casefile
 from hybrid.cli import EXIT_RUN_FAILED, main
 from hybrid.forces import AddedMass, FluidForces, ForceModel, HydrodynamicDrag
-from hybrid.runner import SceneRun, continue_run
-from hybrid.scene import make_bed
+from hybrid.core.runner import SceneRun, continue_run
+from hybrid.core.scene import make_bed
 from scenes import LATTICE_40, SOFT_RUN
 
 RHO, D, RHO_F, G = 2400.0, 1.0e-3, 1030.0, 9.81

@@ -16,9 +16,9 @@ import math
 import numpy as np
 import pytest
 
-from hybrid import case as casefile
-from hybrid.runner import SceneRun, continue_run, run_scene
-from hybrid.scene import fluid_forces, make_bed, reference_solver
+from hybrid.core import case as casefile
+from hybrid.core.runner import SceneRun, continue_run, run_scene
+from hybrid.core.scene import fluid_forces, make_bed, reference_solver
 
 RHO, D, RHO_F, G = 2400.0, 1.0e-3, 1030.0, 9.81
 MASS = RHO * math.pi / 6.0 * D ** 3
@@ -69,7 +69,7 @@ def small_case(viscosity=1.08e-3):
 
 @pytest.mark.parametrize("resistance", [0.0, 3.0 * math.pi * 1.08e-3 * D])
 def test_fluid_receives_what_the_grains_gave_over_one_grain_depth(resistance):
-    """The source a run builds (hybrid.scene.fluid_forces): a first step with the grain at rest
+    """The source a run builds (hybrid.core.scene.fluid_forces): a first step with the grain at rest
     gives the fluid nothing; then the grain reports the impulse J (N s) it received in its
     sub-cycle, and the fluid's next step must be that of a fresh solver pushed by -J / dt over
     the depth d (and held by the grain's resistance c / d).  A fluid that never got the

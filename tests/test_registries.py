@@ -3,7 +3,7 @@
 * every law refuses a misspelt or out-of-range option with a message naming the option, the
   bad value and the allowed choices (no silent fall-through to a default law);
 * a drag law registered here, in the test, and nowhere else, is a valid case-file choice and
-  runs through hybrid.scene and hybrid.runner: a new law is one module plus one registration;
+  runs through hybrid.core.scene and hybrid.core.runner: a new law is one module plus one registration;
 * the case file's error for an unknown law lists the registered names;
 * a preset added to PRESETS alone is a valid [run] model and --models entry.
 """
@@ -20,7 +20,7 @@ from dem.material import Material
 from dem.normal import HertzNormal
 from dem.submodels import SUB_MODELS
 from dem.registry import Registry, UnknownLaw
-from hybrid import case as casefile
+from hybrid.core import case as casefile
 from hybrid.forces import (ADDED_MASS_LAWS, DRAG_LAWS, FLUID_VELOCITY_SOURCES, PRESETS, AddedMass,
                            HydrodynamicDrag, Preset, StokesDrag, StokesletDisturbance,
                            UpdateClock, numbers_text)
@@ -135,15 +135,15 @@ LONE_GRAIN = {"grains": {"count": 1, "youngs_modulus": 3.0e5},
 
 def test_a_registered_drag_law_is_a_case_choice_and_runs(fake_drag):
     """[force_model] drag = "tenfold-stokes", registered here only, validates and runs through
-    hybrid.scene and hybrid.runner.  With a linear drag c, no added mass and no disturbance
+    hybrid.core.scene and hybrid.core.runner.  With a linear drag c, no added mass and no disturbance
     (model 5's other parts), a grain released from rest falls as
 
         v(t) = -v_t (1 - exp(-t/tau)),   v_t = (m - m_f) g / c,   tau = m / c,
 
     here tau = 12 ms; the series' mean v_y must follow it at every row to 1e-5 of v_t (the
     implicit trapezoidal drag's error is ~ (dt/tau)^2 / 12 ~ 1e-6; measured 5e-7)."""
-    from hybrid.runner import run_scene
-    from hybrid.scene import make_bed
+    from hybrid.core.runner import run_scene
+    from hybrid.core.scene import make_bed
     raw = {k: dict(v) for k, v in LONE_GRAIN.items()} | {"force_model": {"drag": fake_drag}}
     case = casefile.validate(raw)
     result = run_scene(case, make_bed(case), show_progress=False, stop_when_settled=False)
@@ -199,9 +199,9 @@ def test_advise_works_for_a_case_of_a_registered_drag_law(fake_drag):
     advice of that configuration, piloted in both dimensions (a small lattice: its cost is
     the pilots' ratio), says that no measured run stands in for its outcomes (the law is
     named, whether 3D is needed None, not "no") nor for the cost model; the reports render."""
-    from hybrid import advise_report
-    from hybrid.advise import CANDIDATES, advise, advise_3d, chosen_configuration
-    from hybrid.scene import make_bed
+    from hybrid.studies import advise_report
+    from hybrid.studies.advise import CANDIDATES, advise, advise_3d, chosen_configuration
+    from hybrid.core.scene import make_bed
     from scenes import LATTICE_40
     lone = casefile.validate({k: dict(v) for k, v in LONE_GRAIN.items()}
                              | {"force_model": {"drag": fake_drag}})
@@ -272,7 +272,7 @@ def test_a_preset_added_to_the_table_is_a_model_everywhere(monkeypatch):
     case file accepts [run] model = 7 and builds those parts, --models reads it, and the
     model lists in messages grow to 1-7."""
     from hybrid.cli import _model_list
-    from hybrid.scene import force_model
+    from hybrid.core.scene import force_model
     with pytest.raises(casefile.CaseError, match="1 to 6"):
         casefile.validate({"run": {"model": 7}})
     monkeypatch.setitem(PRESETS, 7, Preset("stokes", "zuber", "none"))

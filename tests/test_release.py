@@ -25,9 +25,9 @@ from dem.elastic import contact_state
 from dem.grains import Grains
 from dem.material import Material
 from dem.walls import Walls
-from hybrid import case as casefile
-from hybrid.runner import SceneRun
-from hybrid.scene import bed_path, make_bed, material, release_walls
+from hybrid.core import case as casefile
+from hybrid.core.runner import SceneRun
+from hybrid.core.scene import bed_path, make_bed, material, release_walls
 from scenes import TINY_POUR
 
 E, NU, D, RHO, G = 3.0e7, 0.3, 1.0e-3, 2400.0, 9.81

@@ -12,7 +12,7 @@ import json
 
 import pytest
 
-from hybrid.layout import Folder
+from hybrid.core.layout import Folder
 from hybrid.cli import EXIT_USER_ERROR, main
 
 from scenes import TINY_REFERENCE

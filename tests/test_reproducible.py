@@ -7,9 +7,9 @@ where any nondeterminism would be amplified by the collisions.
 import numpy as np
 import pytest
 
-from hybrid import case as casefile
-from hybrid.runner import run_scene
-from hybrid.scene import make_bed
+from hybrid.core import case as casefile
+from hybrid.core.runner import run_scene
+from hybrid.core.scene import make_bed
 
 
 def tiny_case(seed=3, method="pour"):

@@ -4,10 +4,10 @@ import json
 import numpy as np
 import pytest
 
-from hybrid import case as casefile
+from hybrid.core import case as casefile
 from hybrid.cli import main
-from hybrid.runner import SceneRun, continue_run, run_scene
-from hybrid.scene import make_bed
+from hybrid.core.runner import SceneRun, continue_run, run_scene
+from hybrid.core.scene import make_bed
 
 
 def small_case(fluid_cells=False):

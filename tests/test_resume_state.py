@@ -35,12 +35,12 @@ import numpy as np
 import pytest
 
 from dem import Simulation
-from hybrid.layout import RunFolder
-from hybrid import case as casefile
-from hybrid import results
-from hybrid.discharge import Discharge
-from hybrid.runner import SceneRun, continue_run
-from hybrid.scene import load_or_prepare_bed
+from hybrid.core.layout import RunFolder
+from hybrid.core import case as casefile
+from hybrid.core import results
+from hybrid.core.discharge import Discharge
+from hybrid.core.runner import SceneRun, continue_run
+from hybrid.core.scene import load_or_prepare_bed
 from scenes import TINY_REFERENCE
 
 #: twelve grains on a lattice falling 3 mm, a soft material and a long step (0.1-2 s a run)

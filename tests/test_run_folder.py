@@ -1,7 +1,7 @@
-"""The results layout and its rules (hybrid.layout, docs/formats.md "The results folder").
+"""The results layout and its rules (hybrid.core.layout, docs/formats.md "The results folder").
 
 * docs/formats.md's tables are the layout's (generated from it), and no module of hybrid/ or
-  benchmarks/ but hybrid/layout.py spells a results file name in its code;
+  benchmarks/ but hybrid/core/layout.py spells a results file name in its code;
 * writes are atomic: a write that fails, by the disk or by the writer itself, leaves the
   previous file whole and no temporary file behind;
 * a folder that holds results is refused without --overwrite, with a message naming the flag
@@ -18,10 +18,10 @@ from pathlib import Path
 
 import pytest
 
-from hybrid import layout, results
+from hybrid.core import layout, results
 from hybrid.cli import EXIT_USER_ERROR, main
-from hybrid.layout import MARKER, Folder, RunFolder, StudyFolder
-from hybrid.results import FORMAT_VERSION, DataFileError, ResultsWriteError
+from hybrid.core.layout import MARKER, Folder, RunFolder, StudyFolder
+from hybrid.core.results import FORMAT_VERSION, DataFileError, ResultsWriteError
 
 from scenes import TINY_POUR
 
@@ -32,7 +32,7 @@ CASE = TINY_POUR + "[run]\nmodel = 1\nt_end = 0.01\n"
 # -- one home for the names ----------------------------------------------------------------
 def test_the_docs_tables_are_the_layouts():
     text = (ROOT / "docs" / "formats.md").read_text()
-    assert layout.markdown() in text, "run: python -m hybrid.layout docs/formats.md"
+    assert layout.markdown() in text, "run: python -m hybrid.core.layout docs/formats.md"
 
 
 def _layout_names() -> set[str]:
@@ -67,7 +67,7 @@ def test_no_module_but_the_layout_spells_a_results_file_name():
         for line, text in _code_strings(path):
             if word.search(text) or suffix.search(text):
                 found.append(f"{path.relative_to(ROOT)}:{line}: {text!r}")
-    assert not found, "ask a hybrid.layout folder for the path instead:\n" + "\n".join(found)
+    assert not found, "ask a hybrid.core.layout folder for the path instead:\n" + "\n".join(found)
 
 
 # -- atomic writes -------------------------------------------------------------------------

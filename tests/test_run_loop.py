@@ -1,4 +1,4 @@
-"""The run loop and its observers (hybrid.run_loop, hybrid.observers): the status line's
+"""The run loop and its observers (hybrid.core.run_loop, hybrid.core.observers): the status line's
 estimate of the time left on a run that ends by settling, measured against the run's real end
 on a clock the test drives; a new run stopped by Ctrl-C before its first checkpoint gives its
 folder back (and, through the library, says that nothing can be resumed); every observer of the declared order is registered by that name."""
@@ -8,14 +8,14 @@ import re
 
 import pytest
 
-from hybrid.layout import RunFolder
-from hybrid import case as casefile
-from hybrid import observers, results
+from hybrid.core.layout import RunFolder
+from hybrid.core import case as casefile
+from hybrid.core import observers, results
 from hybrid.cli import EXIT_INTERRUPTED, main
-from hybrid.observers.progress import PROGRESS, RATE_MIN, RATE_SKIP, Progress, time_left
-from hybrid.run_loop import OBSERVERS, RunLoop
-from hybrid.runner import SceneRun, continue_run
-from hybrid.scene import make_bed
+from hybrid.core.observers.progress import PROGRESS, RATE_MIN, RATE_SKIP, Progress, time_left
+from hybrid.core.run_loop import OBSERVERS, RunLoop
+from hybrid.core.runner import SceneRun, continue_run
+from hybrid.core.scene import make_bed
 
 CASE = """
 [grains]

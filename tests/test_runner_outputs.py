@@ -11,9 +11,9 @@ import numpy as np
 import pytest
 from scipy.integrate import solve_ivp
 
-from hybrid import case as casefile
-from hybrid.runner import run_scene
-from hybrid.scene import make_bed
+from hybrid.core import case as casefile
+from hybrid.core.runner import run_scene
+from hybrid.core.scene import make_bed
 
 RHO, D, RHO_F, MU, G, H = 2400.0, 1e-3, 1030.0, 1.08e-3, 9.81, 0.02
 M, M_F = RHO * math.pi * D ** 3 / 6, RHO_F * math.pi * D ** 3 / 6

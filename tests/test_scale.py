@@ -3,9 +3,9 @@
 import numpy as np
 import pytest
 
-from hybrid import case as casefile
-from hybrid import memory, stability
-from hybrid.scene import lattice_bed
+from hybrid.core import case as casefile
+from hybrid.core import memory, stability
+from hybrid.core.scene import lattice_bed
 
 D = 1e-3
 

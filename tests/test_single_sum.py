@@ -99,7 +99,7 @@ def test_solve_through_the_single_sum_matches_the_dense_solve():
     """(I + W) u = W v by GMRES on single-precision products equals the dense double solve:
     the error of u is at most kappa(I + W) (below 100 on a packed column) times the solve's
     relative residual plus the products' error (packed 300-grain lattice, RPY, images)."""
-    from hybrid.scene import lattice_bed
+    from hybrid.core.scene import lattice_bed
     pos = lattice_bed(300, D, 30)
     pos[:, 1] += 0.02
     d = np.full(len(pos), D)

@@ -128,9 +128,9 @@ def test_mixed_diameters_and_far_apart_grains():
 # -- the definitions eq. 3 leaves open: self term and window ([force_model] solid_fraction_*) --
 from scipy.integrate import quad  # noqa: E402
 
-from hybrid.case import CaseError, validate  # noqa: E402
+from hybrid.core.case import CaseError, validate  # noqa: E402
 from hybrid.forces.solid_fraction import SolidFraction, disc_fraction_in_window  # noqa: E402
-from hybrid.scene import fluid_forces, lattice_bed  # noqa: E402
+from hybrid.core.scene import fluid_forces, lattice_bed  # noqa: E402
 
 HEX = math.pi / (2.0 * math.sqrt(3.0))      # area fraction of touching discs on a hex lattice
 

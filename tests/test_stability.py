@@ -10,13 +10,13 @@ import math
 import numpy as np
 import pytest
 
-from hybrid import case as casefile
+from hybrid.core import case as casefile
 from hybrid.cli import main
-from hybrid.scene import lattice_bed
+from hybrid.core.scene import lattice_bed
 from hybrid.forces.update_clock import hold_stability_limit
-from hybrid.stability import (hold_amplification, predict, preflight, spectrum,
-                              trapezoid_factor)
-from hybrid.stability_map import FLUNG_FACTOR, contact_map, drag_map, map_case, measure_cell
+from hybrid.core.stability import (hold_amplification, predict, preflight, spectrum,
+                                   trapezoid_factor)
+from hybrid.studies.stability_map import FLUNG_FACTOR, contact_map, drag_map, map_case, measure_cell
 
 D = 1.0e-3
 FAR_WALL = -1.0e3          # m: mirror terms ~ 3d / (8 * 2 km) ~ 2e-7, below the tolerances here
@@ -177,7 +177,7 @@ def _lattice_result(outcome):
     """A stability-map result by hand: two spacings x two intervals of the 20-grain lattice,
     every cell's outcome ``outcome(solve, spacing, interval)``, rho(W) < 1 and lambda_min > 0
     (nothing predicted to fail), no hold bound inside the intervals."""
-    from hybrid.stability_map import KERNELS, SOLVES
+    from hybrid.studies.stability_map import KERNELS, SOLVES
     spacings, intervals = (1.5, 3.0), (1e-3, 4e-3)
     scenes = [{"scene": "lattice", "spacing": s,
                **{k: {"spectral_radius": 0.5, "lambda_min": 0.3, "hold_max": None} for k in KERNELS}}
@@ -192,7 +192,7 @@ def test_boundaries_say_plainly_that_nothing_failed():
     """Where no cell fails, the report's boundary lines say so in words, not "up to - d"
     (a missing value printed as "-"); a failure at one interval of the larger spacing is
     reported as such, not as every interval failing."""
-    from hybrid.stability_map import _boundaries
+    from hybrid.studies.stability_map import _boundaries
     calm = _boundaries(_lattice_result(lambda solve, s, i: "stable"))
     assert len(calm) == 4 and not any("- d" in line or "up to" in line for line in calm)
     assert all("predicted (" in line and "at no spacing tried" in line for line in calm)
@@ -212,7 +212,7 @@ def _full_map_result():
     solves and kernels, the case's bed, the drag and contact sweeps): the lagged update
     diverges above phi 0.01, the self-consistent solve fails above 0.6, the hold bound
     is inside the intervals at the densest lattices."""
-    from hybrid.stability_map import KERNELS, MAP_INTERVALS, MAP_SPACINGS, SOLVES
+    from hybrid.studies.stability_map import KERNELS, MAP_INTERVALS, MAP_SPACINGS, SOLVES
     phi = {s: 0.9069 / s ** 2 for s in MAP_SPACINGS}
     scenes = [{"scene": "lattice", "spacing": s, "solid_fraction": phi[s],
                **{k: {"spectral_radius": 100 * phi[s], "lambda_min": 0.6 - phi[s],
@@ -241,7 +241,7 @@ def test_stability_figure_legends_cover_no_data():
     """stability.png: no legend covers a measured cell or point of any panel (before, the
     legends inside the maps hid their lowest rows), and the maps' shared legend names every
     marker they use."""
-    from hybrid.stability_map import stability_figure
+    from hybrid.studies.stability_map import stability_figure
     fig = stability_figure(_full_map_result())
     renderer = fig.canvas.get_renderer()
     legends = [ax.get_legend() for ax in fig.axes if ax.get_legend()] + list(fig.legends)

@@ -84,7 +84,7 @@ def test_solve_through_the_fmm_matches_the_dense_solve():
     """(I + W) u = W v solved matrix-free by FMM products equals the dense solve: the error
     of u is at most kappa(I + W) (below 100 on a packed column) times the relative residual
     (packed 300-grain lattice, RPY, mirror images)."""
-    from hybrid.scene import lattice_bed
+    from hybrid.core.scene import lattice_bed
     pos = lattice_bed(300, D, 30)
     pos[:, 1] += 0.02
     d = np.full(len(pos), D)

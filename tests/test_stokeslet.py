@@ -13,7 +13,7 @@ from dem import Grains, Material, Simulation
 from hybrid.forces import (AddedMass, DisturbanceDiverged, FluidForces, ForceModel, StokesDrag,
                            StokesletDisturbance)
 from hybrid.forces.disturbance import SourceSet, stokeslet_sum
-from hybrid.scene import lattice_bed
+from hybrid.core.scene import lattice_bed
 
 MU, D = 1.08e-3, 1.0e-3
 

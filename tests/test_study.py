@@ -1,4 +1,4 @@
-"""hybrid.study on tiny cases: every model reported, failures with their reason, numbers as run.
+"""hybrid.studies.study on tiny cases: every model reported, failures with their reason, numbers as run.
 
 * Models 1 and 5 on 10 grains (0.05 s): report.md holds both models' rows beside the paper's
   values for those models (Table 3: T1 0.85 and 0.23), report.json's numbers are those of each
@@ -11,9 +11,10 @@ import json
 
 import pytest
 
-from hybrid import case as casefile
-from hybrid import paper, study
-from hybrid.scene import make_bed
+from hybrid.core import case as casefile
+from hybrid.core import paper
+from hybrid.studies import study
+from hybrid.core.scene import make_bed
 
 TINY = {"grains": {"count": 10}, "preparation": {"method": "lattice", "container_width": 0.004},
         "scene": {"release_height": 0.005, "base_width": 0.03},
@@ -87,12 +88,12 @@ def test_failing_model_is_reported_with_its_reason(tmp_path):
 
 
 def test_run_scene_raising_is_an_error_row(tmp_path, monkeypatch):
-    import hybrid.runner
+    import hybrid.core.runner
 
     def boom(*args, **kwargs):
         raise RuntimeError("out of cheese")
 
-    monkeypatch.setattr(hybrid.runner, "run_scene", boom)
+    monkeypatch.setattr(hybrid.core.runner, "run_scene", boom)
     case = casefile.validate(TINY)
     rep = study.run_study(case, make_bed(case), tmp_path, models=(2, 3), show_progress=False)
     for m in ("2", "3"):

@@ -184,7 +184,7 @@ def test_study_over_seeds_gives_mean_and_sd_of_the_runs(swept):
 def test_grid_is_a_product_and_ensemble_a_zip(tmp_path):
     """Two grid values x two ensemble pairs = four points; dotted and quoted keys alike; [set]
     reaches every run's case, the seed each run's [preparation] seed."""
-    from hybrid import sweep
+    from hybrid.studies import sweep
     (tmp_path / "tiny.toml").write_text(CASE)
     (tmp_path / "s.toml").write_text(
         'case = "tiny.toml"\nseeds = [3, 5]\n[grid]\nrun.model = [1, 4]\n[ensemble]\n'
@@ -219,7 +219,7 @@ def test_vary_is_one_at_a_time_around_the_base_and_leaves_out_what_a_model_does_
     """Per grid point: the base case, then each [vary] value alone (the other keys at the base
     case's values, written in every point). Model 1 has no disturbance (the wall is left out);
     model 5's Stokes drag reads no Cd and it has no disturbance (both left out)."""
-    from hybrid import sweep
+    from hybrid.studies import sweep
     (tmp_path / "tiny.toml").write_text(CASE)
     (tmp_path / "s.toml").write_text(VARY)
     s = sweep.load(tmp_path / "s.toml")

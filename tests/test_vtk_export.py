@@ -1,4 +1,4 @@
-"""VTK export (hybrid.vtk_export) and PNG rendering (hybrid.render).
+"""VTK export (hybrid.post.vtk_export) and PNG rendering (hybrid.post.render).
 
 A synthetic results folder with known values is exported and read back through public
 readers only: ``meshio.read`` and ``pyvista.read`` for the .vtu grains files, pyvista for the
@@ -19,8 +19,8 @@ import numpy as np
 import pytest
 import pyvista as pv
 
-from hybrid.render import render
-from hybrid.vtk_export import export
+from hybrid.post.render import render
+from hybrid.post.vtk_export import export
 
 W = 2.5                      # rad/s, rotation rate
 X0, X1, Y0, Y1 = -0.02, 0.02, 0.0, 0.03
@@ -300,7 +300,7 @@ def test_a_failed_write_leaves_no_partial_file(results, monkeypatch):
     ResultsWriteError naming that file, and what is in vtk/ is whole (pyvista reads every
     file) with no temporary file left."""
     import errno
-    from hybrid.results import ResultsWriteError
+    from hybrid.core.results import ResultsWriteError
     real_save = pv.RectilinearGrid.save
     calls = []
 
@@ -345,7 +345,7 @@ def test_view_script_frames_the_mobile_grains_and_clips_one_impact(results):
     assert info["speed_range"] == pytest.approx((0.0, np.percentile(speeds, 99)))
     assert f"SPEED_RANGE = {info['speed_range']!r}" in script
 
-    from hybrid.vtk_export import normal_force_range
+    from hybrid.post.vtk_export import normal_force_range
     calm = {"contact_normal_force": np.full(999, 1e-3)}
     impact = {"contact_normal_force": np.array([1.0])}
     assert normal_force_range([calm, impact]) == pytest.approx((0.0, 1e-3))

@@ -177,7 +177,7 @@ class FluidForces:
         return self._sel
 
     def select_mobile(self, grains) -> None:
-        """Take up grains that turned mobile (a discharge, hybrid.discharge): the selection
+        """Take up grains that turned mobile (a discharge, hybrid.core.discharge): the selection
         and its per-grain arrays anew; the fluid state keeps its rows (the old mobile rows lead
         the new ones), phi and u zero on the new; eq. 3 evaluated again at the next refresh."""
         old = self.state

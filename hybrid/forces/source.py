@@ -5,7 +5,7 @@ them towards (hybrid.forces.model.FluidForces calls it on its update clock).
 "none" is still fluid (u = 0, no source object); "stokeslet" is the Stokeslet
 superposition of eq. 13 (hybrid.forces.disturbance), "oseenlet" its finite-Reynolds-number
 form, Oseen's far field of each grain (hybrid.forces.oseenlet).  The resolved reference
-fluid (hybrid.reference) is a source too, chosen with ``--fluid reference``
+fluid (hybrid.core.reference) is a source too, chosen with ``--fluid reference``
 rather than by the case's name, since it replaces whatever the case names.
 
 A new source is one module and one registration: a class decorated

@@ -1,0 +1,2 @@
+"""Show the results of a run: figures, VTK frames, renders, the summary table
+(docs/architecture.md)."""

@@ -77,8 +77,7 @@ def test_code_digest_follows_the_source(tmp_path, monkeypatch):
     pkg = tmp_path / "pkg"
     pkg.mkdir()
     (pkg / "law.py").write_text("K = 1\n")
-    (tmp_path / "hybrid").mkdir()
-    monkeypatch.setattr(ensemble, "__file__", str(tmp_path / "hybrid" / "ensemble.py"))
+    monkeypatch.setattr(ensemble, "SOURCE_ROOT", tmp_path)
     monkeypatch.setattr(ensemble, "CODE_PACKAGES", ("pkg",))
     digests = []
     for text in ("K = 1\n", "K = 2\n", "K = 1\n"):

@@ -37,6 +37,7 @@ from functools import lru_cache
 from pathlib import Path
 from typing import Any, Callable
 
+import hybrid
 from hybrid.core import results
 from hybrid.core.layout import ChartRunFolder
 
@@ -103,18 +104,19 @@ def process_pool(workers: int) -> ProcessPoolExecutor:
     return pool
 
 
-#: the packages whose source decides a task's result
+#: the packages whose source decides a task's result, and the folder that holds them (found
+#: from the hybrid package, not from this module's depth in it)
 CODE_PACKAGES = ("dem", "fluid_ref", "hybrid")
+SOURCE_ROOT = Path(hybrid.__file__).resolve().parent.parent
 
 
 @lru_cache(maxsize=1)
 def code_digest() -> str:
     """sha256 of the source files (.py) of CODE_PACKAGES, in path order: the code of a result."""
     h = hashlib.sha256()
-    root = Path(__file__).resolve().parent.parent
     for package in CODE_PACKAGES:
-        for path in sorted((root / package).rglob("*.py")):
-            h.update(path.relative_to(root).as_posix().encode())
+        for path in sorted((SOURCE_ROOT / package).rglob("*.py")):
+            h.update(path.relative_to(SOURCE_ROOT).as_posix().encode())
             h.update(path.read_bytes())
     return h.hexdigest()
 

@@ -28,6 +28,7 @@ from dem.material import Material as _LAW
 from dem.material import sub_model_choices
 from dem.submodels import KINDS, SUB_MODELS
 from hybrid.core import discharge
+from hybrid.errors import CaseError, OptionError
 from hybrid.core.cloud_model import (ADDED_MASS_CHOICES, CLOUD_MODELS, ENTRAINMENT, ENTRAINMENT_RANGE,
                                      PLACEMENTS)
 from hybrid.forces.added_mass import ADDED_MASS_LAWS
@@ -51,10 +52,6 @@ from hybrid.forces.update_clock import CLOCKS
 RELEASES = ("instant", "sliding-panel")
 
 
-class CaseError(ValueError):
-    """A user error in a case file or on the command line."""
-
-
 #: the case-file keys whose value names a registered law, and the registry of each
 LAW_KEYS = {**{("contact", kind): SUB_MODELS[kind] for kind in KINDS},
             ("force_model", "drag"): DRAG_LAWS,
@@ -67,10 +64,6 @@ def law_choices() -> dict[tuple[str, str], tuple[str, ...]]:
     """The registered names of every law key, now (section, key) -> names."""
     return {key: sub_model_choices(key[1]) if key[0] == "contact" else registry.names()
             for key, registry in LAW_KEYS.items()}
-
-
-class OptionError(CaseError):
-    """A user error in a command-line option; the message names the option and the fix."""
 
 
 @dataclass(frozen=True)

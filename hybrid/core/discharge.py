@@ -39,8 +39,9 @@ from pathlib import Path
 import numpy as np
 
 from dem.grains import sphere_mass
-from hybrid.forces.drag import terminal_resistance
+from hybrid.core import results
 from hybrid.core.metrics import pile_radii
+from hybrid.forces.drag import terminal_resistance
 
 #: height (m) of the parking lattice's lowest row above the opening
 PARK_GAP = 1.0
@@ -292,7 +293,6 @@ class Discharge:
         matplotlib.use("Agg")
         import matplotlib.pyplot as plt
 
-        from hybrid.core import results     # here: results imports the case, which imports this
         col = {c: s[:, i] for i, c in enumerate(COLUMNS)}
         fig, (a, p, b) = plt.subplots(1, 3, figsize=(15, 4))
         t = col["time"]

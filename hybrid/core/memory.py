@@ -36,7 +36,7 @@ import os
 from dataclasses import dataclass
 from pathlib import Path
 
-from hybrid.core.case import CaseError
+from hybrid.errors import CaseError, MemoryRefused
 
 MIB = 2**20
 #: the interpreter with numpy, numba (its compiled kernels), scipy and matplotlib loaded
@@ -78,10 +78,6 @@ _FIXES = {
     "the time series": "raise [run] output_interval or lower [run] t_end",
     "the interpreter and its libraries": "free memory on this machine",
 }
-
-
-class MemoryRefused(CaseError):
-    """The scene will not fit the memory available; the message has both numbers."""
 
 
 @dataclass(frozen=True)

@@ -24,7 +24,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from hybrid.core.case import CaseError
+from hybrid.errors import CaseError
 
 #: the smallest reference cell, in grain diameters.  Unresolved CFD-DEM spreads each grain's
 #: volume and force to the cells around it and takes its drag from a law on the slip to the

@@ -30,7 +30,7 @@ from typing import Callable
 
 import numpy as np
 
-from hybrid.core.case import CaseError
+from hybrid.errors import DataFileError, ResultsWriteError
 
 log = logging.getLogger(__name__)
 
@@ -50,18 +50,6 @@ FRAME_FORMAT = "hybrid-frame"
 BED_FORMAT = "hybrid-bed"
 #: the key under which an array stands in the JSON tree of flatten()
 ARRAY_REF = "$array"
-
-
-class DataFileError(CaseError):
-    """A file hybrid should read is missing, damaged, foreign or of a later format."""
-
-
-class ResultsWriteError(OSError):
-    """A results file could not be written (disk full, no permission); the previous one is intact."""
-
-    def __init__(self, path: Path, exc: OSError):
-        super().__init__(exc.errno, f"could not write {path}: {exc.strerror or exc}")
-        self.path = Path(path)
 
 
 def _file_mode() -> int:

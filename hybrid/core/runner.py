@@ -24,9 +24,10 @@ import numpy as np
 from dem import Simulation
 from dem.elastic import contact_state
 from hybrid.core import discharge, observers, paper, results, stability
+from hybrid.core.case import Case
 from hybrid.core.layout import RunFolder
 from hybrid.core.status import FINISHED
-from hybrid.core.case import Case, CaseError
+from hybrid.errors import CaseError
 from hybrid.forces import HoldRejected
 from hybrid.core.metrics import Recorder, pile_radii, series_columns
 from hybrid.core.observers.checkpoint import CHECKPOINT_INTERVAL

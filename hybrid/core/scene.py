@@ -14,8 +14,9 @@ from dem.material import Material
 from dem.timestep import check_time_step
 from dem.walls import Walls
 from hybrid.core import discharge, results
-from hybrid.core.case import SCHEMA, CaseError
+from hybrid.core.case import SCHEMA
 from hybrid.core.layout import bed_cache
+from hybrid.errors import CaseError
 from hybrid.forces import DRAG_LAWS, PRESETS, AddedMass, FluidForces, ForceModel, numbers_text
 from hybrid.forces.source import build as build_source
 from hybrid.forces.solid_fraction import SolidFraction

@@ -44,7 +44,7 @@ from dataclasses import asdict, dataclass
 import numpy as np
 from threadpoolctl import ThreadpoolController
 
-from hybrid.core import case as casefile
+from hybrid.errors import StabilityRefused
 from hybrid.forces.disturbance import SourceSet, StokesletDisturbance
 from hybrid.forces.drag import terminal_resistance as drag_terminal_resistance
 from hybrid.forces.update_clock import hold_stability_limit
@@ -293,10 +293,6 @@ def predict(case, bed_pos: np.ndarray, model: int | None = None,
 
 
 # -- the pre-run check -----------------------------------------------------------------------
-class StabilityRefused(casefile.CaseError):
-    """The pre-run check predicts that the case certainly fails and names a better choice."""
-
-
 def findings(pred: Prediction) -> list[Finding]:
     """What the predictors say against a case before it runs.
 

@@ -574,6 +574,7 @@ def cmd_study(args) -> int:
 def cmd_sweep(args) -> int:
     from hybrid.studies import sweep as sw
     from hybrid.studies.cluster import dask_executor
+    from hybrid.studies.sweep_report import run_sweep
     sweep = sw.load(args.case)
     if args.check:
         return _checks_passed(args)
@@ -587,8 +588,8 @@ def cmd_sweep(args) -> int:
           f"seeds) on {where}; results in {out}/", file=sys.stderr)
     try:
         with dask_executor(args.scheduler, args.workers) as (executor, workers):
-            report = sw.run_sweep(sweep, out, executor, workers, args.overwrite, say,
-                                  args.extend)
+            report = run_sweep(sweep, out, executor, workers, args.overwrite, say,
+                               args.extend)
     except KeyboardInterrupt:
         print(f"\ninterrupted; the finished runs are kept in {folder.runs}/: the same command "
               f"continues from them", file=sys.stderr)

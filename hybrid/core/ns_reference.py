@@ -48,6 +48,7 @@ import time
 import numpy as np
 
 from fluid_ref.particle_grid import centred_gradient
+from hybrid.forces.drag import STOKES_RE_LIMIT, terminal_resistance
 from hybrid.forces.update_clock import UpdateClock
 from hybrid.core.reference import TwoWayFluid
 
@@ -214,7 +215,6 @@ def grain_reynolds(case, model: int | None = None) -> float:
     """The lone grain's terminal Reynolds number rho_f d w / mu (-) under the drag law of
     preset ``model`` (default [run] model) with the case's drag weight: w solves
     drag_weight c(w) w = (m - m_f) g (hybrid.forces.drag.terminal_resistance)."""
-    from hybrid.forces.drag import terminal_resistance
     from hybrid.core.scene import force_model
     g, f = case.grains, case.fluid
     fm = force_model(case, model)
@@ -229,10 +229,9 @@ def grain_reynolds(case, model: int | None = None) -> float:
 def choose_physics(case, model: int | None = None) -> tuple[str, str]:
     """("stokes" | "navier-stokes", why): [reference] physics, "auto" resolved: Navier-Stokes
     in 3D (the Stokes reference is 2D only) and where the lone grain's terminal Reynolds
-    number exceeds STOKES_RE_LIMIT (hybrid.studies.advise: at Re = 1 the inertial correction to the
+    number exceeds STOKES_RE_LIMIT (hybrid.forces.drag: at Re = 1 the inertial correction to the
     drag is already 15 %, Schiller & Naumann 1933, and the Oseen length d / Re reaches the
     grain size)."""
-    from hybrid.studies.advise import STOKES_RE_LIMIT
     chosen = case.reference.physics
     dim = case.scene.dimension
     if chosen != "auto":

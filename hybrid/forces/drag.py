@@ -164,6 +164,9 @@ class StokesDrag:
         return -(3.0 * math.pi * mu * diameter)[:, None] * (vel - fluid_vel)
 
 
+#: grain Reynolds number above which Stokes drag fails: it errs by Oseen's correction 3/16 Re,
+#: 19 % at Re = 1 (the advice's finite-Re section and the reference's choice of physics)
+STOKES_RE_LIMIT = 1.0
 #: Bracket of the terminal relative velocity search (m/s) and its bisection steps
 #: (geometric: 2^-60 of 11 decades, far below any tolerance that matters here).
 TERMINAL_BRACKET = (1e-9, 1e2)

@@ -56,7 +56,7 @@ from hybrid.core import cloud_model, results
 from hybrid.studies import dimension, finite_re
 from hybrid.forces import (HydrodynamicDrag, Preset, StokesDrag, composition, models_text,
                            parts_of, preset_number, presets_with)
-from hybrid.forces.drag import terminal_resistance
+from hybrid.forces.drag import STOKES_RE_LIMIT, terminal_resistance
 from hybrid.forces.solid_fraction import SolidFraction
 from hybrid.core.layout import AdviceFolder, RunFolder, default_out
 from hybrid.core.runner import _jsonable
@@ -96,8 +96,6 @@ SINGLE_PILOT_REPEATS = 3
 DIMENSION_PILOT_MAX_GRAINS = 500
 #: Interleaved pilots per dimension; the fastest of each is kept.
 DIMENSION_PILOT_REPEATS = 2
-#: Stokes drag errs by Oseen's correction 3/16 Re: 19 % at Re = 1, the limit quoted here.
-STOKES_RE_LIMIT = 1.0
 #: Below this Re the printed eq. 6 (0.63 + 4.8/sqrt(Re)) is far from the 24/Re Stokes limit
 #: (a factor 5 at Re = 1): only Dallavalle's squared form has the right limit.
 PAPER_CD_RE_LIMIT = 1.0

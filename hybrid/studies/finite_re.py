@@ -9,7 +9,7 @@ it the disturbance is a wake along the motion and a source-like 1/r^2 field acro
 coupling.  Three numbers, each against its limit:
 
 * the grain Reynolds number rho_f d w / mu at the lone grain's terminal speed w (limit 1,
-  hybrid.studies.advise.STOKES_RE_LIMIT: Oseen's 3/16 Re drag correction is 19 % there);
+  hybrid.forces.drag.STOKES_RE_LIMIT: Oseen's 3/16 Re drag correction is 19 % there);
 * the Oseen length of a grain, nu / w, against the grains' median nearest spacing: outside
   where it is shorter (the neighbours sit in each other's wakes, not in a Stokeslet);
 * the Oseen length of the cloud, nu / U_cloud, against the cloud's width (equivalently the
@@ -40,6 +40,7 @@ import time
 import numpy as np
 
 from hybrid.forces import FLUID_VELOCITY_SOURCES, models_text, presets_with
+from hybrid.forces.drag import STOKES_RE_LIMIT
 
 #: the finite-Re disturbance law's registry name (issue 17, item 3; branch oseenlet)
 OSEENLET = "oseenlet"
@@ -47,8 +48,6 @@ OSEENLET = "oseenlet"
 #: loaded machine): 114.5 s wall to settling at ~2.5 s simulated (branch oseenlet,
 #: docs/oseenlet.md), ~46 s per simulated s, against model 4's 11.3 (docs/pareto.md): ~4
 OSEENLET_COST_RATIO = 4.0
-#: grain and cloud Reynolds number above which Stokes flow fails (hybrid.studies.advise.STOKES_RE_LIMIT)
-RE_LIMIT = 1.0
 #: fluid steps timed by the Navier-Stokes pilot, after one untimed (numba's cache load)
 PILOT_STEPS = 3
 
@@ -66,7 +65,7 @@ def oseen_lengths(case, diag: dict) -> dict:
     out = {"grain_reynolds": d * w / nu, "grain_oseen_length": nu / w,
            "spacing": spacing, "cloud_reynolds": diag["cloud_width"] * u_cloud / nu,
            "cloud_oseen_length": nu / u_cloud, "cloud_width": diag["cloud_width"]}
-    out["grain_reynolds_outside"] = out["grain_reynolds"] > RE_LIMIT
+    out["grain_reynolds_outside"] = out["grain_reynolds"] > STOKES_RE_LIMIT
     out["spacing_outside"] = spacing is not None and out["grain_oseen_length"] < spacing
     out["cloud_outside"] = out["cloud_oseen_length"] < out["cloud_width"]
     out["outside"] = bool(out["grain_reynolds_outside"] or out["spacing_outside"]
@@ -164,7 +163,7 @@ def summary_lines(fr: dict) -> list[str]:
     spacing = "-" if v["spacing"] is None else mm(v["spacing"])
     verdict = "outside its validity" if v["outside"] else "within its validity"
     lines = [f"the Stokeslet superposition ({fr['stokeslet_models']}) is {verdict} here: grain Re "
-             f"{v['grain_reynolds']:.3g} (limit {RE_LIMIT:g}); the grain's Oseen length nu/w "
+             f"{v['grain_reynolds']:.3g} (limit {STOKES_RE_LIMIT:g}); the grain's Oseen length nu/w "
              f"{mm(v['grain_oseen_length'])} against a spacing of {spacing}; the cloud's nu/U "
              f"{mm(v['cloud_oseen_length'])} against its width {mm(v['cloud_width'])} (cloud Re "
              f"{v['cloud_reynolds']:.3g})"]

@@ -442,17 +442,6 @@ def tasks(sweep: Sweep, beds: dict) -> list[Task]:
     return out
 
 
-def run_sweep(sweep: Sweep, out: Path, executor: Executor, workers: int,
-              overwrite: bool = False, progress: Callable[[str], None] = log.info,
-              extend: bool = False) -> dict:
-    """Run (or reuse) every run of the sweep on ``executor`` and write the table, plots and
-    report into ``out``; returns the report dict (hybrid.studies.sweep_report.write)."""
-    from hybrid.studies.sweep_report import write
-    t0 = time.perf_counter()
-    rows = run_rows(sweep, out, executor, workers, overwrite, progress, extend)
-    return write(sweep, rows, Path(out), time.perf_counter() - t0)
-
-
 def run_rows(sweep: Sweep, out: Path, executor: Executor, workers: int,
              overwrite: bool = False, progress: Callable[[str], None] = log.info,
              extend: bool = False) -> list[dict]:

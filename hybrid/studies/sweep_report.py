@@ -15,14 +15,22 @@ from __future__ import annotations
 
 import csv
 import json
+import logging
 import math
+import time
+from concurrent.futures import Executor
 from pathlib import Path
+from typing import Callable
 
 import numpy as np
 
 from hybrid.core import results
 from hybrid.core.layout import SweepFolder
 from hybrid.core.status import FINISHED
+from hybrid.studies.sweep import (COSTS, FEATURES, OUTCOMES, Sweep, describe, run_rows,
+                                   slug)
+
+log = logging.getLogger(__name__)
 
 #: the quantities plotted and averaged (row keys) with their label and scale to the unit shown
 PLOTTED = (("T1", "T1 (s)", 1.0), ("T2", "T2 (s)", 1.0), ("radius_all", "radius, all (mm)", 1e3),
@@ -31,7 +39,6 @@ PLOTTED = (("T1", "T1 (s)", 1.0), ("T2", "T2 (s)", 1.0), ("radius_all", "radius,
 
 
 def columns(varied) -> list[str]:
-    from hybrid.studies.sweep import COSTS, FEATURES, OUTCOMES
     return (list(varied) + ["seed", "status"] + list(OUTCOMES) + list(FEATURES)
             + [f"{k}_value" for k in FEATURES] + list(COSTS) + ["numba_threads", "folder",
                                                               "message"])
@@ -66,7 +73,6 @@ def stats(values) -> dict:
 def summarise(sweep, rows: list[dict]) -> list[dict]:
     """Per point: runs, failed runs, and mean / sd / n over the finished seeds of PLOTTED and
     the count of each feature's yes."""
-    from hybrid.studies.sweep import FEATURES, describe, slug
     out = []
     for point in sweep.points():
         mine = [r for r in rows if all(r.get(k) == v for k, v in point.items())]
@@ -84,7 +90,6 @@ def plot(sweep, rows: list[dict], out: Path) -> list[str]:
     import matplotlib
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
-    from hybrid.studies.sweep import slug
     base = sweep.vary_base
     written = []
     for key in sweep.varied:
@@ -173,7 +178,6 @@ def markdown(report: dict) -> str:
 
 def write(sweep, rows: list[dict], out: Path, seconds: float) -> dict:
     """sweep.csv, the plots, report.md and report.json in ``out``; the report dict."""
-    from hybrid.studies.sweep import describe
     out = Path(out)
     folder = SweepFolder(out)
     write_csv(folder.table, sweep.varied, rows)
@@ -192,3 +196,13 @@ def write(sweep, rows: list[dict], out: Path, seconds: float) -> dict:
     results.write_text(folder.report_data, json.dumps(report, indent=1))
     results.write_text(folder.report, markdown(report))
     return report
+
+
+def run_sweep(sweep: Sweep, out: Path, executor: Executor, workers: int,
+              overwrite: bool = False, progress: Callable[[str], None] = log.info,
+              extend: bool = False) -> dict:
+    """Run (or reuse) every run of the sweep on ``executor`` (hybrid.studies.sweep.run_rows)
+    and write the table, plots and report into ``out``; returns the report dict (write)."""
+    t0 = time.perf_counter()
+    rows = run_rows(sweep, out, executor, workers, overwrite, progress, extend)
+    return write(sweep, rows, Path(out), time.perf_counter() - t0)

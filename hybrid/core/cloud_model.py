@@ -46,6 +46,7 @@ from scipy.integrate import solve_ivp
 from dem.registry import Registry, check_choice
 from hybrid.core import discharge
 from hybrid.forces.drag import terminal_resistance
+from hybrid.forces.from_case import force_model
 
 #: cloud-level models by their case-file name ([cloud_model] model)
 CLOUD_MODELS: Registry = Registry("cloud model")
@@ -379,7 +380,6 @@ def lone_settling_speed(case) -> float:
 
 
 def _drag_of(case) -> tuple:
-    from hybrid.core.scene import force_model
     model = force_model(case)
     return model.drag, model.drag_weight
 

@@ -49,8 +49,9 @@ import numpy as np
 
 from fluid_ref.particle_grid import centred_gradient
 from hybrid.forces.drag import STOKES_RE_LIMIT, terminal_resistance
+from hybrid.forces.from_case import force_model
 from hybrid.forces.update_clock import UpdateClock
-from hybrid.core.reference import TwoWayFluid
+from hybrid.core.reference import TwoWayFluid, check_cell_size
 
 #: the kernel's half-width in grain diameters: a support 3 d wide (fluid_ref.particle_grid)
 KERNEL_HALF_WIDTH = 1.5
@@ -215,7 +216,6 @@ def grain_reynolds(case, model: int | None = None) -> float:
     """The lone grain's terminal Reynolds number rho_f d w / mu (-) under the drag law of
     preset ``model`` (default [run] model) with the case's drag weight: w solves
     drag_weight c(w) w = (m - m_f) g (hybrid.forces.drag.terminal_resistance)."""
-    from hybrid.core.scene import force_model
     g, f = case.grains, case.fluid
     fm = force_model(case, model)
     d = g.diameter
@@ -270,7 +270,6 @@ def check_case(case, cell_size: float | None = None) -> None:
     r, s, g, p = case.reference, case.scene, case.grains, case.preparation
     h = r.cell_size if cell_size is None else cell_size
     field = "[reference] cell_size" if cell_size is None else "--cell-size"
-    from hybrid.core.reference_checks import check_cell_size
     d = g.diameter
     check_cell_size(case, h, field)
     width = p.container_width

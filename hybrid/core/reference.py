@@ -30,7 +30,17 @@ import numpy as np
 
 from hybrid.core import results
 from hybrid.core.layout import RunFolder
+from hybrid.errors import CaseError
 from hybrid.forces.update_clock import UpdateClock
+
+#: the smallest reference cell, in grain diameters.  Unresolved CFD-DEM spreads each grain's
+#: volume and force to the cells around it and takes its drag from a law on the slip to the
+#: cell-averaged fluid; that average stands for the fluid around the grain only where a cell
+#: is larger than the grain (Anderson & Jackson 1967's averaging volume; the rule used with
+#: CFDEM and MFiX-DEM is a cell of a few d, and Peng et al. 2014, AIChE J. 60, 2000, show the
+#: void-fraction error growing as the cell shrinks towards d).  1.5 d is issue 17's bound,
+#: the smallest cell that still holds a whole grain with a margin.
+MIN_CELL_DIAMETERS = 1.5
 
 log = logging.getLogger(__name__)
 
@@ -198,3 +208,15 @@ def write_fluid_history(out_dir: Path, solver) -> Path | None:
         lambda tmp: write_history(tmp, g, states(), solver.top, solver.lid_velocity, info))
     log.debug("%s: %d fluid frames in %.2f s", path, len(fluid_files), time.perf_counter() - t0)
     return path
+
+
+def check_cell_size(case, h: float, field: str = "[reference] cell_size") -> None:
+    """Refuse (CaseError) a reference cell ``h`` (m) under MIN_CELL_DIAMETERS grain diameters;
+    ``field`` names where the value came from."""
+    d = case.grains.diameter
+    if h < MIN_CELL_DIAMETERS * d:
+        raise CaseError(f"{field} = {h:g} m is {h / d:.3g} grain diameters ([grains] diameter = "
+                        f"{d:g} m): the reference fluid is an unresolved coupling (a grain is a "
+                        f"point force spread over the cells around it), valid for cells of at "
+                        f"least {MIN_CELL_DIAMETERS:g} d. Set cell_size to at least "
+                        f"{MIN_CELL_DIAMETERS * d:.3g} m.")

@@ -24,16 +24,8 @@ from __future__ import annotations
 
 import numpy as np
 
+from hybrid.core.reference import MIN_CELL_DIAMETERS, check_cell_size
 from hybrid.errors import CaseError
-
-#: the smallest reference cell, in grain diameters.  Unresolved CFD-DEM spreads each grain's
-#: volume and force to the cells around it and takes its drag from a law on the slip to the
-#: cell-averaged fluid; that average stands for the fluid around the grain only where a cell
-#: is larger than the grain (Anderson & Jackson 1967's averaging volume; the rule used with
-#: CFDEM and MFiX-DEM is a cell of a few d, and Peng et al. 2014, AIChE J. 60, 2000, show the
-#: void-fraction error growing as the cell shrinks towards d).  1.5 d is issue 17's bound,
-#: the smallest cell that still holds a whole grain with a margin.
-MIN_CELL_DIAMETERS = 1.5
 
 
 def released_extent(case, bed_pos: np.ndarray) -> dict:
@@ -48,18 +40,6 @@ def released_extent(case, bed_pos: np.ndarray) -> dict:
     return {"half_width": float(np.max(lateral)) + r, "bottom": bottom,
             "top": bottom + height, "height": height,
             "width": float(np.ptp(pos[:, 0])) + 2.0 * r}
-
-
-def check_cell_size(case, h: float, field: str = "[reference] cell_size") -> None:
-    """Refuse (CaseError) a reference cell ``h`` (m) under MIN_CELL_DIAMETERS grain diameters;
-    ``field`` names where the value came from."""
-    d = case.grains.diameter
-    if h < MIN_CELL_DIAMETERS * d:
-        raise CaseError(f"{field} = {h:g} m is {h / d:.3g} grain diameters ([grains] diameter = "
-                        f"{d:g} m): the reference fluid is an unresolved coupling (a grain is a "
-                        f"point force spread over the cells around it), valid for cells of at "
-                        f"least {MIN_CELL_DIAMETERS:g} d. Set cell_size to at least "
-                        f"{MIN_CELL_DIAMETERS * d:.3g} m.")
 
 
 def check_reference(case, bed_pos: np.ndarray, cell_size: float | None = None) -> None:

@@ -17,8 +17,8 @@ from hybrid.core import discharge, results
 from hybrid.core.case import SCHEMA
 from hybrid.core.layout import bed_cache
 from hybrid.errors import CaseError
-from hybrid.forces import DRAG_LAWS, PRESETS, AddedMass, FluidForces, ForceModel, numbers_text
-from hybrid.forces.source import build as build_source
+from hybrid.forces import FluidForces
+from hybrid.forces.from_case import force_model
 from hybrid.forces.solid_fraction import SolidFraction
 
 BED_FORMAT = 1
@@ -40,22 +40,6 @@ def gravity_vector(case) -> np.ndarray:
 def material(case) -> Material:
     """The contact law of the case's [contact] sub-models (dem.material.Material.from_case)."""
     return Material.from_case(case)
-
-
-def force_model(case, model: int | None = None) -> ForceModel:
-    """The force model of preset ``model`` (default [run] model) with the case's overrides:
-    each part is the law registered under its name (the preset's, or the [force_model] one)."""
-    number = case.run.model if model is None else model
-    if number not in PRESETS:
-        raise ValueError(f"model {number!r} is not one of the presets {numbers_text()} "
-                         f"(paper Table 2)")
-    fm = case.force_model
-    name = {part: preset if getattr(fm, part) == "preset" else getattr(fm, part)
-            for part, preset in PRESETS[number]._asdict().items()}
-    return ForceModel(DRAG_LAWS[name["drag"]].from_case(case),
-                      AddedMass.from_case(fm, name["added_mass"]),
-                      build_source(name["disturbance"], case),
-                      fm.drag_weight)
 
 
 def reference_solver(case, cell_size: float | None = None):

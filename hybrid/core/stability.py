@@ -47,9 +47,10 @@ from threadpoolctl import ThreadpoolController
 from hybrid.errors import StabilityRefused
 from hybrid.forces.disturbance import SourceSet, StokesletDisturbance
 from hybrid.forces.drag import terminal_resistance as drag_terminal_resistance
+from hybrid.forces.from_case import force_model
 from hybrid.forces.update_clock import hold_stability_limit
 from hybrid.forces.solid_fraction import SolidFraction
-from hybrid.core.scene import force_model, material, release
+from hybrid.core.scene import material, release
 
 log = logging.getLogger(__name__)
 #: One BLAS thread for the dense eigenvalues: on a busy 2-core machine a multi-threaded

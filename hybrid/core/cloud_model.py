@@ -44,7 +44,7 @@ import numpy as np
 from scipy.integrate import solve_ivp
 
 from dem.registry import Registry, check_choice
-from hybrid.core import discharge
+from hybrid.core import discharge, paper
 from hybrid.forces.drag import terminal_resistance
 from hybrid.forces.from_case import force_model
 
@@ -400,7 +400,6 @@ def _range_mm(v) -> str:
 def report_text(pred: dict, case, case_name: str) -> str:
     """What ``hybrid cloud`` prints: T1 and the radii beside the experiment's and the paper's
     (the case's [run] model, Tables 3 and 5), the literature's alpha range, the regime."""
-    from hybrid.core import paper
     r = pred["result"]
     exp, model = paper.values("experiment"), case.run.model
     pap = paper.values(model)

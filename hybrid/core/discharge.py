@@ -42,6 +42,7 @@ from dem.grains import sphere_mass
 from hybrid.core import results
 from hybrid.core.metrics import pile_radii
 from hybrid.forces.drag import terminal_resistance
+from hybrid.forces.model import numbers_text, presets_with
 
 #: height (m) of the parking lattice's lowest row above the opening
 PARK_GAP = 1.0
@@ -70,7 +71,6 @@ def active(case) -> bool:
 def disturbance_refusal(model: int, disturbance: str) -> str:
     """Why a source refuses a force model with a neighbour disturbance (the case's and the
     run's check say it alike), and the fix."""
-    from hybrid.forces.model import numbers_text, presets_with
     return (f"[source] with a neighbour disturbance (model {model}, disturbance "
             f"\"{disturbance}\"): the disturbance's sources are assembled for a fixed set of "
             f"grains, and a discharge adds grains. Set [run] model to one of "
@@ -289,9 +289,9 @@ class Discharge:
         return [Path(csv), self._figure(s, Path(png))]
 
     def _figure(self, s: np.ndarray, path: Path) -> Path:
-        import matplotlib
+        import matplotlib  # matplotlib: ~1.6 s to import, only figures need it
         matplotlib.use("Agg")
-        import matplotlib.pyplot as plt
+        import matplotlib.pyplot as plt  # matplotlib: ~1.6 s to import, only figures need it
 
         col = {c: s[:, i] for i, c in enumerate(COLUMNS)}
         fig, (a, p, b) = plt.subplots(1, 3, figsize=(15, 4))

@@ -37,6 +37,9 @@ from dataclasses import dataclass
 from pathlib import Path
 
 from hybrid.errors import CaseError, MemoryRefused
+from hybrid.core.scene import base_grain_count
+from hybrid.core.stability import SPECTRUM_MAX_GRAINS
+from hybrid.forces.disturbance import DENSE_MAX_GRAINS, StokesletDisturbance
 
 MIB = 2**20
 #: the interpreter with numpy, numba (its compiled kernels), scipy and matplotlib loaded
@@ -101,17 +104,13 @@ def estimate(case, disturbed: bool = False, reference: bool = False,
     (``disturbed``), with the resolved reference fluid (``reference``), in ``processes``
     processes at once.  Python integers and floats throughout, so 10**20 grains give a
     number, not an overflow."""
-    from hybrid.core.scene import base_grain_count
     n = case.grains.count
     r = case.run
     parts = {"the interpreter and its libraries": BASELINE_BYTES,
              "the grains' arrays": GRAIN_BYTES * (n + base_grain_count(case)),
              "the time series": ROW_BYTES * (r.t_end / max(r.output_interval, r.dt) + 1)}
     if disturbed:
-        from hybrid.forces.disturbance import DENSE_MAX_GRAINS
-        from hybrid.core.stability import SPECTRUM_MAX_GRAINS
         dense = min(n, max(DENSE_MAX_GRAINS, SPECTRUM_MAX_GRAINS))
-        from hybrid.forces.disturbance import StokesletDisturbance
         free = n > DENSE_MAX_GRAINS
         fmm = free and StokesletDisturbance.from_case(case).evaluation_for(n) == "fmm"
         dim = case.scene.dimension                    # W is (D n) x (D n)
@@ -121,7 +120,7 @@ def estimate(case, disturbed: bool = False, reference: bool = False,
     if reference:
         h = case.reference.cell_size
         if case.scene.dimension == 3:        # the Navier-Stokes tank
-            from hybrid.core.ns_reference import domain
+            from hybrid.core.ns_reference import domain  # py-pde: slow to import
             cells = math.prod(domain(case)[2])
         else:
             cells = max(2, round(case.scene.base_width / h)) * max(2, round(case.reference.height / h))

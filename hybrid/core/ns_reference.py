@@ -47,11 +47,12 @@ import time
 
 import numpy as np
 
-from fluid_ref.particle_grid import centred_gradient
+from fluid_ref.particle_grid import ParticleGrid, centred_gradient
 from hybrid.forces.drag import STOKES_RE_LIMIT, terminal_resistance
 from hybrid.forces.from_case import force_model
 from hybrid.forces.update_clock import UpdateClock
 from hybrid.core.reference import TwoWayFluid, check_cell_size
+from hybrid.errors import CaseError
 
 #: the kernel's half-width in grain diameters: a support 3 d wide (fluid_ref.particle_grid)
 KERNEL_HALF_WIDTH = 1.5
@@ -266,7 +267,6 @@ def check_case(case, cell_size: float | None = None) -> None:
     represent the scene: a cell below MIN_CELL_DIAMETERS d or wider than the bed (the cloud
     at release), a domain that cuts the bed or leaves it no room, a fluid step over the
     output interval."""
-    from hybrid.core.case import CaseError
     r, s, g, p = case.reference, case.scene, case.grains, case.preparation
     h = r.cell_size if cell_size is None else cell_size
     field = "[reference] cell_size" if cell_size is None else "--cell-size"
@@ -302,8 +302,7 @@ def check_case(case, cell_size: float | None = None) -> None:
 
 def source_of(case, why: str, cell_size: float | None = None) -> NavierStokesFluid:
     """The Navier-Stokes source of a validated case (check_case first)."""
-    from fluid_ref import NavierStokes, UniformGrid
-    from fluid_ref.particle_grid import ParticleGrid
+    from fluid_ref import NavierStokes, UniformGrid  # py-pde: slow to import
     check_case(case, cell_size)
     lower, upper, shape = domain(case, cell_size)
     grid = UniformGrid(lower, upper, shape)

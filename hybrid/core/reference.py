@@ -32,6 +32,7 @@ from hybrid.core import results
 from hybrid.core.layout import RunFolder
 from hybrid.errors import CaseError
 from hybrid.forces.update_clock import UpdateClock
+from hybrid.core.frames import find_frames, load_fluid
 
 #: the smallest reference cell, in grain diameters.  Unresolved CFD-DEM spreads each grain's
 #: volume and force to the cells around it and takes its drag from a law on the slip to the
@@ -181,8 +182,7 @@ def write_fluid_history(out_dir: Path, solver) -> Path | None:
     own tools; rebuilt whole, atomically, at the end of each run.  None without fluid frames.
 
     Raises ValueError naming a frame of another grid than ``solver``'s."""
-    from fluid_ref.output import write_history
-    from hybrid.core.frames import find_frames, load_fluid
+    from fluid_ref.output import write_history  # py-pde: slow to import
     folder = RunFolder(out_dir)
     if not folder.frames.is_dir():
         return None

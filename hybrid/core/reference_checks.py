@@ -46,7 +46,7 @@ def check_reference(case, bed_pos: np.ndarray, cell_size: float | None = None) -
     """Refuse (CaseError) a scene the resolved reference cannot hold: see the module's
     docstring.  ``cell_size`` (m): a grid other than [reference] cell_size (a convergence
     run's)."""
-    from hybrid.core.ns_reference import choose_physics, domain
+    from hybrid.core.ns_reference import choose_physics, domain  # py-pde: slow to import
     ref, scene, d = case.reference, case.scene, case.grains.diameter
     h = ref.cell_size if cell_size is None else cell_size
     cell = "[reference] cell_size" if cell_size is None else "the reference's cell size"

@@ -20,6 +20,7 @@ from hybrid.errors import CaseError
 from hybrid.forces import FluidForces
 from hybrid.forces.from_case import force_model
 from hybrid.forces.solid_fraction import SolidFraction
+from hybrid.core.reference import ReferenceFluid
 
 BED_FORMAT = 1
 
@@ -44,7 +45,7 @@ def material(case) -> Material:
 
 def reference_solver(case, cell_size: float | None = None):
     """The resolved reference fluid over the tank: base_width x height, grid of cell_size (m)."""
-    from fluid_ref import StaggeredGrid, StokesBrinkman
+    from fluid_ref import StaggeredGrid, StokesBrinkman  # py-pde: slow to import
     r, s = case.reference, case.scene
     h = r.cell_size if cell_size is None else cell_size
     half = 0.5 * s.base_width
@@ -62,12 +63,11 @@ def fluid_forces(case, model: int | None = None, fluid: str = "model",
     (hybrid.core.ns_reference.choose_physics)."""
     fm = force_model(case, model)
     if fluid == "reference":
-        from hybrid.core import ns_reference
+        from hybrid.core import ns_reference  # py-pde: slow to import
         physics, why = ns_reference.choose_physics(case, model)
         if physics == "navier-stokes":
             fm.disturbance = ns_reference.source_of(case, why, cell_size)
         else:
-            from hybrid.core.reference import ReferenceFluid
             fm.disturbance = ReferenceFluid(reference_solver(case, cell_size),
                                             case.reference.grain_depth)
     return FluidForces(fm, case.fluid.density, case.fluid.viscosity,

@@ -24,12 +24,14 @@ from matplotlib.backends.backend_agg import FigureCanvasAgg
 from matplotlib.collections import EllipseCollection
 from matplotlib.colors import Normalize
 from matplotlib.figure import Figure
+from matplotlib.patches import Circle
 
 from hybrid.core import results
 from hybrid.core.frames import side_view
 from hybrid.core.layout import RunFolder
 from hybrid.core.metrics import SERIES_COLUMNS, SPREAD_COLUMN, pile_radii, series_columns
 from hybrid.core.metrics import top_view_distance
+from hybrid.forces.solid_fraction import local_solid_fraction
 
 DPI = 110
 COL = {name: i for i, name in enumerate(series_columns(3))}
@@ -191,7 +193,6 @@ def _phi_of(frame) -> np.ndarray | None:
     if phi is not None and np.shape(phi) == (len(pos),) and np.any(np.asarray(phi) > 0):
         return np.asarray(phi, float)
     try:
-        from hybrid.forces.solid_fraction import local_solid_fraction
         return local_solid_fraction(np.ascontiguousarray(pos, dtype=float),
                                     np.ascontiguousarray(2.0 * rad, dtype=float),
                                     np.ones(len(pos), dtype=np.int64))
@@ -355,7 +356,6 @@ def top_view_figure(pos, radius, title: str = "") -> Figure:
     circles of their true radius in x-z (mm, equal aspect) coloured by their height y, the
     release axis (+), the pile's centroid (x) and the two circles of metrics.pile_radii
     about it (all grains red, 90 % blue, CIRCLE_COLOURS), each labelled with its radius."""
-    from matplotlib.patches import Circle
 
     pos = np.asarray(pos, dtype=float)
     if pos.ndim != 2 or pos.shape[1] != 3 or not len(pos):

@@ -60,11 +60,11 @@ def render(results_dir, frames, field: str = "speed", out_png=None,
            width_px: int = 1600, height_px: int = 900, dpi: int = 100) -> Path:
     """Write a PNG (width_px x height_px) of `frames` (indices, or '0,10,20') coloured by
     `field` (one of FIELDS); returns its path (default RESULTS/render_<field>.png)."""
-    import matplotlib
+    import matplotlib  # matplotlib: ~1.6 s to import, only figures need it
     matplotlib.use("Agg", force=False)
-    import matplotlib.pyplot as plt
-    from matplotlib.collections import EllipseCollection
-    from matplotlib.colors import BoundaryNorm, Normalize
+    import matplotlib.pyplot as plt  # matplotlib: ~1.6 s to import, only figures need it
+    from matplotlib.collections import EllipseCollection  # matplotlib: slow to import
+    from matplotlib.colors import BoundaryNorm, Normalize  # matplotlib: slow to import
 
     if field not in FIELDS:
         raise ValueError(f"unknown field {field!r}; choose one of {', '.join(FIELDS)}")

@@ -291,7 +291,7 @@ def write_vtu(path: Path, mesh, active: dict[str, dict[str, str]] = ACTIVE) -> P
 
 
 def _write_vtu_file(path: Path, mesh, active: dict[str, dict[str, str]]) -> None:
-    import meshio
+    import meshio  # meshio: slow to import, only VTK files need it
     meshio.write(path, mesh, file_format="vtu")
     names = {"PointData": set(mesh.point_data), "CellData": set(mesh.cell_data)}
     text = Path(path).read_text()
@@ -341,7 +341,7 @@ def solid_fraction_cells(x_range, y_range, shape, pos, radius) -> np.ndarray:
 
 
 def fluid_grid(fl: dict, fields: dict):
-    import pyvista as pv
+    import pyvista as pv  # pyvista: ~1.4 s to import, only VTK files need it
     nx, ny = fl["nx"], fl["ny"]
     x = np.linspace(fl["x_range"][0], fl["x_range"][1], nx + 1)
     y = np.linspace(fl["y_range"][0], fl["y_range"][1], ny + 1)

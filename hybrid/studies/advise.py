@@ -59,10 +59,11 @@ from hybrid.forces import (HydrodynamicDrag, Preset, StokesDrag, composition, mo
 from hybrid.forces.drag import STOKES_RE_LIMIT, terminal_resistance
 from hybrid.forces.solid_fraction import SolidFraction
 from hybrid.core.layout import AdviceFolder, RunFolder, default_out
-from hybrid.core.runner import _jsonable
+from hybrid.core.runner import SceneRun, _jsonable
 from hybrid.core.scene import make_bed
 from hybrid.core.stability import disturbance_matrix, impact_speed_bound, predict
 from hybrid.core.status import FINISHED
+from hybrid.studies.advise_report import markdown
 
 log = logging.getLogger(__name__)
 
@@ -423,7 +424,6 @@ class Pilot:
 
 def pilot(case, bed, config: Configuration, t_end: float, stop_at_t1: bool) -> Pilot:
     """Run ``config`` from ``bed`` to t_end (or to its T1 with stop_at_t1)."""
-    from hybrid.core.runner import SceneRun
     run = SceneRun(config.apply(case), bed, t_end=t_end, check_stability=False)
     while not run.done and not (stop_at_t1 and run.recorder.t1 is not None):
         run.advance(until_step=run.sim.step + run.per_output)
@@ -638,7 +638,6 @@ def chosen_configuration(advice: dict) -> Configuration:
 def write(advice: dict, out_dir: Path, case, case_name: str) -> list[Path]:
     """advice.json (with its cache key), advice.md and the counterpart's case file
     (counterpart3d.toml, or counterpart2d.toml for a 3D case) in out_dir."""
-    from hybrid.studies.advise_report import markdown
     folder = AdviceFolder(out_dir)
     folder.path.mkdir(parents=True, exist_ok=True)
     advice = advice | {"case": case_name, "key": advice_key(case, advice["tolerance"])}

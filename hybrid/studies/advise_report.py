@@ -1,5 +1,6 @@
 """The advice of :mod:`hybrid.studies.advise` as text (stdout) and Markdown (advice.md)."""
 from __future__ import annotations
+from hybrid.studies.finite_re import summary_lines
 
 from hybrid.core.layout import AdviceFolder
 
@@ -175,7 +176,6 @@ def _finite_text(advice: dict) -> list[str]:
     fr = advice.get("finite_reynolds")
     if fr is None:
         return []
-    from hybrid.studies.finite_re import summary_lines
     return ["", "finite Reynolds number (docs/physics.md):"] + [f"  {x}" for x in summary_lines(fr)]
 
 
@@ -183,7 +183,6 @@ def _finite_markdown(advice: dict) -> list[str]:
     fr = advice.get("finite_reynolds")
     if fr is None:
         return []
-    from hybrid.studies.finite_re import summary_lines
     return ["", "## Finite Reynolds number", "",
             "What each method lacks: docs/physics.md.", ""] + [f"- {x}" for x in summary_lines(fr)]
 

@@ -37,7 +37,7 @@ def dask_executor(scheduler: str | None = None, workers: int | None = None
     machine's cores), or on the running cluster at ``scheduler`` (tcp://host:port); closed on
     exit (a local cluster is shut down, a running one is left running).  CaseError if the
     scheduler cannot be reached or has no worker."""
-    from distributed import Client, LocalCluster
+    from distributed import Client, LocalCluster  # dask: ~1.1 s to import, only a cluster needs it
     if workers is not None and workers < 1:
         raise CaseError(f"--workers {workers}: at least one worker is needed; leave it out to "
                         f"use every core")

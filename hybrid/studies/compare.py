@@ -203,9 +203,9 @@ def _markdown(r: dict) -> str:
 
 
 def _chart(r: dict, path: Path) -> None:
-    import matplotlib
+    import matplotlib  # matplotlib: ~1.6 s to import, only figures need it
     matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
+    import matplotlib.pyplot as plt  # matplotlib: ~1.6 s to import, only figures need it
     fig, ax = plt.subplots(figsize=(7, 4.5))
     for name, o in r["outcomes"].items():
         x = o["seconds_per_simulated_second"]

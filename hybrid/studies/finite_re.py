@@ -41,6 +41,7 @@ import numpy as np
 
 from hybrid.forces import FLUID_VELOCITY_SOURCES, models_text, presets_with
 from hybrid.forces.drag import STOKES_RE_LIMIT
+from hybrid.errors import CaseError
 
 #: the finite-Re disturbance law's registry name (issue 17, item 3; branch oseenlet)
 OSEENLET = "oseenlet"
@@ -77,8 +78,7 @@ def navier_stokes_cost(case, bed: np.ndarray, diag: dict, dem_cost: float | None
     """The Navier-Stokes reference's estimated cost on this scene (s per simulated s): a
     pilot of PILOT_STEPS fluid steps on the scene's grid (see the module text); ``available``
     False with ``why`` where the case cannot run it (hybrid.core.ns_reference.check_case)."""
-    from hybrid.core import ns_reference
-    from hybrid.core.case import CaseError
+    from hybrid.core import ns_reference  # py-pde: slow to import
     try:
         src = ns_reference.source_of(case, "advise's pilot")
     except CaseError as exc:

@@ -36,6 +36,7 @@ import numpy as np
 
 from hybrid.forces.disturbance import StokesletDisturbance
 from hybrid.forces.model import models_text, presets_with
+from hybrid.core.scene import reference_solver
 
 GROUPS = ("core", "edge", "near_base")
 #: the predictions of the presets without a disturbance (u = 0) and with the Stokeslet one
@@ -102,8 +103,7 @@ class ReferenceMobility:
 def reference_mobility(case, cell_size: float | None = None, model: int | None = None) -> ReferenceMobility:
     """The self-mobility of the reference fluid [reference] physics chooses for the case
     (2D), measured at mid-height on the release axis as self_mobility does."""
-    from hybrid.core import ns_reference
-    from hybrid.core.scene import reference_solver
+    from hybrid.core import ns_reference  # py-pde: slow to import
     physics, why = ns_reference.choose_physics(case, model)
     point = np.array([0.0, 0.5 * case.reference.height])
     if physics == "stokes":

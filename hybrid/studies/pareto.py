@@ -52,7 +52,11 @@ from hybrid.studies.ensemble import Executor, Outcome, Task, run_tasks
 from hybrid.forces import presets_with
 from hybrid.core.layout import ChartRunFolder, ParetoFolder
 from hybrid.studies.pareto_report import FLUID, OUTCOME, write_report
+from hybrid.core.reference_checks import check_reference
+from hybrid.core.runner import SceneRun
+from hybrid.core.scene import _cached_bed, bed_path, load_or_prepare_bed, material
 from hybrid.core.status import FINISHED
+from hybrid.studies.fluid_errors import reference_mobility
 
 log = logging.getLogger(__name__)
 
@@ -78,7 +82,6 @@ class RayleighFraction:
     fraction: float
 
     def resolve(self, case: dict) -> float:
-        from hybrid.core.scene import material
         g = case.grains
         return self.fraction * material(case).rayleigh_time(0.5 * g.diameter, g.density)
 
@@ -229,7 +232,6 @@ _WARMED: set[tuple[int, str]] = set()
 def warm_up(case: dict, pos: np.ndarray, model: int, fluid: str, case_name: str) -> None:
     """Run one output interval of the scene, thrown away, the first time a worker process
     meets (model, fluid): loading the compiled kernels is then not in a timed run's cost."""
-    from hybrid.core.runner import SceneRun
     if (model, fluid) not in _WARMED:
         warm = SceneRun(case, pos, model=model, fluid=fluid, case_name=case_name)
         warm.advance(until_step=warm.per_output)
@@ -243,8 +245,6 @@ def simulate(out_dir: str, case: dict, bed: str, model: int, fluid: str, case_na
 
     The first run of a (model, fluid) in a worker process is preceded by :func:`warm_up`.
     """
-    from hybrid.studies.fluid_errors import reference_mobility
-    from hybrid.core.runner import SceneRun
     out = Path(out_dir)
     case = casefile.Case.from_dict(case)
     pos = np.load(bed)["pos"]
@@ -402,7 +402,6 @@ def _tasks(case, grid, beds, case_name) -> list[Task]:
 def prepare_beds(case: dict, case_dir: Path, seeds, progress: Callable[[str], None]) -> dict:
     """{seed: bed file} for every seed, preparing (and caching) the missing ones; each
     preparation's wall time (s) is logged and returned as "seconds" per seed."""
-    from hybrid.core.scene import bed_path, load_or_prepare_bed
     beds, seconds = {}, {}
     for seed in seeds:
         c = case.replace({"preparation": {"seed": seed}})
@@ -425,8 +424,6 @@ def check_reference_beds(case: dict, grid, beds: dict) -> None:
     """Refuse (CaseError, hybrid.core.reference_checks) a grid with a run of the resolved fluid
     on a bed it cannot hold, before any run starts; ``beds``: {seed: bed positions (or their
     .npz file, or None: not prepared yet, not checked)}."""
-    from hybrid.core.reference_checks import check_reference
-    from hybrid.core.scene import _cached_bed
     for cfg in (c for c in grid if c.fluid == REFERENCE_FLUID):
         for seed, bed in beds.items():
             if bed is None:
@@ -548,7 +545,7 @@ def _assemble(case, case_name, grid, runs: list[_Run], prepared, seeds) -> dict:
             good = [i for i, (c, e) in enumerate(xy) if c is not None and e is not None
                     and e <= GOOD_ENOUGH]
             cheapest[panel][q] = names[min(good, key=lambda i: xy[i][0])] if good else None
-    from hybrid.core.ns_reference import choose_physics
+    from hybrid.core.ns_reference import choose_physics  # py-pde: slow to import
     physics, why = choose_physics(case)
     panels = {**PANELS, "b": PANELS["b"].replace("resolved-fluid", f"{PHYSICS_NAMES[physics]}")}
     return {"case": case_name, "grains": case.grains.count, "seeds": list(range(1, seeds + 1)),

@@ -155,7 +155,7 @@ def experiment_line(report: dict, panel: str, q: str) -> float | None:
 def _keys(fig, report, bottom: float) -> None:
     """Below the panels: the numbered key (each configuration's number, marker and colour)
     and the marker and line key."""
-    from matplotlib.lines import Line2D
+    from matplotlib.lines import Line2D  # matplotlib: slow to import, only figures need it
     number = key_numbers(report)
     handles = []
     for name, pt in report["points"].items():
@@ -183,8 +183,8 @@ def _keys(fig, report, bottom: float) -> None:
 
 
 def _figure(width: float, height: float):
-    from matplotlib.backends.backend_agg import FigureCanvasAgg
-    from matplotlib.figure import Figure
+    from matplotlib.backends.backend_agg import FigureCanvasAgg  # matplotlib: slow to import
+    from matplotlib.figure import Figure  # matplotlib: slow to import
     fig = Figure(figsize=(width, height))
     FigureCanvasAgg(fig)
     return fig

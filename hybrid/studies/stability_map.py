@@ -30,18 +30,21 @@ from pathlib import Path
 from typing import Callable
 
 import numpy as np
+from scipy.spatial import cKDTree
 
 from dem import Grains, Simulation
+from dem.coupling import ViscousDamper
 from hybrid.core import case as casefile
 from hybrid.core import results
 from hybrid.core.layout import StabilityFolder
-from hybrid.core.scene import lattice_bed, material
+from hybrid.core.scene import lattice_bed, material, release
 from dem.timestep import RAYLEIGH_FRACTION
 from hybrid.forces.update_clock import hold_stability_limit
 from hybrid.core.stability import (DRAG_OSCILLATION_LIMIT, LAGGED_RHO_LIMIT, POSITIVE_DEFINITE_LIMIT, effective_mass,
                                    hertz_verlet_limit, rayleigh_time, spectrum,
                                    terminal_resistance, trapezoid_factor)
 from hybrid.forces.solid_fraction import SolidFraction
+from hybrid.core.runner import SceneRun, continue_run
 
 log = logging.getLogger(__name__)
 
@@ -145,7 +148,6 @@ def map_case(case, model: int, n: int, solve: str, kernel: str, interval: float,
 def stored_elastic_energy(case, pos: np.ndarray) -> float:
     """Hertz energy sum 2/5 k_n delta^(5/2) (J) of the overlapping grain pairs at pos (N,2) m:
     what a compressed bed releases at once when it is let go."""
-    from scipy.spatial import cKDTree
     d = case.grains.diameter
     pairs = cKDTree(pos).query_pairs(d, output_type="ndarray")
     if len(pairs) == 0:
@@ -157,7 +159,6 @@ def stored_elastic_energy(case, pos: np.ndarray) -> float:
 
 def measure_cell(case, bed, model: int, noise: float, seed: int = 1) -> dict:
     """One short run: outcome, when, the fastest grain, and the series' speed bound check."""
-    from hybrid.core.runner import SceneRun, continue_run
     n = len(bed)
     run = SceneRun(case, bed, model, check_stability=False)
     if noise > 0.0:
@@ -264,7 +265,6 @@ def _cell(scene, solve, kernel, spacing, fraction, interval, dt, measured, pred)
 def disturbance_map(case, bed, model: int, plan: Plan,
                     progress: Callable[[str], None]) -> tuple[list[Cell], list[dict]]:
     """The lattice cells and the paper-bed cells, with the predictors of each scene."""
-    from hybrid.core.scene import release
     n = MAP_COLUMNS * MAP_ROWS
     d = case.grains.diameter
     dt = case.run.dt
@@ -319,7 +319,6 @@ def disturbance_map(case, bed, model: int, plan: Plan,
 def drag_map(case, factors) -> list[dict]:
     """One grain relaxing from 1 cm/s under resistance c = 2 h m / dt (no gravity, no fluid
     velocity): the measured per-step factor against (1 - h)/(1 + h) and exp(-2h)."""
-    from dem.coupling import ViscousDamper
     g = case.grains
     dt = case.run.dt
     rows = []
@@ -460,8 +459,8 @@ def stability_figure(result: dict):
     predicted boundary; the drag factor against h; the contact restitution against dt / T_R.
     The four maps share one legend, below the panels: the lattice fills each map, so a
     legend inside covered its rows."""
-    from matplotlib.backends.backend_agg import FigureCanvasAgg
-    from matplotlib.figure import Figure
+    from matplotlib.backends.backend_agg import FigureCanvasAgg  # matplotlib: slow to import
+    from matplotlib.figure import Figure  # matplotlib: slow to import
     fig = Figure(figsize=(15.0, 9.6), dpi=100)
     FigureCanvasAgg(fig)
     axes = fig.subplots(2, 3)

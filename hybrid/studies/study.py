@@ -24,13 +24,16 @@ from pathlib import Path
 
 import numpy as np
 
-from hybrid.core import paper, results
+from hybrid.core import paper, results, runner
 from hybrid.post.figures import fig5, fig6, frame_files, run_figures
 from hybrid.forces import PRESETS, numbers_text
 from hybrid.core.layout import RunFolder, StudyFolder, SweepFolder
 from hybrid.core.metrics import RADII_MEASURE
 from hybrid.core.observers.progress import PROGRESS
 from hybrid.core.status import FINISHED
+from hybrid.errors import CaseError
+from hybrid.studies.sweep import Sweep, run_rows
+from hybrid.studies.sweep_report import plot, stats, write_csv
 
 TIMES = ("T1", "T2", "T2-T1")
 FEATURES = (("bouncing", "bouncing"),
@@ -61,10 +64,9 @@ def _outside(v, rng):
 
 def _run_one(case, bed, m, out_dir, t_end, show_progress, case_name) -> dict:
     run_dir = StudyFolder(out_dir).run(m).path
-    from hybrid.core.runner import run_scene     # looked up per call (tests replace it)
     try:
-        result = run_scene(case, bed, model=m, out_dir=run_dir, t_end=t_end,
-                           show_progress=show_progress, case_name=case_name)
+        result = runner.run_scene(case, bed, model=m, out_dir=run_dir, t_end=t_end,  # (tests
+                                  show_progress=show_progress, case_name=case_name)  # replace it)
     except Exception as exc:                      # noqa: BLE001 - reported, the study goes on
         return {"model": m, "status": "error", "message": f"{type(exc).__name__}: {exc}",
                 "traceback": traceback.format_exc(), "summary": None, "series": None,
@@ -306,9 +308,7 @@ def markdown(r: dict) -> str:
 # -- over prepared beds: hybrid study --seeds K -----------------------------------------------
 def seeds_sweep(case: dict, case_path: Path, models, seeds: int):
     """The sweep of ``hybrid study --seeds K``: ``models`` ([run] model) x beds 1..K of ``case``."""
-    from hybrid.studies.sweep import Sweep
     if seeds < 1:
-        from hybrid.core.case import CaseError
         raise CaseError(f"--seeds {seeds}: at least one prepared bed is needed; e.g. --seeds 8")
     return Sweep(f"{Path(case_path).stem}-study", Path(case_path), case,
                  tuple(range(1, seeds + 1)), {"run.model": [int(m) for m in models]}, {}, {})
@@ -316,7 +316,6 @@ def seeds_sweep(case: dict, case_path: Path, models, seeds: int):
 
 def _seed_tables(rows: list[dict], models) -> dict:
     """Tables 3-5 over the finished seeds of each model: mean, sd, n beside the paper."""
-    from hybrid.studies.sweep_report import stats
     exp = paper.values("experiment")
     out = {"runs": {}, "table3": {}, "table4": {}, "table5": {}}
     for m in models:
@@ -344,8 +343,6 @@ def run_seed_study(sweep, out_dir, executor, workers: int, overwrite: bool = Fal
     """Run (or reuse) the sweep of :func:`seeds_sweep` and write report.md and report.json
     (Tables 3-5, mean +- sd over the beds) with the sweep's table and plot (sweep.csv,
     sweep_run.model.png) into out_dir.  Returns the report dict."""
-    from hybrid.studies.sweep import run_rows
-    from hybrid.studies.sweep_report import plot, write_csv
     out_dir = Path(out_dir)
     rows = run_rows(sweep, out_dir, executor, workers, overwrite,
                     progress or (lambda msg: PROGRESS.info("[study] %s", msg)))

@@ -35,6 +35,7 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any, Callable
 
+import numba
 import numpy as np
 
 from dem.timestep import TimeStepError
@@ -42,6 +43,11 @@ from hybrid.core import case as casefile
 from hybrid.core import results
 from hybrid.studies.ensemble import Task, run_tasks
 from hybrid.core.layout import SweepFolder
+from hybrid.core.runner import SceneRun, continue_run
+from hybrid.core.scene import bed_path, check_time_step_of, load_or_prepare_bed
+from hybrid.forces.from_case import force_model
+from hybrid.forces.solid_fraction import SolidFraction
+from hybrid.studies.pareto import warm_up
 
 log = logging.getLogger(__name__)
 
@@ -141,8 +147,6 @@ def run_physics(case: dict) -> str:
     """What a run of ``case`` computes, as text: equal for two cases whose runs are the same.
     The case less the sections read only through the force model ([force_model], [drag],
     [disturbance]), the force model built from them, and eq. 3's rule where a part reads phi."""
-    from hybrid.forces.solid_fraction import SolidFraction
-    from hybrid.core.scene import force_model
     fm = force_model(case)
     rest = {s: v for s, v in case.to_dict().items() if s not in ("force_model", "drag", "disturbance")}
     reads_phi = fm.drag.uses_solid_fraction or fm.added_mass.uses_solid_fraction
@@ -294,7 +298,6 @@ def load(path: str | Path) -> Sweep:
 
 
 def _check_points(sweep: Sweep) -> None:
-    from hybrid.core.scene import check_time_step_of
     for point in sweep.points():
         case = sweep.case_of(point, sweep.seeds[0])
         try:
@@ -313,9 +316,6 @@ def simulate_run(out_dir: str, case: dict, bed: str, case_name: str) -> dict:
     deciding value), costs and the numba thread count of this worker process; a case the
     pre-run stability check refuses is status "refused" with its reason (hybrid run: exit 2).
     """
-    import numba
-    from hybrid.studies.pareto import warm_up
-    from hybrid.core.runner import SceneRun, continue_run
     threads = {"numba_threads": int(numba.config.NUMBA_NUM_THREADS)}
     case = casefile.Case.from_dict(case)
     pos = np.load(bed)["pos"]
@@ -391,7 +391,6 @@ def prune_runs(out: Path, todo: list[Task]) -> list[str]:
 
 def prepare_bed(case: dict, case_dir: str) -> float:
     """Worker: prepare and cache the bed of ``case`` in case_dir/beds/; its wall time (s)."""
-    from hybrid.core.scene import load_or_prepare_bed
     t0 = time.perf_counter()
     load_or_prepare_bed(case, Path(case_dir))
     return time.perf_counter() - t0
@@ -402,7 +401,6 @@ def prepare_beds(sweep: Sweep, progress: Callable[[str], None],
     """{(point slug, seed): bed file}, preparing (and caching beside the base case) each
     distinct bed once (a point that varies a [grains] or [preparation] key has its own).  The
     missing beds are prepared on ``executor`` side by side (in this process without one)."""
-    from hybrid.core.scene import bed_path
     case_dir = sweep.case_path.parent.resolve()    # workers elsewhere read the beds by name
     beds, missing = {}, {}
     for point in sweep.points():

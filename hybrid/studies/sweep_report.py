@@ -87,9 +87,9 @@ def summarise(sweep, rows: list[dict]) -> list[dict]:
 
 def plot(sweep, rows: list[dict], out: Path) -> list[str]:
     """sweep_<key>.png for each varied key; the names written."""
-    import matplotlib
+    import matplotlib  # matplotlib: ~1.6 s to import, only figures need it
     matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
+    import matplotlib.pyplot as plt  # matplotlib: ~1.6 s to import, only figures need it
     base = sweep.vary_base
     written = []
     for key in sweep.varied:

@@ -3,10 +3,13 @@ from __future__ import annotations
 
 import argparse
 import contextlib
+import json
 import logging
 import os
 import signal
 import sys
+import time
+import traceback
 from pathlib import Path
 
 
@@ -28,14 +31,22 @@ if _PROGRAM:
 from dem.timestep import TimeStepError                                 # noqa: E402
 from hybrid import __version__                                         # noqa: E402
 from hybrid.core import case as casefile                               # noqa: E402
-from hybrid.core import discharge                                      # noqa: E402
-from hybrid.forces import PRESETS, numbers_text                        # noqa: E402
+from hybrid.core import cloud_model, discharge, paper, results         # noqa: E402
 from hybrid.core.layout import (RENDER_EXAMPLE, RENDER_SUFFIX, CloudFolder, CompareFolder,  # noqa: E402
                                 ParetoFolder, RunFolder, StabilityFolder, StudyFolder, SweepFolder,
                                 crash_report, default_out, sweep_out)
-from hybrid.core.status import FINISHED, Status                        # noqa: E402
+from hybrid.core.memory import check_fits                              # noqa: E402
 from hybrid.core.observers.checkpoint import CHECKPOINT_INTERVAL, FIRST_CHECKPOINT  # noqa: E402
 from hybrid.core.observers.progress import PROGRESS, STATUS_LINE       # noqa: E402
+from hybrid.core.reference_checks import check_reference              # noqa: E402
+from hybrid.core.runner import SceneRun, _jsonable, continue_run      # noqa: E402
+from hybrid.core.scene import (_cached_bed, bed_path, check_time_step_of,  # noqa: E402
+                               load_or_prepare_bed, make_bed)
+from hybrid.core.stability import StabilityRefused                     # noqa: E402
+from hybrid.core.status import FINISHED, Status                        # noqa: E402
+from hybrid.errors import DataFileError, ResultsWriteError            # noqa: E402
+from hybrid.forces import PRESETS, numbers_text                        # noqa: E402
+from hybrid.forces.from_case import force_model                        # noqa: E402
 
 if _PROGRAM:
     for _s, _h in _startup_handlers.items():
@@ -100,7 +111,6 @@ def _bed(case, case_path: Path, regenerate: bool = False):
     with a KeyboardInterrupt there, or right after if the signal came later.  (Raised by the
     signal itself, a KeyboardInterrupt that lands in numba compiling a kernel of the pour can
     be lost, and the pour then ran on to the end.)"""
-    from hybrid.core.scene import load_or_prepare_bed
     noted: list[int] = []
     previous = {s: signal.signal(s, lambda signum, _f: noted.append(signum)) for s in STOP_SIGNALS}
     try:
@@ -130,7 +140,6 @@ def _interrupted(exc: BaseException) -> bool:
 def _input_error(exc: BaseException) -> BaseException | None:
     """The user error (a CaseError, OptionError, TimeStepError or unreadable data file) that
     caused ``exc``, where one is in its chain of causes; None if none is: then it is a bug."""
-    from hybrid.core.results import DataFileError
     seen = set()
     while exc is not None and id(exc) not in seen:
         if isinstance(exc, (casefile.CaseError, TimeStepError, DataFileError)):
@@ -148,8 +157,6 @@ def _bed_to_check(case, case_path: Path):
     """--check: the case's bed without preparing or writing one: the cached bed, a lattice
     (built, it costs nothing) or a [source]'s parking places; None if a pour is not cached yet
     (then the checks that need the bed run when it is prepared, before the run)."""
-    from hybrid.core import results
-    from hybrid.core.scene import _cached_bed, bed_path, load_or_prepare_bed, make_bed
     if discharge.active(case):
         return load_or_prepare_bed(case, case_path.parent)      # no bed: nothing prepared
     if case.preparation.method == "lattice":
@@ -164,7 +171,6 @@ def _bed_to_check(case, case_path: Path):
 def _checks_passed(args, case=None, bed=None, reference: bool = False) -> int:
     """--check: the up-front checks of the command passed (the bed-dependent ones too where
     the bed is at hand); say so and stop before any work (exit 0)."""
-    from hybrid.core.reference_checks import check_reference
     if reference and bed is not None and not discharge.active(case):   # a source: no bed
         check_reference(case, bed)
     note = ("" if case is None or bed is not None or discharge.active(case) else
@@ -176,7 +182,6 @@ def _checks_passed(args, case=None, bed=None, reference: bool = False) -> int:
 def _load(args) -> casefile.Case:
     """The validated case of ``args.case`` with --seed, --model and --t-end applied (each
     checked as the case file's value is, the option named in the message)."""
-    from hybrid.core.scene import check_time_step_of
     case = casefile.load(args.case)
     if getattr(args, "seed", None) is not None:
         case = case.replace({"preparation": {"seed": args.seed}}, "--seed")
@@ -200,10 +205,8 @@ def _fits(case, models=(), disturbed: bool = False, reference: bool = False,
     the Stokeslet disturbance needs W), ``disturbed``: it runs one whatever the models;
     ``reference_run``: a single run with --fluid reference, which 3D allows with the
     Navier-Stokes physics (the comparisons built on the reference stay 2D)."""
-    from hybrid.core.memory import check_fits
-    from hybrid.core.scene import force_model
     if reference_run and case.scene.dimension == 3:
-        from hybrid.core.ns_reference import check_case, choose_physics
+        from hybrid.core.ns_reference import check_case, choose_physics  # py-pde: slow to import
         if choose_physics(case)[0] == "stokes":
             raise casefile.CaseError(
                 "[reference] physics = \"stokes\" in a 3D scene: the Stokes/Brinkman reference "
@@ -221,7 +224,7 @@ def _fits(case, models=(), disturbed: bool = False, reference: bool = False,
 
 
 def _stokes_why(case) -> str:
-    from hybrid.core.ns_reference import choose_physics
+    from hybrid.core.ns_reference import choose_physics  # py-pde: slow to import
     return choose_physics(case)[1]
 
 
@@ -261,8 +264,6 @@ def _extend(run, t_end: float) -> None:
 
 
 def cmd_run(args) -> int:
-    from hybrid.post.report import summary_table
-    from hybrid.core.runner import SceneRun, continue_run
     if args.resume:
         _refuse_with_resume(args)
         out = Path(args.resume)
@@ -273,7 +274,7 @@ def cmd_run(args) -> int:
             return _checks_passed(args)
         print(f"resuming {out} at t = {run.sim.time:.4f} s (until t_end = {run.t_end:g} s)",
               file=sys.stderr)
-        return _run_to_end(run, out, args, summary_table, continue_run)
+        return _run_to_end(run, out, args)
     if args.case is None:
         raise casefile.OptionError("hybrid run needs a case file (e.g. cases/paper.toml) or "
                                    "--resume RESULTS_DIR")
@@ -315,17 +316,17 @@ def cmd_run(args) -> int:
             print(f"reference fluid: {dist.describe()}; "
                   + (f"Navier-Stokes because {physics}" if physics is not None
                      else "Stokes/Brinkman because " + _stokes_why(case)), file=sys.stderr)
-        from hybrid.post.report import run_label
+        from hybrid.post.report import run_label  # start-up: only a run loads it
         print(f"running {case_path} with {run_label(case)}; results in {out}/",
               file=sys.stderr)
-        code = _run_to_end(run, out, args, summary_table, continue_run)
+        code = _run_to_end(run, out, args)
     except BaseException as exc:
         if not _interrupted(exc) or folder.checkpoint.is_file():
             raise
         return _released(folder)
     if advice:
-        from hybrid.studies.advise import record_choice
-        record_choice(out, advice, reused)
+        from hybrid.studies import advise  # start-up: only this command loads it
+        advise.record_choice(out, advice, reused)
     return code
 
 
@@ -340,9 +341,8 @@ def _released(folder: RunFolder) -> int:
     return EXIT_INTERRUPTED
 
 
-def _run_to_end(run, out: Path, args, summary_table, continue_run) -> int:
+def _run_to_end(run, out: Path, args) -> int:
     """Continue ``run`` into ``out`` with SIGINT/SIGTERM stopping it at an output boundary."""
-    from hybrid.core.results import ResultsWriteError
     checkpoint = RunFolder(out).checkpoint
     try:
         with StopSignals() as stop:           # also while the outputs are written
@@ -350,7 +350,7 @@ def _run_to_end(run, out: Path, args, summary_table, continue_run) -> int:
                                   checkpoint_every=args.checkpoint_interval, stop_request=stop)
             if result.summary["status"] == Status.INTERRUPTED and not checkpoint.is_file():
                 return _released(RunFolder(out))
-            return _finish_run(result, out, summary_table, args.vtk)
+            return _finish_run(result, out, args.vtk)
     except ResultsWriteError as exc:
         kept = (f"the last checkpoint, {checkpoint}, is intact: free space and continue "
                 f"with hybrid run --resume {out}" if checkpoint.is_file() else
@@ -361,15 +361,15 @@ def _run_to_end(run, out: Path, args, summary_table, continue_run) -> int:
 
 def _advised(case, bed, case_path: Path, args):
     """--model auto: the advised configuration (hybrid advise, cached), said on stderr."""
-    from hybrid.studies.advise import DEFAULT_TOLERANCE, advised_case, default_dir
+    from hybrid.studies import advise  # start-up: only --model auto loads it
     say = (lambda msg: None) if args.quiet else (
         lambda msg: print(f"[advise] {msg}", file=sys.stderr, flush=True))
-    tol = DEFAULT_TOLERANCE if args.tolerance is None else args.tolerance
-    case, advice, reused = advised_case(case, bed, case_path, tol, say)
+    tol = advise.DEFAULT_TOLERANCE if args.tolerance is None else args.tolerance
+    case, advice, reused = advise.advised_case(case, bed, case_path, tol, say)
     ch = advice["chosen"]
     print(f"--model auto chose {ch['label']} (tolerance {100 * advice['tolerance']:g} %, error "
           f"{100 * ch['error']:.2g} % against the reference, "
-          f"{'cached in' if reused else 'advice written to'} {default_dir(case_path)}/)",
+          f"{'cached in' if reused else 'advice written to'} {advise.default_dir(case_path)}/)",
           file=sys.stderr)
     return case, advice, reused
 
@@ -420,16 +420,15 @@ def _png_option(text: str) -> str:
 
 
 def _tolerance_option(text: str) -> float:
-    from hybrid.studies.advise import parse_tolerance
+    from hybrid.studies import advise  # start-up: only --tolerance loads it
     try:
-        return parse_tolerance(text)
+        return advise.parse_tolerance(text)
     except casefile.CaseError as exc:
         raise argparse.ArgumentTypeError(str(exc))
 
 
 def cmd_advise(args) -> int:
-    from hybrid.studies.advise import DEFAULT_TOLERANCE, advise, advise_3d, default_dir, write
-    from hybrid.studies.advise_report import text
+    from hybrid.studies import advise, advise_report  # start-up: only this command loads it
     case = _load(args)
     three_d = case.scene.dimension == 3        # the dimension only: no pilots
     if not three_d:
@@ -438,26 +437,23 @@ def cmd_advise(args) -> int:
     if args.check:
         return _checks_passed(args, case, _bed_to_check(case, case_path))
     bed = _bed(case, case_path)
-    out = Path(args.out) if args.out else default_dir(case_path)
+    out = Path(args.out) if args.out else advise.default_dir(case_path)
     say = (lambda msg: None) if args.quiet else (
         lambda msg: print(f"[advise] {msg}", file=sys.stderr, flush=True))
-    tol = DEFAULT_TOLERANCE if args.tolerance is None else args.tolerance
-    advice = advise_3d(case, bed, tol) if three_d else advise(case, bed, tol, say)
-    paths = write(advice, out, case, case_path.stem)
-    print(text(advice | {"case": case_path.stem}))
+    tol = advise.DEFAULT_TOLERANCE if args.tolerance is None else args.tolerance
+    advice = (advise.advise_3d(case, bed, tol) if three_d else
+              advise.advise(case, bed, tol, say))
+    paths = advise.write(advice, out, case, case_path.stem)
+    print(advise_report.text(advice | {"case": case_path.stem}))
     print(f"\nadvice: {', '.join(str(p) for p in paths)}")
     return 0
 
 
 def cmd_cloud(args) -> int:
-    import json
-    from hybrid.core import paper, results
-    from hybrid.core.cloud_model import NoCloud, check_cloud, predict, report_text
-    from hybrid.core.runner import _jsonable
     case = _load(args)
     try:
-        check_cloud(case)
-    except NoCloud as exc:
+        cloud_model.check_cloud(case)
+    except cloud_model.NoCloud as exc:
         raise casefile.CaseError(f"hybrid cloud models a released cloud, and {exc}; give a case "
                                  f"with a prepared bed of grains, e.g. cases/paper.toml") from None
     case_path = Path(args.case)
@@ -465,7 +461,7 @@ def cmd_cloud(args) -> int:
         return _checks_passed(args, case, _bed_to_check(case, case_path))
     out = _claim_report_folder(args, case_path, "cloud", CloudFolder)
     bed = _bed(case, case_path)
-    pred = predict(case, bed)
+    pred = cloud_model.predict(case, bed)
     beside = {name: {k: paper.values(name)[k] for k in ("T1", "radius_all", "radius_90")}
               for name in ("experiment", case.run.model)}
     results.write_text(CloudFolder(out).summary, json.dumps(_jsonable(
@@ -473,14 +469,13 @@ def cmd_cloud(args) -> int:
                 "experiment": beside["experiment"],
                 "paper": beside[case.run.model] | {"model": case.run.model}}),
         indent=2))
-    print(report_text(pred, case, case_path.stem))
+    print(cloud_model.report_text(pred, case, case_path.stem))
     print(f"\nresults: {CloudFolder(out).summary}")
     return 0
 
 
 def _preflight(report: dict | None) -> None:
     """Print the pre-run stability check's warnings; refuse (exit 2) on its refusals."""
-    from hybrid.core.stability import StabilityRefused
     if report is None:
         return
     for f in report["findings"]:
@@ -492,8 +487,9 @@ def _preflight(report: dict | None) -> None:
                                "case (docs/stability.md; hybrid stability CASE maps it).")
 
 
-def _finish_run(result, out: Path, summary_table, vtk: bool = False) -> int:
-    from hybrid.post.figures import run_figures, run_label
+def _finish_run(result, out: Path, vtk: bool = False) -> int:
+    from hybrid.post.figures import run_figures, run_label  # matplotlib: slow to import
+    from hybrid.post.report import summary_table  # start-up: only a run loads it
     print(summary_table(result.summary, run_label(out)))
     code = EXIT_OK
     try:
@@ -507,8 +503,8 @@ def _finish_run(result, out: Path, summary_table, vtk: bool = False) -> int:
     except Exception as exc:          # a plot must not turn a finished run into a crash
         print(f"warning: figures not written ({type(exc).__name__}: {exc})", file=sys.stderr)
     if vtk:
-        from hybrid.post.vtk_export import export
-        info = export(out)
+        from hybrid.post import vtk_export  # start-up: only --vtk loads it
+        info = vtk_export.export(out)
         print(f"VTK: {info['grains_pvd']} (open in ParaView)")
     status = result.summary["status"]
     ok = status in FINISHED
@@ -545,7 +541,7 @@ def _claim_report_folder(args, case_path: Path, tag: str, kind) -> Path:
 
 
 def cmd_study(args) -> int:
-    from hybrid.studies.study import run_study
+    from hybrid.studies.study import run_study  # matplotlib: slow to import
     case = _load(args)
     models = _model_list(args.models)
     _fits(case, models)
@@ -572,10 +568,10 @@ def cmd_study(args) -> int:
 
 
 def cmd_sweep(args) -> int:
-    from hybrid.studies import sweep as sw
-    from hybrid.studies.cluster import dask_executor
-    from hybrid.studies.sweep_report import run_sweep
-    sweep = sw.load(args.case)
+    from hybrid.studies.cluster import dask_executor  # start-up: only this command loads it
+    from hybrid.studies.sweep import load as load_sweep  # start-up: only this command loads it
+    from hybrid.studies.sweep_report import run_sweep  # start-up: only this command loads it
+    sweep = load_sweep(args.case)
     if args.check:
         return _checks_passed(args)
     out = Path(args.out) if args.out else sweep_out(sweep.name)
@@ -602,8 +598,8 @@ def cmd_sweep(args) -> int:
 
 def _seed_study(args, case, models, case_path: Path) -> int:
     """hybrid study --seeds K: Tables 3-5, mean +- sd over beds 1..K, on Dask (hybrid sweep)."""
-    from hybrid.studies.cluster import dask_executor
-    from hybrid.studies.study import run_seed_study, seeds_sweep
+    from hybrid.studies.cluster import dask_executor  # start-up: only this command loads it
+    from hybrid.studies.study import run_seed_study, seeds_sweep  # matplotlib: slow to import
     if args.seed is not None:
         raise casefile.CaseError("--seed names one bed, --seeds K the beds 1..K: give one of them")
     sweep = seeds_sweep(case, case_path, models, args.seeds)
@@ -629,7 +625,7 @@ def _seed_study(args, case, models, case_path: Path) -> int:
 
 
 def cmd_compare(args) -> int:
-    from hybrid.studies.compare import run_compare
+    from hybrid.studies.compare import run_compare  # start-up: only this command loads it
     if not args.reference:
         raise casefile.OptionError("hybrid compare needs --reference (the resolved fluid to "
                                    "compare against); e.g. hybrid compare cases/quick.toml "
@@ -651,7 +647,8 @@ def cmd_compare(args) -> int:
 
 
 def cmd_pareto(args) -> int:
-    from hybrid.studies.pareto import GRID, QUICK_GRID, check_options, check_reference_beds, run_pareto
+    from hybrid.studies.pareto import (GRID, QUICK_GRID, check_options,  # start-up: only this
+                                       check_reference_beds, run_pareto)  # command loads it
     check_options(args.seeds, args.workers)
     case = _load(args)
     _fits(case, disturbed=True, processes=args.workers or os.cpu_count() or 1)
@@ -684,7 +681,7 @@ def cmd_pareto(args) -> int:
 
 
 def cmd_stability(args) -> int:
-    from hybrid.studies.stability_map import measure_map, write_map
+    from hybrid.studies.stability_map import measure_map, write_map  # start-up: this command only
     case = _load(args)
     _fits(case, disturbed=True)
     case_path = Path(args.case)
@@ -703,9 +700,9 @@ def cmd_stability(args) -> int:
 
 
 def cmd_export(args) -> int:
-    from hybrid.post.vtk_export import export
+    from hybrid.post import vtk_export  # start-up: only this command loads it
     try:
-        info = export(args.results)
+        info = vtk_export.export(args.results)
     except casefile.CaseError:
         raise
     except ValueError as exc:
@@ -717,9 +714,9 @@ def cmd_export(args) -> int:
 
 
 def cmd_render(args) -> int:
-    from hybrid.post.render import render
+    from hybrid.post import render  # start-up: only this command loads it
     try:
-        out = render(args.results, args.frames, args.field, args.out)
+        out = render.render(args.results, args.frames, args.field, args.out)
     except casefile.CaseError:
         raise
     except ValueError as exc:
@@ -731,7 +728,6 @@ def cmd_render(args) -> int:
 def cmd_prepare(args) -> int:
     """Prepare and cache the case's bed; a case with a [source] has none (its grains enter
     through the opening as the run goes): say so, prepare and write nothing, exit 0."""
-    from hybrid.core.scene import bed_path
     case = _load(args)
     if discharge.active(case):
         print(f"{args.case} has a [source]: its {case.grains.count} grains enter through "
@@ -747,7 +743,6 @@ def cmd_prepare(args) -> int:
 
 
 def cmd_models(_args) -> int:
-    from hybrid.core.scene import force_model
     case = casefile.validate({})
     for k in PRESETS:
         print(f"model {k}: {force_model(case, k).describe()}")
@@ -988,8 +983,6 @@ def _stopped(args) -> int:
 def _crashed(args, exc: Exception) -> int:
     """A bug (an exception no error path expected): one line on stderr, the traceback in a
     file for the report, exit 3."""
-    import time
-    import traceback
     path = crash_report(time.strftime('%Y%m%d-%H%M%S'), os.getpid())
     try:
         path.write_text(f"hybrid {' '.join(sys.argv[1:])}\n\n{traceback.format_exc()}")
@@ -1003,7 +996,6 @@ def _crashed(args, exc: Exception) -> int:
 
 
 def main(argv=None) -> int:
-    from hybrid.core.results import DataFileError, ResultsWriteError
     args = build_parser().parse_args(argv)
     previous = signal.signal(signal.SIGTERM, _terminate)
     try:

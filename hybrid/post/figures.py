@@ -32,6 +32,7 @@ from hybrid.core.layout import RunFolder
 from hybrid.core.metrics import SERIES_COLUMNS, SPREAD_COLUMN, pile_radii, series_columns
 from hybrid.core.metrics import top_view_distance
 from hybrid.forces.solid_fraction import local_solid_fraction
+from hybrid.post.report import run_label as report_run_label
 
 DPI = 110
 COL = {name: i for i, name in enumerate(series_columns(3))}
@@ -432,11 +433,10 @@ def run_label(results_dir) -> str:
     """The run's name (hybrid.post.report.run_label: "model N", or the composition of an advised
     or hand-made configuration) from its case.json; else "model N" from summary.json; else
     the folder's name."""
-    from hybrid.core.case import Case
-    from hybrid.post.report import run_label as label_of
+    from hybrid.core.case import Case  # fmm3dpy (the force laws): slow to import
     folder = RunFolder(results_dir)
     try:
-        return label_of(Case.from_dict(json.loads(folder.case.read_text())))
+        return report_run_label(Case.from_dict(json.loads(folder.case.read_text())))
     except (OSError, ValueError, KeyError, TypeError):      # a CaseError is a ValueError
         pass
     try:

@@ -21,7 +21,7 @@ def _fmt(v, unit="", scale=1.0, digits=3):
 def run_label(case) -> str:
     """How figures and reports name a run of ``case`` (hybrid.forces.run_name of its parts:
     its [run] model's preset with its [force_model] overrides)."""
-    from hybrid.forces import parts_of, run_name
+    from hybrid.forces import parts_of, run_name  # fmm3dpy: slow to import
     return run_name(parts_of(case.run.model, case.force_model))
 
 

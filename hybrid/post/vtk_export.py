@@ -222,7 +222,7 @@ def base_mesh(base: tuple[np.ndarray, np.ndarray], fr: dict, n_mobile: int):
     vertices with the point arrays of the grains files (``fr``: a frame whose arrays they
     match; ids base_ids(n_mobile, m)); no contacts array (a base grain's count changes from
     frame to frame: the frames' contact ends carry it)."""
-    import meshio
+    import meshio  # meshio: slow to import, only VTK files need it
     pos, r = base
     m = len(pos)
     pd = {"id": base_ids(n_mobile, m), "base": np.ones(m, np.uint8), "radius": r,
@@ -239,7 +239,7 @@ def scene_mesh(fr: dict, base: tuple[np.ndarray, np.ndarray] | None, source: Pat
     docstring.  ``n_mobile``: the most mobile grains of any frame of the export (base_ids;
     default this frame's).  ValueError naming ``source`` when a contact names a grain the
     frame does not hold."""
-    import meshio
+    import meshio  # meshio: slow to import, only VTK files need it
     n, dim = fr["pos"].shape
     base_pos, base_r = base if base is not None else (np.zeros((0, dim)), np.zeros(0))
     same_dimension(fr, base_pos, source)

@@ -67,7 +67,7 @@ def place_numbers(ax, marks: list[tuple[float, float, str, str]], renderer) -> N
     LABEL_OFFSETS where it covers no number placed before and no point's marker and stays
     inside ``ax`` (else where it covers least); a thin leader line joins a number set off
     beyond the nearest ring to its point.  The axes' limits and position must be final."""
-    from matplotlib.transforms import Bbox
+    from matplotlib.transforms import Bbox  # matplotlib: slow to import
     inside = ax.get_window_extent(renderer)
     px = ax.figure.dpi / 72.0                              # pixels per point
     half = 3.5 * px                                        # a marker's half width
@@ -105,7 +105,7 @@ def _panel(ax, report, panel, q, labels: str) -> list[tuple[float, float, str, s
     the Pareto front; failed configurations at FAILED_Y.  Returns the marks for
     place_numbers, once the layout is final: the key number of every point (labels "all")
     or of the front's points ("front")."""
-    from matplotlib.ticker import NullFormatter
+    from matplotlib.ticker import NullFormatter  # matplotlib: slow to import
     pts = report["points"]
     front = report["fronts"][panel][q]
     number = key_numbers(report)

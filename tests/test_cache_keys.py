@@ -156,11 +156,21 @@ NOT_BED_INPUTS = [("run", "t_end"), ("run", "model"), ("run", "output_interval")
 
 
 @pytest.mark.parametrize("section, key", [k for k in all_keys(casefile.defaults())
-                                          if k[0] in ("grains", "contact", "preparation")] + BED_INPUTS)
+                                          if k[0] in ("grains", "contact", "preparation")
+                                          and k != ("contact", "rolling_friction")] + BED_INPUTS)
 def test_every_input_of_the_bed_preparation_changes_its_file(tmp_path, section, key):
     case = casefile.validate({})
     assert bed_path(with_value(case, section, key, other(case.value(section, key))), tmp_path) != \
         bed_path(case, tmp_path)
+
+
+def test_the_rolling_friction_names_another_bed_only_with_rolling_resistance(tmp_path):
+    """[contact] rolling_friction is read by rolling = "sds" alone: with it, another value is
+    another bed; without it (rolling = "none", the default), the same bed."""
+    sds = casefile.validate({"contact": {"rolling": "sds"}})
+    for case, differs in ((sds, True), (casefile.validate({}), False)):
+        more = with_value(case, "contact", "rolling_friction", 0.5 * case.contact.rolling_friction)
+        assert (bed_path(more, tmp_path) != bed_path(case, tmp_path)) is differs
 
 
 def test_the_fluid_viscosity_names_another_bed_with_wet_collisions(tmp_path):

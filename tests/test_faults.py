@@ -8,12 +8,10 @@ import errno
 import json
 import os
 import pickle
-import random
 import shutil
 import signal
 import subprocess
 import sys
-import time
 from pathlib import Path
 
 import numpy as np
@@ -23,7 +21,7 @@ from hybrid import results
 from hybrid.cli import EXIT_INTERRUPTED, EXIT_USER_ERROR, EXIT_WRITE_FAILED, main
 from hybrid.runner import SceneRun
 from scenes import LATTICE_40
-from subprocesses import wait_for
+from subprocesses import signalled
 
 #: a 40-grain lattice bed falling 1 cm; 2.5 s simulated (settle_hold keeps it running to
 #: t_end) take ~1 s of wall time.  The tight hold tolerance makes the adaptive clock of
@@ -81,43 +79,32 @@ def cases(tmp_path_factory):
     return out
 
 
-@pytest.mark.parametrize("model,how,seed", [
-    (4, "SIGINT", 1), (4, "SIGTERM", 2), (4, "SIGINT twice", 3), (4, "SIGKILL", 4),
-    (1, "SIGINT", 5),
+#: (model, signals, simulated time at which they are raised): the moments spread over the run
+#: (2.5 s simulated), each one fixed
+@pytest.mark.parametrize("model,how,at", [
+    (4, "SIGINT", 0.31), (4, "SIGTERM", 0.93), (4, "SIGINT,SIGINT", 0.55), (4, "SIGKILL", 0.2),
+    (1, "SIGINT", 1.47),
 ])
-def test_interrupted_run_resumes_bit_for_bit(cases, tmp_path, model, how, seed):
-    """A real signal after the first progress line and a seeded random delay: SIGINT/SIGTERM
-    stop at the next output boundary (exit 130, status interrupted, the series up to the
-    stop, a second SIGINT only says it is stopping); SIGKILL after the first periodic
-    checkpoint (mid-run: before t_end) loses what followed it, and the resumed run starts
-    there.  hybrid run --resume then ends exactly as the uninterrupted run."""
+def test_interrupted_run_resumes_bit_for_bit(cases, tmp_path, model, how, at):
+    """A real signal at a fixed simulated time (tests/signal_child.py): SIGINT/SIGTERM stop
+    at the next output boundary (exit 130, status interrupted, the series up to the stop, a
+    second SIGINT only says it is stopping); SIGKILL after the first periodic checkpoint
+    (mid-run: before t_end) loses what followed it, and the resumed run starts there.
+    hybrid run --resume then ends exactly as the uninterrupted run."""
     path, whole = cases[model]
     out = tmp_path / "run"
-    delay = random.Random(seed).uniform(0.0, 0.2)
-    proc = hybrid("run", path, "--out", out, "--checkpoint-interval", CHECKPOINT_INTERVAL)
-    head = wait_for(proc.stderr, "t = ")
+    proc = signalled(how, at, "run", path, "--out", out, "--checkpoint-interval",
+                     CHECKPOINT_INTERVAL)
+    err = finished(proc)
     if how == "SIGKILL":
-        deadline = time.monotonic() + TIMEOUT
-        while not (out / results.CHECKPOINT).is_file() and proc.poll() is None:
-            assert time.monotonic() < deadline
-            time.sleep(0.01)
-        time.sleep(delay)
-        proc.kill()
-        finished(proc)
-        assert proc.returncode == -signal.SIGKILL
+        assert proc.returncode == -signal.SIGKILL, err
         kept = SceneRun.resume(out)                  # the periodic checkpoint is whole ...
         assert 0 < kept.sim.step < kept.n_end        # ... and from inside the run, not its end
         kept_at = f"at t = {kept.sim.time:.4f} s"
     else:
-        time.sleep(delay)
-        proc.send_signal(signal.SIGTERM if how == "SIGTERM" else signal.SIGINT)
-        if how == "SIGINT twice":
-            head += wait_for(proc.stderr, "stopping at the next output boundary")
-            proc.send_signal(signal.SIGINT)
-        err = head + finished(proc)
         assert proc.returncode == EXIT_INTERRUPTED, err
         assert "Traceback" not in err and "stopping at the next output boundary" in err
-        if how == "SIGINT twice":
+        if how == "SIGINT,SIGINT":
             assert "already stopping" in err
         summary = json.loads((out / "summary.json").read_text())
         assert summary["status"] == "interrupted" and "--resume" in summary["message"]
@@ -126,6 +113,8 @@ def test_interrupted_run_resumes_bit_for_bit(cases, tmp_path, model, how, seed):
         assert 1 < len(part) < len(full)
         assert np.array_equal(part, full[:len(part)])             # the row at the stop too
         assert np.isclose(part[-1, 0], summary["simulated_time"])
+        # the next output boundary after the signal (intervals of 4 ms)
+        assert at <= summary["simulated_time"] < at + 4.0e-3 + 1e-9
     resumed = hybrid("run", "--resume", out, "--quiet")
     err = finished(resumed)
     assert resumed.returncode == 0 and "Traceback" not in err, err

@@ -28,7 +28,7 @@ import pytest
 
 from hybrid import cli, results
 from test_faults import CASE
-from subprocesses import wait_for
+from subprocesses import signalled
 
 #: the 40-grain lattice scene of the fault corpus, model 1, to 0.05 s (< 1 s once compiled)
 GOOD = CASE.format(model=1).replace("t_end = 2.5", "t_end = 0.05")
@@ -317,18 +317,20 @@ def test_a_bug_is_one_line_and_a_traceback_file(tmp_path, capsys, monkeypatch):
     assert len(saved) == 1 and "Traceback" in saved[0].read_text() and str(saved[0]) in err
 
 
-# -- real processes: the entry point, signals at seeded random moments -------------------------
+# -- real processes: the entry point, signals at fixed moments ------------------------------------
 def hybrid(*args, cwd=None):
     return subprocess.Popen([sys.executable, "-m", "hybrid.cli", *map(str, args)], cwd=cwd,
                             stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
 
 
-def libraries_loading(proc) -> None:
-    """Wait until the process has mapped numpy's core (hybrid.cli is importing its libraries)."""
+def library_mapped(proc, library: str) -> None:
+    """Wait until the process has mapped ``library`` (a shared object of numpy, numba or
+    scipy: hybrid.cli is importing its libraries, and goes on importing after it)."""
     maps = Path(f"/proc/{proc.pid}/maps")
     deadline = time.monotonic() + TIMEOUT
-    while "_multiarray_umath" not in maps.read_text():
-        assert proc.poll() is None and time.monotonic() < deadline
+    while library not in maps.read_text():
+        assert proc.poll() is None, f"hybrid ended before it mapped {library}"
+        assert time.monotonic() < deadline, f"hybrid never mapped {library}"
         time.sleep(0.005)
 
 
@@ -345,14 +347,17 @@ def test_entry_point_refuses_a_binary_case_file(tmp_path):
 
 
 @pytest.mark.skipif(not Path("/proc/self/maps").exists(), reason="needs /proc/PID/maps")
-@pytest.mark.parametrize("sig, seed", [(signal.SIGINT, 1), (signal.SIGTERM, 2), (signal.SIGINT, 3)])
-def test_signal_while_the_program_starts(world, tmp_path, sig, seed):
-    """SIGINT or SIGTERM at a seeded random moment while numpy, numba and scipy load: exit
-    130, one line, no traceback (it used to be an import traceback, or for SIGTERM an
-    ImportError from numpy), and no results folder."""
+@pytest.mark.parametrize("sig, library", [
+    (signal.SIGINT, "_multiarray_umath"),              # numpy's core, the first to load
+    (signal.SIGTERM, "_helperlib"),                    # numba's
+    (signal.SIGINT, "_ufuncs"),                        # scipy.special's
+])
+def test_signal_while_the_program_starts(world, tmp_path, sig, library):
+    """SIGINT or SIGTERM as soon as one of numpy, numba and scipy is mapped, while the others
+    load: exit 130, one line, no traceback (it used to be an import traceback, or for SIGTERM
+    an ImportError from numpy), and no results folder."""
     proc = hybrid("run", world / "case.toml", "--quiet", "--out", tmp_path / "out", cwd=tmp_path)
-    libraries_loading(proc)
-    time.sleep(random.Random(seed).uniform(0.0, 0.3))
+    library_mapped(proc, library)
     proc.send_signal(sig)
     out, err = proc.communicate(timeout=TIMEOUT)
     assert proc.returncode == cli.EXIT_INTERRUPTED, err
@@ -361,32 +366,25 @@ def test_signal_while_the_program_starts(world, tmp_path, sig, seed):
 
 
 #: a pour of 600 grains at dt = 5 us: ~4 s of preparation after "pour: settling" (idle
-#: machine), so that a signal sent up to 0.15 s after that line lands in the preparation even
-#: when a loaded machine holds the test process back (with 200 grains, ~1 s, a loaded run of
-#: the suite once sent it after the command had finished); the signal ends it at once, so
-#: the larger pour costs no time
+#: machine); the signal comes at 0.01 s of the pour's simulated time and ends it at once
 POUR = with_("run", "dt = 5.0e-6", with_("preparation", "container_width = 0.016", with_(
     "grains", "count = 600", with_("preparation", 'method = "pour"'))))
 
 
-@pytest.mark.parametrize("command, sig, seed, fragment", [
-    ("run", signal.SIGINT, 4, "interrupted during the bed preparation"),
-    ("run", signal.SIGTERM, 5, "interrupted during the bed preparation"),
-    ("prepare", signal.SIGINT, 6, "interrupted: hybrid prepare stopped"),
+@pytest.mark.parametrize("command, sig, fragment", [
+    ("run", "SIGINT", "interrupted during the bed preparation"),
+    ("run", "SIGTERM", "interrupted during the bed preparation"),
+    ("prepare", "SIGINT", "interrupted: hybrid prepare stopped"),
 ])
-def test_signal_during_the_bed_preparation(tmp_path, command, sig, seed, fragment):
-    """A real signal at a seeded random moment of the pour: exit 130, a message, no
-    traceback; no bed is cached and no results folder is made (the folder is claimed once
-    the bed is there)."""
+def test_signal_during_the_bed_preparation(tmp_path, command, sig, fragment):
+    """A real signal raised by the process itself at 0.01 s of the pour (tests/signal_child.py):
+    exit 130, a message, no traceback; no bed is cached and no results folder is made (the
+    folder is claimed once the bed is there)."""
     path = tmp_path / "pour.toml"
     path.write_text(POUR)
     extra = ["--quiet", "--out", tmp_path / "out"] if command == "run" else []
-    proc = hybrid(command, path, *extra, cwd=tmp_path)
-    head = wait_for(proc.stderr, "pour: settling")
-    time.sleep(random.Random(seed).uniform(0.0, 0.15))
-    proc.send_signal(sig)
+    proc = signalled(sig, 0.01, command, path, *extra, cwd=tmp_path, stdout=subprocess.PIPE)
     out, err = proc.communicate(timeout=TIMEOUT)
-    err = head + err
     assert proc.returncode == cli.EXIT_INTERRUPTED, err
     assert fragment in err and "Traceback" not in out + err, err
     assert not (tmp_path / "out").exists()

@@ -6,10 +6,8 @@ and relaxation time m / (3 pi mu d); overlaps are measured on the grains' positi
 """
 import json
 import math
-import signal
 import subprocess
 import sys
-import time
 import tomllib
 
 import numpy as np
@@ -17,12 +15,11 @@ import pytest
 from scipy.optimize import brentq
 
 from hybrid import case as casefile
-from hybrid import results
 from hybrid.cli import EXIT_INTERRUPTED, EXIT_USER_ERROR
 from hybrid.runner import SceneRun
 from hybrid.scene import load_or_prepare_bed
 from scenes import LATTICE_40, SOFT_RUN
-from subprocesses import wait_for
+from subprocesses import signalled
 from test_single_grain import M_F, hydrodynamic_drag_force
 
 RHO, D, RHO_F, MU, G = 2400.0, 1.0e-3, 1030.0, 1.08e-3, 9.81
@@ -210,8 +207,7 @@ def test_overwrite_removes_an_earlier_discharge_csv(tmp_path):
 
 
 #: a source of 80 grains over 0.8 s (85 000 steps of 1e-5 s; ~3 s of wall time on an idle
-#: machine): a signal after the first periodic checkpoint (0.2 s of wall time into the run)
-#: lands mid-discharge
+#: machine): a signal at 0.3 s of simulated time lands mid-discharge
 RESUME_SOURCE = "rate = 1.2566370614359173e-4\nduration = 0.8\nheight = 0.015\nwidth = 0.006\n"
 
 
@@ -225,9 +221,10 @@ def same_files(a, b) -> None:
 
 
 def test_sigint_mid_discharge_resumes_bit_for_bit(tmp_path):
-    """A real SIGINT while grains are still entering: exit 130 at an output boundary before
-    the source's end; hybrid run --resume then ends with the same final state, series and
-    discharge.csv as an uninterrupted run (the source's state travels in the checkpoint)."""
+    """A real SIGINT while grains are still entering (raised by the run at t = 0.3 s): exit
+    130 at the output boundary after it, before the source's end; hybrid run --resume then
+    ends with the same final state, series and discharge.csv as an uninterrupted run (the
+    source's state travels in the checkpoint)."""
     path = tmp_path / "discharge.toml"
     scene = SCENE.format(model=5, t_end=0.85).replace("base_width = 0.04", "base_width = 0.3")
     path.write_text(scene.replace("dt = 5.0e-5", "dt = 1.0e-5") + RESUME_SOURCE)
@@ -235,15 +232,9 @@ def test_sigint_mid_discharge_resumes_bit_for_bit(tmp_path):
     _, err = whole.communicate(timeout=TIMEOUT)
     assert whole.returncode == 0, err
     out = tmp_path / "run"
-    proc = hybrid("run", path, "--out", out, "--checkpoint-interval", "0.2")
-    head = wait_for(proc.stderr, "t = ")
-    deadline = time.monotonic() + TIMEOUT
-    while not (out / results.CHECKPOINT).is_file() and proc.poll() is None:
-        assert time.monotonic() < deadline
-        time.sleep(0.01)
-    proc.send_signal(signal.SIGINT)
+    proc = signalled("SIGINT", 0.3, "run", path, "--out", out)    # tests/signal_child.py
     _, err = proc.communicate(timeout=TIMEOUT)
-    assert proc.returncode == EXIT_INTERRUPTED, head + err
+    assert proc.returncode == EXIT_INTERRUPTED, err
     summary = json.loads((out / "summary.json").read_text())
     assert summary["status"] == "interrupted"
     assert 0 < summary["simulated_time"] < 0.8                  # mid-discharge ...

@@ -7,23 +7,20 @@
   their mirror images) settles on the square base: the files hold (n, 3) states, every grain
   rests on the base patch, and the summary's radii are the top-view circles about the pile's
   centroid, recomputed here from final_state.npz;
-* a real SIGINT mid-run and ``--resume`` end bit for bit as the uninterrupted run;
+* a real SIGINT mid-run (at a fixed simulated time) and ``--resume`` end bit for bit as the uninterrupted run;
 * the Stokes reference fluid, which is 2D, is refused for a 3D scene (exit 2, no traceback).
 """
 import json
 import math
-import random
-import signal
 import subprocess
 import sys
-import time
 
 import numpy as np
 import pytest
 
 from hybrid.cli import EXIT_INTERRUPTED, EXIT_USER_ERROR
 from scenes import SOFT_RUN
-from subprocesses import wait_for
+from subprocesses import signalled
 
 RHO, D, RHO_F, MU, G = 2400.0, 1.0e-3, 1030.0, 1.08e-3, 9.81
 #: 40 grains on an fcc lattice in a 5 mm square container (no pour: one bed for every seed),
@@ -99,18 +96,16 @@ def test_3d_pile_rests_on_the_base_and_its_radii_are_top_view_circles(pile):
     assert summary["T1"] > 0
 
 
-def interrupt_and_resume(root, case, whole, cut):
-    """Run ``case`` in ``root`` into ``cut``, SIGINT it at a random moment of the run, resume
-    it, and assert that it ends as the uninterrupted run in ``whole``, bit for bit."""
-    proc = subprocess.Popen([sys.executable, "-m", "hybrid.cli", "run", case, "--out", cut],
-                            cwd=root, stderr=subprocess.PIPE, stdout=subprocess.DEVNULL,
-                            text=True)
-    head = wait_for(proc.stderr, "t = ")
-    time.sleep(random.Random(7).uniform(0.0, 0.3))
-    proc.send_signal(signal.SIGINT)
+def interrupt_and_resume(root, case, whole, cut, at=0.06):
+    """Run ``case`` in ``root`` into ``cut``, SIGINT it at ``at`` s of simulated time (mid-fall:
+    the grains reach the base at ~0.1 s; tests/signal_child.py), resume it, and assert that
+    it ends as the uninterrupted run in ``whole``, bit for bit."""
+    proc = signalled("SIGINT", at, "run", case, "--out", cut, cwd=root)
     _, err = proc.communicate(timeout=TIMEOUT)
-    assert proc.returncode == EXIT_INTERRUPTED, head + err
+    assert proc.returncode == EXIT_INTERRUPTED, err
     assert "Traceback" not in err
+    stopped = json.loads((root / cut / "summary.json").read_text())["simulated_time"]
+    assert at <= stopped < at + 4.0e-3 + 1e-9            # the next output boundary (4 ms)
     resumed = hybrid("run", "--resume", cut, "--quiet", cwd=root)
     assert resumed.returncode == 0, resumed.stderr
     a, b = root / whole, root / cut

@@ -69,6 +69,7 @@ def advice_for(path: Path, tol: float) -> tuple[dict, dict]:
     return advise(case, load_or_prepare_bed(case, path.parent), tol), case
 
 
+@pytest.mark.slow
 def test_single_grain_gets_the_cheapest_model_within_tolerance(tmp_path):
     """Among the configurations whose (independent) terminal speed is within 5 % of the
     reference's, the advice has the fewest parts, and no piloted one within is cheaper by more

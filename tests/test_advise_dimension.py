@@ -148,6 +148,7 @@ def hybrid(*args, cwd):
                           capture_output=True, text=True, timeout=TIMEOUT)
 
 
+@pytest.mark.slow
 def test_advise_on_a_2d_cloud_says_what_3d_costs_and_changes(tmp_path):
     """hybrid advise on the 40-grain lattice cloud: exit 0; the dimension advice names the
     outcomes whose measured 3D difference (docs/three_d.md, the advised preset or its drag and

@@ -182,6 +182,7 @@ def test_the_case_prepares_a_bed_with_the_registered_law():
     assert result.summary["status"] in ("settled", "t_end") and result.summary["T1"] > 0
 
 
+@pytest.mark.slow
 def test_the_composed_loops_are_not_compiled_again_by_a_second_process():
     """numba's disk cache holds the loops of a composition: of two processes stepping a Hertz
     scene with rolling resistance, the second (at the latest) loads them, no compilation."""

@@ -220,6 +220,7 @@ def same_files(a, b) -> None:
             assert np.array_equal(za[k], zb[k]), k
 
 
+@pytest.mark.slow
 def test_sigint_mid_discharge_resumes_bit_for_bit(tmp_path):
     """A real SIGINT while grains are still entering (raised by the run at t = 0.3 s): exit
     130 at the output boundary after it, before the source's end; hybrid run --resume then

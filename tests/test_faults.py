@@ -81,6 +81,7 @@ def cases(tmp_path_factory):
 
 #: (model, signals, simulated time at which they are raised): the moments spread over the run
 #: (2.5 s simulated), each one fixed
+@pytest.mark.slow
 @pytest.mark.parametrize("model,how,at", [
     (4, "SIGINT", 0.31), (4, "SIGTERM", 0.93), (4, "SIGINT,SIGINT", 0.55), (4, "SIGKILL", 0.2),
     (1, "SIGINT", 1.47),

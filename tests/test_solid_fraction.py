@@ -103,14 +103,19 @@ def plain_python_phi(pos, diameter, counted):
 
 
 def test_equals_plain_python_count_on_a_random_cloud():
-    """300 grains of one diameter, 20 % uncounted, in a 30 d square: the sums add equal terms,
-    so the cell search must give the brute-force result to the last bit, lattice edges included."""
+    """300 grains of one diameter, 20 % uncounted, in a 30 d square: the cell search finds
+    the brute force's neighbours, lattice edges included.  One grain more or less in a
+    window changes that phi by ONE (pi / 400: at least 1 % of it here, with fewer than 100
+    grains in a window; 1e10 times the tolerance) and an empty window must stay exactly 0;
+    the tolerance leaves the compiled sum its last bits (a kernel built for another CPU, or
+    with fused multiply-adds, may round a sum differently from Python)."""
     rng = np.random.default_rng(3)
     pos = np.vstack([rng.uniform(0.0, 30 * D, (280, 2)), lattice(4, 5 * D)])
     d = np.full(len(pos), D)
     counted = (rng.random(len(pos)) < 0.8).astype(np.uint8)
     expected = plain_python_phi(pos, d, counted)
-    assert np.array_equal(local_solid_fraction(pos, d, counted), expected)
+    np.testing.assert_allclose(local_solid_fraction(pos, d, counted), expected, rtol=1e-12,
+                               atol=0)
     assert expected.min() >= 0.0 and expected.max() > 40 * ONE
 
 

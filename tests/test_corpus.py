@@ -31,7 +31,7 @@ from test_faults import CASE
 from subprocesses import signalled
 
 #: the 40-grain lattice scene of the fault corpus, model 1, to 0.05 s (< 1 s once compiled)
-GOOD = CASE.format(model=1).replace("t_end = 2.5", "t_end = 0.05")
+GOOD = CASE.format(model=1).replace("t_end = 0.6", "t_end = 0.05")
 #: generous limit for a subprocess on a loaded machine (s); nothing below sleeps a fixed time
 TIMEOUT = 120.0
 

@@ -23,14 +23,16 @@ from hybrid.runner import SceneRun
 from scenes import LATTICE_40
 from subprocesses import signalled
 
-#: a 40-grain lattice bed falling 1 cm; 2.5 s simulated (settle_hold keeps it running to
-#: t_end) take ~1 s of wall time.  The tight hold tolerance makes the adaptive clock of
-#: model 4 reject and redo intervals (6 in this run), so its redo marks are exercised.
+#: a 40-grain lattice bed falling 1 cm (T1 ~ 0.07 s); 0.6 s simulated (settle_hold keeps it
+#: running to t_end) take ~1.5 s of wall time.  The tight hold tolerance makes the adaptive
+#: clock of model 4 reject and redo intervals (7 in this run), so its redo marks are
+#: exercised.  (It ran 2.5 s while the signals came after a random delay; fixed moments
+#: need no such margin.)
 CASE = LATTICE_40.format(base_width=0.04) + """
 [run]
 model = {model}
 dt = 5.0e-5
-t_end = 2.5
+t_end = 0.6
 settle_hold = 5.0
 output_interval = 4.0e-3
 frame_interval = 2.0e-2
@@ -39,7 +41,8 @@ hold_tolerance = 0.002
 """
 #: generous limits (s): the machine may be loaded; nothing below sleeps a fixed time
 TIMEOUT = 120.0
-CHECKPOINT_INTERVAL = "0.2"
+#: s of wall time between periodic checkpoints, the first as early: well inside the run
+CHECKPOINT_INTERVAL = "0.05"
 
 
 def hybrid(*args, **kw):
@@ -80,11 +83,11 @@ def cases(tmp_path_factory):
 
 
 #: (model, signals, simulated time at which they are raised): the moments spread over the run
-#: (2.5 s simulated), each one fixed
+#: (0.6 s simulated), each one fixed
 @pytest.mark.slow
 @pytest.mark.parametrize("model,how,at", [
-    (4, "SIGINT", 0.31), (4, "SIGTERM", 0.93), (4, "SIGINT,SIGINT", 0.55), (4, "SIGKILL", 0.2),
-    (1, "SIGINT", 1.47),
+    (4, "SIGINT", 0.11), (4, "SIGTERM", 0.37), (4, "SIGINT,SIGINT", 0.23), (4, "SIGKILL", 0.2),
+    (1, "SIGINT", 0.47),
 ])
 def test_interrupted_run_resumes_bit_for_bit(cases, tmp_path, model, how, at):
     """A real signal at a fixed simulated time (tests/signal_child.py): SIGINT/SIGTERM stop
@@ -137,7 +140,7 @@ def finished_run(tmp_path_factory):
     """A short finished results folder (in-process), with checkpoint, frames and bed."""
     root = tmp_path_factory.mktemp("finished")
     path = root / "case.toml"
-    path.write_text(CASE.format(model=1).replace("t_end = 2.5", "t_end = 0.05"))
+    path.write_text(CASE.format(model=1).replace("t_end = 0.6", "t_end = 0.05"))
     assert main(["run", str(path), "--quiet", "--out", str(root / "run")]) == 0
     return path, root / "run"
 

@@ -6,8 +6,23 @@ LATTICE_40: 40 grains on a hex lattice (no pour: the bed is the same for every s
 falling 1 cm onto a base of width ``{base_width}`` m (a template: .format it).
 SOFT_RUN: the [run] of the soft scenes (E = 3e5 Pa lets dt be 5e-5 s), a template of
 ``{model}`` and ``{t_end}``.
+SOFT_LATTICE: ``{count}`` grains on a lattice falling 3 mm onto a 30 mm base in ``{dimension}``
+dimensions, the soft material (a template; 0.1-2 s a run).
 TINY_REFERENCE: 10 grains and a coarse resolved fluid, a whole case (~1 s a command).
 hydrodynamic_terminal_speed: the independent hand solution of eqs. 6-9 for one grain.
+"""
+
+SOFT_LATTICE = """
+[grains]
+count = {count}
+youngs_modulus = 3.0e5
+[scene]
+dimension = {dimension}
+release_height = 0.003
+base_width = 0.03
+[preparation]
+method = "lattice"
+container_width = 0.004
 """
 
 TINY_POUR = """

@@ -18,17 +18,9 @@ from hybrid.cli import main
 from hybrid.core.runner import run_scene
 from hybrid.core.scene import make_bed
 
-CASE = """
-[grains]
-count = 8
-youngs_modulus = 3.0e5
-[scene]
-release_height = 0.003
-base_width = 0.03
-[preparation]
-method = "lattice"
-container_width = 0.004
-[run]
+from scenes import SOFT_LATTICE
+
+CASE = SOFT_LATTICE.format(count=8, dimension=2) + """[run]
 model = 1
 dt = 5.0e-5
 t_end = {t_end}

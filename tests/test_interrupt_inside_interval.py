@@ -17,19 +17,11 @@ from hybrid.core import case as casefile
 from hybrid.core.runner import run_scene
 from hybrid.core.scene import make_bed
 
+from scenes import SOFT_LATTICE
+
 #: twelve grains on a lattice, 3 mm above the base, Stokes drag; 40 steps an output interval,
 #: a coupling refresh every 10 steps: four refreshes an interval, the last at its end
-CASE = """
-[grains]
-count = 12
-youngs_modulus = 3.0e5
-[scene]
-release_height = 0.003
-base_width = 0.03
-[preparation]
-method = "lattice"
-container_width = 0.004
-[run]
+CASE = SOFT_LATTICE.format(count=12, dimension=2) + """[run]
 model = 1
 dt = 5.0e-5
 t_end = 0.02

@@ -41,21 +41,10 @@ from hybrid.core import results
 from hybrid.core.discharge import Discharge
 from hybrid.core.runner import SceneRun, continue_run
 from hybrid.core.scene import load_or_prepare_bed
-from scenes import TINY_REFERENCE
+from scenes import SOFT_LATTICE, TINY_REFERENCE
 
 #: twelve grains on a lattice falling 3 mm, a soft material and a long step (0.1-2 s a run)
-LATTICE_12 = """
-[grains]
-count = 12
-youngs_modulus = 3.0e5
-[scene]
-dimension = {dimension}
-release_height = 0.003
-base_width = 0.03
-[preparation]
-method = "lattice"
-container_width = 0.004
-[run]
+LATTICE_12 = SOFT_LATTICE.format(count=12, dimension="{dimension}") + """[run]
 model = {model}
 dt = 5.0e-5
 t_end = {t_end}

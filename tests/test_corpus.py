@@ -306,12 +306,10 @@ def test_a_bug_is_one_line_and_a_traceback_file(tmp_path, capsys, monkeypatch):
     exit 3, one line naming it and the file that holds its traceback, none on stderr."""
     import tempfile
 
-    import hybrid.core.scene
-
     def broken(*_a, **_k):
         raise RuntimeError("planted")
     monkeypatch.setattr(tempfile, "tempdir", str(tmp_path))
-    monkeypatch.setattr(hybrid.core.scene, "force_model", broken)
+    monkeypatch.setattr(cli, "force_model", broken)
     assert call(["models"]) == cli.EXIT_RUN_FAILED
     err = capsys.readouterr().err
     assert "RuntimeError: planted" in err and "a bug in hybrid" in err and "Traceback" not in err

@@ -20,7 +20,7 @@ import sys
 from pathlib import Path
 
 import dem.engine
-from hybrid.core import results
+from hybrid.core.layout import RunFolder
 from hybrid.cli import main
 
 
@@ -43,7 +43,7 @@ def fire_at(signals: list[signal.Signals], at: float, checkpoint: Path | None) -
 if __name__ == "__main__":
     names, at, argv = sys.argv[1], float(sys.argv[2]), sys.argv[3:]
     signals = [signal.Signals[name] for name in names.split(",")]
-    checkpoint = (Path(argv[argv.index("--out") + 1]) / results.CHECKPOINT
+    checkpoint = (RunFolder(argv[argv.index("--out") + 1]).checkpoint
                   if signal.SIGKILL in signals else None)
     fire_at(signals, at, checkpoint)
     sys.exit(main(argv))

@@ -62,8 +62,8 @@ def test_no_module_but_the_layout_spells_a_results_file_name():
     suffix = re.compile(r"^\.(npz|vtu|vtr|vtp|pvd|h5)$")      # of f"grains_{k:06d}.vtu"
     found = []
     for path in sorted((ROOT / "hybrid").rglob("*.py")) + sorted((ROOT / "benchmarks").rglob("*.py")):
-        if path.resolve() == Path(layout.__file__).resolve():
-            continue
+        if path.relative_to(ROOT) == Path(*layout.__name__.split(".")).with_suffix(".py"):
+            continue                        # the layout itself (installed or not: by its name)
         for line, text in _code_strings(path):
             if word.search(text) or suffix.search(text):
                 found.append(f"{path.relative_to(ROOT)}:{line}: {text!r}")

@@ -355,7 +355,8 @@ def _run_to_end(run, out: Path, args) -> int:
         kept = (f"the last checkpoint, {checkpoint}, is intact: free space and continue "
                 f"with hybrid run --resume {out}" if checkpoint.is_file() else
                 "no checkpoint was written yet: free space and run the case again")
-        print(f"error: {exc} (the file it replaces is intact); {kept}", file=sys.stderr)
+        print(f"error: {exc} (an earlier version of it, if any, is intact); {kept}",
+              file=sys.stderr)
         return EXIT_WRITE_FAILED
 
 
@@ -996,7 +997,11 @@ def _crashed(args, exc: Exception) -> int:
 
 
 def main(argv=None) -> int:
-    args = build_parser().parse_args(argv)
+    try:
+        args = build_parser().parse_args(argv)
+    except KeyboardInterrupt:              # Ctrl-C before a command began: nothing to keep
+        print("\ninterrupted while reading the command line; nothing was done", file=sys.stderr)
+        return EXIT_INTERRUPTED
     previous = signal.signal(signal.SIGTERM, _terminate)
     try:
         with console():

@@ -69,3 +69,14 @@ def test_version_is_the_package_metadata(capsys):
         cli.main(["--version"])
     assert stop.value.code == 0
     assert capsys.readouterr().out.strip() == f"hybrid {hybrid.__version__}"
+
+
+def test_ctrl_c_while_the_command_line_is_read_is_one_line_and_exit_130(monkeypatch, capsys):
+    """A Ctrl-C that lands while argparse builds the parser or reads sys.argv (before any
+    command began) ends with one line and exit 130, never a traceback."""
+    def interrupted():
+        raise KeyboardInterrupt
+    monkeypatch.setattr(cli, "build_parser", interrupted)
+    assert cli.main(["run", "cases/quick.toml"]) == cli.EXIT_INTERRUPTED
+    err = capsys.readouterr().err
+    assert "interrupted while reading the command line" in err and "Traceback" not in err

@@ -37,7 +37,7 @@ from hybrid.forces.disturbance import EVALUATIONS, KERNELS, SOLVES, WALLS, ZONE_
 from hybrid.forces.disturbance import StokesletDisturbance as _STOKESLET
 from hybrid.forces.drag import BETA_LOGS, CD_FORMS, DRAG_LAWS, REYNOLDS_VELOCITIES
 from hybrid.forces.drag import HydrodynamicDrag as _HYDRO
-from hybrid.forces.model import PRESETS, numbers_text
+from hybrid.forces.model import PRESETS, numbers_text, parts_of
 from hybrid.forces.model import ForceModel as _FORCE_MODEL
 from hybrid.forces.oseenlet import MAX_CUTOFF_TOLERANCE
 from hybrid.forces.oseenlet import MIN_REYNOLDS as _MIN_REYNOLDS
@@ -571,9 +571,7 @@ def _check_consistency(case: SimpleNamespace) -> None:
 
 def _check_oseenlet(case: SimpleNamespace) -> None:
     """The Oseenlet superposition: the plane scene, and no [disturbance] key it would ignore."""
-    fm = case.force_model.disturbance
-    name = PRESETS[case.run.model].disturbance if fm == "preset" else fm
-    if name != "oseenlet":
+    if parts_of(case.run.model, case.force_model).disturbance != "oseenlet":
         return
     if case.scene.dimension != 2:
         raise CaseError(f"[force_model] disturbance = \"oseenlet\" is written for the plane scene, "
@@ -618,8 +616,7 @@ def _check_source(case: SimpleNamespace) -> None:
         raise CaseError(f"[source] rate = {src.rate} kg/s for duration = {src.duration} s "
                         f"delivers {src.rate * src.duration:.3g} kg, less than one grain "
                         f"({discharge.grain_mass(case):.3g} kg); raise the rate or the duration.")
-    fm = case.force_model.disturbance
-    disturbance = PRESETS[r.model].disturbance if fm == "preset" else fm
+    disturbance = parts_of(r.model, case.force_model).disturbance
     if disturbance != "none":
         raise CaseError(discharge.disturbance_refusal(r.model, disturbance))
     g.count = count

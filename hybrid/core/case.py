@@ -390,6 +390,10 @@ class Section:
         """The section as a plain dict, in declaration order."""
         return {f.name: getattr(self, f.name) for f in dataclasses.fields(self)}
 
+    def __getitem__(self, key: str) -> Any:
+        """``section["key"]``: the scripts' spelling (hybrid.case), the same as the attribute."""
+        return getattr(self, key)
+
 
 class _CaseMethods:
     """What a Case does beside holding its sections (the Case class is generated below)."""
@@ -405,6 +409,11 @@ class _CaseMethods:
         naming the nearest known one if there is none."""
         _known(section, key)
         return getattr(getattr(self, section), key)
+
+    def __getitem__(self, section: str) -> Section:
+        """``case["run"]["dt"]``: the spelling of scripts outside the project (the LAMMPS peers,
+        hybrid.case); hybrid's own code reads attributes."""
+        return getattr(self, section)
 
     @classmethod
     def from_dict(cls, stored: dict[str, dict[str, Any]]) -> "Case":

@@ -96,26 +96,25 @@ def contact_kernel(composition: tuple, dimension: int = 2) -> ContactKernel:
     D = int(dimension)
 
     @composed(inline=True)
-    def reset_grain(i, mass, fixed, gravity, ext_force, force, torque, n_contacts,
-                    n_fixed_contacts):
+    def reset_grain(i, mass, fixed, gravity, E, F, T, n_contacts, n_fixed_contacts):
         n_contacts[i] = 0
         n_fixed_contacts[i] = 0
         if D == 3:                      # a branch on a constant: numba compiles only one
-            torque[i, 0] = 0.0
-            torque[i, 1] = 0.0
-            torque[i, 2] = 0.0
+            T[3 * i + 0] = 0.0
+            T[3 * i + 1] = 0.0
+            T[3 * i + 2] = 0.0
         else:
-            torque[i] = 0.0
+            T[i] = 0.0
         if fixed[i] != 0:
-            force[i, 0] = 0.0
-            force[i, 1] = 0.0
+            F[D * i + 0] = 0.0
+            F[D * i + 1] = 0.0
             if D == 3:
-                force[i, 2] = 0.0
+                F[D * i + 2] = 0.0
         else:
-            force[i, 0] = mass[i] * gravity[0] + ext_force[i, 0]
-            force[i, 1] = mass[i] * gravity[1] + ext_force[i, 1]
+            F[D * i + 0] = mass[i] * gravity[0] + E[D * i + 0]
+            F[D * i + 1] = mass[i] * gravity[1] + E[D * i + 1]
             if D == 3:
-                force[i, 2] = mass[i] * gravity[2] + ext_force[i, 2]
+                F[D * i + 2] = mass[i] * gravity[2] + E[D * i + 2]
 
     @composed(inline=True)
     def coefficients(r_eff, m_eff, law):
@@ -194,21 +193,21 @@ def contact_kernel(composition: tuple, dimension: int = 2) -> ContactKernel:
             hist[h + HR + 2] = rz
 
     @composed
-    def add_contact_forces(pos, vel, omega, radius, mass, fixed, pair_i, pair_j, pair_coef,
-                           hist, wall_point, wall_normal, wall_motion, wall_hist, dt, law, force, torque,
-                           n_contacts, n_fixed_contacts):
+    def add_contact_forces(P, V, W, radius, mass, fixed, pair_i, pair_j, PC, hist, wall_point,
+                           wall_normal, wall_motion, wall_hist, dt, law, F, T, n_contacts,
+                           n_fixed_contacts):
         n = radius.shape[0]
         cn, cd, ct, cr = law
         for k in range(pair_i.shape[0]):
             i = pair_i[k]
             j = pair_j[k]
-            dx = pos[i, 0] - pos[j, 0]
-            dy = pos[i, 1] - pos[j, 1]
+            dx = P[D * i + 0] - P[D * j + 0]
+            dy = P[D * i + 1] - P[D * j + 1]
             dz = 0.0
             rs = radius[i] + radius[j]
             r2 = dx * dx + dy * dy
             if D == 3:
-                dz = pos[i, 2] - pos[j, 2]
+                dz = P[D * i + 2] - P[D * j + 2]
                 r2 += dz * dz
             h = HIST * k
             if r2 >= rs * rs:
@@ -218,69 +217,69 @@ def contact_kernel(composition: tuple, dimension: int = 2) -> ContactKernel:
             nx = dx / r
             ny = dy / r
             nz = 0.0
-            rvx = vel[i, 0] - vel[j, 0]
-            rvy = vel[i, 1] - vel[j, 1]
+            rvx = V[D * i + 0] - V[D * j + 0]
+            rvy = V[D * i + 1] - V[D * j + 1]
             rvz = 0.0
             vn = rvx * nx + rvy * ny
             if D == 3:
                 nz = dz / r
-                rvz = vel[i, 2] - vel[j, 2]
+                rvz = V[D * i + 2] - V[D * j + 2]
                 vn += rvz * nz
-            fe, sk, sg = normal_force(rs - r, pair_coef[k, KN], cn)
-            gn, hv = damping_normal(vn, hist[h + HV], pair_coef[k, GN], pair_coef[k, REFF],
-                                    pair_coef[k, MEFF], pair_coef[k, KN], cd)
+            fe, sk, sg = normal_force(rs - r, PC[PAIR_COLUMNS * k + KN], cn)
+            gn, hv = damping_normal(vn, hist[h + HV], PC[PAIR_COLUMNS * k + GN], PC[PAIR_COLUMNS * k + REFF],
+                                    PC[PAIR_COLUMNS * k + MEFF], PC[PAIR_COLUMNS * k + KN], cd)
             if keeps_d:
                 hist[h + HV] = hv
             fn = fe - gn * sg * vn                                           # eq. 1
-            k_t = pair_coef[k, KT] * sk
-            g_t = pair_coef[k, GT] * sg
+            k_t = PC[PAIR_COLUMNS * k + KT] * sk
+            g_t = PC[PAIR_COLUMNS * k + GT] * sg
             if D == 3:              # a branch on a constant: numba compiles only one
                 ri = radius[i]
                 rj = radius[j]
                 (ftx, fty, ftz, tx, ty, tz, qx, qy, qz, xx, xy, xz, rx, ry, rz) = friction_3d(
-                    ri * omega[i, 0] + rj * omega[j, 0], ri * omega[i, 1] + rj * omega[j, 1],
-                    ri * omega[i, 2] + rj * omega[j, 2], omega[i, 0] - omega[j, 0],
-                    omega[i, 1] - omega[j, 1], omega[i, 2] - omega[j, 2], hist[h + HT],
+                    ri * W[3 * i + 0] + rj * W[3 * j + 0], ri * W[3 * i + 1] + rj * W[3 * j + 1],
+                    ri * W[3 * i + 2] + rj * W[3 * j + 2], W[3 * i + 0] - W[3 * j + 0],
+                    W[3 * i + 1] - W[3 * j + 1], W[3 * i + 2] - W[3 * j + 2], hist[h + HT],
                     hist[h + HT + 1], hist[h + HT + 2], hist[h + HR], hist[h + HR + 1],
                     hist[h + HR + 2], nx, ny, nz, rvx, rvy, rvz, vn, k_t, g_t, dt, fn, ct, cr,
-                    pair_coef[k, REFF])                                      # eq. 2
+                    PC[PAIR_COLUMNS * k + REFF])                                      # eq. 2
                 keep(hist, h, xx, xy, xz, rx, ry, rz)
                 fx = fn * nx + ftx
                 fy = fn * ny + fty
                 fz = fn * nz + ftz
-                force[i, 0] += fx
-                force[i, 1] += fy
-                force[i, 2] += fz
-                force[j, 0] -= fx
-                force[j, 1] -= fy
-                force[j, 2] -= fz
-                torque[i, 0] += qx - ri * tx
-                torque[i, 1] += qy - ri * ty
-                torque[i, 2] += qz - ri * tz
-                torque[j, 0] -= qx + rj * tx
-                torque[j, 1] -= qy + rj * ty
-                torque[j, 2] -= qz + rj * tz
+                F[D * i + 0] += fx
+                F[D * i + 1] += fy
+                F[D * i + 2] += fz
+                F[D * j + 0] -= fx
+                F[D * j + 1] -= fy
+                F[D * j + 2] -= fz
+                T[3 * i + 0] += qx - ri * tx
+                T[3 * i + 1] += qy - ri * ty
+                T[3 * i + 2] += qz - ri * tz
+                T[3 * j + 0] -= qx + rj * tx
+                T[3 * j + 1] -= qy + rj * ty
+                T[3 * j + 2] -= qz + rj * tz
             else:
-                vt = -rvx * ny + rvy * nx - (radius[i] * omega[i] + radius[j] * omega[j])
+                vt = -rvx * ny + rvy * nx - (radius[i] * W[i] + radius[j] * W[j])
                 ft, xi = slider(vt, hist[h + HT], k_t, g_t, dt, tangential_cap(fn, ct))  # eq. 2
                 if keeps_t:
                     hist[h + HT] = xi
                 fx = fn * nx - ft * ny
                 fy = fn * ny + ft * nx
-                force[i, 0] += fx
-                force[i, 1] += fy
-                force[j, 0] -= fx
-                force[j, 1] -= fy
-                torque[i] -= radius[i] * ft
-                torque[j] -= radius[j] * ft
+                F[D * i + 0] += fx
+                F[D * i + 1] += fy
+                F[D * j + 0] -= fx
+                F[D * j + 1] -= fy
+                T[i] -= radius[i] * ft
+                T[j] -= radius[j] * ft
                 if rolls:
-                    r_eff = pair_coef[k, REFF]
-                    fr, xr = slider(r_eff * (omega[i] - omega[j]), hist[h + HR], k_t, g_t, dt,
+                    r_eff = PC[PAIR_COLUMNS * k + REFF]
+                    fr, xr = slider(r_eff * (W[i] - W[j]), hist[h + HR], k_t, g_t, dt,
                                     rolling_cap(fn, cr))
                     if keeps_r:
                         hist[h + HR] = xr
-                    torque[i] += r_eff * fr
-                    torque[j] -= r_eff * fr
+                    T[i] += r_eff * fr
+                    T[j] -= r_eff * fr
             n_contacts[i] += 1
             n_contacts[j] += 1
             if fixed[j] != 0:
@@ -297,10 +296,10 @@ def contact_kernel(composition: tuple, dimension: int = 2) -> ContactKernel:
                 nx = wall_normal[w, 0]
                 ny = wall_normal[w, 1]
                 nz = 0.0
-                dist = (pos[i, 0] - wall_point[w, 0]) * nx + (pos[i, 1] - wall_point[w, 1]) * ny
+                dist = (P[D * i + 0] - wall_point[w, 0]) * nx + (P[D * i + 1] - wall_point[w, 1]) * ny
                 if D == 3:
                     nz = wall_normal[w, 2]
-                    dist += (pos[i, 2] - wall_point[w, 2]) * nz
+                    dist += (P[D * i + 2] - wall_point[w, 2]) * nz
                 delta = radius[i] - dist
                 h = HIST * w
                 row = wall_hist[i]
@@ -310,22 +309,22 @@ def contact_kernel(composition: tuple, dimension: int = 2) -> ContactKernel:
                 ez = wall_motion[w, 1, 2] if D == 3 else 0.0
                 panel = ex != 0.0 or ey != 0.0 or ez != 0.0
                 if panel:
-                    side = ((pos[i, 0] - wall_motion[w, 0, 0]) * ex
-                            + (pos[i, 1] - wall_motion[w, 0, 1]) * ey)
+                    side = ((P[D * i + 0] - wall_motion[w, 0, 0]) * ex
+                            + (P[D * i + 1] - wall_motion[w, 0, 1]) * ey)
                     if D == 3:
-                        side += (pos[i, 2] - wall_motion[w, 0, 2]) * ez
+                        side += (P[D * i + 2] - wall_motion[w, 0, 2]) * ez
                     if side < 0.0 or dist <= 0.0:
                         delta = 0.0
                 if delta <= 0.0:
                     clear(row, h)
                     continue
                 # the grain's velocity relative to the wall (a panel slides along itself)
-                rvx = vel[i, 0] - wall_motion[w, 2, 0]
-                rvy = vel[i, 1] - wall_motion[w, 2, 1]
+                rvx = V[D * i + 0] - wall_motion[w, 2, 0]
+                rvy = V[D * i + 1] - wall_motion[w, 2, 1]
                 vn = rvx * nx + rvy * ny
                 rvz = 0.0
                 if D == 3:
-                    rvz = vel[i, 2] - wall_motion[w, 2, 2]
+                    rvz = V[D * i + 2] - wall_motion[w, 2, 2]
                     vn += rvz * nz
                 # a wall is a plane of infinite mass: R_eff = r, m_eff = m
                 kn, kt, gn, gt = coefficients(radius[i], mass[i], law)
@@ -339,31 +338,31 @@ def contact_kernel(composition: tuple, dimension: int = 2) -> ContactKernel:
                 ri = radius[i]
                 if D == 3:
                     (ftx, fty, ftz, tx, ty, tz, qx, qy, qz, xx, xy, xz, rx, ry, rz) = friction_3d(
-                        ri * omega[i, 0], ri * omega[i, 1], ri * omega[i, 2], omega[i, 0],
-                        omega[i, 1], omega[i, 2], row[h + HT], row[h + HT + 1], row[h + HT + 2],
+                        ri * W[3 * i + 0], ri * W[3 * i + 1], ri * W[3 * i + 2], W[3 * i + 0],
+                        W[3 * i + 1], W[3 * i + 2], row[h + HT], row[h + HT + 1], row[h + HT + 2],
                         row[h + HR], row[h + HR + 1], row[h + HR + 2], nx, ny, nz, rvx,
                         rvy, rvz, vn, k_t, g_t, dt, fn, ct, cr, ri)
                     keep(row, h, xx, xy, xz, rx, ry, rz)
-                    force[i, 0] += fn * nx + ftx
-                    force[i, 1] += fn * ny + fty
-                    force[i, 2] += fn * nz + ftz
-                    torque[i, 0] += qx - ri * tx
-                    torque[i, 1] += qy - ri * ty
-                    torque[i, 2] += qz - ri * tz
+                    F[D * i + 0] += fn * nx + ftx
+                    F[D * i + 1] += fn * ny + fty
+                    F[D * i + 2] += fn * nz + ftz
+                    T[3 * i + 0] += qx - ri * tx
+                    T[3 * i + 1] += qy - ri * ty
+                    T[3 * i + 2] += qz - ri * tz
                 else:
-                    vt = -rvx * ny + rvy * nx - ri * omega[i]
+                    vt = -rvx * ny + rvy * nx - ri * W[i]
                     ft, xi = slider(vt, row[h + HT], k_t, g_t, dt, tangential_cap(fn, ct))
                     if keeps_t:
                         row[h + HT] = xi
-                    force[i, 0] += fn * nx - ft * ny
-                    force[i, 1] += fn * ny + ft * nx
-                    torque[i] -= ri * ft
+                    F[D * i + 0] += fn * nx - ft * ny
+                    F[D * i + 1] += fn * ny + ft * nx
+                    T[i] -= ri * ft
                     if rolls:
-                        fr, xr = slider(ri * omega[i], row[h + HR], k_t, g_t, dt,
+                        fr, xr = slider(ri * W[i], row[h + HR], k_t, g_t, dt,
                                         rolling_cap(fn, cr))
                         if keeps_r:
                             row[h + HR] = xr
-                        torque[i] += ri * fr
+                        T[i] += ri * fr
                 n_contacts[i] += 1
                 if not panel:               # a panel is not where a grain lands (T1)
                     n_fixed_contacts[i] += 1
@@ -398,12 +397,15 @@ def contact_kernel(composition: tuple, dimension: int = 2) -> ContactKernel:
     def compute_forces(pos, vel, omega, radius, mass, fixed, gravity, ext_force, pair_i,
                        pair_j, pair_coef, hist, wall_point, wall_normal, wall_motion, wall_hist, dt, law,
                        force, torque, n_contacts, n_fixed_contacts):
+        F = force.reshape(force.size)
+        T = torque.reshape(torque.size)
         for i in range(radius.shape[0]):
-            reset_grain(i, mass, fixed, gravity, ext_force, force, torque, n_contacts,
-                        n_fixed_contacts)
-        add_contact_forces(pos, vel, omega, radius, mass, fixed, pair_i, pair_j, pair_coef,
-                           hist, wall_point, wall_normal, wall_motion, wall_hist, dt, law, force, torque,
-                           n_contacts, n_fixed_contacts)
+            reset_grain(i, mass, fixed, gravity, ext_force.reshape(ext_force.size), F, T,
+                        n_contacts, n_fixed_contacts)
+        add_contact_forces(pos.reshape(pos.size), vel.reshape(vel.size),
+                           omega.reshape(omega.size), radius, mass, fixed, pair_i, pair_j,
+                           pair_coef.reshape(pair_coef.size), hist, wall_point, wall_normal,
+                           wall_motion, wall_hist, dt, law, F, T, n_contacts, n_fixed_contacts)
 
     return ContactKernel(pair_coefficients, add_contact_forces, normal_forces, compute_forces,
                          reset_grain)

@@ -50,11 +50,13 @@ class ContactKernel(NamedTuple):
     pair_coefficients(pair_i, pair_j, radius, mass, fixed, law) -> (M, PAIR_COLUMNS): the
     coefficients of every listed pair, which depend only on the pair (a fixed partner has
     infinite mass, so m_eff is the mobile grain's mass); computed once per pair-list build.
-    add_contact_forces(pos, vel, omega, radius, mass, fixed, pair_i, pair_j, pair_coef, hist,
-    wall_point, wall_normal, wall_motion, wall_hist, dt, law, force, torque, n_contacts, n_fixed_contacts):
-    add every contact's force (N) and torque (N m) and count it (see compute_forces).
-    reset_grain(i, mass, fixed, gravity, ext_force, force, torque, n_contacts,
-    n_fixed_contacts): start grain i's force from its body forces, zero its torque and counts.
+    add_contact_forces(P, V, W, radius, mass, fixed, pair_i, pair_j, PC, hist, wall_point,
+    wall_normal, wall_motion, wall_hist, dt, law, F, T, n_contacts, n_fixed_contacts): add
+    every contact's force (N) and torque (N m) and count it (see compute_forces).  P, V, W, PC,
+    F, T are flat views (``a.reshape(a.size)``) of pos, vel, omega, pair_coef, force, torque:
+    numba indexes a 1-D array faster than a 2-D one (dem.integrate).
+    reset_grain(i, body, acts, E, F, T, n_contacts, n_fixed_contacts): start grain i's force
+    from its body force and external force E (``body_forces``), zero its torque and counts.
     normal_forces(pos, vel, radius, pair_i, pair_j, pair_coef, hist, law) -> (touching (M,)
     bool, F_n (M,) N): which listed pairs touch now and the normal force of each (zero where
     apart), the force along n (from j to i) that add_contact_forces applies: positive pushes
@@ -71,6 +73,23 @@ class ContactKernel(NamedTuple):
     normal_forces: Callable
     compute_forces: Callable
     reset_grain: Callable
+
+
+@njit(cache=True)
+def body_forces(mass, fixed, gravity):
+    """Each grain's body force m g (N, flat (N D,): zero for a fixed grain) and 1.0 where an
+    external force acts on it (a mobile grain), 0.0 where not: what a step's force starts from
+    (``reset_grain``)."""
+    n = mass.shape[0]
+    D = gravity.shape[0]
+    body = np.zeros(n * D)
+    acts = np.zeros(n)
+    for i in range(n):
+        if fixed[i] == 0:
+            acts[i] = 1.0
+            for k in range(D):
+                body[D * i + k] = mass[i] * gravity[k]
+    return body, acts
 
 
 @njit(cache=True, inline="always")
@@ -94,27 +113,16 @@ def contact_kernel(composition: tuple, dimension: int = 2) -> ContactKernel:
     keeps_d = damping.history > 0
     HT, HR, HV, HIST = history_layout(dimension)
     D = int(dimension)
+    R = 3 if D == 3 else 1              # components of a spin: about z in 2D, a vector in 3D
 
     @composed(inline=True)
-    def reset_grain(i, mass, fixed, gravity, E, F, T, n_contacts, n_fixed_contacts):
+    def reset_grain(i, body, acts, E, F, T, n_contacts, n_fixed_contacts):
         n_contacts[i] = 0
         n_fixed_contacts[i] = 0
-        if D == 3:                      # a branch on a constant: numba compiles only one
-            T[3 * i + 0] = 0.0
-            T[3 * i + 1] = 0.0
-            T[3 * i + 2] = 0.0
-        else:
-            T[i] = 0.0
-        if fixed[i] != 0:
-            F[D * i + 0] = 0.0
-            F[D * i + 1] = 0.0
-            if D == 3:
-                F[D * i + 2] = 0.0
-        else:
-            F[D * i + 0] = mass[i] * gravity[0] + E[D * i + 0]
-            F[D * i + 1] = mass[i] * gravity[1] + E[D * i + 1]
-            if D == 3:
-                F[D * i + 2] = mass[i] * gravity[2] + E[D * i + 2]
+        for c in range(R):
+            T[R * i + c] = 0.0
+        for c in range(D):
+            F[D * i + c] = body[D * i + c] + E[D * i + c] * acts[i]
 
     @composed(inline=True)
     def coefficients(r_eff, m_eff, law):
@@ -214,15 +222,16 @@ def contact_kernel(composition: tuple, dimension: int = 2) -> ContactKernel:
                 clear(hist, h)
                 continue
             r = math.sqrt(r2)
-            nx = dx / r
-            ny = dy / r
+            inv_r = 1.0 / r                 # one division, not D (a division costs ~ a pair)
+            nx = dx * inv_r
+            ny = dy * inv_r
             nz = 0.0
             rvx = V[D * i + 0] - V[D * j + 0]
             rvy = V[D * i + 1] - V[D * j + 1]
             rvz = 0.0
             vn = rvx * nx + rvy * ny
             if D == 3:
-                nz = dz / r
+                nz = dz * inv_r
                 rvz = V[D * i + 2] - V[D * j + 2]
                 vn += rvz * nz
             fe, sk, sg = normal_force(rs - r, PC[PAIR_COLUMNS * k + KN], cn)
@@ -399,9 +408,10 @@ def contact_kernel(composition: tuple, dimension: int = 2) -> ContactKernel:
                        force, torque, n_contacts, n_fixed_contacts):
         F = force.reshape(force.size)
         T = torque.reshape(torque.size)
+        body, acts = body_forces(mass, fixed, gravity)
         for i in range(radius.shape[0]):
-            reset_grain(i, mass, fixed, gravity, ext_force.reshape(ext_force.size), F, T,
-                        n_contacts, n_fixed_contacts)
+            reset_grain(i, body, acts, ext_force.reshape(ext_force.size), F, T, n_contacts,
+                        n_fixed_contacts)
         add_contact_forces(pos.reshape(pos.size), vel.reshape(vel.size),
                            omega.reshape(omega.size), radius, mass, fixed, pair_i, pair_j,
                            pair_coef.reshape(pair_coef.size), hist, wall_point, wall_normal,

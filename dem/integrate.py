@@ -33,10 +33,32 @@ import numpy as np
 
 from numba import njit
 
-from dem.contacts import ContactKernel
+from dem.contacts import ContactKernel, body_forces
 from dem.kernel_cache import composed
 from dem.neighbours import build_pairs, carry_history
 from dem.submodels import history_layout
+
+
+@njit(cache=True)
+def _step_factors(h, mass, added_mass, inertia, fixed, resistance):
+    """Each grain's factors of a call's steps of h = dt/2 (s; the coupling held), for the
+    branch-free passes of ``advance``: h / m* (s/kg; m* = m + added mass, eq. 11), h / I
+    (s/(kg m^2)), the resistance c (kg/s) and 1 / (1 + c h / m*).  A fixed grain gets zeros
+    and 1: the kicks leave its velocity and spin as they are."""
+    n = mass.shape[0]
+    hm = np.zeros(n)
+    hi = np.zeros(n)
+    c_res = np.zeros(n)
+    inv_den = np.ones(n)
+    for i in range(n):
+        if fixed[i] != 0:
+            continue
+        m = mass[i] + added_mass[i]
+        hm[i] = h / m
+        hi[i] = h / inertia[i]
+        c_res[i] = resistance[i]
+        inv_den[i] = 1.0 / (1.0 + h * resistance[i] / m)
+    return hm, hi, c_res, inv_den
 
 
 @njit(cache=True)
@@ -135,41 +157,39 @@ def integrator(kernel: ContactKernel, dimension: int = 2) -> Integrator:
         J = resistance_impulse.reshape(resistance_impulse.size)
         B = pos_at_build.reshape(pos_at_build.size)
         PC = pair_coef.reshape(pair_coef.size)
-        # the coupling is held during the call: 1 + c dt / (2 m*) once per call, not per step
-        den = np.empty(n)
-        for i in range(n):
-            den[i] = 1.0 + h * resistance[i] / (mass[i] + added_mass[i])
-        # the passes stop at the last grain that moves; the resting fixed grains after it (a
-        # base patch) are reset here once (a fixed grain's F^n moves nothing) and every step
-        # only while the pair list holds them: each has the same force, torque and counts at
-        # every step as if reset in the pass, and a base patch of tens of thousands of grains
-        # costs nothing a step
+        # the coupling is held during the call, so each grain's factors are made once per call:
+        # h / m* and h / I (zero for a fixed grain, which the kicks then leave as it is: the
+        # passes have no branch), the resistance c, 1 / (1 + c dt / (2 m*)), the body force
+        # m g (zero for a fixed grain) and whether the external force acts (1 or 0).  A
+        # division in the passes costs as much as the rest of a grain's step (measured: the
+        # passes 7.6 -> 0.8 us a step for 450 grains without them)
+        hm, hi, c_res, inv_den = _step_factors(h, mass, added_mass, inertia, fixed, resistance)
+        body, acts = body_forces(mass, fixed, gravity)
         end = _moving_end(fixed, vel)
         for i in range(end, n):
-            reset_grain(i, mass, fixed, gravity, E, F, T, n_contacts, n_fixed_contacts)
+            reset_grain(i, body, acts, E, F, T, n_contacts, n_fixed_contacts)
         touched = _touched_beyond(pair_i, pair_j, end)
         for step in range(n_steps):
             d2max = 0.0
             for i in touched:
-                reset_grain(i, mass, fixed, gravity, E, F, T, n_contacts, n_fixed_contacts)
+                reset_grain(i, body, acts, E, F, T, n_contacts, n_fixed_contacts)
             for i in range(end):
-                if fixed[i] == 0:
-                    m = mass[i] + added_mass[i]
-                    c = resistance[i]
-                    for k in range(D):
-                        f_res = -c * (V[D * i + k] - U[D * i + k])
-                        J[D * i + k] += h * f_res
-                        V[D * i + k] += h * (F[D * i + k] + f_res) / m
-                    for k in range(R):
-                        W[R * i + k] += h * T[R * i + k] / inertia[i]
+                for k in range(D):
+                    q = D * i + k
+                    f_res = -c_res[i] * (V[q] - U[q])
+                    J[q] += h * f_res
+                    V[q] += (F[q] + f_res) * hm[i]
+                for k in range(R):
+                    W[R * i + k] += T[R * i + k] * hi[i]
                 d2 = 0.0
                 for k in range(D):
-                    P[D * i + k] += dt * V[D * i + k]
-                    d = P[D * i + k] - B[D * i + k]
+                    q = D * i + k
+                    P[q] += dt * V[q]
+                    d = P[q] - B[q]
                     d2 += d * d
                 if d2 > d2max:          # not max(): its NaN rule keeps the loop from pipelining
                     d2max = d2
-                reset_grain(i, mass, fixed, gravity, E, F, T, n_contacts, n_fixed_contacts)
+                reset_grain(i, body, acts, E, F, T, n_contacts, n_fixed_contacts)
             for w in range(wall_motion.shape[0]):          # a panel's edge moves with it
                 for k in range(D):
                     wall_motion[w, 0, k] += dt * wall_motion[w, 2, k]
@@ -186,16 +206,12 @@ def integrator(kernel: ContactKernel, dimension: int = 2) -> Integrator:
                                n_contacts, n_fixed_contacts)
 
             for i in range(end):
-                if fixed[i] != 0:
-                    continue
-                m = mass[i] + added_mass[i]
-                c = resistance[i]
                 for k in range(D):
-                    V[D * i + k] = ((V[D * i + k] + h * (F[D * i + k] + c * U[D * i + k]) / m)
-                                    / den[i])
-                    J[D * i + k] -= h * c * (V[D * i + k] - U[D * i + k])
+                    q = D * i + k
+                    V[q] = (V[q] + (F[q] + c_res[i] * U[q]) * hm[i]) * inv_den[i]
+                    J[q] -= h * c_res[i] * (V[q] - U[q])
                 for k in range(R):
-                    W[R * i + k] += h * T[R * i + k] / inertia[i]
+                    W[R * i + k] += T[R * i + k] * hi[i]
         return rebuilds, pair_i, pair_j, keys, pair_coef, hist
 
     return Integrator(refresh_pairs, advance)

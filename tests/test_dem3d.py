@@ -144,14 +144,20 @@ def test_rolling_resistance_stops_a_rolling_sphere_at_the_predicted_rate(mu_r):
     assert abs(g.pos[0] @ np.cross(u, [0.0, 1.0, 0.0])) < 1e-9        # on its straight line
 
 
-def test_motion_in_the_x_y_plane_is_the_2d_engine():
+@pytest.mark.parametrize("steps, position_tol, spin_tol", [(3000, 1e-12, 1e-12),
+                                                          (10000, 1e-5, 1e-3)])
+def test_motion_in_the_x_y_plane_is_the_2d_engine(steps, position_tol, spin_tol):
     """Three spheres with z = 0, spins about z, rolling friction, on a fixed sphere and a
     floor: the 3D engine gives the 2D engine's trajectories and spins, and no z motion at
     all; the 2D code is the one tests/test_contacts.py and tests/test_rolling.py check.  The
-    two differ by rounding only (the 3D slider's vector projection against the 2D scalar one:
-    4e-14 rad/s after the first contact), which the later contacts amplify over the 10^4
-    steps: measured 5e-9 of the largest excursion in position (1e-7 allowed) and 7e-7 of the
-    largest spin (1e-5 allowed); a wrong sign or factor would be of order 1."""
+    two differ by rounding only (the 3D slider's vector projection against the 2D scalar one),
+    which the contacts amplify: measured, of the largest excursion in position and of the
+    largest spin, 1e-16 and 1e-15 after 3000 steps (the first contacts made) and about 1e8
+    times that after 10^4, the amplification of the contact sequence whatever the rounding's
+    seed (2e-8 / 1e-6 before issue 19's reciprocals, 1.6e-7 / 1.1e-5 after: the seed 8x
+    larger).  So the engine is checked at rounding level after 3000 steps, and after 10^4
+    steps against an error of order 1 (a wrong sign or factor), far above the amplified
+    rounding."""
     pos2 = np.array([[0.0, 1.5 * R], [2.05 * R, 1.6 * R], [0.8 * R, 3.4 * R], [4 * R, -0.5 * R]])
     vel2 = np.array([[0.05, 0.0], [-0.08, 0.02], [0.01, -0.1], [0.0, 0.0]])
     spin = np.array([30.0, -80.0, 10.0, 0.0])
@@ -168,13 +174,15 @@ def test_motion_in_the_x_y_plane_is_the_2d_engine():
         floor = Walls(FLOOR.point[:, :dim], FLOOR.normal[:, :dim])
         sim = Simulation(g, mat, 2e-6, gravity=(0.0, -G, 0.0)[:dim], walls=floor,
                          coupling_steps=50)
-        sim.run(10000)
+        sim.run(steps)
         out.append(g)
     g2, g3 = out
     scale = np.max(np.abs(g2.pos[:3] - pos2[:3]))
-    assert scale > R                                           # they really moved
-    np.testing.assert_allclose(g3.pos[:, :2], g2.pos, atol=1e-7 * scale, rtol=0)
-    np.testing.assert_allclose(g3.omega[:, 2], g2.omega, rtol=0, atol=1e-5 * np.abs(spin).max())
+    assert scale > 0.1 * R                                     # they really moved
+    assert np.max(np.abs(g2.omega[:3] - spin[:3])) > 1.0       # contacts turned the spins
+    np.testing.assert_allclose(g3.pos[:, :2], g2.pos, atol=position_tol * scale, rtol=0)
+    np.testing.assert_allclose(g3.omega[:, 2], g2.omega, rtol=0,
+                               atol=spin_tol * np.abs(spin).max())
     assert np.all(g3.pos[:, 2] == 0.0) and np.all(g3.omega[:, :2] == 0.0)
 
 

@@ -32,7 +32,7 @@ from functools import lru_cache
 from typing import Callable, NamedTuple
 
 import numpy as np
-from numba import njit
+from numba import njit, prange
 
 from dem.kernel_cache import composed
 from dem.submodels import history_layout, slider, slider3
@@ -42,6 +42,8 @@ from dem.submodels import history_layout, slider, slider3
 #: dashpots (the damping model's ``coefficient`` of each)
 REFF, MEFF, KN, KT, GN, GT = range(6)
 PAIR_COLUMNS = 6
+#: the sides of the split pair loop (``add_contact_forces_split``), one thread each
+SIDES = 2
 
 
 class ContactKernel(NamedTuple):
@@ -55,6 +57,11 @@ class ContactKernel(NamedTuple):
     every contact's force (N) and torque (N m) and count it (see compute_forces).  P, V, W, PC,
     F, T are flat views (``a.reshape(a.size)``) of pos, vel, omega, pair_coef, force, torque:
     numba indexes a 1-D array faster than a 2-D one (dem.integrate).
+    add_contact_forces_split(..., order, bounds): the same forces with the pairs taken in the
+    order of dem.neighbours.split_pairs: the pairs of each of the SIDES sides at once, one
+    thread each (a side's pairs touch only its own grains, so no two threads write one
+    grain), then the pairs across; each grain sums its pairs in the same order whatever the
+    number of threads, so the result is bit for bit that of one thread.
     reset_grain(i, body, acts, E, F, T, n_contacts, n_fixed_contacts): start grain i's force
     from its body force and external force E (``body_forces``), zero its torque and counts.
     normal_forces(pos, vel, radius, pair_i, pair_j, pair_coef, hist, law) -> (touching (M,)
@@ -70,6 +77,7 @@ class ContactKernel(NamedTuple):
     """
     pair_coefficients: Callable
     add_contact_forces: Callable
+    add_contact_forces_split: Callable
     normal_forces: Callable
     compute_forces: Callable
     reset_grain: Callable
@@ -201,12 +209,14 @@ def contact_kernel(composition: tuple, dimension: int = 2) -> ContactKernel:
             hist[h + HR + 2] = rz
 
     @composed
-    def add_contact_forces(P, V, W, radius, mass, fixed, pair_i, pair_j, PC, hist, wall_point,
-                           wall_normal, wall_motion, wall_hist, dt, law, F, T, n_contacts,
-                           n_fixed_contacts):
-        n = radius.shape[0]
+    def pair_forces(P, V, W, radius, fixed, pair_i, pair_j, PC, hist, dt, law, F, T,
+                    n_contacts, n_fixed_contacts, order, lo, hi):
+        """Add the contact force and torque of listed pairs order[lo:hi] (order empty: pairs
+        lo..hi-1) to both grains of each and count them (a pair apart: its history cleared)."""
         cn, cd, ct, cr = law
-        for k in range(pair_i.shape[0]):
+        ordered = order.shape[0] > 0
+        for s in range(lo, hi):
+            k = order[s] if ordered else s
             i = pair_i[k]
             j = pair_j[k]
             dx = P[D * i + 0] - P[D * j + 0]
@@ -220,84 +230,88 @@ def contact_kernel(composition: tuple, dimension: int = 2) -> ContactKernel:
             h = HIST * k
             if r2 >= rs * rs:
                 clear(hist, h)
-                continue
-            r = math.sqrt(r2)
-            inv_r = 1.0 / r                 # one division, not D (a division costs ~ a pair)
-            nx = dx * inv_r
-            ny = dy * inv_r
-            nz = 0.0
-            rvx = V[D * i + 0] - V[D * j + 0]
-            rvy = V[D * i + 1] - V[D * j + 1]
-            rvz = 0.0
-            vn = rvx * nx + rvy * ny
-            if D == 3:
-                nz = dz * inv_r
-                rvz = V[D * i + 2] - V[D * j + 2]
-                vn += rvz * nz
-            fe, sk, sg = normal_force(rs - r, PC[PAIR_COLUMNS * k + KN], cn)
-            gn, hv = damping_normal(vn, hist[h + HV], PC[PAIR_COLUMNS * k + GN], PC[PAIR_COLUMNS * k + REFF],
-                                    PC[PAIR_COLUMNS * k + MEFF], PC[PAIR_COLUMNS * k + KN], cd)
-            if keeps_d:
-                hist[h + HV] = hv
-            fn = fe - gn * sg * vn                                           # eq. 1
-            k_t = PC[PAIR_COLUMNS * k + KT] * sk
-            g_t = PC[PAIR_COLUMNS * k + GT] * sg
-            if D == 3:              # a branch on a constant: numba compiles only one
-                ri = radius[i]
-                rj = radius[j]
-                (ftx, fty, ftz, tx, ty, tz, qx, qy, qz, xx, xy, xz, rx, ry, rz) = friction_3d(
-                    ri * W[3 * i + 0] + rj * W[3 * j + 0], ri * W[3 * i + 1] + rj * W[3 * j + 1],
-                    ri * W[3 * i + 2] + rj * W[3 * j + 2], W[3 * i + 0] - W[3 * j + 0],
-                    W[3 * i + 1] - W[3 * j + 1], W[3 * i + 2] - W[3 * j + 2], hist[h + HT],
-                    hist[h + HT + 1], hist[h + HT + 2], hist[h + HR], hist[h + HR + 1],
-                    hist[h + HR + 2], nx, ny, nz, rvx, rvy, rvz, vn, k_t, g_t, dt, fn, ct, cr,
-                    PC[PAIR_COLUMNS * k + REFF])                                      # eq. 2
-                keep(hist, h, xx, xy, xz, rx, ry, rz)
-                fx = fn * nx + ftx
-                fy = fn * ny + fty
-                fz = fn * nz + ftz
-                F[D * i + 0] += fx
-                F[D * i + 1] += fy
-                F[D * i + 2] += fz
-                F[D * j + 0] -= fx
-                F[D * j + 1] -= fy
-                F[D * j + 2] -= fz
-                T[3 * i + 0] += qx - ri * tx
-                T[3 * i + 1] += qy - ri * ty
-                T[3 * i + 2] += qz - ri * tz
-                T[3 * j + 0] -= qx + rj * tx
-                T[3 * j + 1] -= qy + rj * ty
-                T[3 * j + 2] -= qz + rj * tz
             else:
-                vt = -rvx * ny + rvy * nx - (radius[i] * W[i] + radius[j] * W[j])
-                ft, xi = slider(vt, hist[h + HT], k_t, g_t, dt, tangential_cap(fn, ct))  # eq. 2
-                if keeps_t:
-                    hist[h + HT] = xi
-                fx = fn * nx - ft * ny
-                fy = fn * ny + ft * nx
-                F[D * i + 0] += fx
-                F[D * i + 1] += fy
-                F[D * j + 0] -= fx
-                F[D * j + 1] -= fy
-                T[i] -= radius[i] * ft
-                T[j] -= radius[j] * ft
-                if rolls:
-                    r_eff = PC[PAIR_COLUMNS * k + REFF]
-                    fr, xr = slider(r_eff * (W[i] - W[j]), hist[h + HR], k_t, g_t, dt,
-                                    rolling_cap(fn, cr))
-                    if keeps_r:
-                        hist[h + HR] = xr
-                    T[i] += r_eff * fr
-                    T[j] -= r_eff * fr
-            n_contacts[i] += 1
-            n_contacts[j] += 1
-            if fixed[j] != 0:
-                n_fixed_contacts[i] += 1
-            if fixed[i] != 0:
-                n_fixed_contacts[j] += 1
+                r = math.sqrt(r2)
+                inv_r = 1.0 / r                 # one division, not D (a division costs ~ a pair)
+                nx = dx * inv_r
+                ny = dy * inv_r
+                nz = 0.0
+                rvx = V[D * i + 0] - V[D * j + 0]
+                rvy = V[D * i + 1] - V[D * j + 1]
+                rvz = 0.0
+                vn = rvx * nx + rvy * ny
+                if D == 3:
+                    nz = dz * inv_r
+                    rvz = V[D * i + 2] - V[D * j + 2]
+                    vn += rvz * nz
+                fe, sk, sg = normal_force(rs - r, PC[PAIR_COLUMNS * k + KN], cn)
+                gn, hv = damping_normal(vn, hist[h + HV], PC[PAIR_COLUMNS * k + GN], PC[PAIR_COLUMNS * k + REFF],
+                                        PC[PAIR_COLUMNS * k + MEFF], PC[PAIR_COLUMNS * k + KN], cd)
+                if keeps_d:
+                    hist[h + HV] = hv
+                fn = fe - gn * sg * vn                                           # eq. 1
+                k_t = PC[PAIR_COLUMNS * k + KT] * sk
+                g_t = PC[PAIR_COLUMNS * k + GT] * sg
+                if D == 3:              # a branch on a constant: numba compiles only one
+                    ri = radius[i]
+                    rj = radius[j]
+                    (ftx, fty, ftz, tx, ty, tz, qx, qy, qz, xx, xy, xz, rx, ry, rz) = friction_3d(
+                        ri * W[3 * i + 0] + rj * W[3 * j + 0], ri * W[3 * i + 1] + rj * W[3 * j + 1],
+                        ri * W[3 * i + 2] + rj * W[3 * j + 2], W[3 * i + 0] - W[3 * j + 0],
+                        W[3 * i + 1] - W[3 * j + 1], W[3 * i + 2] - W[3 * j + 2], hist[h + HT],
+                        hist[h + HT + 1], hist[h + HT + 2], hist[h + HR], hist[h + HR + 1],
+                        hist[h + HR + 2], nx, ny, nz, rvx, rvy, rvz, vn, k_t, g_t, dt, fn, ct, cr,
+                        PC[PAIR_COLUMNS * k + REFF])                                      # eq. 2
+                    keep(hist, h, xx, xy, xz, rx, ry, rz)
+                    fx = fn * nx + ftx
+                    fy = fn * ny + fty
+                    fz = fn * nz + ftz
+                    F[D * i + 0] += fx
+                    F[D * i + 1] += fy
+                    F[D * i + 2] += fz
+                    F[D * j + 0] -= fx
+                    F[D * j + 1] -= fy
+                    F[D * j + 2] -= fz
+                    T[3 * i + 0] += qx - ri * tx
+                    T[3 * i + 1] += qy - ri * ty
+                    T[3 * i + 2] += qz - ri * tz
+                    T[3 * j + 0] -= qx + rj * tx
+                    T[3 * j + 1] -= qy + rj * ty
+                    T[3 * j + 2] -= qz + rj * tz
+                else:
+                    vt = -rvx * ny + rvy * nx - (radius[i] * W[i] + radius[j] * W[j])
+                    ft, xi = slider(vt, hist[h + HT], k_t, g_t, dt, tangential_cap(fn, ct))  # eq. 2
+                    if keeps_t:
+                        hist[h + HT] = xi
+                    fx = fn * nx - ft * ny
+                    fy = fn * ny + ft * nx
+                    F[D * i + 0] += fx
+                    F[D * i + 1] += fy
+                    F[D * j + 0] -= fx
+                    F[D * j + 1] -= fy
+                    T[i] -= radius[i] * ft
+                    T[j] -= radius[j] * ft
+                    if rolls:
+                        r_eff = PC[PAIR_COLUMNS * k + REFF]
+                        fr, xr = slider(r_eff * (W[i] - W[j]), hist[h + HR], k_t, g_t, dt,
+                                        rolling_cap(fn, cr))
+                        if keeps_r:
+                            hist[h + HR] = xr
+                        T[i] += r_eff * fr
+                        T[j] -= r_eff * fr
+                n_contacts[i] += 1
+                n_contacts[j] += 1
+                if fixed[j] != 0:
+                    n_fixed_contacts[i] += 1
+                if fixed[i] != 0:
+                    n_fixed_contacts[j] += 1
 
-        if wall_point.shape[0] == 0:
-            return
+    @composed
+    def wall_forces(P, V, W, radius, mass, fixed, wall_point, wall_normal, wall_motion,
+                    wall_hist, dt, law, F, T, n_contacts, n_fixed_contacts):
+        """Add every mobile grain's contact force and torque with the walls and count them."""
+        n = radius.shape[0]
+        cn, cd, ct, cr = law
         for i in range(n):
             if fixed[i] != 0:
                 continue
@@ -377,6 +391,29 @@ def contact_kernel(composition: tuple, dimension: int = 2) -> ContactKernel:
                     n_fixed_contacts[i] += 1
 
     @composed
+    def add_contact_forces(P, V, W, radius, mass, fixed, pair_i, pair_j, PC, hist, wall_point,
+                           wall_normal, wall_motion, wall_hist, dt, law, F, T, n_contacts,
+                           n_fixed_contacts):
+        pair_forces(P, V, W, radius, fixed, pair_i, pair_j, PC, hist, dt, law, F, T, n_contacts,
+                    n_fixed_contacts, pair_i[:0], 0, pair_i.shape[0])
+        if wall_point.shape[0] != 0:
+            wall_forces(P, V, W, radius, mass, fixed, wall_point, wall_normal, wall_motion,
+                        wall_hist, dt, law, F, T, n_contacts, n_fixed_contacts)
+
+    @composed(parallel=True)
+    def add_contact_forces_split(P, V, W, radius, mass, fixed, pair_i, pair_j, PC, hist,
+                                 wall_point, wall_normal, wall_motion, wall_hist, dt, law, F,
+                                 T, n_contacts, n_fixed_contacts, order, bounds):
+        for c in prange(SIDES):                  # each side's pairs touch its grains only
+            pair_forces(P, V, W, radius, fixed, pair_i, pair_j, PC, hist, dt, law, F, T,
+                        n_contacts, n_fixed_contacts, order, bounds[c], bounds[c + 1])
+        pair_forces(P, V, W, radius, fixed, pair_i, pair_j, PC, hist, dt, law, F, T,
+                    n_contacts, n_fixed_contacts, order, bounds[SIDES], order.shape[0])
+        if wall_point.shape[0] != 0:
+            wall_forces(P, V, W, radius, mass, fixed, wall_point, wall_normal, wall_motion,
+                        wall_hist, dt, law, F, T, n_contacts, n_fixed_contacts)
+
+    @composed
     def normal_forces(pos, vel, radius, pair_i, pair_j, pair_coef, hist, law):
         m = pair_i.shape[0]
         touching = np.zeros(m, np.bool_)
@@ -417,5 +454,5 @@ def contact_kernel(composition: tuple, dimension: int = 2) -> ContactKernel:
                            pair_coef.reshape(pair_coef.size), hist, wall_point, wall_normal,
                            wall_motion, wall_hist, dt, law, F, T, n_contacts, n_fixed_contacts)
 
-    return ContactKernel(pair_coefficients, add_contact_forces, normal_forces, compute_forces,
-                         reset_grain)
+    return ContactKernel(pair_coefficients, add_contact_forces, add_contact_forces_split,
+                         normal_forces, compute_forces, reset_grain)

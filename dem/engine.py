@@ -20,6 +20,12 @@ from dem.walls import Walls
 #: non-touching pairs once the pile rests; 0.6 is the best or within 1 % of it.
 SKIN_RADII = 0.6
 
+#: Mobile grains from which the pair loop runs split in dem.contacts.SIDES sides, one thread
+#: each (dem.neighbours.split_pairs).  Chosen by the count alone, not by the machine's cores,
+#: so that a case gives the same bits on any machine of one build; below it one thread's loop
+#: is faster than a parallel region's start (measured in docs/performance.md).
+THREADED_FROM = 2000
+
 
 class Simulation:
     """A DEM scene advanced in time.
@@ -29,13 +35,14 @@ class Simulation:
     gravity (m/s^2, a D-vector: (0, -g) in 2D, (0, -g, 0) in 3D); walls: flat walls (of
     the grains' dimension D); skin (m): pair-list skin,
     default SKIN_RADII x the smallest mobile radius; provider: sets the coupling arrays
-    every ``coupling_steps`` steps (None: no coupling).
+    every ``coupling_steps`` steps (None: no coupling); threaded: the pair loop split over
+    threads (dem.neighbours.split_pairs; None: from THREADED_FROM mobile grains on).
     """
 
     def __init__(self, grains: Grains, material: Material, dt: float,
                  gravity=(0.0, -9.81), walls: Walls | None = None, skin: float | None = None,
                  provider: CouplingProvider | None = None, coupling_steps: int = 10,
-                 density: float | None = None):
+                 density: float | None = None, threaded: bool | None = None):
         self.grains = grains
         self.material = material
         self.dt = float(dt)
@@ -46,6 +53,9 @@ class Simulation:
             density = grains.mass[i] / (4.0 / 3.0 * np.pi * grains.radius[i] ** 3)
         check_time_step(self.dt, material, r_min, density)
         dim = grains.dimension
+        #: whether the stepping loops run split over threads (see THREADED_FROM)
+        self.threaded = (int(np.count_nonzero(mobile)) >= THREADED_FROM if threaded is None
+                         else bool(threaded))
         self.gravity = np.asarray(gravity, dtype=np.float64)
         self.walls = walls if walls is not None else Walls(np.zeros((0, dim)), np.zeros((0, dim)))
         for name, shape in (("gravity", self.gravity.shape), ("walls", self.walls.point.shape[1:]),
@@ -65,7 +75,7 @@ class Simulation:
         #: the sub-models' coefficient vectors, the ``law`` argument of the compiled loops
         self._law = model.coefficients()
         self._kernel = contact_kernel(model.composition(), dim)
-        self._integrator = integrator(self._kernel, dim)
+        self._integrator = integrator(self._kernel, dim, self.threaded)
         #: entries of a contact's history row (dem.submodels.history_layout)
         self._hist_width = history_layout(dim)[3]
         self.force = np.zeros((n, dim))
@@ -98,6 +108,8 @@ class Simulation:
             self._integrator.refresh_pairs(g.pos, g.radius, g.mass, g.fixed, self.skin,
                                            self._law, self._keys, self.hist))
         self._pos_at_build = g.pos.copy()
+        self._split = self._integrator.split(self.pair_i, self.pair_j, self._pos_at_build,
+                                             g.fixed)
         self.rebuilds += 1
 
     def set_walls(self, walls: Walls) -> None:
@@ -173,18 +185,22 @@ class Simulation:
             raise ValueError(f"the snapshot's contact history (pairs {self.hist.shape}, walls "
                              f"{self.wall_hist.shape}) does not hold {width} entries per contact: "
                              f"it is the snapshot of another version of the engine")
+        # the split follows from the restored pair list and build positions (not saved)
+        self._split = self._integrator.split(self.pair_i, self.pair_j, self._pos_at_build,
+                                             self.grains.fixed)
 
     # -- stepping ----------------------------------------------------------
     def _advance(self, n_steps: int) -> None:
         g, c, w = self.grains, self.coupling, self.walls
-        k, self.pair_i, self.pair_j, self._keys, self._pair_coef, self.hist = (
-            self._integrator.advance(
+        (k, self.pair_i, self.pair_j, self._keys, self._pair_coef, self.hist,
+         *self._split) = self._integrator.advance(
                 n_steps, self.dt, g.pos, g.vel, g.omega, g.radius, g.mass, g.inertia, g.fixed,
                 self.gravity, c.force, c.resistance, c.ref_velocity, c.added_mass, self.pair_i,
-                self.pair_j, self._keys, self._pair_coef, self.hist, self._pos_at_build,
+                self.pair_j, self._keys, self._pair_coef, self.hist, *self._split,
+                self._pos_at_build,
                 self.skin, w.point, w.normal, self.wall_motion, self.wall_hist, self._law,
                 self.force,
-                self.torque, self.n_contacts, self.n_fixed_contacts, self.resistance_impulse))
+                self.torque, self.n_contacts, self.n_fixed_contacts, self.resistance_impulse)
         self.rebuilds += k
         self.step += n_steps
         self.time = self.step * self.dt

@@ -31,11 +31,11 @@ from typing import Callable, NamedTuple
 
 import numpy as np
 
-from numba import njit
+from numba import njit, prange
 
-from dem.contacts import ContactKernel, body_forces
+from dem.contacts import SIDES, ContactKernel, body_forces
 from dem.kernel_cache import composed
-from dem.neighbours import build_pairs, carry_history
+from dem.neighbours import build_pairs, carry_history, split_pairs
 from dem.submodels import history_layout
 
 
@@ -98,10 +98,11 @@ class Integrator(NamedTuple):
     """The stepping loops of one contact law (see :func:`integrator`)."""
     refresh_pairs: Callable
     advance: Callable
+    split: Callable
 
 
 @lru_cache(maxsize=None)
-def integrator(kernel: ContactKernel, dimension: int = 2) -> Integrator:
+def integrator(kernel: ContactKernel, dimension: int = 2, threaded: bool = False) -> Integrator:
     """The stepping loops built on the contact loops of ``kernel`` (dem.contacts.contact_kernel,
     of the same ``dimension``), once per process, cached on disk by numba:
 
@@ -110,9 +111,17 @@ def integrator(kernel: ContactKernel, dimension: int = 2) -> Integrator:
     carried over (dem.neighbours.build_pairs, the kernel's pair_coefficients);
 
     advance(n_steps, dt, ...): see its docstring.
+
+    threaded: the grain passes in dem.contacts.SIDES runs and the pair loop in SIDES sides
+    (dem.neighbours.split_pairs), each on its own thread; the arithmetic of every grain is
+    the same whatever the number of threads, so one thread gives the same bits.
+    split(pair_i, pair_j, pos_at_build, fixed) -> (order, bounds): the split of a pair list
+    (empty arrays when not threaded).
     """
     pair_coefficients = kernel.pair_coefficients
     add_contact_forces = kernel.add_contact_forces
+    add_contact_forces_split = kernel.add_contact_forces_split
+    SPLIT = bool(threaded)
     reset_grain = kernel.reset_grain
     D = int(dimension)
     HIST = history_layout(D)[3]
@@ -125,10 +134,10 @@ def integrator(kernel: ContactKernel, dimension: int = 2) -> Integrator:
         return pair_i, pair_j, keys, pair_coefficients(pair_i, pair_j, radius, mass, fixed,
                                                        law), hist
 
-    @composed
+    @composed(parallel=SPLIT)
     def advance(n_steps, dt, pos, vel, omega, radius, mass, inertia, fixed, gravity,
                 ext_force, resistance, ref_velocity, added_mass,
-                pair_i, pair_j, keys, pair_coef, hist, pos_at_build, skin,
+                pair_i, pair_j, keys, pair_coef, hist, order, bounds, pos_at_build, skin,
                 wall_point, wall_normal, wall_motion, wall_hist, law,
                 force, torque, n_contacts, n_fixed_contacts, resistance_impulse):
         """Advance ``n_steps`` steps of ``dt`` (s), rebuilding the pair list when needed.
@@ -136,10 +145,11 @@ def integrator(kernel: ContactKernel, dimension: int = 2) -> Integrator:
         ``force``/``torque`` must hold F^n, T^n on entry and hold them on exit.
         ``resistance_impulse`` (N s) accumulates what the resistance term gave
         each grain, so that a coupled fluid can take exactly the opposite.
-        ``pos_at_build`` (m) is updated in place at a rebuild.  Returns
-        (rebuilds, pair_i, pair_j, keys, pair_coef, hist): the number of
-        rebuilds and the pair list in use at the end (the arrays passed in when
-        there was no rebuild).
+        ``pos_at_build`` (m) is updated in place at a rebuild.  ``order``, ``bounds``: the
+        pair list's split (dem.neighbours.split_pairs) when the loops are threaded, made
+        anew at a rebuild (unused, and returned as given, when not).  Returns (rebuilds,
+        pair_i, pair_j, keys, pair_coef, hist, order, bounds): the number of rebuilds and
+        the pair list in use at the end (the arrays passed in when there was no rebuild).
         """
         n = radius.shape[0]
         h = 0.5 * dt
@@ -169,27 +179,31 @@ def integrator(kernel: ContactKernel, dimension: int = 2) -> Integrator:
         for i in range(end, n):
             reset_grain(i, body, acts, E, F, T, n_contacts, n_fixed_contacts)
         touched = _touched_beyond(pair_i, pair_j, end)
+        moved = np.zeros(SIDES)                 # each run's largest squared displacement
         for step in range(n_steps):
-            d2max = 0.0
             for i in touched:
                 reset_grain(i, body, acts, E, F, T, n_contacts, n_fixed_contacts)
-            for i in range(end):
-                for k in range(D):
-                    q = D * i + k
-                    f_res = -c_res[i] * (V[q] - U[q])
-                    J[q] += h * f_res
-                    V[q] += (F[q] + f_res) * hm[i]
-                for k in range(R):
-                    W[R * i + k] += T[R * i + k] * hi[i]
-                d2 = 0.0
-                for k in range(D):
-                    q = D * i + k
-                    P[q] += dt * V[q]
-                    d = P[q] - B[q]
-                    d2 += d * d
-                if d2 > d2max:          # not max(): its NaN rule keeps the loop from pipelining
-                    d2max = d2
-                reset_grain(i, body, acts, E, F, T, n_contacts, n_fixed_contacts)
+            for c in prange(SIDES):             # the grains in SIDES runs, one thread each
+                d2c = 0.0
+                for i in range((c * end) // SIDES, ((c + 1) * end) // SIDES):
+                    for k in range(D):
+                        q = D * i + k
+                        f_res = -c_res[i] * (V[q] - U[q])
+                        J[q] += h * f_res
+                        V[q] += (F[q] + f_res) * hm[i]
+                    for k in range(R):
+                        W[R * i + k] += T[R * i + k] * hi[i]
+                    d2 = 0.0
+                    for k in range(D):
+                        q = D * i + k
+                        P[q] += dt * V[q]
+                        d = P[q] - B[q]
+                        d2 += d * d
+                    if d2 > d2c:        # not max(): its NaN rule keeps the loop from pipelining
+                        d2c = d2
+                    reset_grain(i, body, acts, E, F, T, n_contacts, n_fixed_contacts)
+                moved[c] = d2c
+            d2max = moved.max()
             for w in range(wall_motion.shape[0]):          # a panel's edge moves with it
                 for k in range(D):
                     wall_motion[w, 0, k] += dt * wall_motion[w, 2, k]
@@ -200,18 +214,32 @@ def integrator(kernel: ContactKernel, dimension: int = 2) -> Integrator:
                 pos_at_build[:] = pos
                 rebuilds += 1
                 touched = _touched_beyond(pair_i, pair_j, end)
+                if SPLIT:
+                    order, bounds = split_pairs(pair_i, pair_j, pos_at_build, fixed, SIDES)
 
-            add_contact_forces(P, V, W, radius, mass, fixed, pair_i, pair_j, PC, hist,
-                               wall_point, wall_normal, wall_motion, wall_hist, dt, law, F, T,
-                               n_contacts, n_fixed_contacts)
+            if SPLIT:
+                add_contact_forces_split(P, V, W, radius, mass, fixed, pair_i, pair_j, PC, hist,
+                                         wall_point, wall_normal, wall_motion, wall_hist, dt,
+                                         law, F, T, n_contacts, n_fixed_contacts, order, bounds)
+            else:
+                add_contact_forces(P, V, W, radius, mass, fixed, pair_i, pair_j, PC, hist,
+                                   wall_point, wall_normal, wall_motion, wall_hist, dt, law, F,
+                                   T, n_contacts, n_fixed_contacts)
 
-            for i in range(end):
-                for k in range(D):
-                    q = D * i + k
-                    V[q] = (V[q] + (F[q] + c_res[i] * U[q]) * hm[i]) * inv_den[i]
-                    J[q] -= h * c_res[i] * (V[q] - U[q])
-                for k in range(R):
-                    W[R * i + k] += T[R * i + k] * hi[i]
-        return rebuilds, pair_i, pair_j, keys, pair_coef, hist
+            for c in prange(SIDES):
+                for i in range((c * end) // SIDES, ((c + 1) * end) // SIDES):
+                    for k in range(D):
+                        q = D * i + k
+                        V[q] = (V[q] + (F[q] + c_res[i] * U[q]) * hm[i]) * inv_den[i]
+                        J[q] -= h * c_res[i] * (V[q] - U[q])
+                    for k in range(R):
+                        W[R * i + k] += T[R * i + k] * hi[i]
+        return rebuilds, pair_i, pair_j, keys, pair_coef, hist, order, bounds
 
-    return Integrator(refresh_pairs, advance)
+    @composed
+    def split(pair_i, pair_j, pos_at_build, fixed):
+        if SPLIT:
+            return split_pairs(pair_i, pair_j, pos_at_build, fixed, SIDES)
+        return np.zeros(0, np.int64), np.zeros(SIDES + 1, np.int64)
+
+    return Integrator(refresh_pairs, advance, split)

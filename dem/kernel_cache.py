@@ -16,6 +16,7 @@ from __future__ import annotations
 import hashlib
 import inspect
 import os
+import types
 
 from numba import njit
 from numba.core.caching import FunctionCache
@@ -55,10 +56,10 @@ class ComposedCache(FunctionCache):
         return sig, codegen.magic_tuple(), (_digest(self._py_func).decode(),)
 
 
-def composed(py_func=None, *, inline: bool = False):
+def composed(py_func=None, *, inline: bool = False, parallel: bool = False):
     """njit ``py_func`` (a closure built by a factory) with the cache of
     :class:`ComposedCache`; with ``inline``, as ``inline="always"`` and uncached (it is
-    compiled into its callers).
+    compiled into its callers); with ``parallel``, its prange loops on numba's threads.
 
     The closure's ``__qualname__`` gets the digest appended first: numba names a compiled
     function's symbol by its qualified name and a per-process counter, so two compositions'
@@ -66,10 +67,25 @@ def composed(py_func=None, *, inline: bool = False):
     process wrote, could share a symbol, and linking would then call the wrong one (seen:
     a Hertz run calling a linear law's pair coefficients loaded with the stepping loop)."""
     if py_func is None:
-        return lambda f: composed(f, inline=inline)
+        return lambda f: composed(f, inline=inline, parallel=parallel)
     py_func.__qualname__ = f"{py_func.__qualname__}_{_digest(py_func)[:16].decode()}"
     if inline:
         return njit(inline="always")(py_func)
-    dispatcher = njit(py_func)
+    dispatcher = njit(parallel=parallel)(py_func)
     dispatcher._cache = ComposedCache(py_func)
     return dispatcher
+
+
+def one_and_all_threads(py_func) -> tuple:
+    """(one thread, all threads): ``py_func``, whose loop is a prange over independent items,
+    compiled twice, plain and parallel, each cached on disk under its own name (numba's cache
+    index does not tell the two flags apart, so one would load the other's code).  The two
+    give the same bits: an item's arithmetic does not depend on the thread that does it."""
+    variants = []
+    for parallel in (False, True):
+        f = types.FunctionType(py_func.__code__, py_func.__globals__, py_func.__name__,
+                               py_func.__defaults__, py_func.__closure__)
+        f.__qualname__ = py_func.__qualname__ + ("_threads" if parallel else "")
+        f.__doc__ = py_func.__doc__
+        variants.append(njit(cache=True, parallel=parallel)(f))
+    return tuple(variants)

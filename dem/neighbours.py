@@ -215,3 +215,66 @@ def carry_history(old_keys, old_hist, new_keys, width):
             for c in range(width):
                 new_hist[width * k + c] = old_hist[width * s + c]
     return new_hist
+
+
+@njit(cache=True)
+def _quantiles(pos, fixed, sides, bins=1024):
+    """The x (m) that cut the mobile grains into ``sides`` runs of about equal counts: edges of
+    a histogram of ``bins`` bins over their x range, O(N) (a sort cost 2 ms for 10^5 grains,
+    more than the split saves in ten steps)."""
+    lo = np.inf
+    hi = -np.inf
+    for i in range(pos.shape[0]):
+        if fixed[i] == 0:
+            lo = min(lo, pos[i, 0])
+            hi = max(hi, pos[i, 0])
+    cuts = np.full(max(sides - 1, 0), np.inf)
+    if not hi > lo:
+        return cuts
+    width = (hi - lo) / bins
+    counts = np.zeros(bins + 1, np.int64)
+    total = 0
+    for i in range(pos.shape[0]):
+        if fixed[i] == 0:
+            counts[min(int((pos[i, 0] - lo) / width), bins)] += 1
+            total += 1
+    seen = 0
+    c = 1
+    for b in range(bins + 1):
+        seen += counts[b]
+        while c < sides and seen * sides >= c * total:
+            cuts[c - 1] = lo + (b + 1) * width
+            c += 1
+    return cuts
+
+
+@njit(cache=True)
+def split_pairs(pair_i, pair_j, pos, fixed, sides):
+    """The pair list cut into ``sides`` sides by planes of constant x, for a pair loop on that
+    many threads (dem.contacts add_contact_forces_split): each grain belongs to the side whose
+    x range holds it in ``pos`` (m; the positions at the list's build, so the cut is a function
+    of the saved state), the ranges holding about equal numbers of mobile grains (``_quantiles``).  Returns (order, bounds): pair indices, ascending within each group,
+    first those of side 0 (both grains in it), then side 1, ..., then those across two sides,
+    which bounds[sides] starts; bounds[c] starts side c."""
+    m = pair_i.shape[0]
+    n = pos.shape[0]
+    cuts = _quantiles(pos, fixed, sides)
+    side = np.zeros(n, np.int64)
+    for i in range(n):
+        for c in range(sides - 1):
+            if pos[i, 0] >= cuts[c]:
+                side[i] = c + 1
+    group = np.empty(m, np.int64)
+    count = np.zeros(sides + 2, np.int64)
+    for k in range(m):
+        a = side[pair_i[k]]
+        group[k] = a if a == side[pair_j[k]] else sides
+        count[group[k] + 1] += 1
+    for g in range(sides + 1):
+        count[g + 1] += count[g]
+    bounds = count[:sides + 1].copy()
+    order = np.empty(m, np.int64)
+    for k in range(m):
+        order[count[group[k]]] = k
+        count[group[k]] += 1
+    return order, bounds

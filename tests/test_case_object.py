@@ -43,8 +43,12 @@ def test_sections_are_frozen_dataclasses_typed_and_defaulted_as_declared():
         case.grains.count = 10
     with pytest.raises(dataclasses.FrozenInstanceError):
         case.grains = case.fluid
-    with pytest.raises(TypeError):              # no dict interface left
-        case["grains"]
+    # the scripts' read (hybrid.case, tests/test_script_interface.py) is a read only
+    assert case["grains"] is case.grains and case["grains"]["count"] == case.grains.count
+    with pytest.raises(TypeError):
+        case["grains"] = case.fluid
+    with pytest.raises(TypeError):
+        case.grains["count"] = 10
 
 
 def test_values_are_parsed_as_the_file_gives_them_and_case_json_keeps_its_text():

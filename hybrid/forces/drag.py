@@ -25,8 +25,10 @@ from dataclasses import dataclass
 from typing import Protocol
 
 import numpy as np
-from numba import njit
+from numba import njit, prange
 
+from dem.engine import THREADED_FROM
+from dem.kernel_cache import one_and_all_threads
 from dem.registry import Registry, check_choice
 
 
@@ -73,16 +75,16 @@ def voidage_exponent(re, log10):
     return 3.7 - 0.65 * math.exp(-0.5 * (1.5 - lg) ** 2)
 
 
-@njit(cache=True)
-def hydrodynamic_resistance(vel, fluid_vel, phi, diameter, rho_f, mu, squared, log10,
-                            re_from_relative, re_min, min_voidage, out):
+def _hydrodynamic_resistance(vel, fluid_vel, phi, diameter, rho_f, mu, squared, log10,
+                             re_from_relative, re_min, min_voidage, out):
     """c_i = 1/2 C_d rho_f (pi d^2/4) eps^-beta |v - u|  (eq. 8), eps = 1 - phi.
 
     Re = rho_f d |v| / mu (eq. 7; |v - u| if re_from_relative), floored at re_min
     so that Re -> 0 gives a finite drag; eps is floored at min_voidage.  vel, fluid_vel
-    (N, D) m/s with D = 2 or 3 components.
+    (N, D) m/s with D = 2 or 3 components.  Each grain's c on its own: the threaded
+    variant gives the same bits.
     """
-    for i in range(vel.shape[0]):
+    for i in prange(vel.shape[0]):
         w2 = 0.0
         v2 = 0.0
         for k in range(vel.shape[1]):
@@ -96,6 +98,19 @@ def hydrodynamic_resistance(vel, fluid_vel, phi, diameter, rho_f, mu, squared, l
         cd = drag_coefficient(re, squared)
         out[i] = 0.5 * cd * rho_f * 0.25 * math.pi * diameter[i] ** 2 \
             * eps ** (-voidage_exponent(re, log10)) * w
+
+
+#: eq. 8 on one thread, and on all (a log, an exp and a power a grain: 15 ms a call for 10^5
+#: grains on one thread), the latter from dem.engine.THREADED_FROM grains on
+_RESISTANCE_LOOPS = one_and_all_threads(_hydrodynamic_resistance)
+
+
+def hydrodynamic_resistance(vel, fluid_vel, phi, diameter, rho_f, mu, squared, log10,
+                            re_from_relative, re_min, min_voidage, out):
+    """See _hydrodynamic_resistance: on numba's threads from THREADED_FROM grains on."""
+    loop = _RESISTANCE_LOOPS[vel.shape[0] >= THREADED_FROM]
+    loop(vel, fluid_vel, phi, diameter, rho_f, mu, squared, log10, re_from_relative, re_min,
+         min_voidage, out)
 
 
 @DRAG_LAWS.register("hydrodynamic")

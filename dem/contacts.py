@@ -215,17 +215,26 @@ def contact_kernel(composition: tuple, dimension: int = 2) -> ContactKernel:
         lo..hi-1) to both grains of each and count them (a pair apart: its history cleared)."""
         cn, cd, ct, cr = law
         ordered = order.shape[0] > 0
+        # unsigned indices: numba checks a signed index for a negative value at every access
+        # (wraparound), an unsigned one not; 23 % of the loop's time (measured, 2D)
+        U1, U2, UD, U3 = np.uint64(1), np.uint64(2), np.uint64(D), np.uint64(3)
+        UREFF, UMEFF, UKN, UKT, UGN, UGT = (np.uint64(REFF), np.uint64(MEFF), np.uint64(KN),
+                                            np.uint64(KT), np.uint64(GN), np.uint64(GT))
+        UCOLUMNS = np.uint64(PAIR_COLUMNS)
         for s in range(lo, hi):
             k = order[s] if ordered else s
-            i = pair_i[k]
-            j = pair_j[k]
-            dx = P[D * i + 0] - P[D * j + 0]
-            dy = P[D * i + 1] - P[D * j + 1]
+            ui = np.uint64(pair_i[k])
+            uj = np.uint64(pair_j[k])
+            ai, aj = UD * ui, UD * uj          # the grains' first entries in P, V, F
+            wi, wj = U3 * ui, U3 * uj          # and in W, T in 3D
+            pk = UCOLUMNS * np.uint64(k)       # the pair's row of PC
+            dx = P[ai] - P[aj]
+            dy = P[ai + U1] - P[aj + U1]
             dz = 0.0
-            rs = radius[i] + radius[j]
+            rs = radius[ui] + radius[uj]
             r2 = dx * dx + dy * dy
             if D == 3:
-                dz = P[D * i + 2] - P[D * j + 2]
+                dz = P[ai + U2] - P[aj + U2]
                 r2 += dz * dz
             h = HIST * k
             if r2 >= rs * rs:
@@ -236,75 +245,75 @@ def contact_kernel(composition: tuple, dimension: int = 2) -> ContactKernel:
                 nx = dx * inv_r
                 ny = dy * inv_r
                 nz = 0.0
-                rvx = V[D * i + 0] - V[D * j + 0]
-                rvy = V[D * i + 1] - V[D * j + 1]
+                rvx = V[ai] - V[aj]
+                rvy = V[ai + U1] - V[aj + U1]
                 rvz = 0.0
                 vn = rvx * nx + rvy * ny
                 if D == 3:
                     nz = dz * inv_r
-                    rvz = V[D * i + 2] - V[D * j + 2]
+                    rvz = V[ai + U2] - V[aj + U2]
                     vn += rvz * nz
-                fe, sk, sg = normal_force(rs - r, PC[PAIR_COLUMNS * k + KN], cn)
-                gn, hv = damping_normal(vn, hist[h + HV], PC[PAIR_COLUMNS * k + GN], PC[PAIR_COLUMNS * k + REFF],
-                                        PC[PAIR_COLUMNS * k + MEFF], PC[PAIR_COLUMNS * k + KN], cd)
+                fe, sk, sg = normal_force(rs - r, PC[pk + UKN], cn)
+                gn, hv = damping_normal(vn, hist[h + HV], PC[pk + UGN], PC[pk + UREFF],
+                                        PC[pk + UMEFF], PC[pk + UKN], cd)
                 if keeps_d:
                     hist[h + HV] = hv
                 fn = fe - gn * sg * vn                                           # eq. 1
-                k_t = PC[PAIR_COLUMNS * k + KT] * sk
-                g_t = PC[PAIR_COLUMNS * k + GT] * sg
+                k_t = PC[pk + UKT] * sk
+                g_t = PC[pk + UGT] * sg
                 if D == 3:              # a branch on a constant: numba compiles only one
-                    ri = radius[i]
-                    rj = radius[j]
+                    ri = radius[ui]
+                    rj = radius[uj]
                     (ftx, fty, ftz, tx, ty, tz, qx, qy, qz, xx, xy, xz, rx, ry, rz) = friction_3d(
-                        ri * W[3 * i + 0] + rj * W[3 * j + 0], ri * W[3 * i + 1] + rj * W[3 * j + 1],
-                        ri * W[3 * i + 2] + rj * W[3 * j + 2], W[3 * i + 0] - W[3 * j + 0],
-                        W[3 * i + 1] - W[3 * j + 1], W[3 * i + 2] - W[3 * j + 2], hist[h + HT],
+                        ri * W[wi] + rj * W[wj], ri * W[wi + U1] + rj * W[wj + U1],
+                        ri * W[wi + U2] + rj * W[wj + U2], W[wi] - W[wj],
+                        W[wi + U1] - W[wj + U1], W[wi + U2] - W[wj + U2], hist[h + HT],
                         hist[h + HT + 1], hist[h + HT + 2], hist[h + HR], hist[h + HR + 1],
                         hist[h + HR + 2], nx, ny, nz, rvx, rvy, rvz, vn, k_t, g_t, dt, fn, ct, cr,
-                        PC[PAIR_COLUMNS * k + REFF])                                      # eq. 2
+                        PC[pk + UREFF])                                      # eq. 2
                     keep(hist, h, xx, xy, xz, rx, ry, rz)
                     fx = fn * nx + ftx
                     fy = fn * ny + fty
                     fz = fn * nz + ftz
-                    F[D * i + 0] += fx
-                    F[D * i + 1] += fy
-                    F[D * i + 2] += fz
-                    F[D * j + 0] -= fx
-                    F[D * j + 1] -= fy
-                    F[D * j + 2] -= fz
-                    T[3 * i + 0] += qx - ri * tx
-                    T[3 * i + 1] += qy - ri * ty
-                    T[3 * i + 2] += qz - ri * tz
-                    T[3 * j + 0] -= qx + rj * tx
-                    T[3 * j + 1] -= qy + rj * ty
-                    T[3 * j + 2] -= qz + rj * tz
+                    F[ai] += fx
+                    F[ai + U1] += fy
+                    F[ai + U2] += fz
+                    F[aj] -= fx
+                    F[aj + U1] -= fy
+                    F[aj + U2] -= fz
+                    T[wi] += qx - ri * tx
+                    T[wi + U1] += qy - ri * ty
+                    T[wi + U2] += qz - ri * tz
+                    T[wj] -= qx + rj * tx
+                    T[wj + U1] -= qy + rj * ty
+                    T[wj + U2] -= qz + rj * tz
                 else:
-                    vt = -rvx * ny + rvy * nx - (radius[i] * W[i] + radius[j] * W[j])
+                    vt = -rvx * ny + rvy * nx - (radius[ui] * W[ui] + radius[uj] * W[uj])
                     ft, xi = slider(vt, hist[h + HT], k_t, g_t, dt, tangential_cap(fn, ct))  # eq. 2
                     if keeps_t:
                         hist[h + HT] = xi
                     fx = fn * nx - ft * ny
                     fy = fn * ny + ft * nx
-                    F[D * i + 0] += fx
-                    F[D * i + 1] += fy
-                    F[D * j + 0] -= fx
-                    F[D * j + 1] -= fy
-                    T[i] -= radius[i] * ft
-                    T[j] -= radius[j] * ft
+                    F[ai] += fx
+                    F[ai + U1] += fy
+                    F[aj] -= fx
+                    F[aj + U1] -= fy
+                    T[ui] -= radius[ui] * ft
+                    T[uj] -= radius[uj] * ft
                     if rolls:
-                        r_eff = PC[PAIR_COLUMNS * k + REFF]
-                        fr, xr = slider(r_eff * (W[i] - W[j]), hist[h + HR], k_t, g_t, dt,
+                        r_eff = PC[pk + UREFF]
+                        fr, xr = slider(r_eff * (W[ui] - W[uj]), hist[h + HR], k_t, g_t, dt,
                                         rolling_cap(fn, cr))
                         if keeps_r:
                             hist[h + HR] = xr
-                        T[i] += r_eff * fr
-                        T[j] -= r_eff * fr
-                n_contacts[i] += 1
-                n_contacts[j] += 1
-                if fixed[j] != 0:
-                    n_fixed_contacts[i] += 1
-                if fixed[i] != 0:
-                    n_fixed_contacts[j] += 1
+                        T[ui] += r_eff * fr
+                        T[uj] -= r_eff * fr
+                n_contacts[ui] += 1
+                n_contacts[uj] += 1
+                if fixed[uj] != 0:
+                    n_fixed_contacts[ui] += 1
+                if fixed[ui] != 0:
+                    n_fixed_contacts[uj] += 1
 
     @composed
     def wall_forces(P, V, W, radius, mass, fixed, wall_point, wall_normal, wall_motion,

@@ -152,6 +152,7 @@ def integrator(kernel: ContactKernel, dimension: int = 2, threaded: bool = False
         the pair list in use at the end (the arrays passed in when there was no rebuild).
         """
         n = radius.shape[0]
+        UD, UR = np.uint64(D), np.uint64(R)
         h = 0.5 * dt
         limit = (0.5 * skin) ** 2
         rebuilds = 0
@@ -186,16 +187,17 @@ def integrator(kernel: ContactKernel, dimension: int = 2, threaded: bool = False
             for c in prange(SIDES):             # the grains in SIDES runs, one thread each
                 d2c = 0.0
                 for i in range((c * end) // SIDES, ((c + 1) * end) // SIDES):
+                    ui = np.uint64(i)           # unsigned: no wraparound check (dem.contacts)
                     for k in range(D):
-                        q = D * i + k
-                        f_res = -c_res[i] * (V[q] - U[q])
+                        q = UD * ui + np.uint64(k)
+                        f_res = -c_res[ui] * (V[q] - U[q])
                         J[q] += h * f_res
-                        V[q] += (F[q] + f_res) * hm[i]
+                        V[q] += (F[q] + f_res) * hm[ui]
                     for k in range(R):
-                        W[R * i + k] += T[R * i + k] * hi[i]
+                        W[UR * ui + np.uint64(k)] += T[UR * ui + np.uint64(k)] * hi[ui]
                     d2 = 0.0
                     for k in range(D):
-                        q = D * i + k
+                        q = UD * ui + np.uint64(k)
                         P[q] += dt * V[q]
                         d = P[q] - B[q]
                         d2 += d * d
@@ -228,12 +230,13 @@ def integrator(kernel: ContactKernel, dimension: int = 2, threaded: bool = False
 
             for c in prange(SIDES):
                 for i in range((c * end) // SIDES, ((c + 1) * end) // SIDES):
+                    ui = np.uint64(i)
                     for k in range(D):
-                        q = D * i + k
-                        V[q] = (V[q] + (F[q] + c_res[i] * U[q]) * hm[i]) * inv_den[i]
-                        J[q] -= h * c_res[i] * (V[q] - U[q])
+                        q = UD * ui + np.uint64(k)
+                        V[q] = (V[q] + (F[q] + c_res[ui] * U[q]) * hm[ui]) * inv_den[ui]
+                        J[q] -= h * c_res[ui] * (V[q] - U[q])
                     for k in range(R):
-                        W[R * i + k] += T[R * i + k] * hi[i]
+                        W[UR * ui + np.uint64(k)] += T[UR * ui + np.uint64(k)] * hi[ui]
         return rebuilds, pair_i, pair_j, keys, pair_coef, hist, order, bounds
 
     @composed

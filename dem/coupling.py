@@ -32,7 +32,9 @@ class Coupling:
 
 
 class CouplingProvider(Protocol):
-    """Anything that sets the coupling arrays from the grain state."""
+    """Anything that sets the coupling arrays from the grain state.  One may also have a
+    ``steady`` attribute: True while the arrays it set do not change with the state or the
+    time, so that the engine does not ask again (dem.engine.Simulation.run)."""
 
     def update(self, sim, coupling: Coupling) -> None:
         """Fill ``coupling`` (in place) for the state of ``sim`` (a dem.Simulation)."""

@@ -214,12 +214,17 @@ class Simulation:
         taken = 0
         while taken < n_steps:
             k = min(self.coupling_steps, n_steps - taken)
-            if taken > 0 and self.provider is not None:
+            if taken > 0 and self._asks():
                 self.refresh_coupling()
             self._advance(k)
             taken += k
             if observer is not None and observer(self):
                 break
-        if self.provider is not None:
+        if self._asks():
             self.refresh_coupling()
         return taken
+
+    def _asks(self) -> bool:
+        """Whether a coupling refresh is due: a provider that is not steady (see
+        dem.coupling.CouplingProvider; a steady one's arrays stand as they were set)."""
+        return self.provider is not None and not getattr(self.provider, "steady", False)

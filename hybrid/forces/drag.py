@@ -33,7 +33,10 @@ from dem.registry import Registry, check_choice
 
 
 class DragLaw(Protocol):
-    """What a drag law provides (module docstring); SI units, arrays of N grains."""
+    """What a drag law provides (module docstring); SI units, arrays of N grains.  A law
+    whose resistance depends on nothing that changes in a run (the grains' diameters and the
+    fluid only) may say so with a class attribute ``steady = True``: a model of it alone then
+    sets the coupling once (hybrid.forces.model.FluidForces.steady)."""
     #: its registered name ([force_model] drag)
     name: str
     #: whether it reads the solid fraction phi (else phi is not computed for it)
@@ -166,6 +169,7 @@ class StokesDrag:
     """Stokes drag F = -3 pi mu d (v - u), eq. 16 (independent of phi)."""
     name = "stokes"
     uses_solid_fraction = False
+    steady = True                   # c = 3 pi mu d: the diameters and the fluid only
 
     @classmethod
     def from_case(cls, case):

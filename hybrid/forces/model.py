@@ -161,6 +161,7 @@ class FluidForces:
         self.state: FluidState | None = None
         #: True after an accepted disturbance update: the driver should mark the state
         self.mark_due = False
+        self._fresh = False         # an update has set the arrays for the current selection
         self._hold_limit, self._hold_limit_key = math.inf, None
 
     def _selection(self, grains):
@@ -182,6 +183,7 @@ class FluidForces:
         the new ones), phi and u zero on the new; eq. 3 evaluated again at the next refresh."""
         old = self.state
         self._sel = self._buoyancy = self._phi_at = None
+        self._fresh = False
         self._next_phi = 0.0
         self._selection(grains)
         n = len(self._d)
@@ -190,6 +192,15 @@ class FluidForces:
             self.state = FluidState(np.zeros(n), np.zeros((n, old.fluid_velocity.shape[1])))
             self.state.solid_fraction[:k] = old.solid_fraction
             self.state.fluid_velocity[:k] = old.fluid_velocity
+
+    @property
+    def steady(self) -> bool:
+        """The coupling arrays do not change with the state or the time (a steady drag law,
+        dem.coupling.CouplingProvider.steady, no added mass, no disturbance: model 5) and an
+        update has set them for the current selection: the engine need not ask again."""
+        m = self.model
+        return (self._fresh and m.disturbance is None and m.added_mass.law == "none"
+                and getattr(m.drag, "steady", False))
 
     def update(self, sim, coupling: Coupling) -> None:
         g = sim.grains
@@ -223,6 +234,7 @@ class FluidForces:
         # a source that also pushes the grains (the Navier-Stokes reference's -V grad p)
         extra = getattr(dist, "grain_force", None)
         coupling.force[m] = self._buoyancy if extra is None else self._buoyancy + extra
+        self._fresh = True
 
     def _update_disturbance(self, sim, dist, pos, vel, d, m) -> None:
         """A new u from the fluid-velocity source; raises HoldRejected when the clock
@@ -313,7 +325,7 @@ class FluidForces:
                 "next_disturbance": self._next_disturbance,
                 "last_disturbance": self._last_disturbance, "mark_due": self.mark_due,
                 "hold_limit": self._hold_limit, "hold_limit_key": self._hold_limit_key,
-                "source": None if dist is None else dist.to_state()}
+                "fresh": self._fresh, "source": None if dist is None else dist.to_state()}
 
     def from_state(self, state: dict) -> None:
         """Back to ``to_state()``; this provider built from the same case and already
@@ -329,6 +341,9 @@ class FluidForces:
         self._last_disturbance = state["last_disturbance"]
         self.mark_due = state["mark_due"]
         self._hold_limit, self._hold_limit_key = state["hold_limit"], state["hold_limit_key"]
+        # whether the arrays were set for the selection (steady); a checkpoint of an earlier
+        # version has not said: asking once more is then safe
+        self._fresh = state.get("fresh", False)
         if self.model.disturbance is not None:
             self.model.disturbance.from_state(state["source"])
 

@@ -20,11 +20,15 @@ from dem.walls import Walls
 #: non-touching pairs once the pile rests; 0.6 is the best or within 1 % of it.
 SKIN_RADII = 0.6
 
-#: Mobile grains from which the pair loop runs split in dem.contacts.SIDES sides, one thread
-#: each (dem.neighbours.split_pairs).  Chosen by the count alone, not by the machine's cores,
-#: so that a case gives the same bits on any machine of one build; below it one thread's loop
-#: is faster than a parallel region's start (measured in docs/performance.md).
-THREADED_FROM = 2000
+#: Mobile grains from which the stepping loops run on two threads (dem.integrate, threaded;
+#: the pair loop in the sides of dem.neighbours.split_pairs).  Chosen by the count alone, not
+#: by the machine's cores, so that a case gives the same bits on any machine of one build.
+#: Measured (docs/performance.md, model 5, DEM kernel time): a lattice bed of 10^5 grains
+#: 1.6x faster on two threads, a poured one of 10^4 (cases/wide2d.toml) 7 %, the 3D
+#: experiment's 4620 poured grains 1.2-1.4x *slower*: a poured bed's grain indices run
+#: across the cut, so the two threads write the same cache lines, and each of the three
+#: parallel regions of a step costs ~15 us to wake with OMP_WAIT_POLICY=PASSIVE (hybrid).
+THREADED_FROM = 20000
 
 
 class Simulation:

@@ -84,11 +84,11 @@ class ContactKernel(NamedTuple):
 
 
 @njit(cache=True)
-def body_forces(mass, fixed, gravity):
-    """Each grain's body force m g (N, flat (N D,): zero for a fixed grain) and 1.0 where an
-    external force acts on it (a mobile grain), 0.0 where not: what a step's force starts from
-    (``reset_grain``)."""
-    n = mass.shape[0]
+def body_forces(mass, fixed, gravity, end):
+    """Grain i's body force m g (N, flat (end D,): zero for a fixed grain) and 1.0 where an
+    external force acts on it (a mobile grain), 0.0 where not, for i < end: what a step's force
+    starts from (``reset_grain``)."""
+    n = end
     D = gravity.shape[0]
     body = np.zeros(n * D)
     acts = np.zeros(n)
@@ -454,7 +454,7 @@ def contact_kernel(composition: tuple, dimension: int = 2) -> ContactKernel:
                        force, torque, n_contacts, n_fixed_contacts):
         F = force.reshape(force.size)
         T = torque.reshape(torque.size)
-        body, acts = body_forces(mass, fixed, gravity)
+        body, acts = body_forces(mass, fixed, gravity, radius.shape[0])
         for i in range(radius.shape[0]):
             reset_grain(i, body, acts, ext_force.reshape(ext_force.size), F, T, n_contacts,
                         n_fixed_contacts)

@@ -40,12 +40,13 @@ from dem.submodels import history_layout
 
 
 @njit(cache=True)
-def _step_factors(h, mass, added_mass, inertia, fixed, resistance):
+def _step_factors(h, mass, added_mass, inertia, fixed, resistance, end):
     """Each grain's factors of a call's steps of h = dt/2 (s; the coupling held), for the
     branch-free passes of ``advance``: h / m* (s/kg; m* = m + added mass, eq. 11), h / I
     (s/(kg m^2)), the resistance c (kg/s) and 1 / (1 + c h / m*).  A fixed grain gets zeros
-    and 1: the kicks leave its velocity and spin as they are."""
-    n = mass.shape[0]
+    and 1: the kicks leave its velocity and spin as they are.  Grains 0..end-1 only: those
+    after them rest (``_moving_end``)."""
+    n = end
     hm = np.zeros(n)
     hi = np.zeros(n)
     c_res = np.zeros(n)
@@ -59,6 +60,18 @@ def _step_factors(h, mass, added_mass, inertia, fixed, resistance):
         c_res[i] = resistance[i]
         inv_den[i] = 1.0 / (1.0 + h * resistance[i] / m)
     return hm, hi, c_res, inv_den
+
+
+@njit(cache=True, inline="always")
+def _clear_resting(i, D, R, F, T, n_contacts, n_fixed_contacts):
+    """Zero the force, torque and counts of resting fixed grain i (flat F, T of D, R entries a
+    grain) before its contacts are summed: it has no body or external force."""
+    for k in range(D):
+        F[D * i + k] = 0.0
+    for k in range(R):
+        T[R * i + k] = 0.0
+    n_contacts[i] = 0
+    n_fixed_contacts[i] = 0
 
 
 @njit(cache=True)
@@ -174,16 +187,24 @@ def integrator(kernel: ContactKernel, dimension: int = 2, threaded: bool = False
         # m g (zero for a fixed grain) and whether the external force acts (1 or 0).  A
         # division in the passes costs as much as the rest of a grain's step (measured: the
         # passes 7.6 -> 0.8 us a step for 450 grains without them)
-        hm, hi, c_res, inv_den = _step_factors(h, mass, added_mass, inertia, fixed, resistance)
-        body, acts = body_forces(mass, fixed, gravity)
         end = _moving_end(fixed, vel)
+        hm, hi, c_res, inv_den = _step_factors(h, mass, added_mass, inertia, fixed, resistance,
+                                               end)
+        body, acts = body_forces(mass, fixed, gravity, end)
+        # the passes stop at the last grain that moves, ``end``; the resting fixed grains after
+        # it (a base patch) have zero force, torque and counts unless the pair list holds them
+        # (a fixed grain's F^n moves nothing): those with a count are cleared here, once, and
+        # those the list holds every step, so a base patch of tens of thousands of grains costs
+        # nothing a step and a call reads only their counts (resetting each of the 3D
+        # experiment's 63 001 base grains cost 0.7 ms a call, measured)
         for i in range(end, n):
-            reset_grain(i, body, acts, E, F, T, n_contacts, n_fixed_contacts)
+            if n_contacts[i] != 0:
+                _clear_resting(i, D, R, F, T, n_contacts, n_fixed_contacts)
         touched = _touched_beyond(pair_i, pair_j, end)
         moved = np.zeros(SIDES)                 # each run's largest squared displacement
         for step in range(n_steps):
             for i in touched:
-                reset_grain(i, body, acts, E, F, T, n_contacts, n_fixed_contacts)
+                _clear_resting(i, D, R, F, T, n_contacts, n_fixed_contacts)
             for c in prange(SIDES):             # the grains in SIDES runs, one thread each
                 d2c = 0.0
                 for i in range((c * end) // SIDES, ((c + 1) * end) // SIDES):

@@ -1,7 +1,8 @@
 """Verlet pair list with a skin, built from a sort-based cell list (numba).
 
-Cells (squares in 2D, cubes in 3D) have the size of the largest interaction distance
-(2 r_max + skin).
+Cells (squares in 2D, cubes in 3D) have the size of the largest interaction distance of
+the grains in reach (r_mobile + max(r_mobile, r_fixed) + skin: two fixed grains are never a
+pair).
 Grains are binned by cell key and sorted, so empty space costs nothing: a
 grain that flies far from the rest does not blow up a grid.  Pairs of two
 fixed grains are never listed.  The list is kept sorted by the key
@@ -122,12 +123,24 @@ def build_pairs(pos, radius, fixed, skin):
     """
     n_all = radius.shape[0]
     dim = pos.shape[1]
-    cell = 2.0 * radius.max() + skin
-    taking = _within_reach(pos, fixed, cell)
+    # the cells are as large as the largest pair reach of the grains taken: two fixed grains
+    # are never a pair, so r_mobile + r_fixed + skin (the 2 mm base under 1 mm grains: 1.8 mm
+    # cells, not 2.3 mm, half the candidates in 3D) and, while no fixed grain is in reach,
+    # 2 r_mobile + skin (1.3 mm in free fall: a sixth of them)
+    r_mobile = 0.0
+    for i in range(n_all):
+        if fixed[i] == 0:
+            r_mobile = max(r_mobile, radius[i])
+    taking = _within_reach(pos, fixed, r_mobile + radius.max() + skin)
     n = taking.shape[0]
     if n == 0:                             # no mobile grain: no pair
         empty = np.empty(0, np.int64)
         return empty, empty.copy(), empty.copy()
+    r_fixed = 0.0
+    for s in range(n):
+        if fixed[taking[s]] != 0:
+            r_fixed = max(r_fixed, radius[taking[s]])
+    cell = r_mobile + max(r_mobile, r_fixed) + skin
     cell_key, order, sorted_keys, stride = cell_grid(pos[taking], cell)
     stencil = half_stencil(stride)
     ranges = stencil.shape[0]

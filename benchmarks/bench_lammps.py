@@ -4,8 +4,9 @@ Runs the peer's side-by-side script (shared/peers/lammps/side_by_side.sh: LAMMPS
 LAMMPS on 2 MPI ranks and this project's model 5, from the same prepared bed, the same
 physics, 200 000 steps of 5 us, interleaved REPEAT times) from where it lies, and prints the
 median loop time of each code with its range, the ratios, and both outcomes (T1, T2, radii,
-measured on both dumps by the peer's analyse.py).  The target of issue 10 is a project time
-at most 0.5 x LAMMPS's best (the faster of serial and 2 ranks) in the same run.
+measured on both dumps by the peer's analyse.py).  The target (issue 19; issue 10's was 0.5)
+is a project time at most TARGET x LAMMPS's best (the faster of serial and 2 ranks) in the
+same run.
 
     python benchmarks/bench_lammps.py                  # 3 interleaved repeats
     python benchmarks/bench_lammps.py --repeat 5 --peer /path/to/peers/lammps
@@ -29,6 +30,8 @@ ROOT = Path(__file__).resolve().parents[1]
 INSTALL = "apt-get update && apt-get install -y lammps openmpi-bin"
 #: where the peer's scripts are looked for, in order (the issue's ../shared/peers/lammps first)
 PEER_PLACES = (ROOT.parent / "shared" / "peers" / "lammps", Path("/work/shared/peers/lammps"))
+#: the project's time against LAMMPS's best that issue 19 asks for (docs/performance.md)
+TARGET = 0.33
 CODES = {"lammps_serial": "LAMMPS serial", "lammps_np2": "LAMMPS 2 ranks", "project": "project"}
 
 
@@ -54,22 +57,9 @@ def main() -> None:
     if peer is None or not (peer / "side_by_side.sh").exists():
         fail(f"side_by_side.sh not found in {args.peer or ' or '.join(map(str, PEER_PLACES))}: "
              f"point --peer at the folder of the LAMMPS peer")
-    import numpy as np
-    from hybrid.core import case as casefile
-    from hybrid.core.layout import bed_cache
-    # the peer releases the one bed of the paper's size in cases/beds/
-    grains = casefile.load(ROOT / "cases" / "paper.toml").grains.count
-    beds = bed_cache(ROOT / "cases", "*")          # every cached bed, as a glob
-    paper_size = [p for p in sorted(beds.parent.glob(beds.name))
-                  if len(np.load(p)["pos"]) == grains]
-    if not paper_size:
-        fail("no prepared bed in cases/beds/: run 'hybrid prepare cases/paper.toml' first")
-    if len(paper_size) > 1:
-        # the peer takes "the first" 450-grain bed (ls order) and, with several, its
-        # `| head -1` under pipefail ends it with exit 141
-        fail(f"{len(paper_size)} beds of {grains} grains in cases/beds/ (other seeds' or "
-             f"cases' caches): the peer script needs exactly one, the paper bed. Run this "
-             f"from a fresh clone, or move the others out of cases/beds/")
+    # the peer asks the project for the bed its paper case releases (project_bed.py, through
+    # hybrid.scene.load_or_prepare_bed: prepared there if not cached), however many beds of
+    # other seeds and cases cases/beds/ holds
     # the peer runs python3: this interpreter, with the project importable
     env = dict(os.environ, PROJECT=str(ROOT), REPEAT=str(args.repeat),
                PATH=f"{Path(sys.executable).parent}{os.pathsep}{os.environ.get('PATH', '')}")
@@ -97,7 +87,7 @@ def report(out: str) -> None:
     best = min(med["lammps_serial"], med["lammps_np2"])
     print(f"ratio project / LAMMPS serial {med['project'] / med['lammps_serial']:.2f}, "
           f"/ LAMMPS 2 ranks {med['project'] / med['lammps_np2']:.2f}, "
-          f"/ LAMMPS best {med['project'] / best:.2f} (target <= 0.5)")
+          f"/ LAMMPS best {med['project'] / best:.2f} (target <= {TARGET})")
     print("outcomes (first repeat; T in s, radii in m):")
     for line in out.splitlines():
         if re.match(r"\s*(LAMMPS serial|LAMMPS 2 ranks|project):", line):

@@ -185,8 +185,8 @@ def integrator(kernel: ContactKernel, dimension: int = 2, threaded: bool = False
         # h / m* and h / I (zero for a fixed grain, which the kicks then leave as it is: the
         # passes have no branch), the resistance c, 1 / (1 + c dt / (2 m*)), the body force
         # m g (zero for a fixed grain) and whether the external force acts (1 or 0).  A
-        # division in the passes costs as much as the rest of a grain's step (measured: the
-        # passes 7.6 -> 0.8 us a step for 450 grains without them)
+        # division costs about what the rest of a grain's pass does (measured on the paper bed
+        # in free fall: 8.9 -> 5.7 us a step without them)
         end = _moving_end(fixed, vel)
         hm, hi, c_res, inv_den = _step_factors(h, mass, added_mass, inertia, fixed, resistance,
                                                end)

@@ -112,9 +112,14 @@ class Simulation:
             self._integrator.refresh_pairs(g.pos, g.radius, g.mass, g.fixed, self.skin,
                                            self._law, self._keys, self.hist))
         self._pos_at_build = g.pos.copy()
-        self._split = self._integrator.split(self.pair_i, self.pair_j, self._pos_at_build,
-                                             g.fixed)
+        self._resplit()
         self.rebuilds += 1
+
+    def _resplit(self) -> None:
+        """The split of the pair list for the threaded loops (dem.integrate, ``split``): a
+        function of the pair list and the positions it was built at."""
+        self._split = self._integrator.split(self.pair_i, self.pair_j, self._pos_at_build,
+                                             self.grains.fixed)
 
     def set_walls(self, walls: Walls) -> None:
         self.walls = walls
@@ -189,15 +194,13 @@ class Simulation:
             raise ValueError(f"the snapshot's contact history (pairs {self.hist.shape}, walls "
                              f"{self.wall_hist.shape}) does not hold {width} entries per contact: "
                              f"it is the snapshot of another version of the engine")
-        # the split follows from the restored pair list and build positions (not saved)
-        self._split = self._integrator.split(self.pair_i, self.pair_j, self._pos_at_build,
-                                             self.grains.fixed)
+        self._resplit()             # it follows from the restored pair list (not saved)
 
     # -- stepping ----------------------------------------------------------
     def _advance(self, n_steps: int) -> None:
         g, c, w = self.grains, self.coupling, self.walls
         (k, self.pair_i, self.pair_j, self._keys, self._pair_coef, self.hist,
-         *self._split) = self._integrator.advance(
+         *split) = self._integrator.advance(
                 n_steps, self.dt, g.pos, g.vel, g.omega, g.radius, g.mass, g.inertia, g.fixed,
                 self.gravity, c.force, c.resistance, c.ref_velocity, c.added_mass, self.pair_i,
                 self.pair_j, self._keys, self._pair_coef, self.hist, *self._split,
@@ -205,6 +208,7 @@ class Simulation:
                 self.skin, w.point, w.normal, self.wall_motion, self.wall_hist, self._law,
                 self.force,
                 self.torque, self.n_contacts, self.n_fixed_contacts, self.resistance_impulse)
+        self._split = tuple(split)
         self.rebuilds += k
         self.step += n_steps
         self.time = self.step * self.dt
